@@ -1,0 +1,8 @@
+"""rollwalk: online dynamic motion planning and whole-body control for wheeled biped robots.
+
+Implements Xin & Vijayakumar, "Online Dynamic Motion Planning and Control for Wheeled Biped
+Robots": Cart-LIPM rolling, under-actuated LIPM footstep MPC, and a prioritized whole-body
+QP controller with nonholonomic wheel constraints, on MuJoCo and PyBullet.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,90 @@
+"""The simulator protocol shared by the MuJoCo and PyBullet backends.
+
+States crossing this boundary use **Pinocchio's conventions** (see ``rollwalk.robot.model``):
+``q`` with an ``xyzw`` base quaternion and wheels as ``(cos, sin)``, ``v`` with the base twist
+in the base frame. Each backend converts to its own simulator's conventions internally.
+Joint vectors (12,) follow ``RobotModel.actuated_joint_names``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass
+class SensorReadings:
+    """What a real robot measures, nothing more (noise already applied by the backend)."""
+
+    time_s: float  # [s] simulation time
+    imu_quaternion_xyzw: np.ndarray  # (4,) base orientation, world frame, xyzw
+    imu_gyro_base: np.ndarray  # (3,) [rad/s] angular velocity in the base (IMU) frame
+    imu_accelerometer_base: np.ndarray  # (3,) [m/s^2] specific force (a - g) in the base frame
+    joint_position: np.ndarray  # (12,) [rad] encoders; wheel angles unwrapped
+    joint_velocity: np.ndarray  # (12,) [rad/s]
+    joint_torque: np.ndarray  # (12,) [N m] torque actually applied (after clamping)
+
+
+@dataclass
+class Contact:
+    """One contact between a robot body and something else, as the simulator reports it."""
+
+    robot_body: str  # URDF link name, e.g. "left_wheel_link"
+    other: str  # "floor", "terrain", or the name of a box ("obstacle", "barrier", ...)
+    position_world: np.ndarray  # (3,) [m]
+    normal_force: float  # [N]
+
+
+@dataclass
+class SensorNoise:
+    """Standard deviations of white noise added to the sensors (zero: perfect sensors)."""
+
+    gyro: float = 0.0  # [rad/s]
+    accelerometer: float = 0.0  # [m/s^2]
+    orientation: float = 0.0  # [rad] small-angle noise on the IMU orientation
+    joint_position: float = 0.0  # [rad]
+    joint_velocity: float = 0.0  # [rad/s]
+    seed: int = 0
+
+
+@dataclass
+class SimConfig:
+    physics_dt: float = 0.001  # [s]
+    friction: float = 1.0  # ground friction coefficient μ
+    noise: SensorNoise = field(default_factory=SensorNoise)
+
+
+@runtime_checkable
+class SimBackend(Protocol):
+    """A physics simulator running the robot on some terrain."""
+
+    physics_dt: float
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Put the robot at Pinocchio configuration ``q`` (nq,) and velocity ``v`` (nv,)."""
+
+    def set_torques(self, tau: np.ndarray) -> None:
+        """Joint torques (12,) [N m] applied from the next step on (clamped at the URDF limits)."""
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps of ``physics_dt``."""
+
+    def read_sensors(self) -> SensorReadings:
+        """Raw sensor readings at the current time."""
+
+    def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """True state ``(q, v)`` in Pinocchio conventions (for logging and debugging only)."""
+
+    def contacts(self) -> list[Contact]:
+        """Current contacts between robot bodies and anything else."""
+
+    def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:
+        """Push ``body`` with ``force_world`` (3,) [N] at its origin for ``duration_s``."""
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """An RGB image (height, width, 3) uint8 of the scene, camera following the robot."""
+
+    def close(self) -> None:
+        """Release the simulator."""
