@@ -1,0 +1,152 @@
+"""The ``rollwalk`` command line (DESIGN.md section 8).
+
+``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk bench [--json] [--quick]``.
+Bad input prints one line to stderr and exits with code 2; a run exits 0 only when the
+scenario passed, 1 when it ran but failed its criteria.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from rollwalk.errors import RollwalkError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        sys.stderr.write(f"rollwalk: error: {message} (see 'rollwalk --help')\n")
+        raise SystemExit(2)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="rollwalk", description="Planning and whole-body control for wheeled biped robots.")
+    from rollwalk import __version__
+
+    parser.add_argument("--version", action="version", version=f"rollwalk {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.add_parser("list", help="list the scenarios and what each shows")
+
+    run = sub.add_parser("run", help="run one closed-loop scenario and write metrics, log, plots (and video)")
+    run.add_argument("scenario", help="scenario name (see 'rollwalk list')")
+    run.add_argument("--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)")
+    run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
+    run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
+    run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
+    run.add_argument("--out", type=Path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
+    run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
+    run.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override any config field by its dotted key, e.g. terrain.max_height=0.05")
+    run.add_argument("--quiet", action="store_true", help="no progress display")
+    run.add_argument("--show-config", action="store_true", help="print the resolved config as JSON and exit")
+
+    bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
+    bench.add_argument("--json", action="store_true", help="print JSON")
+    bench.add_argument("--quick", action="store_true", help="few repetitions (CI smoke test)")
+    return parser
+
+
+def _cmd_list() -> int:
+    from rollwalk.scenarios import SCENARIOS
+
+    width = max(len(n) for n in SCENARIOS)
+    for name, scenario in SCENARIOS.items():
+        print(f"{name:<{width}}  {scenario.summary}")
+    return 0
+
+
+def resolve_config(args: argparse.Namespace):
+    """Scenario defaults → TOML file → CLI flags → ``--set`` overrides; validated."""
+    from rollwalk.config import apply_overrides, load_toml
+    from rollwalk.scenarios import get_scenario
+
+    scenario = get_scenario(args.scenario)
+    config = scenario.defaults()
+    if args.config is not None:
+        load_toml(config, args.config)
+    if args.sim is not None:
+        config.sim = args.sim
+    if args.seed is not None:
+        config.seed = args.seed
+    if args.speed is not None:
+        config.command.speed = args.speed
+    if args.duration is not None:
+        config.duration_s = args.duration
+    apply_overrides(config, args.overrides)
+    config.scenario = scenario.name
+    config.validate()
+    return scenario, config
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from rollwalk.config import to_dict
+
+    scenario, config = resolve_config(args)
+    if args.show_config:
+        print(json.dumps(to_dict(config), indent=2))
+        return 0
+    from rollwalk.loop import run_scenario
+
+    out = args.out if args.out is not None else Path("runs") / f"{scenario.name}-{config.sim}"
+    result = run_scenario(scenario, config, out_dir=out, video=args.video, progress=not args.quiet)
+    m = result.metrics
+    verdict = "PASSED" if m["success"] else "FAILED: " + "; ".join(m["failure_reasons"])
+    print(f"{scenario.name} [{config.sim}] {verdict}")
+    print(f"  mean speed {m['mean_speed']:.3f} m/s, distance {m['distance_x']:.2f} m, "
+          f"real-time factor {m['real_time_factor']:.2f}, WBC tick {m['wbc_tick_us']['median']:.0f} µs (median)")
+    print(f"  outputs in {out}/")
+    return 0 if m["success"] else 1
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from rollwalk.bench import run_benchmarks
+
+    results = run_benchmarks(quick=args.quick, progress=not args.json)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        from rollwalk.bench import format_table
+
+        print(format_table(results))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "list":
+            return _cmd_list()
+        if args.command == "run":
+            return _cmd_run(args)
+        if args.command == "bench":
+            return _cmd_bench(args)
+        parser.print_help()
+        return 0
+    except RollwalkError as exc:
+        sys.stderr.write(f"rollwalk: error: {exc}\n")
+        return 2
+    except FileNotFoundError as exc:
+        sys.stderr.write(f"rollwalk: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("rollwalk: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

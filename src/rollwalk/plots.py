@@ -1,0 +1,137 @@
+"""The plots a researcher expects after a run, drawn from the log only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rollwalk.log import TickLog
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _shade_single_support(ax, t: np.ndarray, phase: np.ndarray) -> None:
+    """Shade LS (blue) and RS (orange) intervals, like Fig. 3."""
+    phase = phase.ravel().astype(int)
+    colours = {1: ("tab:blue", "LS"), 2: ("tab:orange", "RS")}
+    edges = np.flatnonzero(np.diff(phase) != 0) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [phase.size - 1]])
+    for s, e in zip(starts, ends):
+        if phase[s] in colours:
+            ax.axvspan(t[s], t[e], color=colours[phase[s]][0], alpha=0.12, lw=0)
+
+
+def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
+    """Write every plot of the run into ``out_dir``; returns the paths."""
+    plt = _pyplot()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t = log["time"].ravel()
+    phase = log["phase"].ravel()
+    paths: list[Path] = []
+
+    def save(fig, name: str) -> None:
+        fig.tight_layout()
+        path = out_dir / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    # Fig. 7: CoM velocity against the reference.
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for ax, k, label in ((axes[0], 0, "x (forward)"), (axes[1], 1, "y (lateral)")):
+        ax.plot(t, log["com_velocity_true"][:, k], label="CoM velocity (true)", color="tab:blue")
+        ax.plot(t, log["com_velocity_est"][:, k], label="CoM velocity (estimated)", color="tab:cyan", lw=0.8)
+        ax.plot(t, log["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
+        ax.plot(t, log["command"][:, k], "--", color="tab:green", label="command")
+        _shade_single_support(ax, t, phase)
+        ax.set_ylabel(f"CoM velocity {label} [m/s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[0].set_title(title or "CoM velocity")
+    axes[1].set_xlabel("time [s]")
+    save(fig, "com_velocity")
+
+    # Base orientation.
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    rpy = log["base_rpy_true"]
+    for k, name in enumerate(("roll", "pitch", "yaw")):
+        ax.plot(t, rpy[:, k], label=name)
+    _shade_single_support(ax, t, phase)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("base orientation [rad]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "base_orientation")
+
+    # Cart-LIPM: wheel (ZMP) against CoM in x, relative to the CoM.
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    com_x = log["com_position_true"][:, 0]
+    wheels = log["wheel_centre_true"]
+    ax.plot(t, log["zmp_ref"][:, 0] - log["com_position_ref"][:, 0], color="tab:red", lw=0.8,
+            label="planned x_p − x_c (Cart-LIPM)")
+    ax.plot(t, wheels[:, 0, 0] - com_x, label="left wheel x − CoM x")
+    ax.plot(t, wheels[:, 1, 0] - com_x, label="right wheel x − CoM x")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("offset [m]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "wheel_vs_com")
+
+    # Torques against limits, normalised.
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ratio = log["tau"] / np.asarray(log.meta["effort_limit"])
+    names = list(log.meta.get("joint_names", [f"joint {k}" for k in range(ratio.shape[1])]))
+    for k in range(ratio.shape[1]):
+        ax.plot(t, ratio[:, k], lw=0.7, label=str(names[k]))
+    ax.axhline(1.0, color="k", ls="--", lw=0.8)
+    ax.axhline(-1.0, color="k", ls="--", lw=0.8)
+    ax.set_ylim(-1.1, 1.1)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("τ / τ_max")
+    ax.legend(fontsize=6, ncol=4)
+    ax.grid(alpha=0.3)
+    save(fig, "torques")
+
+    # Contact forces.
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    forces = log["contact_force"]
+    for w, side in enumerate(("left", "right")):
+        ax.plot(t, forces[:, w, 2], label=f"{side} f_z")
+        ax.plot(t, forces[:, w, 0], lw=0.7, label=f"{side} f_x")
+        ax.plot(t, forces[:, w, 1], lw=0.7, label=f"{side} f_y")
+    _shade_single_support(ax, t, phase)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("WBC contact force [N]")
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(alpha=0.3)
+    save(fig, "contact_forces")
+
+    # Footholds / wheel paths (top view) and wheel heights.
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6))
+    for w, side in enumerate(("left", "right")):
+        axes[0].plot(wheels[:, w, 0], wheels[:, w, 1], label=f"{side} wheel centre")
+        axes[1].plot(t, wheels[:, w, 2], label=f"{side} wheel centre z")
+        axes[1].plot(t, log["wheel_centre_ref"][:, w, 2], "--", lw=0.7, label=f"{side} reference z")
+    axes[0].plot(log["com_position_true"][:, 0], log["com_position_true"][:, 1], "k", lw=0.8, label="CoM")
+    axes[0].set_xlabel("x [m]")
+    axes[0].set_ylabel("y [m]")
+    axes[0].legend(fontsize=7)
+    axes[0].grid(alpha=0.3)
+    _shade_single_support(axes[1], t, phase)
+    axes[1].set_xlabel("time [s]")
+    axes[1].set_ylabel("height [m]")
+    axes[1].legend(fontsize=7, ncol=2)
+    axes[1].grid(alpha=0.3)
+    save(fig, "footholds")
+    return paths

@@ -1,0 +1,172 @@
+"""Scenario configuration: one typed, nested dataclass that ``--set`` reaches entirely.
+
+A scenario is composed from small parts (robot + terrain/obstacles + command + pass criteria),
+each its own dataclass, with units on every field. The named scenarios live in
+:mod:`rollwalk.scenarios.library`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from rollwalk.errors import ConfigError
+from rollwalk.estimation import EstimatorConfig
+from rollwalk.planning.planner import PlannerConfig
+from rollwalk.sim.backend import SensorNoise
+from rollwalk.wbc import WBCConfig
+
+SIMULATORS = ("mujoco", "pybullet")
+MAX_SPEED = 6.0  # [m/s] |command| allowed: the wheels' velocity limit is 80 rad/s (6.4 m/s)
+
+
+@dataclass
+class TimingConfig:
+    physics_dt: float = 0.001  # [s]
+    control_dt: float = 0.001  # [s] WBC rate (1 kHz)
+    planner_dt: float = 0.005  # [s] MPC re-planning period
+
+    def ticks(self) -> tuple[int, int]:
+        """(physics steps per control tick, control ticks per planner tick); checks divisibility."""
+        for name, value in (("physics_dt", self.physics_dt), ("control_dt", self.control_dt),
+                            ("planner_dt", self.planner_dt)):
+            if not value > 0:
+                raise ConfigError(f"timing.{name} must be > 0, got {value}")
+        per_control = self.control_dt / self.physics_dt
+        per_planner = self.planner_dt / self.control_dt
+        for label, ratio in (("control_dt/physics_dt", per_control), ("planner_dt/control_dt", per_planner)):
+            if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+                raise ConfigError(f"timing: {label} = {ratio:g} must be a positive integer")
+        return int(round(per_control)), int(round(per_planner))
+
+
+@dataclass
+class CommandConfig:
+    speed: float = 0.0  # forward CoM velocity command v_x* [m/s]
+    lateral_speed: float = 0.0  # lateral CoM velocity command v_y* [m/s]
+    start_s: float = 0.5  # time of the step in the command [s]
+
+
+@dataclass
+class TerrainConfig:
+    kind: Literal["flat", "perlin"] = "flat"
+    max_height: float = 0.08  # [m] Perlin heightfield maximum height
+    seed: int = -1  # heightfield seed; -1: use the run's --seed
+    size_x: float = 30.0  # [m]
+    size_y: float = 6.0  # [m]
+    resolution: float = 0.05  # [m] heightfield cell size
+    flat_start_radius: float = 0.6  # [m] level ground around the start
+
+
+@dataclass
+class ObstacleConfig:
+    enabled: bool = False
+    distance: float = 4.0  # [m] from the start to the box's near face
+    side: Literal["left", "right"] = "left"
+    size_x: float = 0.5  # [m]
+    size_y: float = 0.5  # [m]
+    height: float = 0.08  # [m]
+
+
+@dataclass
+class BarrierConfig:
+    enabled: bool = False
+    distance: float = 3.0  # [m] from the start to the wall's near face
+    side: Literal["left", "right"] = "left"  # the side of the path the wall blocks
+    thickness: float = 0.2  # [m] along x
+    width: float = 2.0  # [m] lateral extent
+    height: float = 1.0  # [m]
+    overlap: float = 0.25  # [m] how far the wall reaches past the robot's centre line
+
+
+@dataclass
+class TrenchConfig:
+    enabled: bool = False
+    distance: float = 3.0  # [m] from the start to the trench's near edge
+    width: float = 0.3  # [m] along x
+    depth: float = 0.3  # [m]
+    side: Literal["left", "right"] = "left"
+
+
+@dataclass
+class FallConfig:
+    min_base_height: float = 0.45  # [m] above the ground under the robot
+    max_tilt_rad: float = 0.8  # [rad] base z axis from vertical
+
+
+@dataclass
+class CriteriaConfig:
+    rise_fraction: float = 0.9  # of the command
+    max_rise_time_s: float = 2.0  # [s]
+    max_speed_error: float = 0.03  # [m/s] steady-state mean absolute error
+    min_mean_speed_fraction: float = 0.0  # mean speed ≥ fraction · v* (rough terrain)
+    steady_after_s: float = 3.0  # [s] after the command step, the steady-state window opens
+    max_com_drift: float = 0.15  # [m] stand/walk: CoM distance from the start
+    min_steps: int = 0  # walking/hybrid
+    min_speed: float = 0.0  # [m/s] hybrid-obstacle: minimum speed once reached
+    max_abs_yaw_rad: float = 0.3  # [rad]
+
+
+@dataclass
+class VideoConfig:
+    fps: int = 30
+    width: int = 640
+    height: int = 480
+
+
+@dataclass
+class ScenarioConfig:
+    """Everything one closed-loop run needs. Reached by ``--set key=value`` (dotted)."""
+
+    scenario: str = "stand"
+    sim: Literal["mujoco", "pybullet"] = "mujoco"
+    seed: int = 0
+    duration_s: float = 5.0  # [s]
+    friction: float = 1.0  # ground friction coefficient μ
+    use_ground_truth: bool = False  # feed the controller the simulator's state (debug only)
+    timing: TimingConfig = field(default_factory=TimingConfig)
+    command: CommandConfig = field(default_factory=CommandConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
+    barrier: BarrierConfig = field(default_factory=BarrierConfig)
+    trench: TrenchConfig = field(default_factory=TrenchConfig)
+    noise: SensorNoise = field(default_factory=lambda: SensorNoise(
+        gyro=0.002, accelerometer=0.02, orientation=0.001, joint_position=1e-4, joint_velocity=0.005))
+    fall: FallConfig = field(default_factory=FallConfig)
+    criteria: CriteriaConfig = field(default_factory=CriteriaConfig)
+    video: VideoConfig = field(default_factory=VideoConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    wbc: WBCConfig = field(default_factory=WBCConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+    def validate(self) -> None:
+        """Range checks that the type parser cannot do; raises ConfigError."""
+        if self.sim not in SIMULATORS:
+            raise ConfigError(f"unknown simulator {self.sim!r}; choose one of {', '.join(SIMULATORS)}")
+        if not 0 < self.duration_s <= 3600:
+            raise ConfigError(f"duration must be in (0, 3600] s, got {self.duration_s}")
+        for name, value in (("command.speed", self.command.speed), ("command.lateral_speed", self.command.lateral_speed)):
+            if abs(value) > MAX_SPEED:
+                raise ConfigError(f"{name}={value} m/s is out of range; allowed |v| ≤ {MAX_SPEED} m/s")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be ≥ 0, got {self.seed}")
+        if not 0 < self.friction <= 5:
+            raise ConfigError(f"friction must be in (0, 5], got {self.friction}")
+        if self.terrain.max_height < 0 or self.terrain.max_height > 0.3:
+            raise ConfigError(f"terrain.max_height must be in [0, 0.3] m, got {self.terrain.max_height}")
+        if self.trench.width <= 0 or self.trench.width > 1.0:
+            raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")
+        self.timing.ticks()
+
+
+@dataclass
+class Scenario:
+    """A named scenario: its default configuration and how success is judged from metrics."""
+
+    name: str
+    summary: str
+    defaults: Callable[[], ScenarioConfig]
+    # (metrics, config) -> list of failure reasons; empty means the scenario passed.
+    judge: Callable[[dict[str, Any], ScenarioConfig], list[str]]
+    tags: tuple[str, ...] = ()
