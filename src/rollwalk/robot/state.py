@@ -33,3 +33,31 @@ class RobotState:
     @property
     def base_quaternion_xyzw(self) -> np.ndarray:
         return self.q[3:7]
+
+
+def state_from_qv(robot, time_s: float, q: np.ndarray, v: np.ndarray,
+                  wheel_contact: tuple[bool, bool] | np.ndarray = (True, True),
+                  data=None) -> RobotState:
+    """A :class:`RobotState` with the world-frame fields derived from ``(q, v)`` by Pinocchio.
+
+    Used for ground-truth states (``use_ground_truth``) and by the estimator once its base
+    pose and twist are known. ``robot`` is a :class:`rollwalk.robot.RobotModel`.
+    """
+    import pinocchio as pin
+
+    model = robot.pin_model
+    data = robot.data if data is None else data
+    com = pin.centerOfMass(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    rotation = pin.Quaternion(q[3:7]).toRotationMatrix()
+    return RobotState(
+        time_s=float(time_s),
+        q=np.array(q, dtype=float),
+        v=np.array(v, dtype=float),
+        com_position_world=com.copy(),
+        com_velocity_world=data.vcom[0].copy(),
+        base_linear_velocity_world=rotation @ v[0:3],
+        base_angular_velocity_world=rotation @ v[3:6],
+        wheel_centre_position_world=np.array([data.oMf[f].translation for f in robot.wheel_frame_ids]),
+        wheel_contact=np.asarray(wheel_contact, dtype=bool),
+    )
