@@ -1,0 +1,170 @@
+"""Per-tick kinematics and dynamics for the whole-body controller, computed once.
+
+:class:`Configuration` owns a ``pin.Data`` and preallocated arrays; :meth:`Configuration.update`
+refreshes them from ``(q, v)`` with one ``pin.computeAllTerms`` pass (plus one forward pass for the
+CoM drift). Tasks and constraints are pure functions of a :class:`Configuration`.
+
+Notation (paper Section IV, all vectors in the world frame ``I``, Jacobians LOCAL_WORLD_ALIGNED):
+
+* ``M`` (nv, nv) mass matrix, ``h`` (nv,) nonlinear effects (Coriolis, centrifugal, gravity), eq. (13).
+* ``W`` wheel centre (origin of the wheel body frame, on the spin axis), ``ŷ_W`` wheel axis.
+* ``C`` contact point, ``r_WC = r · r̂_WC`` with ``r̂_WC = ŷ_W × (ŷ_W × ẑ_I)`` normalised (points
+  down from ``W`` for an upright wheel on flat ground).
+* ``J_C = J_W,lin − [r_WC]ₓ J_W,ang`` (3, nv): Jacobian of the wheel-body material point at ``C``,
+  the Jacobian through which the contact force acts (``J_Cᵀ f``) and whose velocity the rolling
+  constraint sets to zero, eq. (17).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from rollwalk.robot.model import RobotModel
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_Z_WORLD = np.array([0.0, 0.0, 1.0])
+
+
+def skew(x: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[x]ₓ`` (3, 3) with ``[x]ₓ y = x × y``."""
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+class Configuration:
+    """Everything the WBC needs about the robot at one instant, computed once per tick.
+
+    Attributes (refreshed by :meth:`update`; arrays are owned and overwritten in place where
+    Pinocchio allows, so copy them if you keep them across ticks):
+
+    * ``q`` (nq,), ``v`` (nv,): the state, Pinocchio conventions.
+    * ``M`` (nv, nv), ``h`` (nv,): eq. (13).
+    * ``com_position`` (3,) [m], ``com_velocity`` (3,) [m/s], ``com_jacobian`` (3, nv),
+      ``com_drift`` (3,) [m/s²] = J̇_com q̇.
+    * ``base_rotation`` (3, 3) base-to-world, ``base_angular_velocity`` (3,) [rad/s] (world),
+      ``base_angular_jacobian`` (3, nv), ``base_angular_drift`` (3,).
+    * per wheel ``i`` (rows left, right): ``wheel_position[i]`` (3,) W [m],
+      ``wheel_velocity[i]`` (3,) [m/s], ``wheel_jacobian[i]`` (6, nv) [lin; ang],
+      ``wheel_drift[i]`` (6,) classical acceleration of W at q̈ = 0 [lin; ang],
+      ``wheel_axis[i]`` ŷ_W (3,), ``wheel_angular_velocity[i]`` (3,),
+      ``contact_offset[i]`` r_WC (3,) [m], ``contact_offset_rate[i]`` ṙ_WC (3,) [m/s],
+      ``contact_jacobian[i]`` J_C (3, nv), ``contact_drift[i]`` (3,) [m/s²] (see
+      :meth:`_update_contact`), ``wheel_joint_velocity[i]`` q̇_W [rad/s].
+    """
+
+    def __init__(self, robot: RobotModel, ground_normal: np.ndarray | None = None) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        nv = self.model.nv
+        self.nv = nv
+        self.ground_normal = _Z_WORLD.copy() if ground_normal is None else np.asarray(ground_normal, float)
+        self._zero_v = np.zeros(nv)
+        self.q = np.zeros(self.model.nq)
+        self.v = np.zeros(nv)
+        self.M = np.zeros((nv, nv))
+        self.h = np.zeros(nv)
+        self.com_position = np.zeros(3)
+        self.com_velocity = np.zeros(3)
+        self.com_jacobian = np.zeros((3, nv))
+        self.com_drift = np.zeros(3)
+        self.base_rotation = np.eye(3)
+        self.base_angular_velocity = np.zeros(3)
+        self.base_angular_jacobian = np.zeros((3, nv))
+        self.base_angular_drift = np.zeros(3)
+        self.wheel_frame_ids = robot.wheel_frame_ids
+        self.wheel_idx_v = np.array([robot.actuated_idx_v[k] for k in robot.wheel_joint_indices])
+        self.wheel_position = np.zeros((2, 3))
+        self.wheel_velocity = np.zeros((2, 3))
+        self.wheel_jacobian = np.zeros((2, 6, nv))
+        self.wheel_drift = np.zeros((2, 6))
+        self.wheel_axis = np.zeros((2, 3))
+        self.wheel_angular_velocity = np.zeros((2, 3))
+        self.wheel_joint_velocity = np.zeros(2)
+        self.contact_offset = np.zeros((2, 3))
+        self.contact_offset_rate = np.zeros((2, 3))
+        self.contact_jacobian = np.zeros((2, 3, nv))
+        self.contact_drift = np.zeros((2, 3))
+        self.contact_position = np.zeros((2, 3))
+        self.wheel_radius = robot.wheel_radius
+        self._base_frame_id = robot.base_frame_id
+
+    @classmethod
+    def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:
+        """A new configuration already updated at ``(q, v)`` (convenient in tests)."""
+        config = cls(robot)
+        config.update(q, v)
+        return config
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Recompute every quantity at ``(q, v)``: one kinematics/dynamics pass, no allocation
+        of task matrices."""
+        model, data = self.model, self.data
+        self.q[:] = q
+        self.v[:] = v
+        # M, h, joint Jacobians, com, vcom, Jcom, and data.a = drift accelerations (q̈ = 0).
+        pin.computeAllTerms(model, data, self.q, self.v)
+        M = data.M
+        self.M[:] = np.triu(M) + np.triu(M, 1).T  # only the upper triangle is guaranteed
+        self.h[:] = data.nle
+        pin.updateFramePlacements(model, data)
+        self.com_position[:] = data.com[0]
+        self.com_velocity[:] = data.vcom[0]
+        self.com_jacobian[:] = data.Jcom
+        # CoM drift J̇_com q̇: the CoM acceleration of a forward pass with q̈ = 0. It recomputes
+        # data.a with the same values (a = 0), so the frame drifts below stay valid.
+        pin.centerOfMass(model, data, self.q, self.v, self._zero_v, False)
+        self.com_drift[:] = data.acom[0]
+
+        base = self._base_frame_id
+        self.base_rotation[:] = data.oMf[base].rotation
+        jb = pin.getFrameJacobian(model, data, base, _LWA)
+        self.base_angular_jacobian[:] = jb[3:6]
+        self.base_angular_drift[:] = pin.getFrameClassicalAcceleration(model, data, base, _LWA).angular
+        self.base_angular_velocity[:] = self.base_angular_jacobian @ self.v
+
+        for i, fid in enumerate(self.wheel_frame_ids):
+            placement = data.oMf[fid]
+            self.wheel_position[i] = placement.translation
+            self.wheel_axis[i] = placement.rotation[:, 1]
+            self.wheel_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)
+            self.wheel_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            self.wheel_velocity[i] = self.wheel_jacobian[i, 0:3] @ self.v
+            self.wheel_angular_velocity[i] = self.wheel_jacobian[i, 3:6] @ self.v
+            self.wheel_joint_velocity[i] = self.v[self.wheel_idx_v[i]]
+            self._update_contact(i)
+
+    def _update_contact(self, i: int) -> None:
+        """Contact geometry of wheel ``i`` and its rolling-constraint terms.
+
+        ``r̂ = u/|u|`` with ``u = ŷ × (ŷ × n) = ŷ (ŷ·n) − n``; ``ŷ̇ = ω × ŷ`` gives
+        ``ṙ = r (I − r̂ r̂ᵀ) u̇ / |u|``. The velocity of the wheel-body point at C is
+        ``v_C = J_C q̇`` (eq. 16–17). Its time derivative *along the geometric contact point*
+        (which stays at the bottom of the wheel, it does not spin with it) is
+        ``J_C q̈ + a_W,drift + α_drift × r_WC + ω × ṙ_WC``; ``contact_drift`` is the last three
+        terms. This is the exact acceleration-level rolling constraint; see
+        ``constraints.NonholonomicConstraint`` for the paper's eq. (20) and how they differ.
+        """
+        n = self.ground_normal
+        y = self.wheel_axis[i]
+        omega = self.wheel_angular_velocity[i]
+        u = y * (y @ n) - n
+        norm_u = np.sqrt(u @ u)
+        r_hat = u / norm_u
+        y_dot = np.cross(omega, y)
+        u_dot = y_dot * (y @ n) + y * (y_dot @ n)
+        r_hat_dot = (u_dot - r_hat * (r_hat @ u_dot)) / norm_u
+        r = self.wheel_radius
+        r_wc = r * r_hat
+        self.contact_offset[i] = r_wc
+        self.contact_offset_rate[i] = r * r_hat_dot
+        self.contact_position[i] = self.wheel_position[i] + r_wc
+        jac = self.wheel_jacobian[i]
+        self.contact_jacobian[i] = jac[0:3] - skew(r_wc) @ jac[3:6]
+        drift = self.wheel_drift[i]
+        self.contact_drift[i] = drift[0:3] + np.cross(drift[3:6], r_wc) + np.cross(omega, r * r_hat_dot)
+
+    @property
+    def contact_point_velocity(self) -> np.ndarray:
+        """(2, 3) [m/s] velocity of the wheel-body material point at C (zero when rolling)."""
+        return np.einsum("ijk,k->ij", self.contact_jacobian, self.v)

@@ -1,0 +1,159 @@
+"""Hard (level-0) constraints of the whole-body QP, each returning its matrices over
+``ξ = [q̈, λ_left, λ_right]`` (see :mod:`rollwalk.wbc.tasks`).
+
+Equation of motion (13), ``M q̈ + h = Sᵀ τ + J_Cᵀ λ``, with ``J_C`` the Jacobians of the wheel
+contact points ``C`` (forces act on the wheel body at ``C``, world-aligned):
+
+* floating-base rows (15a): ``[M_λ, −J_C,λᵀ] ξ = −h_λ`` (6 rows);
+* torques (15b): ``τ = M_τ q̈ + h_τ − J_C,τᵀ λ = T ξ + t₀``, bounded by ``±τ_max``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rollwalk.wbc.configuration import Configuration, skew
+from rollwalk.wbc.hqp import Equality, Inequality
+from rollwalk.wbc.tasks import NUM_WHEELS, force_slice, num_variables
+
+NONHOLONOMIC_FORMS = ("exact", "paper")
+
+
+class FloatingBaseDynamics:
+    """Eq. (15a): the six unactuated rows of the equation of motion."""
+
+    name = "floating_base_dynamics"
+
+    def compute(self, config: Configuration) -> Equality:
+        nv = config.nv
+        A = np.zeros((6, num_variables(nv)))
+        A[:, :nv] = config.M[:6]
+        for i in range(NUM_WHEELS):
+            A[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, :6].T
+        return Equality(A, -config.h[:6])
+
+
+def torque_map(config: Configuration, actuated_idx_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T, t₀)`` of eq. (15b): actuated torques ``τ = T ξ + t₀`` (12,) [N m]."""
+    nv = config.nv
+    T = np.zeros((len(actuated_idx_v), num_variables(nv)))
+    T[:, :nv] = config.M[actuated_idx_v]
+    for i in range(NUM_WHEELS):
+        T[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, actuated_idx_v].T
+    return T, config.h[actuated_idx_v].copy()
+
+
+class TorqueLimits:
+    """``−τ_max ≤ T ξ + t₀ ≤ τ_max`` (eq. 15b), ``τ_max`` (12,) [N m]."""
+
+    name = "torque_limits"
+
+    def __init__(self, actuated_idx_v: np.ndarray, effort_limit: np.ndarray) -> None:
+        self.actuated_idx_v = np.asarray(actuated_idx_v)
+        self.effort_limit = np.asarray(effort_limit, float)
+
+    def compute(self, config: Configuration) -> Inequality:
+        T, t0 = torque_map(config, self.actuated_idx_v)
+        return Inequality(T, self.effort_limit - t0, -self.effort_limit - t0)
+
+
+class FrictionPyramid:
+    """Friction pyramid and unilateral contact of one wheel, in the world frame with flat-ground
+    normal ẑ: ``|f_x|, |f_y| ≤ μ f_z``, ``f_min ≤ f_z ≤ f_max`` [N]."""
+
+    def __init__(self, wheel: int, mu: float, f_min: float, f_max: float = 1e4) -> None:
+        self.wheel = wheel
+        self.mu = mu
+        self.f_min = f_min
+        self.f_max = f_max
+        self.name = f"friction_{'left' if wheel == 0 else 'right'}"
+
+    def compute(self, config: Configuration) -> Inequality:
+        n = num_variables(config.nv)
+        s = force_slice(config.nv, self.wheel).start
+        C = np.zeros((5, n))
+        mu = self.mu
+        # rows: f_x − μ f_z, −f_x − μ f_z, f_y − μ f_z, −f_y − μ f_z ≤ 0; f_min ≤ f_z ≤ f_max
+        C[0, s], C[0, s + 2] = 1.0, -mu
+        C[1, s], C[1, s + 2] = -1.0, -mu
+        C[2, s + 1], C[2, s + 2] = 1.0, -mu
+        C[3, s + 1], C[3, s + 2] = -1.0, -mu
+        C[4, s + 2] = 1.0
+        upper = np.array([0.0, 0.0, 0.0, 0.0, self.f_max])
+        lower = np.array([-1e30, -1e30, -1e30, -1e30, self.f_min])
+        return Inequality(C, upper, lower)
+
+
+class ZeroForce:
+    """A wheel not in contact exerts no force: ``λ_i = 0``."""
+
+    def __init__(self, wheel: int) -> None:
+        self.wheel = wheel
+        self.name = f"zero_force_{'left' if wheel == 0 else 'right'}"
+
+    def compute(self, config: Configuration) -> Equality:
+        A = np.zeros((3, num_variables(config.nv)))
+        A[:, force_slice(config.nv, self.wheel)] = np.eye(3)
+        return Equality(A, np.zeros(3))
+
+
+class NonholonomicConstraint:
+    """Pure rolling of a stance wheel (eq. 16–20), at the wheel centre ``W``.
+
+    ``form="exact"`` (default): ``J_C q̈ = −(a_W,drift + α_drift × r_WC + ω_W × ṙ_WC)`` with
+    ``J_C = J_W,lin − [r_WC]ₓ J_W,ang`` — the time derivative of the velocity-level constraint
+    (17) ``v_W + ω_W × r_WC = 0`` with the *full* wheel angular velocity ``ω_W`` and the
+    geometric contact point (``r_WC`` stays at the bottom of the wheel).
+
+    ``form="paper"``: eq. (20) as written,
+    ``(J_W + [ŷ_W]ₓ r_WC S_W) q̈ = −J̇_W q̇ − [ŷ_W]ₓ² r_WC (S_W q̇)²``.
+    It takes ``ω_W = ŷ_W q̇_W`` (wheel spin only) and differentiates ``r_WC`` as if it were fixed
+    in the wheel body, so it equals the acceleration of the wheel-body *material* point at ``C``
+    when the wheel's parent link does not rotate (tests/wbc/test_nonholonomic.py). It differs
+    from the exact form by ``ω_parent × r_WC`` at velocity level and by the centripetal
+    ``q̇_W² r_WC`` (= v²/r, 12.5 m/s² at 1 m/s) at acceleration level: the material point at
+    ``C`` accelerates towards ``W`` while the wheel rolls without slipping.
+    """
+
+    def __init__(self, wheel: int, form: str = "exact") -> None:
+        if form not in NONHOLONOMIC_FORMS:
+            raise ValueError(f"nonholonomic form must be one of {NONHOLONOMIC_FORMS}, got {form!r}")
+        self.wheel = wheel
+        self.form = form
+        self.name = f"nonholonomic_{'left' if wheel == 0 else 'right'}"
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        i = self.wheel
+        if self.form == "exact":
+            return config.contact_jacobian[i]
+        J = config.wheel_jacobian[i, 0:3].copy()
+        J[:, config.wheel_idx_v[i]] += np.cross(config.wheel_axis[i], config.contact_offset[i])
+        return J
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        i = self.wheel
+        if self.form == "exact":
+            return config.contact_drift[i]
+        y_cross = skew(config.wheel_axis[i])
+        qd_w = config.wheel_joint_velocity[i]
+        return config.wheel_drift[i, 0:3] + y_cross @ y_cross @ config.contact_offset[i] * qd_w**2
+
+    def compute(self, config: Configuration) -> Equality:
+        A = np.zeros((3, num_variables(config.nv)))
+        A[:, : config.nv] = self.jacobian(config)
+        return Equality(A, -self.drift(config))
+
+
+class WheelLock:
+    """Walking mode: the wheel must not spin, ``q̈_W = −k q̇_W`` [rad/s²]."""
+
+    def __init__(self, wheel: int, wheel_idx_v: int, gain: float) -> None:
+        self.wheel = wheel
+        self.idx_v = int(wheel_idx_v)
+        self.gain = gain
+        self.name = f"wheel_lock_{'left' if wheel == 0 else 'right'}"
+
+    def compute(self, config: Configuration) -> Equality:
+        A = np.zeros((1, num_variables(config.nv)))
+        A[0, self.idx_v] = 1.0
+        return Equality(A, np.array([-self.gain * config.v[self.idx_v]]))

@@ -1,0 +1,274 @@
+"""The whole-body controller: RobotState + TaskReferences → joint torques (eq. 13–22)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rollwalk.planning.references import TaskReferences
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.state import RobotState
+from rollwalk.wbc.configuration import Configuration
+from rollwalk.wbc.constraints import (
+    FloatingBaseDynamics,
+    FrictionPyramid,
+    NonholonomicConstraint,
+    TorqueLimits,
+    WheelLock,
+    ZeroForce,
+    torque_map,
+)
+from rollwalk.wbc.hqp import CascadeSolver, DaqpHierarchicalSolver, HQPError, Level, WeightedTask
+from rollwalk.wbc.tasks import (
+    NUM_WHEELS,
+    AccelerationRegularizationTask,
+    BaseOrientationTask,
+    ComTask,
+    ForceRegularizationTask,
+    JointTorqueTask,
+    PostureTask,
+    WheelCentreTask,
+    force_slice,
+)
+
+logger = logging.getLogger(__name__)
+
+TASK_NAMES = (
+    "com",
+    "base_orientation",
+    "swing_wheel",
+    "stance_wheel",
+    "posture",
+    "swing_wheel_torque",
+    "force_regularization",
+    "acceleration_regularization",
+)
+
+
+def _default_levels() -> dict[str, int]:
+    return {
+        "com": 1,
+        "base_orientation": 1,
+        "swing_wheel": 1,
+        "stance_wheel": 2,
+        "posture": 2,
+        "swing_wheel_torque": 2,
+        "force_regularization": 2,
+        "acceleration_regularization": 2,
+    }
+
+
+def _default_weights() -> dict[str, float]:
+    return {
+        "com": 1.0,
+        "base_orientation": 1.0,
+        "swing_wheel": 1.0,
+        "stance_wheel": 0.3,
+        "posture": 0.3,
+        "swing_wheel_torque": 0.1,
+        "force_regularization": 1e-3,
+        "acceleration_regularization": 1e-2,
+    }
+
+
+@dataclass
+class WBCConfig:
+    """Whole-body controller settings. Gains are per axis (world x, y, z) where a triple.
+
+    ``levels`` maps each task of :data:`TASK_NAMES` to its priority level (≥ 1; level 0 holds
+    the hard constraints: dynamics 15a, torque limits 15b, friction, rolling 20, wheel lock).
+    ``weights`` are the diagonal weights ``W`` of eq. (14) inside a level.
+    """
+
+    com_kp: tuple[float, float, float] = (60.0, 60.0, 200.0)  # [1/s²]
+    com_kd: tuple[float, float, float] = (15.0, 15.0, 28.0)  # [1/s]
+    base_kp: tuple[float, float, float] = (200.0, 200.0, 100.0)  # [1/s²]
+    base_kd: tuple[float, float, float] = (28.0, 28.0, 20.0)  # [1/s]
+    swing_wheel_kp: float = 400.0  # [1/s²]
+    swing_wheel_kd: float = 40.0  # [1/s]
+    stance_wheel_kp: float = 10.0  # [1/s²] horizontal, soft
+    stance_wheel_kd: float = 6.0  # [1/s]
+    posture_kp: float = 40.0  # [1/s²]
+    posture_kd: float = 12.0  # [1/s]
+    acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
+    wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W
+    friction_coefficient: float = 0.7  # μ of the pyramid (below the simulator's μ)
+    min_normal_force: float = 5.0  # [N] f_min of a stance wheel
+    max_normal_force: float = 2000.0  # [N]
+    torque_limit_fraction: float = 1.0  # of the URDF effort limits
+    nonholonomic_form: str = "exact"  # "exact" | "paper" (eq. 20 as written)
+    solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
+    fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
+    levels: dict[str, int] = field(default_factory=_default_levels)
+    weights: dict[str, float] = field(default_factory=_default_weights)
+
+    def __post_init__(self) -> None:
+        unknown = set(self.levels) - set(TASK_NAMES)
+        if unknown:
+            raise ValueError(f"unknown WBC tasks {sorted(unknown)}; known: {TASK_NAMES}")
+        if any(lv < 1 for lv in self.levels.values()):
+            raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
+        if self.solver not in ("cascade", "daqp_hierarchical"):
+            raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
+
+
+@dataclass
+class WBCSolution:
+    """The last solve, for logging."""
+
+    qdd: np.ndarray  # (nv,) [m/s², rad/s²] q̈
+    forces_world: np.ndarray  # (2, 3) [N] contact forces at C, rows (left, right)
+    tau: np.ndarray  # (12,) [N m]
+    level_costs: np.ndarray  # (K,)
+    nonholonomic_residual: float  # [m/s²] max |J_C q̈ + drift| over stance wheels
+    success: bool
+    fallback: bool
+
+
+class WholeBodyController:
+    """Prioritized whole-body QP (paper Section IV) turning task references into torques.
+
+    >>> wbc = WholeBodyController(RobotModel.default())
+    >>> tau = wbc.compute(state, refs)  # (12,) [N m], actuated_joint_names order
+
+    ``qp_failures`` counts the ticks that fell back (previous torques decayed by
+    ``config.fallback_decay``); ``last_solution`` and ``last_timing_us`` describe the last tick.
+    """
+
+    def __init__(self, robot: RobotModel, config: WBCConfig | None = None) -> None:
+        self.robot = robot
+        self.config = config or WBCConfig()
+        c = self.config
+        self.configuration = Configuration(robot)
+        nv = robot.nv
+        self.nv = nv
+        self.actuated_idx_v = robot.actuated_idx_v
+        self.effort_limit = robot.effort_limit * c.torque_limit_fraction
+        wheel_idx = robot.wheel_joint_indices
+        posture_joints = np.array([k for k in range(robot.num_actuated) if k not in wheel_idx])
+        self.dynamics = FloatingBaseDynamics()
+        self.torque_limits = TorqueLimits(self.actuated_idx_v, self.effort_limit)
+        self.friction = [
+            FrictionPyramid(i, c.friction_coefficient, c.min_normal_force, c.max_normal_force)
+            for i in range(NUM_WHEELS)
+        ]
+        self.rolling = [NonholonomicConstraint(i, c.nonholonomic_form) for i in range(NUM_WHEELS)]
+        self.zero_force = [ZeroForce(i) for i in range(NUM_WHEELS)]
+        self.wheel_lock = [
+            WheelLock(i, robot.actuated_idx_v[wheel_idx[i]], c.wheel_lock_gain) for i in range(NUM_WHEELS)
+        ]
+        self.com_task = ComTask(c.com_kp, c.com_kd)
+        self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
+        self.swing_tasks = [WheelCentreTask(i, c.swing_wheel_kp, c.swing_wheel_kd) for i in range(NUM_WHEELS)]
+        self.stance_tasks = [
+            WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, axes=(0, 1)) for i in range(NUM_WHEELS)
+        ]
+        self.posture_task = PostureTask(robot, posture_joints, c.posture_kp, c.posture_kd)
+        self.swing_torque_tasks = [
+            JointTorqueTask(robot, np.array([wheel_idx[i]]), name=f"swing_wheel_torque_{i}")
+            for i in range(NUM_WHEELS)
+        ]
+        self.force_task = ForceRegularizationTask(robot.total_mass * 9.81)
+        self.accel_task = AccelerationRegularizationTask(c.acceleration_damping)
+        self.num_levels = 1 + max(c.levels.values())
+        self.solver = CascadeSolver() if c.solver == "cascade" else DaqpHierarchicalSolver()
+        self.qp_failures = 0
+        self.ticks = 0
+        self.last_solution: WBCSolution | None = None
+        self.last_timing_us: dict[str, float] = {}
+        self.last_levels: list[Level] | None = None
+        self._previous_tau = np.zeros(robot.num_actuated)
+
+    # ------------------------------------------------------------------ problem assembly
+    def build_levels(self, refs: TaskReferences) -> list[Level]:
+        """The prioritized problem at the current configuration (eq. 14)."""
+        config, c = self.configuration, self.config
+        contact = refs.wheel_contact
+        hard: list[WeightedTask] = [WeightedTask("floating_base_dynamics", self.dynamics.compute(config))]
+        hard.append(WeightedTask("torque_limits", self.torque_limits.compute(config)))
+        levels: list[list[WeightedTask]] = [[] for _ in range(self.num_levels)]
+
+        def put(task_name: str, name: str, rows) -> None:
+            level = c.levels.get(task_name)
+            if level is not None:
+                levels[level].append(WeightedTask(name, rows, c.weights.get(task_name, 1.0)))
+
+        for i in range(NUM_WHEELS):
+            if contact[i]:
+                hard.append(WeightedTask(self.rolling[i].name, self.rolling[i].compute(config)))
+                hard.append(WeightedTask(self.friction[i].name, self.friction[i].compute(config)))
+                put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i].compute(config, refs))
+            else:
+                hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
+                put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
+                if not refs.wheels_locked:
+                    put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i].compute(config))
+            if refs.wheels_locked:
+                hard.append(WeightedTask(self.wheel_lock[i].name, self.wheel_lock[i].compute(config)))
+        put("com", "com", self.com_task.compute(config, refs))
+        put("base_orientation", "base_orientation", self.base_task.compute(config, refs))
+        put("posture", "posture", self.posture_task.compute(config, refs))
+        put("force_regularization", "force_regularization", self.force_task.compute(config, refs))
+        put("acceleration_regularization", "acceleration_regularization", self.accel_task.compute(config))
+        levels[0] = hard
+        return [Level(tasks) for tasks in levels]
+
+    # ------------------------------------------------------------------ one tick
+    def compute(self, state: RobotState, refs: TaskReferences) -> np.ndarray:
+        """Joint torques (12,) [N m] in ``actuated_joint_names`` order, within the limits, finite."""
+        timing: dict[str, float] = {}
+        clock = [time.perf_counter()]
+
+        def lap(name: str) -> None:
+            now = time.perf_counter()
+            timing[name] = (now - clock[0]) * 1e6
+            clock[0] = now
+
+        t_start = clock[0]
+        self.ticks += 1
+        config = self.configuration
+        tau = None
+        fallback = False
+        try:
+            if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
+                raise HQPError("non-finite state")
+            config.update(state.q, state.v)
+            lap("configuration")
+            levels = self.build_levels(refs)
+            self.last_levels = levels
+            lap("assembly")
+            n = self.nv + 3 * NUM_WHEELS
+            solution = self.solver.solve(levels, n, timer=lap)
+            x = solution.x
+            T, t0 = torque_map(config, self.actuated_idx_v)
+            tau = T @ x + t0
+            if not np.all(np.isfinite(tau)):
+                raise HQPError("non-finite torques")
+            qdd = x[: self.nv].copy()
+            forces = np.array([x[force_slice(self.nv, i)] for i in range(NUM_WHEELS)])
+            residual = 0.0
+            for i in range(NUM_WHEELS):
+                if refs.wheel_contact[i]:
+                    r = self.rolling[i].jacobian(config) @ qdd + self.rolling[i].drift(config)
+                    residual = max(residual, float(np.abs(r).max()))
+            costs = solution.level_costs
+        except (HQPError, np.linalg.LinAlgError, ValueError) as error:
+            self.qp_failures += 1
+            fallback = True
+            if self.qp_failures == 1 or self.qp_failures % 100 == 0:
+                logger.warning("WBC QP failed at t=%.3f s (%s); fallback #%d: decayed previous torques",
+                               state.time_s, error, self.qp_failures)
+            tau = self.config.fallback_decay * self._previous_tau
+            qdd = np.full(self.nv, np.nan)
+            forces = np.full((NUM_WHEELS, 3), np.nan)
+            residual = float("nan")
+            costs = np.full(self.num_levels, np.nan)
+        tau = np.clip(tau, -self.effort_limit, self.effort_limit)
+        self._previous_tau = tau
+        self.last_solution = WBCSolution(qdd, forces, tau.copy(), costs, residual, not fallback, fallback)
+        timing["total"] = (time.perf_counter() - t_start) * 1e6
+        self.last_timing_us = timing
+        return tau

@@ -1,0 +1,338 @@
+"""Hierarchical QP (eq. 14): strict priorities between levels, weights inside a level.
+
+This is the one module that stacks task matrices and solves them. A problem is a list of
+:class:`Level`; level 0 is *hard* (its equalities and inequalities hold exactly, at every level),
+each later level ``k`` is solved as
+
+    min_ξ  Σ_tasks ‖W (A ξ − b)‖² + Σ_ineq-tasks ‖W w‖²
+    s.t.   level-0 equalities and inequalities,
+           A_j ξ = A_j ξ*_j                        for every equality task of levels 0 < j < k,
+           l_j + w*_j ≤ C_j ξ ≤ u_j + w*_j          for every inequality task of levels 0 < j < k,
+           l ≤ C ξ − w ≤ u                           for this level's inequality tasks,
+
+so a lower level can never degrade a higher one (Kanoun et al. 2011, Escande et al. 2014).
+``ξ*_j, w*_j`` are the optimal values of the higher levels: since each level's cost is strictly
+convex in ``(A ξ, w)``, these are unique and the constraints above describe the higher levels'
+optimal sets exactly.
+
+Two solvers implement the same cascade:
+
+* :class:`CascadeSolver` (default): level-0 equalities eliminated once by a QR nullspace
+  parametrisation ``ξ = ξ₀ + N z``; each level is a small dense DAQP solve in ``z`` whose optimal
+  equality-task values are then eliminated too (SVD of ``A N``, rank-revealing, so redundant
+  tasks are harmless). Only inequalities remain as constraints.
+* :class:`DaqpHierarchicalSolver`: one call to DAQP's hierarchical mode (``break_points``).
+  DAQP normalises constraint rows, so weights cannot be expressed by scaling rows; each weighted
+  task of levels ``1..K−1`` gets auxiliary variables ``t = W(Aξ − b)`` (hard) and the level is
+  ``t = 0`` (unit rows). The last level enters as DAQP's final objective ``½ xᵀHx + fᵀx``.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import NamedTuple
+
+import daqp
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+_DAQP_OK = (1, 2)  # optimal, soft-optimal
+_INF = 1e30
+
+
+class Equality(NamedTuple):
+    """``A ξ = b``; ``A`` (k, n), ``b`` (k,)."""
+
+    A: np.ndarray
+    b: np.ndarray
+
+
+class Inequality(NamedTuple):
+    """``lower ≤ C ξ ≤ upper``; ``C`` (k, n), ``upper`` (k,), ``lower`` (k,) or None (−∞)."""
+
+    C: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray | None = None
+
+
+class WeightedTask(NamedTuple):
+    """A task of a soft level: its rows and a weight (scalar or (k,)), eq. (14) ``W``."""
+
+    name: str
+    rows: Equality | Inequality
+    weight: float | np.ndarray = 1.0
+
+
+class Level(NamedTuple):
+    """One priority level: a list of weighted tasks. Weights are ignored at level 0 (hard)."""
+
+    tasks: list[WeightedTask]
+
+
+class HQPSolution(NamedTuple):
+    """Result of a hierarchical solve."""
+
+    x: np.ndarray  # (n,) the decision vector ξ
+    level_costs: np.ndarray  # (K,) Σ‖W(Aξ−b)‖² + ‖W w‖² per level (level 0: equality residual²)
+    success: bool
+    message: str
+
+
+class HQPError(RuntimeError):
+    """A level could not be solved; carries the problem so that it can be replayed."""
+
+    def __init__(self, message: str, levels: list[Level] | None = None) -> None:
+        super().__init__(message)
+        self.levels = levels
+
+
+def _weighted(task: WeightedTask) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Rows of a task scaled by its weight: (A, upper_or_b, lower_or_None)."""
+    w = task.weight
+    rows = task.rows
+    if isinstance(rows, Equality):
+        if np.isscalar(w):
+            return w * rows.A, w * rows.b, None
+        return w[:, None] * rows.A, w * rows.b, None
+    w = np.broadcast_to(np.asarray(w, float), rows.upper.shape)
+    lower = None if rows.lower is None else w * rows.lower
+    return w[:, None] * rows.C, w * rows.upper, lower
+
+
+def stack_level(level: Level, n: int) -> tuple[Equality, Inequality]:
+    """Weighted equality rows and (weighted) inequality rows of a level, stacked."""
+    eq_A, eq_b, in_C, in_u, in_l = [], [], [], [], []
+    for task in level.tasks:
+        A, u, lo = _weighted(task)
+        if isinstance(task.rows, Equality):
+            eq_A.append(A)
+            eq_b.append(u)
+        else:
+            in_C.append(A)
+            in_u.append(u)
+            in_l.append(np.full(u.shape, -_INF) if lo is None else lo)
+    eq = Equality(np.vstack(eq_A) if eq_A else np.zeros((0, n)), np.concatenate(eq_b) if eq_b else np.zeros(0))
+    ineq = Inequality(
+        np.vstack(in_C) if in_C else np.zeros((0, n)),
+        np.concatenate(in_u) if in_u else np.zeros(0),
+        np.concatenate(in_l) if in_l else np.zeros(0),
+    )
+    return eq, ineq
+
+
+def level_cost(level: Level, x: np.ndarray) -> float:
+    """Σ ‖W(Aξ − b)‖² + ‖W · violation‖² of a level at ``x``."""
+    cost = 0.0
+    for task in level.tasks:
+        A, u, lo = _weighted(task)
+        y = A @ x
+        if isinstance(task.rows, Equality):
+            e = y - u
+        else:
+            e = np.maximum(y - u, 0.0)
+            if lo is not None:
+                e = e + np.minimum(y - lo, 0.0)
+        cost += float(e @ e)
+    return cost
+
+
+def _daqp(H, f, C, upper, lower, sense, **settings):
+    x, _, exitflag, info = daqp.solve(H, f, C, upper, lower, sense, **settings)
+    return x, exitflag
+
+
+class CascadeSolver:
+    """Nullspace cascade of dense DAQP solves (see the module docstring).
+
+    ``rank_tol`` decides the rank of ``A N`` (relative to its largest singular value);
+    ``regularization`` adds ``ε I`` to each level's Hessian in ``z`` (which is singular when the
+    level does not use all remaining freedom), relative to the Hessian's mean diagonal.
+    """
+
+    name = "cascade"
+
+    def __init__(self, rank_tol: float = 1e-9, regularization: float = 1e-10, eq_tol: float = 1e-6) -> None:
+        self.rank_tol = rank_tol
+        self.regularization = regularization
+        self.eq_tol = eq_tol
+        self.level_times_us: list[float] = []
+
+    def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
+        """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible."""
+        eq0, ineq0 = stack_level(levels[0], n)
+        costs = np.zeros(len(levels))
+        # ---- level 0 equalities: ξ = ξ₀ + N z via QR of A₀ᵀ (A₀ has full row rank here;
+        # fall back to SVD when it does not).
+        A0, b0 = eq0
+        m0 = A0.shape[0]
+        if m0:
+            Q, R = np.linalg.qr(A0.T, mode="complete")
+            diag = np.abs(np.diag(R[:m0, :m0]))
+            if diag.min() > self.rank_tol * max(diag.max(), 1.0):
+                x = Q[:, :m0] @ np.linalg.solve(R[:m0, :m0].T, b0)
+                N = Q[:, m0:]
+            else:
+                U, s, Vt = np.linalg.svd(A0)
+                r = int(np.sum(s > self.rank_tol * s[0]))
+                x = Vt[:r].T @ ((U[:, :r].T @ b0) / s[:r])
+                N = Vt[r:].T
+            res = A0 @ x - b0
+            costs[0] = float(res @ res)
+            if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
+                raise HQPError(f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels)
+        else:
+            x = np.zeros(n)
+            N = np.eye(n)
+        hard_C, hard_u, hard_l = ineq0.C, ineq0.upper, ineq0.lower
+        if timer is not None:
+            timer("level_0")
+        for k in range(1, len(levels)):
+            eq, ineq = stack_level(levels[k], n)
+            nz = N.shape[1]
+            if nz == 0:
+                costs[k] = level_cost(levels[k], x)
+                if timer is not None:
+                    timer(f"level_{k}")
+                continue
+            A, b = eq
+            AN = A @ N  # (m, nz)
+            r = b - A @ x
+            mi = ineq.C.shape[0]
+            H = AN.T @ AN
+            f = -(AN.T @ r)
+            if mi:  # slack variables w (mi) for this level's inequality tasks
+                nvar = nz + mi
+                Hf = np.zeros((nvar, nvar))
+                Hf[:nz, :nz] = H
+                Hf[nz:, nz:] = np.eye(mi)
+                ff = np.zeros(nvar)
+                ff[:nz] = f
+                H, f = Hf, ff
+            else:
+                nvar = nz
+            eps = self.regularization * (1.0 + np.trace(H) / nvar)
+            H[np.diag_indices(nvar)] += eps
+            mh = hard_C.shape[0]
+            C = np.zeros((mh + mi, nvar))
+            C[:mh, :nz] = hard_C @ N
+            hx = hard_C @ x
+            upper = np.concatenate([hard_u - hx, ineq.upper - ineq.C @ x])
+            lower = np.concatenate([hard_l - hx, ineq.lower - ineq.C @ x])
+            if mi:
+                C[mh:, :nz] = ineq.C @ N
+                C[mh:, nz:] = -np.eye(mi)
+            sense = np.zeros(mh + mi, dtype=np.int32)
+            z, exitflag = _daqp(H, f, C, upper, lower, sense)
+            if exitflag not in _DAQP_OK:
+                raise HQPError(f"level {k}: DAQP exitflag {exitflag}", levels)
+            x = x + N @ z[:nz]
+            if mi:
+                w = z[nz:]
+                slack_margin = 1e-9 * (1.0 + np.abs(w))
+                hard_C = np.vstack([hard_C, ineq.C])
+                hard_u = np.concatenate([hard_u, ineq.upper + w + slack_margin])
+                hard_l = np.concatenate([hard_l, ineq.lower + w - slack_margin])
+                costs[k] = float((A @ x - b) @ (A @ x - b) + w @ w)
+            else:
+                e = A @ x - b
+                costs[k] = float(e @ e)
+            if k + 1 < len(levels) and AN.shape[0]:
+                # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
+                _, s, Vt = np.linalg.svd(AN)
+                rank = int(np.sum(s > self.rank_tol * max(s[0], 1e-300))) if s.size else 0
+                N = N @ Vt[rank:].T
+            if timer is not None:
+                timer(f"level_{k}")
+        return HQPSolution(x, costs, True, "ok")
+
+
+class DaqpHierarchicalSolver:
+    """The same cascade through one call of DAQP's hierarchical mode (``break_points``).
+
+    Variables ``X = [ξ, t]``; ``t`` (one per weighted row of levels 1..K−1) are defined by hard
+    equalities ``t = W(Aξ − b)`` (inequality tasks: ``Wl ≤ WCξ − t ≤ Wu``) in DAQP's first level,
+    together with level 0; level ``k`` is ``t_k = 0``, whose least-squares violation DAQP minimises. The last level is the final objective ``½‖W(Aξ − b)‖²`` (its
+    inequality tasks, if any, get a level of their own before it). ``ε`` regularises ``t``.
+    DAQP softens every level with ``rho_soft = 1e-8``, so priorities hold to ≈1e-8 relative.
+    """
+
+    name = "daqp_hierarchical"
+
+    def __init__(self, regularization: float = 1e-10) -> None:
+        self.regularization = regularization
+
+    def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
+        eq0, ineq0 = stack_level(levels[0], n)
+        mid = [stack_level(lv, n) for lv in levels[1:-1]]
+        last_eq, last_ineq = stack_level(levels[-1], n) if len(levels) > 1 else (None, None)
+        # auxiliary rows
+        aux_rows = [e.A.shape[0] + i.C.shape[0] for e, i in mid]
+        if last_ineq is not None:
+            aux_rows.append(last_ineq.C.shape[0])
+        na = int(sum(aux_rows))
+        N = n + na
+        blocks_C, blocks_u, blocks_l, senses = [], [], [], []
+
+        def add(C, u, lo, sense):
+            blocks_C.append(C)
+            blocks_u.append(u)
+            blocks_l.append(lo)
+            senses.append(np.full(len(u), sense, dtype=np.int32))
+
+        # DAQP level 1: level 0 + auxiliary definitions
+        m0 = eq0.A.shape[0]
+        if m0:
+            add(np.hstack([eq0.A, np.zeros((m0, na))]), eq0.b, eq0.b, 5)
+        mi0 = ineq0.C.shape[0]
+        if mi0:
+            add(np.hstack([ineq0.C, np.zeros((mi0, na))]), ineq0.upper, ineq0.lower, 0)
+        off = n
+        aux_slices = []
+        groups = list(mid) + ([(Equality(np.zeros((0, n)), np.zeros(0)), last_ineq)] if last_ineq is not None else [])
+        for e, i in groups:
+            me, mi = e.A.shape[0], i.C.shape[0]
+            if me:
+                C = np.zeros((me, N))
+                C[:, :n] = e.A
+                C[:, off:off + me] = -np.eye(me)
+                add(C, e.b, e.b, 5)
+            if mi:  # t ≥ Cξ − u  and  t ≤ Cξ − l: t is 0 at its level iff l ≤ Cξ ≤ u
+                C = np.zeros((mi, N))
+                C[:, :n] = i.C
+                C[:, off + me:off + me + mi] = -np.eye(mi)
+                add(C, i.upper, i.lower, 0)
+            aux_slices.append((off, me, mi))
+            off += me + mi
+        break_points = [sum(len(u) for u in blocks_u)]
+        for start, me, mi in aux_slices:
+            rows = me + mi
+            if rows == 0:
+                continue
+            C = np.zeros((rows, N))
+            C[:, start:start + rows] = np.eye(rows)
+            add(C, np.zeros(rows), np.zeros(rows), 5)  # t = 0, softened by DAQP at this level
+            break_points.append(break_points[-1] + rows)
+        H = np.zeros((N, N))
+        f = np.zeros(N)
+        if last_eq is not None and last_eq.A.shape[0]:
+            H[:n, :n] = last_eq.A.T @ last_eq.A
+            f[:n] = -(last_eq.A.T @ last_eq.b)
+        eps = self.regularization * (1.0 + np.trace(H) / N)
+        H[np.diag_indices(N)] += eps
+        C = np.vstack(blocks_C)
+        upper = np.concatenate(blocks_u)
+        lower = np.concatenate(blocks_l)
+        sense = np.concatenate(senses)
+        X, _, exitflag, _ = daqp.solve(
+            H, f, C, upper, lower, sense, break_points=np.asarray(break_points, dtype=np.int32)
+        )
+        if timer is not None:
+            timer("level_0")
+        if exitflag not in _DAQP_OK:
+            raise HQPError(f"DAQP hierarchical exitflag {exitflag}", levels)
+        x = X[:n].copy()
+        costs = np.array([level_cost(lv, x) for lv in levels])
+        res = eq0.A @ x - eq0.b
+        costs[0] = float(res @ res)
+        return HQPSolution(x, costs, True, "ok")

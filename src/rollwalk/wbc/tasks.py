@@ -1,0 +1,224 @@
+"""Whole-body control tasks (eq. 21–22): each one only returns its matrices.
+
+Decision vector ``ξ = [q̈ (nv), λ_left (3), λ_right (3)]`` (see :func:`num_variables`); the
+force block of a wheel not in contact is pinned to zero by a level-0 constraint, so the layout
+never changes.
+
+A motion task ``T`` has a Jacobian ``J_T`` (k, nv) and a drift ``J̇_T q̇`` (k,) (eq. 22); the
+commanded task acceleration (eq. 21) is ``ẍ_c = K_P E(x*, x) + K_D (ẋ* − ẋ) + ẍ*``, and the
+task is the equality ``[J_T 0] ξ = ẍ_c − J̇_T q̇``. ``velocity`` = ``J_T q̇`` is what the finite
+difference harness checks against ``d/dt`` of ``position`` (or of the rotation, for orientation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from rollwalk.planning.references import TaskReferences
+from rollwalk.wbc.configuration import Configuration
+from rollwalk.wbc.hqp import Equality
+
+NUM_WHEELS = 2
+
+
+def num_variables(nv: int) -> int:
+    """Size of ξ: joint accelerations and one 3-D force per wheel."""
+    return nv + 3 * NUM_WHEELS
+
+
+def force_slice(nv: int, wheel: int) -> slice:
+    """Where the force (3,) [N] of ``wheel`` (0 left, 1 right) sits in ξ."""
+    return slice(nv + 3 * wheel, nv + 3 * wheel + 3)
+
+
+class MotionTask:
+    """Base class of acceleration-level tasks: subclasses define ``jacobian``, ``drift`` and
+    ``desired_acceleration``; :meth:`compute` turns them into an :class:`Equality` over ξ."""
+
+    name = "motion"
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (k, nv)
+        raise NotImplementedError
+
+    def drift(self, config: Configuration) -> np.ndarray:  # (k,) J̇ q̇
+        raise NotImplementedError
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        raise NotImplementedError
+
+    def velocity(self, config: Configuration) -> np.ndarray:
+        """Task velocity ``J_T q̇`` (k,)."""
+        return self.jacobian(config) @ config.v
+
+    def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
+        J = self.jacobian(config)
+        A = np.zeros((J.shape[0], num_variables(config.nv)))
+        A[:, : config.nv] = J
+        return Equality(A, self.desired_acceleration(config, refs) - self.drift(config))
+
+
+class ComTask(MotionTask):
+    """CoM tracking (eq. 21–22 with J_T = J_com): gains ``kp`` [1/s²], ``kd`` [1/s] per axis."""
+
+    name = "com"
+
+    def __init__(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
+        self.kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
+
+    def position(self, config: Configuration) -> np.ndarray:
+        return config.com_position
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        return config.com_jacobian
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.com_drift
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        return (
+            self.kp * (refs.com_position_world - config.com_position)
+            + self.kd * (refs.com_velocity_world - config.com_velocity)
+            + refs.com_acceleration_world
+        )
+
+
+class BaseOrientationTask(MotionTask):
+    """Base orientation: ``E = log₃(R* Rᵀ)`` (world frame) [rad], angular velocity in the world."""
+
+    name = "base_orientation"
+
+    def __init__(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
+        self.kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
+
+    def rotation(self, config: Configuration) -> np.ndarray:
+        return config.base_rotation
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        return config.base_angular_jacobian
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.base_angular_drift
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        error = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
+        return self.kp * error + self.kd * (refs.base_angular_velocity_world - config.base_angular_velocity)
+
+
+class WheelCentreTask(MotionTask):
+    """Wheel-centre W position tracking on the chosen world ``axes`` (e.g. (0, 1, 2) for a swing
+    wheel, (0, 1) for a stance wheel, whose height the ground fixes)."""
+
+    def __init__(self, wheel: int, kp: float, kd: float, axes: tuple[int, ...] = (0, 1, 2)) -> None:
+        self.wheel = wheel
+        self.axes = np.array(axes)
+        self.kp = float(kp)
+        self.kd = float(kd)
+        self.name = f"wheel_centre_{'left' if wheel == 0 else 'right'}"
+
+    def position(self, config: Configuration) -> np.ndarray:
+        return config.wheel_position[self.wheel, self.axes]
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        return config.wheel_jacobian[self.wheel, self.axes]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.wheel_drift[self.wheel, self.axes]
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        i, ax = self.wheel, self.axes
+        return (
+            self.kp * (refs.wheel_centre_position_world[i, ax] - config.wheel_position[i, ax])
+            + self.kd * (refs.wheel_centre_velocity_world[i, ax] - config.wheel_velocity[i, ax])
+            + refs.wheel_centre_acceleration_world[i, ax]
+        )
+
+
+class PostureTask(MotionTask):
+    """Joint posture regularisation toward ``refs.posture_joint_positions`` (or the nominal
+    posture) on the joints in ``joint_indices`` (joint-vector positions; wheels excluded by the
+    controller, their angle is free)."""
+
+    name = "posture"
+
+    def __init__(self, robot, joint_indices: np.ndarray, kp: float, kd: float) -> None:
+        self.joint_indices = np.asarray(joint_indices)
+        self.idx_v = robot.actuated_idx_v[self.joint_indices]
+        self.idx_q = np.array([robot.joints[k].idx_q for k in self.joint_indices])
+        assert all(robot.joints[k].nq == 1 for k in self.joint_indices), "posture on revolute joints only"
+        self.nominal = robot.nominal_joint_positions()
+        self.kp = float(kp)
+        self.kd = float(kd)
+        self._J = np.zeros((len(self.idx_v), robot.nv))
+        self._J[np.arange(len(self.idx_v)), self.idx_v] = 1.0
+
+    def position(self, config: Configuration) -> np.ndarray:
+        return config.q[self.idx_q]
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        return self._J
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return np.zeros(len(self.idx_v))
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        target = self.nominal if refs.posture_joint_positions is None else refs.posture_joint_positions
+        return self.kp * (target[self.joint_indices] - config.q[self.idx_q]) - self.kd * config.v[self.idx_v]
+
+
+class JointTorqueTask:
+    """Minimum torque on the joints ``joint_indices`` (e.g. the swing wheel's spin), through
+    eq. (15b): ``τ = M_τ q̈ + h_τ − J_C,τᵀ λ``, i.e. ``[M_τ, −J_C,τᵀ] ξ = −h_τ``."""
+
+    name = "joint_torque"
+
+    def __init__(self, robot, joint_indices: np.ndarray, name: str = "joint_torque") -> None:
+        self.idx_v = robot.actuated_idx_v[np.asarray(joint_indices)]
+        self.name = name
+
+    def compute(self, config: Configuration, refs: TaskReferences | None = None) -> Equality:
+        nv = config.nv
+        A = np.zeros((len(self.idx_v), num_variables(nv)))
+        A[:, :nv] = config.M[self.idx_v]
+        for i in range(NUM_WHEELS):
+            A[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, self.idx_v].T
+        return Equality(A, -config.h[self.idx_v])
+
+
+class ForceRegularizationTask:
+    """Contact forces toward an even share of the weight on the stance wheels (small weight)."""
+
+    name = "force_regularization"
+
+    def __init__(self, total_weight_n: float) -> None:
+        self.total_weight_n = total_weight_n  # [N] m g
+
+    def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
+        nv = config.nv
+        A = np.zeros((3 * NUM_WHEELS, num_variables(nv)))
+        A[:, nv:] = np.eye(3 * NUM_WHEELS)
+        b = np.zeros(3 * NUM_WHEELS)
+        contact = refs.wheel_contact
+        n_contact = max(sum(contact), 1)
+        for i in range(NUM_WHEELS):
+            if contact[i]:
+                b[3 * i + 2] = self.total_weight_n / n_contact
+        return Equality(A, b)
+
+
+class AccelerationRegularizationTask:
+    """``q̈ = −k_d q̇`` on all joints (small weight): makes the last level strictly convex and
+    damps motions no other task constrains."""
+
+    name = "acceleration_regularization"
+
+    def __init__(self, kd: float = 0.0) -> None:
+        self.kd = kd
+
+    def compute(self, config: Configuration, refs: TaskReferences | None = None) -> Equality:
+        nv = config.nv
+        A = np.zeros((nv, num_variables(nv)))
+        A[:, :nv] = np.eye(nv)
+        return Equality(A, -self.kd * config.v)
