@@ -1,0 +1,521 @@
+"""Floating-base state estimator: IMU + leg/wheel kinematic odometry.
+
+What a real robot knows at each tick is :class:`~rollwalk.sim.backend.SensorReadings` (IMU
+quaternion, gyro and accelerometer in the base frame, joint encoders) and which wheels the gait
+believes are on the ground. From these alone :class:`StateEstimator` builds a
+:class:`~rollwalk.robot.state.RobotState`:
+
+* **Orientation** — the IMU quaternion (world ← base, xyzw), optionally blended with the gyro
+  integral (a complementary filter, ``EstimatorConfig.orientation_imu_weight``).
+* **Angular velocity** — the gyro, in the base frame (Pinocchio's ``v[3:6]``).
+* **Base position and linear velocity** — a linear Kalman filter on the world-frame state
+  ``x = [p_base_world, v_base_world]`` (6,), decoupled per world axis (exact for noises that
+  are isotropic in the world frame, which is what the configuration offers):
+
+  - prediction with the accelerometer, ``a_world = R f + g``;
+  - for each wheel in contact, the rolling-without-slipping constraint of the paper, eq. (16)–(17)
+    applied to the contact point ``C = W + r r̂_WC`` with ``r̂_WC = ŷ_W × (ŷ_W × ẑ)``: the
+    material point of the wheel at ``C`` does not move, so with ``ω`` from the gyro and ``q̇``
+    from the encoders ``v_base_world = −(v_C relative to the base)``. Locked wheels used as point
+    feet (walking) obey the same constraint;
+  - for each wheel in contact, a pseudo-measurement of the contact point's height. The robot is
+    blind to the terrain, so ``height_reference="touchdown"`` (default) holds the height at which
+    the wheel touched down (the reset pose counts as a touchdown), and ``"flat"`` assumes the
+    ground at ``ground_height``. On uneven ground both are off by the terrain height under the
+    wheel (bounded: ≤ the terrain amplitude, not a drift). x and y are pure odometry and drift.
+
+* **CoM position and velocity** — Pinocchio's ``centerOfMass`` on the estimated ``(q, v)``.
+
+A non-finite sensor reading never reaches the state: the estimator falls back, per sensor group,
+on the last valid value (or the gyro integral for a bad quaternion, zero acceleration for a bad
+accelerometer), logs a warning, and counts it in :attr:`StateEstimator.num_invalid_readings`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from rollwalk.errors import ConfigError
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.state import RobotState
+
+if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
+    from rollwalk.sim.backend import SensorReadings
+
+__all__ = ["EstimatorConfig", "StateEstimator"]
+
+logger = logging.getLogger(__name__)
+
+GRAVITY_Z = -9.81  # [m/s^2] world z component of gravity
+_HEIGHT_REFERENCES = ("touchdown", "flat")
+
+
+@dataclass
+class EstimatorConfig:
+    """Noise model and options of :class:`StateEstimator`.
+
+    The Kalman filter's process noise is a continuous white acceleration of density
+    ``acceleration_noise_density`` on each world axis (it covers accelerometer noise, IMU tilt
+    errors and everything unmodelled); measurement noises are per tick.
+    """
+
+    acceleration_noise_density: float = 0.5  # [m/s^2/sqrt(Hz)] process noise on the base acceleration
+    kinematic_velocity_noise: float = 0.05  # [m/s] std of one stance wheel's base-velocity measurement
+    contact_height_noise: float = 0.005  # [m] std of one stance wheel's contact-height pseudo-measurement
+    height_reference: str = "touchdown"  # "touchdown": height held from touchdown; "flat": ground_height
+    ground_height: float = 0.0  # [m] ground height for height_reference="flat"
+    orientation_imu_weight: float = (
+        0.1  # complementary-filter weight of the IMU quaternion in (0, 1]; 1: IMU only
+    )
+    velocity_gate_sigma: float = 8.0  # reject a wheel whose velocity innovation exceeds this [σ]; inf: off
+    max_rejected_ticks: int = 50  # ticks with every stance wheel rejected before the filter re-locks on them
+    initial_position_std: float = 1e-3  # [m] prior std of the reset base position
+    initial_velocity_std: float = 0.05  # [m/s] prior std of the reset base velocity
+
+    def __post_init__(self) -> None:
+        positive = {
+            "acceleration_noise_density": self.acceleration_noise_density,
+            "kinematic_velocity_noise": self.kinematic_velocity_noise,
+            "contact_height_noise": self.contact_height_noise,
+            "velocity_gate_sigma": self.velocity_gate_sigma,
+            "initial_position_std": self.initial_position_std,
+            "initial_velocity_std": self.initial_velocity_std,
+        }
+        for name, value in positive.items():
+            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                raise ConfigError(f"estimator.{name} must be a positive number, got {value!r}")
+            if name != "velocity_gate_sigma" and math.isinf(value):
+                raise ConfigError(f"estimator.{name} must be finite, got {value!r}")
+        if self.height_reference not in _HEIGHT_REFERENCES:
+            raise ConfigError(
+                f"estimator.height_reference must be one of {', '.join(_HEIGHT_REFERENCES)}, "
+                f"got {self.height_reference!r}"
+            )
+        if not math.isfinite(self.ground_height):
+            raise ConfigError(f"estimator.ground_height must be finite, got {self.ground_height!r}")
+        if not (0.0 < self.orientation_imu_weight <= 1.0):
+            raise ConfigError(
+                f"estimator.orientation_imu_weight must be in (0, 1], got {self.orientation_imu_weight!r}"
+            )
+        if not (isinstance(self.max_rejected_ticks, int) and self.max_rejected_ticks >= 1):
+            raise ConfigError(
+                f"estimator.max_rejected_ticks must be an integer >= 1, got {self.max_rejected_ticks!r}"
+            )
+
+
+def _rotation_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """Row-major rotation matrix (9 floats) of the unit quaternion ``(x, y, z, w)``."""
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (
+        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
+        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
+        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
+    )  # fmt: skip
+
+
+class StateEstimator:
+    """Base pose/twist, joint state and CoM from raw sensors (see the module docstring).
+
+    Call :meth:`reset` with the known initial configuration, then :meth:`update` once per
+    control tick. Not thread-safe: it owns a ``pin.Data``.
+    """
+
+    def __init__(self, robot: RobotModel, config: EstimatorConfig | None = None) -> None:
+        self.robot = robot
+        self.config = config if config is not None else EstimatorConfig()
+        model = robot.pin_model
+        self._model = model
+        self._data = model.createData()
+        self._radius = float(robot.wheel_radius)
+        self._wheel_frames = tuple(robot.wheel_frame_ids)
+        self._wheel_joints = tuple(model.frames[f].parentJoint for f in self._wheel_frames)
+        self._wheel_frames_on_joint = all(model.frames[f].placement.isIdentity() for f in self._wheel_frames)
+        # joint-vector (12,) -> q / v scatter indices
+        revolute = [k for k, j in enumerate(robot.joints) if j.nq == 1]
+        continuous = [k for k, j in enumerate(robot.joints) if j.nq == 2]
+        self._revolute_sel = np.array(revolute)
+        self._revolute_q = np.array([robot.joints[k].idx_q for k in revolute])
+        self._continuous = tuple((k, robot.joints[k].idx_q) for k in continuous)
+        self._actuated_v = np.array(robot.actuated_idx_v)
+        self._actuated_v_is_slice = bool(np.array_equal(self._actuated_v, 6 + np.arange(robot.num_actuated)))
+        # preallocated work arrays: kinematics run with the base at the origin and zero base
+        # linear velocity; world positions/velocities then add the filter's p and v.
+        self._q_kin = np.zeros(model.nq)
+        self._v_kin = np.zeros(model.nv)
+        self._last_joint_position = np.zeros(robot.num_actuated)
+        self._last_joint_velocity = np.zeros(robot.num_actuated)
+        self.num_invalid_readings = 0
+        self.num_rejected_measurements = 0
+        self._state: RobotState | None = None
+        self.reset(robot.nominal_configuration())
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self, q0: np.ndarray, v0: np.ndarray | None = None, time_s: float = 0.0) -> RobotState:
+        """Start from the known configuration ``q0`` (nq,) and velocity ``v0`` (nv,), default rest.
+
+        Returns the corresponding state. The wheel contact heights seen at ``q0`` become the
+        touchdown heights of both wheels.
+        """
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (self._model.nq,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be a finite array of shape ({self._model.nq},), got {q0!r}")
+        v0 = np.zeros(self._model.nv) if v0 is None else np.asarray(v0, dtype=float)
+        if v0.shape != (self._model.nv,) or not np.all(np.isfinite(v0)):
+            raise ValueError(f"v0 must be a finite array of shape ({self._model.nv},), got {v0!r}")
+        cfg = self.config
+        qx, qy, qz, qw = (float(c) for c in q0[3:7] / np.linalg.norm(q0[3:7]))
+        self._quat = [qx, qy, qz, qw]
+        rot = _rotation_from_quaternion(qx, qy, qz, qw)
+        vb = v0[0:3]
+        self._p = [float(c) for c in q0[0:3]]
+        self._v = [rot[0] * vb[0] + rot[1] * vb[1] + rot[2] * vb[2],
+                   rot[3] * vb[0] + rot[4] * vb[1] + rot[5] * vb[2],
+                   rot[6] * vb[0] + rot[7] * vb[1] + rot[8] * vb[2]]  # fmt: skip
+        # per-axis covariance [[P00, P01], [P01, P11]] of (p_i, v_i)
+        self._P00 = [cfg.initial_position_std**2] * 3
+        self._P01 = [0.0] * 3
+        self._P11 = [cfg.initial_velocity_std**2] * 3
+        self._gyro = [float(c) for c in v0[3:6]]
+        self._last_joint_position[:] = self.robot.joint_positions(q0)
+        self._last_joint_velocity[:] = v0[self._actuated_v]
+        self._contact_prev = [True, True]
+        self._rejected_ticks = 0  # consecutive ticks with every stance wheel rejected
+        self._time_s = float(time_s)
+        state, offsets = self._kinematics(
+            self._last_joint_position, self._last_joint_velocity, list(self._contact_prev)
+        )
+        heights = [self._p[2] + dz for dz in offsets]
+        self._contact_height = (
+            heights if cfg.height_reference == "touchdown" else [cfg.ground_height, cfg.ground_height]
+        )
+        return state
+
+    @property
+    def state(self) -> RobotState:
+        """The latest estimate."""
+        assert self._state is not None
+        return self._state
+
+    @property
+    def contact_height(self) -> tuple[float, float]:
+        """[m] (left, right) contact-point heights the z pseudo-measurement holds."""
+        return (self._contact_height[0], self._contact_height[1])
+
+    # ------------------------------------------------------------------ one tick
+    def update(self, sensors: SensorReadings, wheel_contact: tuple[bool, bool], dt: float) -> RobotState:
+        """Fuse one tick of ``sensors`` (a ``SensorReadings``) taken ``dt`` [s] after the last.
+
+        ``wheel_contact`` says which wheels (left, right) the gait believes are on the ground.
+        Returns the new :class:`RobotState` (fresh arrays, safe to keep).
+        """
+        cfg = self.config
+        quat = sensors.imu_quaternion_xyzw.tolist()
+        gyro = sensors.imu_gyro_base.tolist()
+        acc = sensors.imu_accelerometer_base.tolist()
+        joint_position = sensors.joint_position
+        joint_velocity = sensors.joint_velocity
+        time_s = sensors.time_s
+        dt = float(dt)
+        isfinite = math.isfinite
+        valid_imu = all(map(isfinite, quat)) and all(map(isfinite, gyro)) and all(map(isfinite, acc))
+        jsum = float(joint_position.dot(joint_position) + joint_velocity.dot(joint_velocity))
+        valid = (
+            valid_imu
+            and isfinite(jsum)
+            and isfinite(dt)
+            and dt >= 0.0
+            and isfinite(time_s)
+            and len(quat) == 4
+        )
+        if valid:
+            qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+            valid = 0.25 < qn < 4.0
+        if not valid:
+            quat, gyro, acc, joint_position, joint_velocity, dt = self._sanitize(
+                quat, gyro, acc, joint_position, joint_velocity, dt
+            )
+            qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+        else:
+            self._last_joint_position[:] = joint_position
+            self._last_joint_velocity[:] = joint_velocity
+        gyro_prev = self._gyro  # the previous tick's
+        self._gyro = gyro
+        self._time_s = float(time_s) if valid else self._time_s + dt
+
+        # ---- orientation: complementary filter, gyro integral ⊕ IMU quaternion
+        s = 1.0 / math.sqrt(qn)
+        mx, my, mz, mw = quat[0] * s, quat[1] * s, quat[2] * s, quat[3] * s
+        alpha = cfg.orientation_imu_weight
+        if alpha < 1.0:
+            # the mean of the last two gyro readings: right to first order whether the
+            # simulator integrates the rotation with the velocity before or after the step
+            g0 = gyro_prev
+            mean_gyro = [0.5 * (g0[0] + gyro[0]), 0.5 * (g0[1] + gyro[1]), 0.5 * (g0[2] + gyro[2])]
+            px, py, pz, pw = self._quat_after_rotation(mean_gyro, dt)
+            if px * mx + py * my + pz * mz + pw * mw < 0.0:  # same hemisphere
+                mx, my, mz, mw = -mx, -my, -mz, -mw
+            b = 1.0 - alpha
+            mx, my, mz, mw = (
+                b * px + alpha * mx,
+                b * py + alpha * my,
+                b * pz + alpha * mz,
+                b * pw + alpha * mw,
+            )
+            s = 1.0 / math.sqrt(mx * mx + my * my + mz * mz + mw * mw)
+            mx, my, mz, mw = mx * s, my * s, mz * s, mw * s
+        self._quat = [mx, my, mz, mw]
+        r = _rotation_from_quaternion(mx, my, mz, mw)
+
+        # ---- Kalman prediction with the accelerometer: a_world = R f + g
+        a = (
+            r[0] * acc[0] + r[1] * acc[1] + r[2] * acc[2],
+            r[3] * acc[0] + r[4] * acc[1] + r[5] * acc[2],
+            r[6] * acc[0] + r[7] * acc[1] + r[8] * acc[2] + GRAVITY_Z,
+        )
+        p, v, P00, P01, P11 = self._p, self._v, self._P00, self._P01, self._P11
+        qc = cfg.acceleration_noise_density**2
+        q00, q01, q11 = qc * dt**3 / 3.0, qc * dt * dt / 2.0, qc * dt
+        half_dt2 = 0.5 * dt * dt
+        for i in range(3):
+            p[i] += v[i] * dt + a[i] * half_dt2
+            v[i] += a[i] * dt
+            P00[i] += dt * (2.0 * P01[i] + dt * P11[i]) + q00
+            P01[i] += dt * P11[i] + q01
+            P11[i] += q11
+
+        # ---- kinematics: contact-point velocities relative to the base, contact heights
+        contact = [bool(wheel_contact[0]), bool(wheel_contact[1])]
+        vel_meas, dz = self._contact_kinematics(joint_position, joint_velocity, gyro)
+
+        # ---- velocity measurements, one per stance wheel, gated: a wheel whose measurement is
+        # far from the prediction is slipping or not really on the ground. When *every* stance
+        # wheel disagrees for max_rejected_ticks, the estimate is what is wrong: accept them all
+        # and widen the velocity covariance so that the filter jumps to them.
+        rv = cfg.kinematic_velocity_noise**2
+        gate = cfg.velocity_gate_sigma
+        stance = [k for k in (0, 1) if contact[k] and vel_meas[k] is not None]
+        accepted = []
+        for k in stance:
+            meas = vel_meas[k]
+            worst = max(abs(meas[i] - v[i]) / math.sqrt(P11[i] + rv) for i in range(3))
+            if worst <= gate:
+                accepted.append(k)
+        if stance and not accepted:
+            self._rejected_ticks += 1
+            self.num_rejected_measurements += len(stance)
+            if self._rejected_ticks > cfg.max_rejected_ticks:
+                accepted = stance
+                for i in range(3):
+                    mean = sum(vel_meas[k][i] for k in stance) / len(stance)
+                    P11[i] = max(P11[i], (mean - v[i]) ** 2)
+        else:
+            self.num_rejected_measurements += len(stance) - len(accepted)
+        if accepted:
+            self._rejected_ticks = 0
+            m = len(accepted)
+            rm = rv / m
+            for i in range(3):
+                innov = sum(vel_meas[k][i] for k in accepted) / m - v[i]
+                S = P11[i] + rm
+                k0, k1 = P01[i] / S, P11[i] / S
+                p[i] += k0 * innov
+                v[i] += k1 * innov
+                P00[i] -= k0 * P01[i]
+                P01[i] -= k0 * P11[i]
+                P11[i] -= k1 * P11[i]
+
+        # ---- contact-height pseudo-measurement on the base height (z axis)
+        flat = cfg.height_reference == "flat"
+        zsum_h = 0.0
+        m = 0
+        for k in (0, 1):
+            if dz[k] is None:
+                continue
+            if contact[k] and not self._contact_prev[k] and not flat:
+                self._contact_height[k] = p[2] + dz[k]  # touchdown: hold this height
+            if contact[k]:
+                zsum_h += self._contact_height[k] - dz[k]
+                m += 1
+        if m:
+            S = P00[2] + cfg.contact_height_noise**2 / m
+            innov = zsum_h / m - p[2]
+            k0, k1 = P00[2] / S, P01[2] / S
+            p[2] += k0 * innov
+            v[2] += k1 * innov
+            P11[2] -= k1 * P01[2]
+            P01[2] -= k0 * P01[2]
+            P00[2] -= k0 * P00[2]
+        self._contact_prev = contact
+
+        if not all(map(isfinite, p + v + P00 + P01 + P11)):  # cannot happen on finite input; never NaN out
+            logger.warning("state estimator: non-finite filter state, keeping the last estimate")
+            self.num_invalid_readings += 1
+            last = self.state
+            self._p = list(last.q[0:3])
+            self._v = list(last.base_linear_velocity_world)
+            self._P00, self._P01, self._P11 = [1.0] * 3, [0.0] * 3, [1.0] * 3
+            return last
+        return self._output(contact, r)
+
+    # ------------------------------------------------------------------ internals
+    def _quat_after_rotation(self, gyro: list[float], dt: float) -> tuple[float, float, float, float]:
+        """The previous orientation advanced by the base-frame rotation ``gyro · dt``."""
+        x, y, z, w = self._quat
+        wx, wy, wz = gyro[0] * dt, gyro[1] * dt, gyro[2] * dt
+        angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if angle < 1e-12:
+            return x, y, z, w
+        sh = math.sin(0.5 * angle) / angle
+        dx, dy, dz, dw = wx * sh, wy * sh, wz * sh, math.cos(0.5 * angle)
+        return (  # q ⊗ dq (rotation in the base frame)
+            w * dx + x * dw + y * dz - z * dy,
+            w * dy - x * dz + y * dw + z * dx,
+            w * dz + x * dy - y * dx + z * dw,
+            w * dw - x * dx - y * dy - z * dz,
+        )
+
+    def _sanitize(self, quat, gyro, acc, joint_position, joint_velocity, dt):  # noqa: ANN001, ANN202
+        """Replace each non-finite sensor group by its fallback; warn (rate-limited) and count."""
+        self.num_invalid_readings += 1
+        n = self.num_invalid_readings
+        bad = []
+        isfinite = math.isfinite
+        if not (isfinite(dt) and dt >= 0.0):
+            bad.append("dt")
+            dt = 0.0
+        if len(gyro) != 3 or not all(map(isfinite, gyro)):
+            bad.append("gyro")
+            gyro = list(self._gyro)
+        if len(acc) != 3 or not all(map(isfinite, acc)):
+            bad.append("accelerometer")
+            x, y, z, w = self._quat  # zero acceleration: a specific force that cancels gravity
+            r = _rotation_from_quaternion(x, y, z, w)
+            acc = [-r[6] * GRAVITY_Z, -r[7] * GRAVITY_Z, -r[8] * GRAVITY_Z]
+        qn = sum(c * c for c in quat) if len(quat) == 4 and all(map(isfinite, quat)) else 0.0
+        if not 0.25 < qn < 4.0:
+            bad.append("imu quaternion")
+            quat = list(self._quat_after_rotation(gyro, dt))
+        jp = np.asarray(joint_position, dtype=float)
+        jv = np.asarray(joint_velocity, dtype=float)
+        for name, values, last in (
+            ("joint position", jp, self._last_joint_position),
+            ("joint velocity", jv, self._last_joint_velocity),
+        ):
+            ok = np.isfinite(values) if values.shape == last.shape else np.zeros(last.shape, bool)
+            if not ok.all():
+                bad.append(name)
+            if values.shape == last.shape:
+                last[ok] = values[ok]
+        if n == 1 or n % 1000 == 0:
+            logger.warning(
+                "state estimator: non-finite or invalid %s at t=%.3f s; using the last valid values "
+                "(%d invalid readings so far)", ", ".join(bad) or "reading", self._time_s + dt, n,
+            )  # fmt: skip
+        return quat, gyro, acc, self._last_joint_position, self._last_joint_velocity, dt
+
+    def _load_kinematics(self, joint_position: np.ndarray, joint_velocity: np.ndarray, gyro) -> None:  # noqa: ANN001
+        q, v = self._q_kin, self._v_kin
+        q[3:7] = self._quat
+        q[self._revolute_q] = joint_position[self._revolute_sel]
+        for k, iq in self._continuous:
+            angle = float(joint_position[k])
+            q[iq] = math.cos(angle)
+            q[iq + 1] = math.sin(angle)
+        v[3:6] = gyro
+        if self._actuated_v_is_slice:
+            v[6:] = joint_velocity
+        else:
+            v[self._actuated_v] = joint_velocity
+        pin.forwardKinematics(self._model, self._data, q, v)
+
+    def _contact_kinematics(self, joint_position, joint_velocity, gyro):  # noqa: ANN001, ANN202
+        """Per wheel: base-velocity measurement (world) and contact-point height above the base.
+
+        Both are ``None`` for a wheel whose axis is vertical (no defined contact point).
+        """
+        self._load_kinematics(joint_position, joint_velocity, gyro)
+        model, data, radius = self._model, self._data, self._radius
+        vel_meas: list = [None, None]
+        dz: list = [None, None]
+        for k, (fid, jid) in enumerate(zip(self._wheel_frames, self._wheel_joints, strict=True)):
+            if self._wheel_frames_on_joint:
+                oMw = data.oMi[jid]
+            else:
+                oMw = pin.updateFramePlacement(model, data, fid)
+            rot = oMw.rotation
+            yx, yy, yz = float(rot[0, 1]), float(rot[1, 1]), float(rot[2, 1])
+            horiz = 1.0 - yz * yz
+            if horiz < 1e-6:
+                continue
+            # r̂_WC = ŷ × (ŷ × ẑ) = ŷ (ŷ·ẑ) − ẑ, of norm sqrt(1 − ŷz²)          # eq. (16)-(17)
+            s = radius / math.sqrt(horiz)
+            rx, ry, rz = yx * yz * s, yy * yz * s, (yz * yz - 1.0) * s  # r_WC [m], world axes
+            twist = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            lin = twist.linear
+            ang = twist.angular
+            ax, ay, az = float(ang[0]), float(ang[1]), float(ang[2])
+            # v_C = v_W + ω_W × r_WC (base linear velocity excluded); v_C = 0 ⇒ v_base = −v_C
+            vel_meas[k] = (
+                -(float(lin[0]) + ay * rz - az * ry),
+                -(float(lin[1]) + az * rx - ax * rz),
+                -(float(lin[2]) + ax * ry - ay * rx),
+            )
+            dz[k] = float(oMw.translation[2]) + rz
+        return vel_meas, dz
+
+    def _kinematics(self, joint_position, joint_velocity, contact):  # noqa: ANN001, ANN202
+        """Reset helper: run kinematics at the current estimate; returns (state, contact heights)."""
+        _, dz = self._contact_kinematics(joint_position, joint_velocity, self._gyro)
+        x, y, z, w = self._quat
+        state = self._output(contact, _rotation_from_quaternion(x, y, z, w))
+        return state, [d if d is not None else 0.0 for d in dz]
+
+    def _output(self, contact: list[bool], r: tuple[float, ...]) -> RobotState:
+        """Assemble the RobotState from the filter and the kinematics last computed."""
+        model, data = self._model, self._data
+        pin.centerOfMass(model, data, pin.VELOCITY, False)
+        p, v = self._p, self._v
+        p_arr = np.array(p)
+        v_arr = np.array(v)
+        q = self._q_kin.copy()
+        q[0:3] = p_arr
+        vel = self._v_kin.copy()
+        vel[0] = r[0] * v[0] + r[3] * v[1] + r[6] * v[2]  # base frame: Rᵀ v_world
+        vel[1] = r[1] * v[0] + r[4] * v[1] + r[7] * v[2]
+        vel[2] = r[2] * v[0] + r[5] * v[1] + r[8] * v[2]
+        g = self._gyro
+        omega_world = np.array(
+            (
+                r[0] * g[0] + r[1] * g[1] + r[2] * g[2],
+                r[3] * g[0] + r[4] * g[1] + r[5] * g[2],
+                r[6] * g[0] + r[7] * g[1] + r[8] * g[2],
+            )
+        )
+        if self._wheel_frames_on_joint:
+            wheels = np.array([data.oMi[j].translation for j in self._wheel_joints])
+        else:
+            wheels = np.array(
+                [pin.updateFramePlacement(model, data, f).translation for f in self._wheel_frames]
+            )
+        wheels += p_arr
+        state = RobotState(
+            time_s=self._time_s,
+            q=q,
+            v=vel,
+            com_position_world=data.com[0] + p_arr,
+            com_velocity_world=data.vcom[0] + v_arr,
+            base_linear_velocity_world=v_arr,
+            base_angular_velocity_world=omega_world,
+            wheel_centre_position_world=wheels,
+            wheel_contact=np.array(contact, dtype=bool),
+        )
+        self._state = state
+        return state
