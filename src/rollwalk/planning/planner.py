@@ -1,0 +1,422 @@
+"""MotionPlanner: composes the template-model planners into per-tick :class:`TaskReferences`.
+
+Per mode (the gait state machine says which, and the contact phase):
+
+* ROLL (DS): Cart-LIPM in x (LQR or constrained MPC, :mod:`rollwalk.planning.rolling`) for the
+  CoM and both wheels; CoM y on the line between the wheels; CoM z constant; base upright, yaw 0.
+* HYBRID (LS/RS, plus a DS weight shift before stepping): Cart-LIPM in x for the CoM and the
+  stance wheel; footstep MPC in y (:class:`FootstepQP`); CoM y from the LIPM eq. (7) on the
+  current stance foothold; swing wheel from :mod:`rollwalk.planning.swing`, travelling forward
+  with the stance wheel.
+* WALK: LIPMs in x and y (:class:`WalkingPlanner3D`), point feet, ``wheels_locked = True``.
+
+Timing: :meth:`MotionPlanner.update` may be called every control tick; the models are re-planned
+every ``planner_dt`` (and at every phase change) from the estimated state, and sampled exactly
+(closed-form template solutions) in between.
+
+Double-support lateral references are quintics from the estimated CoM state at the start of the
+DS phase: to the centre line (after stepping, over ``ds_settle_duration``) or, in the weight shift
+before single support, to the point ``y_s + (y_mid − y_s)/cosh(ω T_s)`` (``y_s`` the first stance
+wheel) from which, released at rest, the LIPM reaches the centre line at the first touchdown.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from rollwalk.errors import ConfigError, InfeasibleProblemError
+from rollwalk.models.cart_lipm import CartLIPM
+from rollwalk.models.lipm import LIPM
+from rollwalk.planning.footsteps import FootstepQP
+from rollwalk.planning.gait import GaitStatus, PhaseInterval
+from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
+from rollwalk.planning.rolling import RollingLimits, RollingLQR, RollingMPC, SagittalReference
+from rollwalk.planning.swing import Quintic, SwingTrajectory
+from rollwalk.robot.state import RobotState
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Motion-planner parameters (defaults: the paper's weights, the shipped robot's geometry)."""
+
+    # template models
+    com_height: float = 0.54  # z_c [m] above flat ground
+    gravity: float = 9.81  # g [m/s^2]
+    # sagittal rolling, eq. (5): Q = diag(lqr_q), R = lqr_r; units of e = [m, m/s, m, m/s], u [m/s^2]
+    lqr_q: tuple[float, float, float, float] = (1.0, 1e4, 1.0, 1e3)  # [1/m^2, s^2/m^2, 1/m^2, s^2/m^2]
+    lqr_r: float = 10.0  # [s^4/m^2]
+    use_mpc: bool = False  # constrained Cart-LIPM MPC instead of the LQR
+    mpc_dt: float = 0.02  # MPC sampling time [s]
+    mpc_horizon: int = 40  # MPC steps [-]
+    zmp_offset_max: float = 0.25  # |x_p − x_c| [m]
+    wheel_acceleration_max: float = 20.0  # |ẍ_p| [m/s^2] (MPC hard limit; LQR saturation)
+    friction_coefficient: float = 0.8  # μ [-]: |ẍ_c| ≤ μ g
+    reference_reinit: bool = True  # re-initialise x_c, ẋ_c, x_p from the estimate every re-plan
+    # stepping (walking and hybrid)
+    step_duration: float = 0.3  # T_s [s]
+    weight_shift_duration: float = 0.3  # DS before the first single support [s]
+    footstep_horizon: int = 3  # N [-]
+    clearance: float = 0.22  # d [m], nominal inter-wheel distance
+    d_min: float = 0.12  # [m]
+    d_max: float = 0.40  # [m]
+    footstep_weight_velocity: float = 1.0  # Q of eq. (12) [s^2/m^2]
+    footstep_weight_step: float = 1.0  # R of eq. (12) [1/m^2]
+    periodic_footstep_targets: bool = True  # consistent targets (FootstepQP docstring)
+    step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
+    lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
+    swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
+    ds_settle_duration: float = 0.4  # DS recentring of the CoM after stepping [s]
+    # geometry and timing
+    wheel_radius: float = 0.08  # [m]
+    planner_dt: float = 0.01  # re-planning period [s]
+    velocity_max: float = 6.0  # |v*| accepted [m/s]
+
+    def __post_init__(self) -> None:
+        positive = (
+            "com_height",
+            "gravity",
+            "lqr_r",
+            "mpc_dt",
+            "zmp_offset_max",
+            "wheel_acceleration_max",
+            "friction_coefficient",
+            "step_duration",
+            "weight_shift_duration",
+            "footstep_weight_velocity",
+            "footstep_weight_step",
+            "step_length_max_x",
+            "ds_settle_duration",
+            "wheel_radius",
+            "planner_dt",
+            "velocity_max",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"planner.{name} must be a finite number > 0, got {value!r}")
+        if len(self.lqr_q) != 4 or not all(math.isfinite(q) and q >= 0 for q in self.lqr_q):
+            raise ConfigError(f"planner.lqr_q must be 4 finite numbers >= 0, got {self.lqr_q!r}")
+        if self.mpc_horizon < 1 or self.footstep_horizon < 1:
+            raise ConfigError("planner.mpc_horizon and planner.footstep_horizon must be >= 1")
+        if not (0 <= self.d_min <= self.d_max):
+            raise ConfigError(
+                f"planner.d_min/d_max must satisfy 0 <= d_min <= d_max, got {self.d_min}, {self.d_max}"
+            )
+        if not (0 < self.swing_rise_fraction <= 0.5):
+            raise ConfigError(
+                f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
+            )
+        if not (math.isfinite(self.lift_height) and self.lift_height >= 0):
+            raise ConfigError(f"planner.lift_height must be >= 0 [m], got {self.lift_height}")
+
+    @classmethod
+    def from_robot_model(cls, robot, **overrides) -> PlannerConfig:
+        """Defaults, then values derived from a ``RobotModel`` (CoM height at the nominal pose,
+        wheel radius, nominal inter-wheel distance), then ``overrides``."""
+        q = robot.nominal_configuration()
+        com = robot.com_position_world(q)
+        wheels = robot.wheel_centre_positions_world(q)
+        derived = {
+            "com_height": float(com[2]),
+            "wheel_radius": float(robot.wheel_radius),
+            "clearance": float(abs(wheels[0, 1] - wheels[1, 1])),
+        }
+        names = {f.name for f in fields(cls)}
+        unknown = set(overrides) - names
+        if unknown:
+            raise ConfigError(f"unknown planner option(s) {sorted(unknown)}; allowed: {sorted(names)}")
+        return replace(cls(), **{**derived, **overrides})
+
+
+class VelocityCommand(NamedTuple):
+    forward: float = 0.0  # v_x* [m/s]
+    lateral: float = 0.0  # v_y* [m/s]
+
+
+class _LipmPlan:
+    """LIPM reference ``y(τ)`` from a re-plan state (one axis)."""
+
+    __slots__ = ("lipm", "t0", "p0", "v0", "foot")
+
+    def __init__(self, lipm: LIPM) -> None:
+        self.lipm = lipm
+        self.t0 = 0.0
+        self.p0 = self.v0 = self.foot = 0.0
+
+    def reset(self, t0: float, p0: float, v0: float, foot: float) -> None:
+        self.t0, self.p0, self.v0, self.foot = t0, p0, v0, foot
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        return self.lipm.propagate(self.p0, self.v0, self.foot, t - self.t0)
+
+
+class MotionPlanner:
+    """Per-tick task references for rolling, walking and hybrid locomotion (module docstring)."""
+
+    def __init__(self, config: PlannerConfig = PlannerConfig()) -> None:
+        self.config = c = config
+        self.cart = CartLIPM(c.com_height, c.gravity)
+        self.lipm = LIPM(c.com_height, c.gravity)
+        Q = np.diag(c.lqr_q)
+        self.limits = RollingLimits(c.zmp_offset_max, c.wheel_acceleration_max, c.friction_coefficient)
+        self.lqr = RollingLQR(self.cart, Q, c.lqr_r, input_limit=c.wheel_acceleration_max)
+        self.mpc = (
+            RollingMPC(self.cart, Q, c.lqr_r, self.limits, c.mpc_dt, c.mpc_horizon) if c.use_mpc else None
+        )
+        self.sagittal = SagittalReference(self.cart, self, reinit=c.reference_reinit)
+        common = dict(
+            com_height=c.com_height,
+            step_duration=c.step_duration,
+            horizon=c.footstep_horizon,
+            weight_velocity=c.footstep_weight_velocity,
+            weight_step=c.footstep_weight_step,
+            periodic_targets=c.periodic_footstep_targets,
+            gravity=c.gravity,
+        )
+        self.footsteps_y = FootstepQP(clearance=c.clearance, d_min=c.d_min, d_max=c.d_max, **common)
+        self.footsteps_x = FootstepQP(
+            clearance=0.0, d_min=-c.step_length_max_x, d_max=c.step_length_max_x, **common
+        )
+        self.mpc_failures = 0  # constrained MPC solves that fell back to the saturated LQR
+        self.footstep_failures = 0
+        self._lat_y = _LipmPlan(self.lipm)
+        self._lat_x = _LipmPlan(self.lipm)
+        self._interval: PhaseInterval | None = None
+        self._next_plan_s = -math.inf
+        self._ds_quintic: tuple[Quintic, Quintic] | None = None  # (x, y) in DS
+        self._ds_t0 = 0.0
+        self._ds_hold = np.zeros(2)  # (x, y) CoM hold in DS when no quintic
+        self._wheel_hold = np.zeros((2, 3))  # wheel centres at the phase start
+        self._wheel_x_offset = np.zeros(2)  # wheel x − x_p at the DS start
+        self._stance = 0  # stance wheel row in SS
+        self._foothold = np.zeros(2)  # stance foothold (x, y) [m]
+        self._footholds_y = np.zeros(0)
+        self._footholds_x = np.zeros(0)
+        self._swing: SwingTrajectory | None = None
+        self._command = VelocityCommand()
+
+    # SagittalController protocol: LQR, or MPC with a saturated-LQR fallback
+    def input(self, state: np.ndarray, velocity_ref: float) -> float:
+        if self.mpc is None:
+            return self.lqr.input(state, velocity_ref)
+        try:
+            return self.mpc.solve(state, velocity_ref).first_input
+        except InfeasibleProblemError:
+            self.mpc_failures += 1
+            return self.lqr.input(state, velocity_ref)
+
+    # ------------------------------------------------------------------ main entry
+    def update(
+        self, state: RobotState, command: VelocityCommand | tuple[float, float], gait: GaitStatus
+    ) -> TaskReferences:
+        """References for ``state.time_s`` given the command and the gait status.
+
+        Raises:
+            ValueError: a non-finite or out-of-range command.
+        """
+        vx, vy = float(command[0]), float(command[1])
+        vmax = self.config.velocity_max
+        if not (math.isfinite(vx) and math.isfinite(vy) and abs(vx) <= vmax and abs(vy) <= vmax):
+            raise ValueError(f"velocity command must be finite with |v| <= {vmax} m/s, got ({vx}, {vy})")
+        self._command = VelocityCommand(vx, vy)
+        t = float(state.time_s)
+        cur = gait.current
+        if (
+            self._interval is None
+            or cur.start_s != self._interval.start_s
+            or cur.phase is not self._interval.phase
+            or cur.mode is not self._interval.mode
+        ):
+            self._enter_phase(state, gait)
+            self._next_plan_s = -math.inf
+        if t >= self._next_plan_s - 1e-9:
+            self._replan(state, gait)
+            self._next_plan_s = t + self.config.planner_dt
+        return self._sample(t, gait)
+
+    # ------------------------------------------------------------------ phases
+    def _enter_phase(self, state: RobotState, gait: GaitStatus) -> None:
+        c = self.config
+        prev = self._interval
+        cur = gait.current
+        self._interval = cur
+        t = float(state.time_s)
+        wheels = np.array(state.wheel_centre_position_world, dtype=float)
+        self._wheel_hold = wheels.copy()
+        com = state.com_position_world
+        vcom = state.com_velocity_world
+        if not self.sagittal.initialized:
+            self.sagittal.reset(t, (com[0], vcom[0], wheels[:, 0].mean(), vcom[0]))
+        if cur.phase is ContactPhase.DS:
+            self._swing = None
+            x_p = wheels[:, 0].mean()
+            self._wheel_x_offset = wheels[:, 0] - x_p
+            mid = wheels[:, :2].mean(axis=0)
+            if cur.weight_shift:
+                nxt = gait.next.phase if gait.next is not None else ContactPhase.LS
+                s_row = 0 if nxt is ContactPhase.LS else 1
+                gain = 1.0 / math.cosh(self.lipm.omega * c.step_duration)
+                target_y = wheels[s_row, 1] + (mid[1] - wheels[s_row, 1]) * gain
+                target_x = mid[0]
+                T = max(cur.duration_s, 1e-3)
+            else:
+                target_x, target_y = mid
+                T = c.ds_settle_duration
+            stepping_before = prev is not None and prev.phase is not ContactPhase.DS
+            if cur.weight_shift or stepping_before:
+                self._ds_quintic = (
+                    Quintic(T, com[0], vcom[0], 0.0, target_x),
+                    Quintic(T, com[1], vcom[1], 0.0, target_y),
+                )
+            else:
+                self._ds_quintic = None
+            self._ds_t0 = t
+            self._ds_hold = np.array((target_x, target_y))
+            self._footholds_y = np.zeros(0)
+            self._footholds_x = np.zeros(0)
+            return
+        # single support
+        self._stance = 0 if cur.phase is ContactPhase.LS else 1
+        swing_row = 1 - self._stance
+        self._foothold = wheels[self._stance, :2].copy()
+        support_side = gait.support_side
+        T0 = max(cur.end_s - t, 0.0)
+        fy = self._solve_footsteps_y(state, T0, support_side)
+        walking = cur.mode is LocomotionMode.WALK
+        if walking:
+            fx = self._solve_footsteps_x(state, T0, support_side)
+            target = np.array((fx[0], fy[0], c.wheel_radius))
+        else:
+            target = np.array((0.0, fy[0], c.wheel_radius))  # x: offset from the stance wheel
+        x_follow0 = wheels[self._stance, 0]
+        self._swing = SwingTrajectory(
+            wheels[swing_row],
+            target,
+            t,
+            max(cur.end_s - t, 1e-3),
+            c.lift_height,
+            rise_fraction=c.swing_rise_fraction,
+            follow_x=not walking,
+            x_follow_start=x_follow0,
+        )
+
+    def _solve_footsteps_y(self, state: RobotState, T0: float, side: int) -> np.ndarray:
+        com, vcom = state.com_position_world, state.com_velocity_world
+        try:
+            self._footholds_y = self.footsteps_y.solve(
+                (com[1], vcom[1]), self._foothold[1], T0, side, self._command.lateral
+            )
+        except InfeasibleProblemError:
+            self.footstep_failures += 1
+            if self._footholds_y.size == 0:
+                raise
+        return self._footholds_y
+
+    def _solve_footsteps_x(self, state: RobotState, T0: float, side: int) -> np.ndarray:
+        com, vcom = state.com_position_world, state.com_velocity_world
+        try:
+            self._footholds_x = self.footsteps_x.solve(
+                (com[0], vcom[0]), self._foothold[0], T0, side, self._command.forward
+            )
+        except InfeasibleProblemError:
+            self.footstep_failures += 1
+            if self._footholds_x.size == 0:
+                raise
+        return self._footholds_x
+
+    # ------------------------------------------------------------------ re-planning
+    def _replan(self, state: RobotState, gait: GaitStatus) -> None:
+        t = float(state.time_s)
+        com, vcom = state.com_position_world, state.com_velocity_world
+        wheels = state.wheel_centre_position_world
+        cur = gait.current
+        mode = cur.mode
+        if mode is not LocomotionMode.WALK:
+            if cur.phase is ContactPhase.DS:
+                x_p = 0.5 * (wheels[0, 0] + wheels[1, 0])
+            else:
+                x_p = wheels[self._stance, 0]
+            self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
+        if cur.phase is ContactPhase.DS:
+            return
+        T0 = max(cur.end_s - t, 0.0)
+        fy = self._solve_footsteps_y(state, T0, gait.support_side)
+        self._lat_y.reset(t, com[1], vcom[1], self._foothold[1])
+        if mode is LocomotionMode.WALK:
+            fx = self._solve_footsteps_x(state, T0, gait.support_side)
+            self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
+            target = (fx[0], fy[0], self.config.wheel_radius)
+        else:
+            target = (0.0, fy[0], self.config.wheel_radius)
+        if self._swing is not None:
+            self._swing.retarget(t, np.array(target))
+
+    # ------------------------------------------------------------------ sampling
+    def _sample(self, t: float, gait: GaitStatus) -> TaskReferences:
+        c = self.config
+        cur = gait.current
+        mode = cur.mode
+        com_p = np.empty(3)
+        com_v = np.empty(3)
+        com_a = np.empty(3)
+        com_p[2], com_v[2], com_a[2] = c.com_height, 0.0, 0.0
+        wp = self._wheel_hold.copy()
+        wv = np.zeros((2, 3))
+        wa = np.zeros((2, 3))
+        wp[:, 2] = c.wheel_radius
+        zmp = np.zeros(3)
+        if mode is not LocomotionMode.WALK:
+            sx = self.sagittal.sample(t)
+            com_p[0], com_v[0], com_a[0] = sx.com_position, sx.com_velocity, sx.com_acceleration
+            x_follow = (sx.zmp_position, sx.zmp_velocity, sx.zmp_acceleration)
+            zmp[0] = sx.zmp_position
+        if cur.phase is ContactPhase.DS:
+            if self._ds_quintic is not None:
+                tau = t - self._ds_t0
+                qx, qy = self._ds_quintic
+                com_p[1], com_v[1], com_a[1] = qy(tau)
+                if mode is LocomotionMode.WALK:
+                    com_p[0], com_v[0], com_a[0] = qx(tau)
+            else:
+                com_p[1], com_v[1], com_a[1] = self._ds_hold[1], 0.0, 0.0
+                if mode is LocomotionMode.WALK:
+                    com_p[0], com_v[0], com_a[0] = self._ds_hold[0], 0.0, 0.0
+            zmp[1] = 0.5 * (wp[0, 1] + wp[1, 1])
+            if mode is LocomotionMode.WALK:
+                zmp[0] = 0.5 * (wp[0, 0] + wp[1, 0])
+            else:
+                wp[:, 0] = x_follow[0] + self._wheel_x_offset
+                wv[:, 0] = x_follow[1]
+                wa[:, 0] = x_follow[2]
+        else:
+            st, sw = self._stance, 1 - self._stance
+            com_p[1], com_v[1], com_a[1] = self._lat_y.sample(t)
+            wp[st, 0], wp[st, 1] = self._foothold
+            zmp[1] = self._foothold[1]
+            if mode is LocomotionMode.WALK:
+                com_p[0], com_v[0], com_a[0] = self._lat_x.sample(t)
+                zmp[0] = self._foothold[0]
+                swing = self._swing.sample(t)
+            else:
+                wp[st, 0], wv[st, 0], wa[st, 0] = x_follow
+                swing = self._swing.sample(t, x_follow)
+            wp[sw], wv[sw], wa[sw] = swing
+        return TaskReferences(
+            time_s=t,
+            mode=mode,
+            phase=cur.phase,
+            phase_time_left_s=gait.time_left_s,
+            com_position_world=com_p,
+            com_velocity_world=com_v,
+            com_acceleration_world=com_a,
+            wheel_centre_position_world=wp,
+            wheel_centre_velocity_world=wv,
+            wheel_centre_acceleration_world=wa,
+            wheels_locked=mode is LocomotionMode.WALK,
+            zmp_position_world=zmp,
+            footholds_y_world=self._footholds_y.copy(),
+        )
