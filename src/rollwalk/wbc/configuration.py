@@ -26,6 +26,13 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` for 3-vectors (np.cross costs ~15 µs per call, this ~1 µs)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def skew(x: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``[x]ₓ`` (3, 3) with ``[x]ₓ y = x × y``."""
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
@@ -88,6 +95,8 @@ class Configuration:
         self.contact_position = np.zeros((2, 3))
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
+        self._lower = np.tril_indices(nv, -1)
+        self._normal_tuple = tuple(float(c) for c in self.ground_normal)
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:
@@ -104,8 +113,8 @@ class Configuration:
         self.v[:] = v
         # M, h, joint Jacobians, com, vcom, Jcom, and data.a = drift accelerations (q̈ = 0).
         pin.computeAllTerms(model, data, self.q, self.v)
-        M = data.M
-        self.M[:] = np.triu(M) + np.triu(M, 1).T  # only the upper triangle is guaranteed
+        self.M[:] = data.M
+        self.M[self._lower] = self.M.T[self._lower]  # only the upper triangle is guaranteed
         self.h[:] = data.nle
         pin.updateFramePlacements(model, data)
         self.com_position[:] = data.com[0]
@@ -127,12 +136,14 @@ class Configuration:
             placement = data.oMf[fid]
             self.wheel_position[i] = placement.translation
             self.wheel_axis[i] = placement.rotation[:, 1]
-            self.wheel_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)
+            jac = self.wheel_jacobian[i]
+            jac[:] = pin.getFrameJacobian(model, data, fid, _LWA)
             self.wheel_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-            self.wheel_velocity[i] = self.wheel_jacobian[i, 0:3] @ self.v
-            self.wheel_angular_velocity[i] = self.wheel_jacobian[i, 3:6] @ self.v
-            self.wheel_joint_velocity[i] = self.v[self.wheel_idx_v[i]]
+            twist = jac @ self.v
+            self.wheel_velocity[i] = twist[0:3]
+            self.wheel_angular_velocity[i] = twist[3:6]
             self._update_contact(i)
+        self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
     def _update_contact(self, i: int) -> None:
         """Contact geometry of wheel ``i`` and its rolling-constraint terms.
@@ -145,26 +156,39 @@ class Configuration:
         terms. This is the exact acceleration-level rolling constraint; see
         ``constraints.NonholonomicConstraint`` for the paper's eq. (20) and how they differ.
         """
-        n = self.ground_normal
-        y = self.wheel_axis[i]
-        omega = self.wheel_angular_velocity[i]
-        u = y * (y @ n) - n
-        norm_u = np.sqrt(u @ u)
-        r_hat = u / norm_u
-        y_dot = np.cross(omega, y)
-        u_dot = y_dot * (y @ n) + y * (y_dot @ n)
-        r_hat_dot = (u_dot - r_hat * (r_hat @ u_dot)) / norm_u
+        # plain-float 3-vector algebra: ~20 numpy calls on 3-vectors would cost more than the
+        # rest of the tick's kinematics
+        n0, n1, n2 = self._normal_tuple
+        y0, y1, y2 = self.wheel_axis[i].tolist()
+        w0, w1, w2 = self.wheel_angular_velocity[i].tolist()
+        yn = y0 * n0 + y1 * n1 + y2 * n2
+        u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
+        norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
+        h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
+        yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
+        ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
+        ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
+        hu = h0 * ud0 + h1 * ud1 + h2 * ud2
         r = self.wheel_radius
-        r_wc = r * r_hat
-        self.contact_offset[i] = r_wc
-        self.contact_offset_rate[i] = r * r_hat_dot
-        self.contact_position[i] = self.wheel_position[i] + r_wc
-        jac = self.wheel_jacobian[i]
-        self.contact_jacobian[i] = jac[0:3] - skew(r_wc) @ jac[3:6]
+        k = r / norm_u
+        rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
+        r0, r1, r2 = r * h0, r * h1, r * h2  # r_WC
         drift = self.wheel_drift[i]
-        self.contact_drift[i] = drift[0:3] + np.cross(drift[3:6], r_wc) + np.cross(omega, r * r_hat_dot)
+        a0, a1, a2, al0, al1, al2 = drift.tolist()
+        # a_W + α × r_WC + ω × ṙ_WC
+        self.contact_drift[i] = (
+            a0 + al1 * r2 - al2 * r1 + w1 * rd2 - w2 * rd1,
+            a1 + al2 * r0 - al0 * r2 + w2 * rd0 - w0 * rd2,
+            a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0,
+        )
+        self.contact_offset[i] = (r0, r1, r2)
+        self.contact_offset_rate[i] = (rd0, rd1, rd2)
+        self.contact_position[i] = self.wheel_position[i] + self.contact_offset[i]
+        jac = self.wheel_jacobian[i]
+        skew_r = np.array(((0.0, -r2, r1), (r2, 0.0, -r0), (-r1, r0, 0.0)))
+        np.subtract(jac[0:3], skew_r @ jac[3:6], out=self.contact_jacobian[i])
 
     @property
     def contact_point_velocity(self) -> np.ndarray:
         """(2, 3) [m/s] velocity of the wheel-body material point at C (zero when rolling)."""
-        return np.einsum("ijk,k->ij", self.contact_jacobian, self.v)
+        return self.contact_jacobian @ self.v

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rollwalk.wbc.configuration import Configuration, skew
+from rollwalk.wbc.configuration import Configuration, cross, skew
 from rollwalk.wbc.hqp import Equality, Inequality
 from rollwalk.wbc.tasks import NUM_WHEELS, force_slice, num_variables
 
@@ -54,6 +54,7 @@ class TorqueLimits:
 
     def compute(self, config: Configuration) -> Inequality:
         T, t0 = torque_map(config, self.actuated_idx_v)
+        self.torque_map = (T, t0)  # reused to recover τ from the solution
         return Inequality(T, self.effort_limit - t0, -self.effort_limit - t0)
 
 
@@ -127,7 +128,7 @@ class NonholonomicConstraint:
         if self.form == "exact":
             return config.contact_jacobian[i]
         J = config.wheel_jacobian[i, 0:3].copy()
-        J[:, config.wheel_idx_v[i]] += np.cross(config.wheel_axis[i], config.contact_offset[i])
+        J[:, config.wheel_idx_v[i]] += cross(config.wheel_axis[i], config.contact_offset[i])
         return J
 
     def drift(self, config: Configuration) -> np.ndarray:

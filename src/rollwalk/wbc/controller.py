@@ -19,7 +19,6 @@ from rollwalk.wbc.constraints import (
     TorqueLimits,
     WheelLock,
     ZeroForce,
-    torque_map,
 )
 from rollwalk.wbc.hqp import CascadeSolver, DaqpHierarchicalSolver, HQPError, Level, WeightedTask
 from rollwalk.wbc.tasks import (
@@ -164,7 +163,7 @@ class WholeBodyController:
         self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
         self.swing_tasks = [WheelCentreTask(i, c.swing_wheel_kp, c.swing_wheel_kd) for i in range(NUM_WHEELS)]
         self.stance_tasks = [
-            WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, axes=(0, 1)) for i in range(NUM_WHEELS)
+            WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, num_axes=2) for i in range(NUM_WHEELS)
         ]
         self.posture_task = PostureTask(robot, posture_joints, c.posture_kp, c.posture_kd)
         self.swing_torque_tasks = [
@@ -230,43 +229,45 @@ class WholeBodyController:
         t_start = clock[0]
         self.ticks += 1
         config = self.configuration
-        tau = None
+        nv = self.nv
         fallback = False
         try:
-            if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
-                raise HQPError("non-finite state")
             config.update(state.q, state.v)
+            if not np.isfinite(config.h).all():  # h depends on q and v: catches NaN/inf input
+                raise HQPError("non-finite state")
             lap("configuration")
             levels = self.build_levels(refs)
             self.last_levels = levels
             lap("assembly")
-            n = self.nv + 3 * NUM_WHEELS
-            solution = self.solver.solve(levels, n, timer=lap)
+            solution = self.solver.solve(levels, nv + 3 * NUM_WHEELS, timer=lap)
             x = solution.x
-            T, t0 = torque_map(config, self.actuated_idx_v)
+            T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
-            if not np.all(np.isfinite(tau)):
+            if not np.isfinite(tau).all():
                 raise HQPError("non-finite torques")
-            qdd = x[: self.nv].copy()
-            forces = np.array([x[force_slice(self.nv, i)] for i in range(NUM_WHEELS)])
+            qdd = x[:nv]
+            forces = x[nv:].reshape(NUM_WHEELS, 3)
             residual = 0.0
-            for i in range(NUM_WHEELS):
-                if refs.wheel_contact[i]:
-                    r = self.rolling[i].jacobian(config) @ qdd + self.rolling[i].drift(config)
+            for i, in_contact in enumerate(refs.wheel_contact):
+                if in_contact:
+                    rolling = self.rolling[i]
+                    r = rolling.jacobian(config) @ qdd + rolling.drift(config)
                     residual = max(residual, float(np.abs(r).max()))
             costs = solution.level_costs
         except (HQPError, np.linalg.LinAlgError, ValueError) as error:
             self.qp_failures += 1
             fallback = True
             if self.qp_failures == 1 or self.qp_failures % 100 == 0:
-                logger.warning("WBC QP failed at t=%.3f s (%s); fallback #%d: decayed previous torques",
-                               state.time_s, error, self.qp_failures)
+                logger.warning(
+                    "WBC QP failed at t=%.3f s (%s); fallback #%d: decayed previous torques",
+                    state.time_s, error, self.qp_failures,
+                )
             tau = self.config.fallback_decay * self._previous_tau
-            qdd = np.full(self.nv, np.nan)
+            qdd = np.full(nv, np.nan)
             forces = np.full((NUM_WHEELS, 3), np.nan)
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
-        tau = np.clip(tau, -self.effort_limit, self.effort_limit)
+        np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
         self._previous_tau = tau
         self.last_solution = WBCSolution(qdd, forces, tau.copy(), costs, residual, not fallback, fallback)
         timing["total"] = (time.perf_counter() - t_start) * 1e6

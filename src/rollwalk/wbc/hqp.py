@@ -19,7 +19,7 @@ Two solvers implement the same cascade:
 
 * :class:`CascadeSolver` (default): level-0 equalities eliminated once by a QR nullspace
   parametrisation ``ξ = ξ₀ + N z``; each level is a small dense DAQP solve in ``z`` whose optimal
-  equality-task values are then eliminated too (SVD of ``A N``, rank-revealing, so redundant
+  equality-task values are then eliminated too (pivoted QR of ``(A N)ᵀ``, rank-revealing, so redundant
   tasks are harmless). Only inequalities remain as constraints.
 * :class:`DaqpHierarchicalSolver`: one call to DAQP's hierarchical mode (``break_points``).
   DAQP normalises constraint rows, so weights cannot be expressed by scaling rows; each weighted
@@ -34,6 +34,7 @@ from typing import NamedTuple
 
 import daqp
 import numpy as np
+from scipy.linalg import lapack
 
 logger = logging.getLogger(__name__)
 
@@ -87,37 +88,49 @@ class HQPError(RuntimeError):
         self.levels = levels
 
 
-def _weighted(task: WeightedTask) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def _weighted(task: WeightedTask, hard: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Rows of a task scaled by its weight: (A, upper_or_b, lower_or_None)."""
     w = task.weight
     rows = task.rows
-    if isinstance(rows, Equality):
-        if np.isscalar(w):
+    is_eq = type(rows) is Equality
+    if hard or (type(w) in (float, int) and w == 1):
+        return (rows.A, rows.b, None) if is_eq else (rows.C, rows.upper, rows.lower)
+    if is_eq:
+        if type(w) in (float, int):
             return w * rows.A, w * rows.b, None
+        w = np.asarray(w, float)
         return w[:, None] * rows.A, w * rows.b, None
     w = np.broadcast_to(np.asarray(w, float), rows.upper.shape)
     lower = None if rows.lower is None else w * rows.lower
     return w[:, None] * rows.C, w * rows.upper, lower
 
 
-def stack_level(level: Level, n: int) -> tuple[Equality, Inequality]:
-    """Weighted equality rows and (weighted) inequality rows of a level, stacked."""
+def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Inequality]:
+    """Weighted equality rows and (weighted) inequality rows of a level, stacked
+    (``hard``: level 0, weights ignored)."""
     eq_A, eq_b, in_C, in_u, in_l = [], [], [], [], []
     for task in level.tasks:
-        A, u, lo = _weighted(task)
-        if isinstance(task.rows, Equality):
+        A, u, lo = _weighted(task, hard)
+        if type(task.rows) is Equality:
             eq_A.append(A)
             eq_b.append(u)
         else:
             in_C.append(A)
             in_u.append(u)
             in_l.append(np.full(u.shape, -_INF) if lo is None else lo)
-    eq = Equality(np.vstack(eq_A) if eq_A else np.zeros((0, n)), np.concatenate(eq_b) if eq_b else np.zeros(0))
-    ineq = Inequality(
-        np.vstack(in_C) if in_C else np.zeros((0, n)),
-        np.concatenate(in_u) if in_u else np.zeros(0),
-        np.concatenate(in_l) if in_l else np.zeros(0),
-    )
+    cat = np.concatenate
+    if not eq_A:
+        eq = Equality(np.zeros((0, n)), np.zeros(0))
+    elif len(eq_A) == 1:
+        eq = Equality(eq_A[0], eq_b[0])
+    else:
+        eq = Equality(cat(eq_A), cat(eq_b))
+    if not in_C:
+        ineq = Inequality(np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    elif len(in_C) == 1:
+        ineq = Inequality(in_C[0], in_u[0], in_l[0])
+    else:
+        ineq = Inequality(cat(in_C), cat(in_u), cat(in_l))
     return eq, ineq
 
 
@@ -135,6 +148,25 @@ def level_cost(level: Level, x: np.ndarray) -> float:
                 e = e + np.minimum(y - lo, 0.0)
         cost += float(e @ e)
     return cost
+
+
+def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Complete pivoted QR ``Bt[:, p] = Q R`` of ``Bt`` (n, m) by LAPACK (dgeqp3 + dorgqr).
+
+    Returns ``(Q (n, n), R (min(n, m), m) — upper triangle valid, p (m,), rank)``; ``Q[:, rank:]`` spans the nullspace
+    of ``Btᵀ``. Faster than an SVD and rank-revealing thanks to the column pivoting.
+    """
+    n, m = Bt.shape
+    qr, jpvt, tau, _, info = lapack.dgeqp3(Bt)
+    k = min(n, m)
+    diag = np.abs(qr.diagonal()[:k]) if k else np.zeros(0)
+    rank = int(np.count_nonzero(diag > rank_tol * max(diag[0], 1e-300))) if k else 0
+    buf = np.zeros((n, n), order="F")
+    buf[:, :k] = qr[:, :k]
+    tau_full = np.zeros(n)
+    tau_full[:k] = tau[:k]
+    Q, _, info = lapack.dorgqr(buf, tau_full, overwrite_a=1)
+    return Q, qr[:k], jpvt - 1, rank  # R is the upper triangle of qr[:k] (dtrtrs reads only it)
 
 
 def _daqp(H, f, C, upper, lower, sense, **settings):
@@ -156,27 +188,29 @@ class CascadeSolver:
         self.rank_tol = rank_tol
         self.regularization = regularization
         self.eq_tol = eq_tol
-        self.level_times_us: list[float] = []
+        self._senses: dict[int, np.ndarray] = {}
+
+    def _sense(self, m: int) -> np.ndarray:
+        sense = self._senses.get(m)
+        if sense is None:
+            sense = self._senses[m] = np.zeros(m, dtype=np.int32)
+        else:
+            sense.fill(0)  # DAQP may write the active set into it
+        return sense
 
     def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
         """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible."""
-        eq0, ineq0 = stack_level(levels[0], n)
+        eq0, ineq0 = stack_level(levels[0], n, hard=True)
         costs = np.zeros(len(levels))
-        # ---- level 0 equalities: ξ = ξ₀ + N z via QR of A₀ᵀ (A₀ has full row rank here;
-        # fall back to SVD when it does not).
+        # ---- level 0 equalities: ξ = ξ₀ + N z via a pivoted QR of A₀ᵀ
         A0, b0 = eq0
         m0 = A0.shape[0]
         if m0:
-            Q, R = np.linalg.qr(A0.T, mode="complete")
-            diag = np.abs(np.diag(R[:m0, :m0]))
-            if diag.min() > self.rank_tol * max(diag.max(), 1.0):
-                x = Q[:, :m0] @ np.linalg.solve(R[:m0, :m0].T, b0)
-                N = Q[:, m0:]
-            else:
-                U, s, Vt = np.linalg.svd(A0)
-                r = int(np.sum(s > self.rank_tol * s[0]))
-                x = Vt[:r].T @ ((U[:, :r].T @ b0) / s[:r])
-                N = Vt[r:].T
+            # A₀ᵀ[:, p] = Q R  ⇒  ξ₀ = Q₁ R₁⁻ᵀ b₀[p] (least norm), N = Q₂ spans null(A₀)
+            Q, R, perm, rank = _pivoted_qr(A0.T, self.rank_tol)
+            y, info = lapack.dtrtrs(R[:rank, :rank], b0[perm[:rank]], trans=1)
+            x = Q[:, :rank] @ y
+            N = Q[:, rank:]
             res = A0 @ x - b0
             costs[0] = float(res @ res)
             if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
@@ -200,7 +234,9 @@ class CascadeSolver:
             r = b - A @ x
             mi = ineq.C.shape[0]
             H = AN.T @ AN
-            f = -(AN.T @ r)
+            f = AN.T @ r
+            np.negative(f, out=f)
+            mh = hard_C.shape[0]
             if mi:  # slack variables w (mi) for this level's inequality tasks
                 nvar = nz + mi
                 Hf = np.zeros((nvar, nvar))
@@ -209,20 +245,21 @@ class CascadeSolver:
                 ff = np.zeros(nvar)
                 ff[:nz] = f
                 H, f = Hf, ff
-            else:
-                nvar = nz
-            eps = self.regularization * (1.0 + np.trace(H) / nvar)
-            H[np.diag_indices(nvar)] += eps
-            mh = hard_C.shape[0]
-            C = np.zeros((mh + mi, nvar))
-            C[:mh, :nz] = hard_C @ N
-            hx = hard_C @ x
-            upper = np.concatenate([hard_u - hx, ineq.upper - ineq.C @ x])
-            lower = np.concatenate([hard_l - hx, ineq.lower - ineq.C @ x])
-            if mi:
+                C = np.zeros((mh + mi, nvar))
+                C[:mh, :nz] = hard_C @ N
                 C[mh:, :nz] = ineq.C @ N
                 C[mh:, nz:] = -np.eye(mi)
-            sense = np.zeros(mh + mi, dtype=np.int32)
+                hx = hard_C @ x
+                upper = np.concatenate([hard_u - hx, ineq.upper - ineq.C @ x])
+                lower = np.concatenate([hard_l - hx, ineq.lower - ineq.C @ x])
+            else:
+                nvar = nz
+                C = hard_C @ N
+                hx = hard_C @ x
+                upper = hard_u - hx
+                lower = hard_l - hx
+            H.flat[:: nvar + 1] += self.regularization * (1.0 + H.trace() / nvar)
+            sense = self._sense(mh + mi)
             z, exitflag = _daqp(H, f, C, upper, lower, sense)
             if exitflag not in _DAQP_OK:
                 raise HQPError(f"level {k}: DAQP exitflag {exitflag}", levels)
@@ -239,9 +276,8 @@ class CascadeSolver:
                 costs[k] = float(e @ e)
             if k + 1 < len(levels) and AN.shape[0]:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
-                _, s, Vt = np.linalg.svd(AN)
-                rank = int(np.sum(s > self.rank_tol * max(s[0], 1e-300))) if s.size else 0
-                N = N @ Vt[rank:].T
+                Q, _, _, rank = _pivoted_qr(AN.T, self.rank_tol)
+                N = N @ Q[:, rank:]
             if timer is not None:
                 timer(f"level_{k}")
         return HQPSolution(x, costs, True, "ok")
@@ -263,7 +299,7 @@ class DaqpHierarchicalSolver:
         self.regularization = regularization
 
     def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
-        eq0, ineq0 = stack_level(levels[0], n)
+        eq0, ineq0 = stack_level(levels[0], n, hard=True)
         mid = [stack_level(lv, n) for lv in levels[1:-1]]
         last_eq, last_ineq = stack_level(levels[-1], n) if len(levels) > 1 else (None, None)
         # auxiliary rows

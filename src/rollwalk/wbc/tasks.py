@@ -108,12 +108,12 @@ class BaseOrientationTask(MotionTask):
 
 
 class WheelCentreTask(MotionTask):
-    """Wheel-centre W position tracking on the chosen world ``axes`` (e.g. (0, 1, 2) for a swing
-    wheel, (0, 1) for a stance wheel, whose height the ground fixes)."""
+    """Wheel-centre W position tracking on the first ``num_axes`` world axes: 3 (x, y, z) for a
+    swing wheel, 2 (x, y) for a stance wheel, whose height the ground fixes."""
 
-    def __init__(self, wheel: int, kp: float, kd: float, axes: tuple[int, ...] = (0, 1, 2)) -> None:
+    def __init__(self, wheel: int, kp: float, kd: float, num_axes: int = 3) -> None:
         self.wheel = wheel
-        self.axes = np.array(axes)
+        self.axes = slice(0, num_axes)  # (x, y, z) or (x, y)
         self.kp = float(kp)
         self.kd = float(kd)
         self.name = f"wheel_centre_{'left' if wheel == 0 else 'right'}"
