@@ -113,9 +113,9 @@ def test_realistic_noise(robot: RobotModel, name: str, request: pytest.FixtureRe
     """gyro 0.01 rad/s, accel 0.1 m/s², orientation 5 mrad, encoders 1e-3 rad and 0.05 rad/s."""
     traj: Trajectory = request.getfixturevalue(name)
     _, err = run_estimator(robot, traj, REALISTIC_NOISE)
-    assert err.velocity_rms < 0.05  # measured 0.023-0.027
-    assert err.velocity_max < 0.15  # measured ~0.065
-    assert err.com_velocity_rms < 0.05  # measured 0.015-0.024
+    assert err.velocity_rms < 0.04  # measured 0.015-0.017
+    assert err.velocity_max < 0.1  # measured ~0.04
+    assert err.com_velocity_rms < 0.04  # measured 0.015-0.019 (raw joint-velocity noise)
     assert err.com_position_rms < 0.01  # measured 1-2 mm
     assert err.height_max < 0.005
     for s in err.states:
@@ -134,11 +134,17 @@ def test_swinging_leg_uses_the_stance_wheel(robot: RobotModel, swing_trajectory:
     assert err_wrong.velocity_rms < 0.05
 
 
-def test_wrong_contact_without_gate_is_wrong(robot: RobotModel, swing_trajectory: Trajectory) -> None:
-    """The gate is what makes the previous test pass (the test can fail)."""
-    config = EstimatorConfig(velocity_gate_sigma=math.inf)
+def test_wrong_contact_without_outlier_handling_is_wrong(
+    robot: RobotModel, swing_trajectory: Trajectory
+) -> None:
+    """The gate and the robust weights are what make the previous test pass (it can fail)."""
+    config = EstimatorConfig(velocity_gate_sigma=math.inf, velocity_robust_sigma=math.inf)
     _, err = run_estimator(robot, swing_trajectory, config=config, contact=(True, True))
     assert err.velocity_rms > 0.1
+    # robust weights alone (no gate) already limit the damage
+    config = EstimatorConfig(velocity_gate_sigma=math.inf)
+    _, err_robust = run_estimator(robot, swing_trajectory, config=config, contact=(True, True))
+    assert err_robust.velocity_rms < 0.5 * err.velocity_rms
 
 
 def test_flat_ground_height_reference(robot: RobotModel, rolling_trajectory: Trajectory) -> None:

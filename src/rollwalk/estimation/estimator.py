@@ -65,14 +65,15 @@ class EstimatorConfig:
     errors and everything unmodelled); measurement noises are per tick.
     """
 
-    acceleration_noise_density: float = 0.5  # [m/s^2/sqrt(Hz)] process noise on the base acceleration
+    acceleration_noise_density: float = 0.2  # [m/s^2/sqrt(Hz)] process noise on the base acceleration
     kinematic_velocity_noise: float = 0.05  # [m/s] std of one stance wheel's base-velocity measurement
     contact_height_noise: float = 0.005  # [m] std of one stance wheel's contact-height pseudo-measurement
     height_reference: str = "touchdown"  # "touchdown": height held from touchdown; "flat": ground_height
     ground_height: float = 0.0  # [m] ground height for height_reference="flat"
     orientation_imu_weight: float = (
-        0.1  # complementary-filter weight of the IMU quaternion in (0, 1]; 1: IMU only
+        0.1  # complementary filter: IMU quaternion's weight in (0, 1]; 1: IMU only
     )
+    velocity_robust_sigma: float = 3.0  # beyond this [σ] a wheel's velocity noise is inflated by (d/σ)²
     velocity_gate_sigma: float = 8.0  # reject a wheel whose velocity innovation exceeds this [σ]; inf: off
     max_rejected_ticks: int = 50  # ticks with every stance wheel rejected before the filter re-locks on them
     initial_position_std: float = 1e-3  # [m] prior std of the reset base position
@@ -84,13 +85,14 @@ class EstimatorConfig:
             "kinematic_velocity_noise": self.kinematic_velocity_noise,
             "contact_height_noise": self.contact_height_noise,
             "velocity_gate_sigma": self.velocity_gate_sigma,
+            "velocity_robust_sigma": self.velocity_robust_sigma,
             "initial_position_std": self.initial_position_std,
             "initial_velocity_std": self.initial_velocity_std,
         }
         for name, value in positive.items():
             if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
                 raise ConfigError(f"estimator.{name} must be a positive number, got {value!r}")
-            if name != "velocity_gate_sigma" and math.isinf(value):
+            if name not in ("velocity_gate_sigma", "velocity_robust_sigma") and math.isinf(value):
                 raise ConfigError(f"estimator.{name} must be finite, got {value!r}")
         if self.height_reference not in _HEIGHT_REFERENCES:
             raise ConfigError(
@@ -121,6 +123,16 @@ def _rotation_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[f
     )  # fmt: skip
 
 
+def _weighted_mean3(vectors: list, weights: list[float]) -> tuple[float, float, float]:
+    """Weighted mean of one or two 3-vectors."""
+    if len(vectors) == 1:
+        return vectors[0]
+    (a, b), (wa, wb) = vectors, weights
+    s = 1.0 / (wa + wb)
+    wa, wb = wa * s, wb * s
+    return (wa * a[0] + wb * b[0], wa * a[1] + wb * b[1], wa * a[2] + wb * b[2])
+
+
 class StateEstimator:
     """Base pose/twist, joint state and CoM from raw sensors (see the module docstring).
 
@@ -136,8 +148,7 @@ class StateEstimator:
         self._data = model.createData()
         self._radius = float(robot.wheel_radius)
         self._wheel_frames = tuple(robot.wheel_frame_ids)
-        self._wheel_joints = tuple(model.frames[f].parentJoint for f in self._wheel_frames)
-        self._wheel_frames_on_joint = all(model.frames[f].placement.isIdentity() for f in self._wheel_frames)
+        self._wheel_centres_rel = [[0.0] * 3, [0.0] * 3]  # [m] wheel centre - base, world axes
         # joint-vector (12,) -> q / v scatter indices
         revolute = [k for k, j in enumerate(robot.joints) if j.nq == 1]
         continuous = [k for k, j in enumerate(robot.joints) if j.nq == 2]
@@ -295,35 +306,49 @@ class StateEstimator:
         contact = [bool(wheel_contact[0]), bool(wheel_contact[1])]
         vel_meas, dz = self._contact_kinematics(joint_position, joint_velocity, gyro)
 
-        # ---- velocity measurements, one per stance wheel, gated: a wheel whose measurement is
-        # far from the prediction is slipping or not really on the ground. When *every* stance
-        # wheel disagrees for max_rejected_ticks, the estimate is what is wrong: accept them all
-        # and widen the velocity covariance so that the filter jumps to them.
+        # ---- velocity measurements, one per stance wheel, robustly weighted: a wheel whose
+        # measurement is d > robust σ from the prediction (worst axis) is probably slipping or
+        # not really on the ground; its noise is inflated by (d / robust)², and beyond the gate it
+        # is rejected. When *every* stance wheel is rejected for max_rejected_ticks, the estimate
+        # is what is wrong: accept them all and widen the velocity covariance to re-lock.
         rv = cfg.kinematic_velocity_noise**2
-        gate = cfg.velocity_gate_sigma
-        stance = [k for k in (0, 1) if contact[k] and vel_meas[k] is not None]
+        g2 = cfg.velocity_gate_sigma**2
+        c2 = cfg.velocity_robust_sigma**2
+        ix, iy, iz = 1.0 / (P11[0] + rv), 1.0 / (P11[1] + rv), 1.0 / (P11[2] + rv)
+        n_stance = 0
+        weights = []
         accepted = []
-        for k in stance:
+        wheel_weight = [0.0, 0.0]  # the weight each wheel's measurements get this tick
+        for k in (0, 1):
             meas = vel_meas[k]
-            worst = max(abs(meas[i] - v[i]) / math.sqrt(P11[i] + rv) for i in range(3))
-            if worst <= gate:
-                accepted.append(k)
-        if stance and not accepted:
+            if not contact[k] or meas is None:
+                continue
+            n_stance += 1
+            ex, ey, ez = meas[0] - v[0], meas[1] - v[1], meas[2] - v[2]
+            d2 = max(ex * ex * ix, ey * ey * iy, ez * ez * iz)  # squared worst-axis σ-distance
+            if d2 <= g2:
+                accepted.append(meas)
+                weights.append(1.0 if d2 <= c2 else c2 / d2)
+                wheel_weight[k] = weights[-1]
+        if n_stance and not accepted:
             self._rejected_ticks += 1
-            self.num_rejected_measurements += len(stance)
+            self.num_rejected_measurements += n_stance
             if self._rejected_ticks > cfg.max_rejected_ticks:
-                accepted = stance
+                accepted = [m for k, m in enumerate(vel_meas) if contact[k] and m is not None]
+                weights = [1.0] * len(accepted)
+                wheel_weight = [1.0 if contact[k] and vel_meas[k] is not None else 0.0 for k in (0, 1)]
+                mean = _weighted_mean3(accepted, weights)
                 for i in range(3):
-                    mean = sum(vel_meas[k][i] for k in stance) / len(stance)
-                    P11[i] = max(P11[i], (mean - v[i]) ** 2)
+                    P11[i] = max(P11[i], (mean[i] - v[i]) ** 2)
         else:
-            self.num_rejected_measurements += len(stance) - len(accepted)
+            self.num_rejected_measurements += n_stance - len(accepted)
         if accepted:
             self._rejected_ticks = 0
-            m = len(accepted)
-            rm = rv / m
+            total = sum(weights)
+            mean = _weighted_mean3(accepted, weights)
+            rm = rv / total
             for i in range(3):
-                innov = sum(vel_meas[k][i] for k in accepted) / m - v[i]
+                innov = mean[i] - v[i]
                 S = P11[i] + rm
                 k0, k1 = P01[i] / S, P11[i] / S
                 p[i] += k0 * innov
@@ -332,21 +357,23 @@ class StateEstimator:
                 P01[i] -= k0 * P11[i]
                 P11[i] -= k1 * P11[i]
 
-        # ---- contact-height pseudo-measurement on the base height (z axis)
+        # ---- contact-height pseudo-measurement on the base height (z axis), for the stance
+        # wheels whose velocity was believed, with the same weights
         flat = cfg.height_reference == "flat"
         zsum_h = 0.0
-        m = 0
+        total = 0.0
         for k in (0, 1):
             if dz[k] is None:
                 continue
             if contact[k] and not self._contact_prev[k] and not flat:
                 self._contact_height[k] = p[2] + dz[k]  # touchdown: hold this height
-            if contact[k]:
-                zsum_h += self._contact_height[k] - dz[k]
-                m += 1
-        if m:
-            S = P00[2] + cfg.contact_height_noise**2 / m
-            innov = zsum_h / m - p[2]
+            w = wheel_weight[k]
+            if w > 0.0:
+                zsum_h += w * (self._contact_height[k] - dz[k])
+                total += w
+        if total > 0.0:
+            S = P00[2] + cfg.contact_height_noise**2 / total
+            innov = zsum_h / total - p[2]
             k0, k1 = P00[2] / S, P01[2] / S
             p[2] += k0 * innov
             v[2] += k1 * innov
@@ -439,36 +466,32 @@ class StateEstimator:
     def _contact_kinematics(self, joint_position, joint_velocity, gyro):  # noqa: ANN001, ANN202
         """Per wheel: base-velocity measurement (world) and contact-point height above the base.
 
-        Both are ``None`` for a wheel whose axis is vertical (no defined contact point).
+        Both are ``None`` for a wheel whose axis is vertical (no defined contact point). Also
+        stores the wheel centres relative to the base (world axes) for the output.
         """
         self._load_kinematics(joint_position, joint_velocity, gyro)
         model, data, radius = self._model, self._data, self._radius
         vel_meas: list = [None, None]
         dz: list = [None, None]
-        for k, (fid, jid) in enumerate(zip(self._wheel_frames, self._wheel_joints, strict=True)):
-            if self._wheel_frames_on_joint:
-                oMw = data.oMi[jid]
-            else:
-                oMw = pin.updateFramePlacement(model, data, fid)
-            rot = oMw.rotation
-            yx, yy, yz = float(rot[0, 1]), float(rot[1, 1]), float(rot[2, 1])
+        centres = self._wheel_centres_rel
+        for k in (0, 1):
+            fid = self._wheel_frames[k]
+            h = pin.updateFramePlacement(model, data, fid).homogeneous.tolist()
+            row0, row1, row2 = h[0], h[1], h[2]
+            centres[k] = [row0[3], row1[3], row2[3]]
+            yx, yy, yz = row0[1], row1[1], row2[1]  # wheel axis ŷ_W, world axes
             horiz = 1.0 - yz * yz
             if horiz < 1e-6:
                 continue
             # r̂_WC = ŷ × (ŷ × ẑ) = ŷ (ŷ·ẑ) − ẑ, of norm sqrt(1 − ŷz²)          # eq. (16)-(17)
             s = radius / math.sqrt(horiz)
             rx, ry, rz = yx * yz * s, yy * yz * s, (yz * yz - 1.0) * s  # r_WC [m], world axes
-            twist = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            lin = twist.linear
-            ang = twist.angular
-            ax, ay, az = float(ang[0]), float(ang[1]), float(ang[2])
+            lx, ly, lz, ax, ay, az = pin.getFrameVelocity(
+                model, data, fid, pin.LOCAL_WORLD_ALIGNED
+            ).vector.tolist()
             # v_C = v_W + ω_W × r_WC (base linear velocity excluded); v_C = 0 ⇒ v_base = −v_C
-            vel_meas[k] = (
-                -(float(lin[0]) + ay * rz - az * ry),
-                -(float(lin[1]) + az * rx - ax * rz),
-                -(float(lin[2]) + ax * ry - ay * rx),
-            )
-            dz[k] = float(oMw.translation[2]) + rz
+            vel_meas[k] = (-(lx + ay * rz - az * ry), -(ly + az * rx - ax * rz), -(lz + ax * ry - ay * rx))
+            dz[k] = row2[3] + rz
         return vel_meas, dz
 
     def _kinematics(self, joint_position, joint_velocity, contact):  # noqa: ANN001, ANN202
@@ -499,13 +522,9 @@ class StateEstimator:
                 r[6] * g[0] + r[7] * g[1] + r[8] * g[2],
             )
         )
-        if self._wheel_frames_on_joint:
-            wheels = np.array([data.oMi[j].translation for j in self._wheel_joints])
-        else:
-            wheels = np.array(
-                [pin.updateFramePlacement(model, data, f).translation for f in self._wheel_frames]
-            )
-        wheels += p_arr
+        (c0, c1) = self._wheel_centres_rel
+        px, py, pz = p
+        wheels = np.array(((c0[0] + px, c0[1] + py, c0[2] + pz), (c1[0] + px, c1[1] + py, c1[2] + pz)))
         state = RobotState(
             time_s=self._time_s,
             q=q,
