@@ -1,1 +1,124 @@
-"""rollwalk.sim."""
+"""rollwalk.sim: physics simulators (MuJoCo, PyBullet) behind one protocol, and terrains.
+
+Use :func:`make_backend` to build one by name; the backends import their simulator lazily.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rollwalk.errors import ConfigError, DependencyError
+from rollwalk.sim.backend import Contact, SensorNoise, SensorReadings, SimBackend, SimConfig
+from rollwalk.sim.terrain import Box, Heightfield, Terrain, Trench, perlin_heightfield
+
+if TYPE_CHECKING:
+    from rollwalk.robot.model import RobotModel
+
+BACKEND_NAMES = ("mujoco", "pybullet")
+
+
+def make_backend(
+    name: str, robot: RobotModel, terrain: Terrain | None = None, config: SimConfig | None = None
+) -> SimBackend:
+    """The simulator ``name`` ("mujoco" or "pybullet") running ``robot`` on ``terrain``.
+
+    Raises :class:`~rollwalk.errors.ConfigError` for an unknown name and
+    :class:`~rollwalk.errors.DependencyError` when the simulator is not installed.
+    """
+    terrain = Terrain.flat() if terrain is None else terrain
+    config = SimConfig() if config is None else config
+    key = str(name).strip().lower()
+    if key == "mujoco":
+        try:
+            from rollwalk.sim.mujoco_backend import MujocoBackend
+        except ImportError as exc:  # pragma: no cover - depends on the installation
+            raise DependencyError(f"the MuJoCo backend needs `pip install mujoco` ({exc})") from exc
+        return MujocoBackend(robot, terrain, config)
+    if key == "pybullet":
+        try:
+            from rollwalk.sim.pybullet_backend import PybulletBackend
+        except ImportError as exc:  # pragma: no cover
+            raise DependencyError(f"the PyBullet backend needs `pip install pybullet` ({exc})") from exc
+        return PybulletBackend(robot, terrain, config)
+    raise ConfigError(f"unknown simulator {name!r}; allowed: {', '.join(BACKEND_NAMES)}")
+
+
+# ---------------------------------------------------------------------- shared by the backends
+def quat_multiply_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of two xyzw quaternions."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) (body to world) of a unit xyzw quaternion."""
+    x, y, z, w = np.asarray(quat_xyzw, float) / np.linalg.norm(quat_xyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class SensorNoiseModel:
+    """White noise on the sensors, drawn from a generator seeded with ``SensorNoise.seed``."""
+
+    def __init__(self, noise: SensorNoise) -> None:
+        self.noise = noise
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.noise.seed)
+
+    def apply(self, clean: SensorReadings) -> SensorReadings:
+        """The readings with noise added (the input is not modified)."""
+        n, rng = self.noise, self.rng
+        quat = clean.imu_quaternion_xyzw.copy()
+        if n.orientation > 0:
+            delta = rng.normal(0.0, n.orientation, 3)  # [rad] small rotation in the base frame
+            angle = np.linalg.norm(delta)
+            axis = delta / angle if angle > 0 else np.zeros(3)
+            dq = np.concatenate([np.sin(0.5 * angle) * axis, [np.cos(0.5 * angle)]])
+            quat = quat_multiply_xyzw(quat, dq)
+            quat /= np.linalg.norm(quat)
+
+        def noisy(x: np.ndarray, sigma: float) -> np.ndarray:
+            return x + rng.normal(0.0, sigma, x.shape) if sigma > 0 else x.copy()
+
+        return SensorReadings(
+            time_s=clean.time_s,
+            imu_quaternion_xyzw=quat,
+            imu_gyro_base=noisy(clean.imu_gyro_base, n.gyro),
+            imu_accelerometer_base=noisy(clean.imu_accelerometer_base, n.accelerometer),
+            joint_position=noisy(clean.joint_position, n.joint_position),
+            joint_velocity=noisy(clean.joint_velocity, n.joint_velocity),
+            joint_torque=clean.joint_torque.copy(),
+        )
+
+
+__all__ = [
+    "BACKEND_NAMES",
+    "Box",
+    "Contact",
+    "Heightfield",
+    "SensorNoise",
+    "SensorReadings",
+    "SimBackend",
+    "SimConfig",
+    "Terrain",
+    "Trench",
+    "make_backend",
+    "perlin_heightfield",
+]

@@ -1,0 +1,399 @@
+"""MuJoCo backend: the shipped URDF loaded with ``mujoco.MjSpec``, plus motors, IMU and terrain.
+
+Conventions handled here (DESIGN.md section 11):
+
+* MuJoCo free joint: ``qpos = [x, y, z, qw, qx, qy, qz]`` (wxyz), ``qvel = [v_world, ω_body]``
+  (linear velocity of the pelvis origin in the **world** frame, angular in the **body** frame).
+  Pinocchio: ``q`` base quaternion xyzw, ``v = [v_base, ω_base]`` both in the base frame.
+* Wheel joints: a MuJoCo hinge angle (unwrapped); Pinocchio stores ``(cos θ, sin θ)``.
+
+What the URDF importer does: the root link ``pelvis`` is a child of the world without a joint,
+so it is fused into the world body unless a free joint is added (done here); visual geoms are
+discarded (``discardvisual``: the collision geoms are drawn); the URDF inertias are kept as given
+(diagonalised into ``body_iquat``). Joint damping, friction loss and armature stay zero, so the
+mass matrix equals Pinocchio's (``tests/robot/test_model_agreement.py``).
+
+Stepping uses ``mj_step2`` then ``mj_step1`` so that, between steps, every position- and
+velocity-dependent quantity (sensors, contacts, body poses) belongs to the current state; the
+accelerometer reports the acceleration of the last step.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+if "mujoco" not in __import__("sys").modules:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before import
+
+import mujoco
+
+from rollwalk.errors import DependencyError
+from rollwalk.robot.model import RobotModel
+from rollwalk.sim import SensorNoiseModel, rotation_from_quat_xyzw
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
+from rollwalk.sim.terrain import Terrain
+
+#: Contact model. Elliptic cones with impratio 10 make friction close to hard Coulomb (little
+#: creep of a loaded wheel); condim 3 (no torsional friction: a 4 cm wide wheel pivoting on the
+#: ground is nearly free to yaw); solref (0.005 s, critical damping) is stiff enough that a wheel
+#: carrying half the robot sinks ~1 mm, and is >= 2 physics steps at the default 1 ms step.
+CONTACT_SOLREF = (0.005, 1.0)
+CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+IMPRATIO = 10.0
+
+FLOOR_RGBA = [0.45, 0.5, 0.45, 1.0]
+TERRAIN_RGBA = [0.55, 0.5, 0.4, 1.0]
+ROBOT_GEOM_GROUP, WORLD_GEOM_GROUP = 1, 0  # visual groups (both drawn by default)
+ROBOT_GEOM_CONTYPE, ROBOT_GEOM_CONAFFINITY = 1, 0  # robot geoms never collide with each other
+WORLD_GEOM_CONTYPE, WORLD_GEOM_CONAFFINITY = 0, 1  # ... nor world geoms with world geoms
+
+
+class MujocoBackend:
+    """The robot on a :class:`~rollwalk.sim.terrain.Terrain` in MuJoCo (implements ``SimBackend``).
+
+    Extras beyond the protocol: :attr:`mj_model`, :attr:`mj_data` (for tests and tools),
+    :meth:`wheel_contact_slip`, :meth:`mass_matrix_pinocchio`, :meth:`gravity_pinocchio`,
+    :meth:`ray_height`.
+    """
+
+    def __init__(
+        self, robot: RobotModel, terrain: Terrain | None = None, config: SimConfig | None = None
+    ) -> None:
+        self.robot = robot
+        self.terrain = Terrain.flat() if terrain is None else terrain
+        self.config = SimConfig() if config is None else config
+        self.physics_dt = float(self.config.physics_dt)
+        self._friction = self.terrain.ground_friction(self.config.friction)
+        self.mj_model = self._build_model()
+        self.mj_data = mujoco.MjData(self.mj_model)
+        self._index_model()
+        self._noise = SensorNoiseModel(self.config.noise)
+        self._tau = np.zeros(robot.num_actuated)
+        self._push: tuple[int, np.ndarray, float] | None = None  # (body id, force, end time)
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self.reset(robot.nominal_configuration())
+
+    # ------------------------------------------------------------------ building
+    def _build_model(self) -> mujoco.MjModel:
+        robot, terrain = self.robot, self.terrain
+        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        spec.option.timestep = self.physics_dt
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = IMPRATIO
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        spec.option.gravity = [0.0, 0.0, -9.81]
+        spec.visual.global_.offwidth = 1920
+        spec.visual.global_.offheight = 1080
+
+        pelvis = spec.body(robot.base_frame_name)
+        if pelvis is None:
+            raise ValueError(f"URDF has no link {robot.base_frame_name!r}")
+        pelvis.add_freejoint(name="floating_base")
+        pelvis.add_site(name="imu", pos=[0.0, 0.0, 0.0])  # IMU at the pelvis origin, same axes
+
+        for geom in spec.geoms:  # only the robot's geoms exist so far
+            geom.contype, geom.conaffinity = ROBOT_GEOM_CONTYPE, ROBOT_GEOM_CONAFFINITY
+            geom.group = ROBOT_GEOM_GROUP
+            geom.condim = 3
+            geom.friction = [self._friction, 0.0, 0.0]
+            geom.solref, geom.solimp = CONTACT_SOLREF, CONTACT_SOLIMP
+            geom.rgba = (
+                [0.2, 0.4, 0.8, 1.0] if geom.type == mujoco.mjtGeom.mjGEOM_CYLINDER else [0.7, 0.7, 0.75, 1.0]
+            )
+
+        for name, effort in zip(robot.actuated_joint_names, robot.effort_limit, strict=True):
+            joint = spec.joint(name)
+            joint.damping = [0.0, 0.0, 0.0]  # MuJoCo 4: damping is a 3-vector
+            joint.armature, joint.frictionloss = 0.0, 0.0
+            act = spec.add_actuator(name=name, target=name)
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.gaintype, act.biastype = mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_NONE
+            act.gainprm[0] = 1.0
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-float(effort), float(effort)]
+
+        for sensor_type, name in (
+            (mujoco.mjtSensor.mjSENS_FRAMEQUAT, "imu_quat"),
+            (mujoco.mjtSensor.mjSENS_GYRO, "imu_gyro"),
+            (mujoco.mjtSensor.mjSENS_ACCELEROMETER, "imu_acc"),
+        ):
+            spec.add_sensor(name=name, type=sensor_type, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+
+        self._add_terrain(spec, terrain)
+        spec.worldbody.add_light(
+            name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        )
+        return spec.compile()
+
+    def _world_geom(self, spec: mujoco.MjSpec, name: str, friction: float | None = None) -> mujoco.MjsGeom:
+        geom = spec.worldbody.add_geom(name=name)
+        geom.contype, geom.conaffinity = WORLD_GEOM_CONTYPE, WORLD_GEOM_CONAFFINITY
+        geom.group = WORLD_GEOM_GROUP
+        geom.priority = 1  # the world geom's friction and condim win in every robot contact
+        geom.condim = 3
+        geom.friction = [self._friction if friction is None else friction, 0.0, 0.0]
+        geom.solref, geom.solimp = CONTACT_SOLREF, CONTACT_SOLIMP
+        return geom
+
+    def _add_terrain(self, spec: mujoco.MjSpec, terrain: Terrain) -> None:
+        self._geom_labels: dict[str, str] = {}
+        slabs = terrain.floor_slabs()
+        if not slabs:
+            floor = self._world_geom(spec, "floor")
+            floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+            floor.size = [terrain.floor_half_extent, terrain.floor_half_extent, 0.1]
+            # under a heightfield the plane shares its colour: their flat parts coincide at z = 0
+            floor.rgba = TERRAIN_RGBA if terrain.heightfield is not None else FLOOR_RGBA
+            self._geom_labels["floor"] = "floor"
+        for k, slab in enumerate(slabs):
+            geom = self._world_geom(spec, f"{slab.name}_{k}")
+            geom.type = mujoco.mjtGeom.mjGEOM_BOX
+            geom.pos = list(slab.centre_world)
+            geom.size = [0.5 * s for s in slab.size]
+            geom.rgba = FLOOR_RGBA if slab.name == "floor" else [0.35, 0.3, 0.25, 1.0]
+            self._geom_labels[geom.name] = slab.name
+        hf = terrain.heightfield
+        if hf is not None:
+            top = hf.max_height
+            hfield = spec.add_hfield(name="terrain")
+            hfield.nrow, hfield.ncol = hf.nrow, hf.ncol  # rows along y, columns along x
+            hfield.size = [0.5 * hf.size_x, 0.5 * hf.size_y, top, 0.1]
+            hfield.userdata = (hf.heights / top).ravel().tolist()  # normalised elevation in [0, 1]
+            geom = self._world_geom(spec, "terrain")
+            geom.type = mujoco.mjtGeom.mjGEOM_HFIELD
+            geom.hfieldname = "terrain"
+            geom.pos = [hf.centre_xy[0], hf.centre_xy[1], 0.0]
+            geom.rgba = TERRAIN_RGBA
+            self._geom_labels["terrain"] = "terrain"
+        for box in terrain.boxes:
+            geom = self._world_geom(spec, box.name, box.friction)
+            geom.type = mujoco.mjtGeom.mjGEOM_BOX
+            geom.pos = list(box.centre_world)
+            geom.quat = [np.cos(0.5 * box.yaw), 0.0, 0.0, np.sin(0.5 * box.yaw)]
+            geom.size = [0.5 * s for s in box.size]
+            geom.rgba = [0.8, 0.35, 0.2, 1.0]
+            self._geom_labels[box.name] = box.name
+
+    def _index_model(self) -> None:
+        m = self.mj_model
+        jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in self.robot.actuated_joint_names]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jid])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jid])
+        self._pelvis_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.robot.base_frame_name)
+        self._sensor_adr = {
+            n: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)]
+            for n in ("imu_quat", "imu_gyro", "imu_acc")
+        }
+        self._body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(m.nbody)]
+        self._world_label = {}
+        for g in range(m.ngeom):
+            if m.geom_bodyid[g] == 0:
+                self._world_label[g] = self._geom_labels.get(
+                    mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g), "world"
+                )
+        self._wheel_body_ids = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in self.robot.wheel_frame_names
+        ]
+
+    # ------------------------------------------------------------------ conversions
+    def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
+        """MuJoCo ``qpos`` (nq_mj,) from Pinocchio ``q`` (xyzw quaternion, wheels as cos/sin)."""
+        q = np.asarray(q, float)
+        qpos = np.zeros(self.mj_model.nq)
+        qpos[0:3] = q[0:3]
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        qpos[3:7] = [quat[3], quat[0], quat[1], quat[2]]  # xyzw -> wxyz
+        qpos[self._qadr] = self.robot.joint_positions(q)
+        return qpos
+
+    def qvel_from_pinocchio(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """MuJoCo ``qvel`` from Pinocchio ``v``: base linear velocity rotated to the world frame."""
+        rotation = rotation_from_quat_xyzw(q[3:7])
+        qvel = np.zeros(self.mj_model.nv)
+        qvel[0:3] = rotation @ v[0:3]
+        qvel[3:6] = v[3:6]
+        qvel[self._vadr] = v[self.robot.actuated_idx_v]
+        return qvel
+
+    def velocity_transform(self) -> np.ndarray:
+        """T (nv, nv) with ``qvel_mujoco = T v_pinocchio`` at the current state."""
+        quat_wxyz = self.mj_data.qpos[3:7]
+        rotation = rotation_from_quat_xyzw(np.r_[quat_wxyz[1:], quat_wxyz[0]])
+        transform = np.zeros((self.mj_model.nv, self.robot.nv))
+        transform[0:3, 0:3] = rotation
+        transform[3:6, 3:6] = np.eye(3)
+        transform[self._vadr, self.robot.actuated_idx_v] = 1.0
+        return transform
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Put the robot at Pinocchio ``q`` (nq,) and ``v`` (nv,); time and pushes reset."""
+        q = np.asarray(q, float)
+        v = np.zeros(self.robot.nv) if v is None else np.asarray(v, float)
+        if q.shape != (self.robot.nq,) or v.shape != (self.robot.nv,):
+            raise ValueError(f"reset needs q ({self.robot.nq},) and v ({self.robot.nv},)")
+        mujoco.mj_resetData(self.mj_model, self.mj_data)
+        self.mj_data.qpos[:] = self.qpos_from_pinocchio(q)
+        self.mj_data.qvel[:] = self.qvel_from_pinocchio(q, v)
+        self._tau[:] = 0.0
+        self.mj_data.ctrl[:] = 0.0
+        self._push = None
+        self._noise.reset()
+        mujoco.mj_forward(self.mj_model, self.mj_data)
+
+    def set_torques(self, tau: np.ndarray) -> None:
+        tau = np.asarray(tau, float)
+        if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
+        self._tau = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
+        self.mj_data.ctrl[:] = self._tau
+
+    def step(self, n: int = 1) -> None:
+        m, d = self.mj_model, self.mj_data
+        for _ in range(int(n)):
+            self._apply_push()
+            mujoco.mj_step2(m, d)
+            mujoco.mj_step1(m, d)
+
+    def read_sensors(self) -> SensorReadings:
+        d, adr = self.mj_data, self._sensor_adr
+        quat_wxyz = d.sensordata[adr["imu_quat"] : adr["imu_quat"] + 4]
+        clean = SensorReadings(
+            time_s=float(d.time),
+            imu_quaternion_xyzw=np.array([quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]]),
+            imu_gyro_base=d.sensordata[adr["imu_gyro"] : adr["imu_gyro"] + 3].copy(),
+            imu_accelerometer_base=d.sensordata[adr["imu_acc"] : adr["imu_acc"] + 3].copy(),
+            joint_position=d.qpos[self._qadr].copy(),
+            joint_velocity=d.qvel[self._vadr].copy(),
+            joint_torque=self._tau.copy(),
+        )
+        return self._noise.apply(clean)
+
+    def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.mj_data
+        quat_xyzw = np.array([d.qpos[4], d.qpos[5], d.qpos[6], d.qpos[3]])
+        q = self.robot.configuration(d.qpos[0:3], quat_xyzw, d.qpos[self._qadr])
+        v = np.zeros(self.robot.nv)
+        v[0:3] = rotation_from_quat_xyzw(quat_xyzw).T @ d.qvel[0:3]
+        v[3:6] = d.qvel[3:6]
+        v[self.robot.actuated_idx_v] = d.qvel[self._vadr]
+        return q, v
+
+    def contacts(self) -> list[Contact]:
+        m, d = self.mj_model, self.mj_data
+        out: list[Contact] = []
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
+            if (b1 == 0) == (b2 == 0):
+                continue  # robot-robot (excluded anyway) or world-world
+            robot_body = self._body_names[b2 if b1 == 0 else b1]
+            other = self._world_label[con.geom1 if b1 == 0 else con.geom2]
+            mujoco.mj_contactForce(m, d, i, wrench)
+            out.append(Contact(robot_body, other, con.pos.copy(), float(wrench[0])))
+        return out
+
+    def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:
+        bid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if bid <= 0:
+            raise ValueError(f"unknown robot body {body!r}; bodies: {self._body_names[1:]}")
+        self._clear_push()
+        self._push = (bid, np.asarray(force_world, float).copy(), self.mj_data.time + float(duration_s))
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        key = (int(width), int(height))
+        if key not in self._renderers:
+            try:
+                self._renderers[key] = mujoco.Renderer(self.mj_model, height=key[1], width=key[0])
+            except Exception as exc:  # no GL context (MUJOCO_GL=egl|osmesa|glfw)
+                raise DependencyError(
+                    f"MuJoCo offscreen rendering failed ({exc}); set MUJOCO_GL=egl (GPU/EGL) or "
+                    "osmesa (install libosmesa6 and PyOpenGL) before importing mujoco"
+                ) from exc
+        renderer = self._renderers[key]
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        camera.trackbodyid = self._pelvis_id
+        camera.distance, camera.azimuth, camera.elevation = 2.8, 120.0, -18.0
+        renderer.update_scene(self.mj_data, camera=camera)
+        return renderer.render().copy()
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
+
+    # ------------------------------------------------------------------ extras
+    def wheel_contact_slip(self) -> np.ndarray:
+        """(2,) [m/s] tangential speed of each wheel's material point at its ground contact.
+
+        Rows (left, right); averaged over a wheel's contact points; NaN when not in contact.
+        Zero means rolling without slipping (the static ground does not move).
+        """
+        m, d = self.mj_model, self.mj_data
+        jacp = np.zeros((3, m.nv))
+        slip = [[], []]
+        for i in range(d.ncon):
+            con = d.contact[i]
+            for k, bid in enumerate(self._wheel_body_ids):
+                if bid in (m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]):
+                    mujoco.mj_jac(m, d, jacp, None, con.pos, bid)
+                    velocity = jacp @ d.qvel
+                    normal = con.frame[0:3]
+                    slip[k].append(np.linalg.norm(velocity - normal * (normal @ velocity)))
+        return np.array([np.mean(s) if s else np.nan for s in slip])
+
+    def mass_matrix_pinocchio(self) -> np.ndarray:
+        """Joint-space inertia (nv, nv) at the current state, in Pinocchio's velocity coordinates."""
+        full = np.zeros((self.mj_model.nv, self.mj_model.nv))
+        mujoco.mj_fullM(self.mj_model, self.mj_data, full)  # MuJoCo 4 signature
+        transform = self.velocity_transform()
+        return transform.T @ full @ transform
+
+    def gravity_pinocchio(self) -> np.ndarray:
+        """Generalized gravity (nv,) at the current configuration, Pinocchio coordinates (v = 0)."""
+        qvel = self.mj_data.qvel.copy()
+        self.mj_data.qvel[:] = 0.0
+        mujoco.mj_forward(self.mj_model, self.mj_data)
+        bias = self.mj_data.qfrc_bias.copy()
+        self.mj_data.qvel[:] = qvel
+        mujoco.mj_forward(self.mj_model, self.mj_data)
+        return self.velocity_transform().T @ bias
+
+    def ray_height(self, x: float, y: float, z_from: float = 5.0) -> float:
+        """[m] height of the first world surface below (x, y, z_from); the robot is ignored."""
+        geomid = np.zeros(1, dtype=np.int32)
+        groups = np.zeros(6, dtype=np.uint8)
+        groups[WORLD_GEOM_GROUP] = 1
+        dist = mujoco.mj_ray(
+            self.mj_model,
+            self.mj_data,
+            np.array([x, y, z_from], float),
+            np.array([0.0, 0.0, -1.0]),
+            groups,
+            1,
+            -1,
+            geomid,
+        )
+        return z_from - dist if dist >= 0 else float("nan")
+
+    # ------------------------------------------------------------------ internals
+    def _apply_push(self) -> None:
+        if self._push is None:
+            return
+        bid, force, end = self._push
+        if self.mj_data.time >= end:
+            self._clear_push()
+            return
+        # xfrc_applied acts at the body's CoM: add the moment that moves it to the body origin.
+        lever = self.mj_data.xpos[bid] - self.mj_data.xipos[bid]
+        self.mj_data.xfrc_applied[bid, 0:3] = force
+        self.mj_data.xfrc_applied[bid, 3:6] = np.cross(lever, force)
+
+    def _clear_push(self) -> None:
+        if self._push is not None:
+            self.mj_data.xfrc_applied[self._push[0]] = 0.0
+        self._push = None

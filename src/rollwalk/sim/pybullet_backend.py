@@ -1,0 +1,360 @@
+"""PyBullet backend: the same URDF in a ``p.DIRECT`` physics server, torque-controlled.
+
+Conventions handled here (DESIGN.md section 11):
+
+* PyBullet quaternions are xyzw (as Pinocchio's); ``getBaseVelocity`` is in the **world** frame and
+  refers to the base's centre of mass; both are converted to the pelvis origin and the base frame.
+  (For the shipped URDF the pelvis CoM is at its origin, but the conversion is done anyway.)
+* Continuous wheel joints report unwrapped angles.
+
+Choices: ``URDF_USE_INERTIA_FROM_FILE`` (otherwise PyBullet recomputes the inertias from the
+collision shapes); the default velocity motors are disabled (``VELOCITY_CONTROL`` with zero force);
+PyBullet's default link damping (0.04) is removed; ``maxJointVelocity`` is raised to 100 rad/s so
+the wheels can spin at 4.5 m/s; cone friction on. PyBullet combines friction as the product of the
+two bodies' coefficients: robot links get 1.0 and the world gets μ. Torques are re-sent every
+physics step (PyBullet clears ``TORQUE_CONTROL`` forces and external forces after each step).
+
+The accelerometer is a finite difference of the pelvis-origin velocity over the last physics step
+(PyBullet has no accelerometer): ``R^T ((v_k - v_{k-1}) / dt - g)``; right after ``reset`` it
+reads the static value ``R^T (0, 0, 9.81)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from rollwalk.robot.model import RobotModel
+from rollwalk.sim import SensorNoiseModel, rotation_from_quat_xyzw
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
+from rollwalk.sim.terrain import Terrain
+
+GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])  # [m/s^2]
+SOLVER_ITERATIONS = 100
+MAX_JOINT_VELOCITY = 100.0  # [rad/s] PyBullet's own cap (its default is 100 as well)
+
+
+class PybulletBackend:
+    """The robot on a :class:`~rollwalk.sim.terrain.Terrain` in PyBullet (implements ``SimBackend``).
+
+    Extras beyond the protocol: :attr:`client`, :attr:`robot_id`, :meth:`wheel_contact_slip`,
+    :meth:`ray_height`, :meth:`joint_ids`.
+    """
+
+    def __init__(
+        self, robot: RobotModel, terrain: Terrain | None = None, config: SimConfig | None = None
+    ) -> None:
+        self.robot = robot
+        self.terrain = Terrain.flat() if terrain is None else terrain
+        self.config = SimConfig() if config is None else config
+        self.physics_dt = float(self.config.physics_dt)
+        self._friction = self.terrain.ground_friction(self.config.friction)
+        self.client = p.connect(p.DIRECT)
+        c = self.client
+        p.setGravity(*GRAVITY_WORLD, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt,
+            numSubSteps=0,
+            numSolverIterations=SOLVER_ITERATIONS,
+            enableConeFriction=1,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        self._world_label: dict[int, str] = {}
+        self._build_terrain()
+        self.robot_id = p.loadURDF(
+            str(robot.urdf_path),
+            basePosition=[0, 0, 1],
+            useFixedBase=False,
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=c,
+        )
+        self._index_joints()
+        self._configure_dynamics()
+        self._noise = SensorNoiseModel(self.config.noise)
+        self._tau = np.zeros(robot.num_actuated)
+        self._push: tuple[int, np.ndarray, float] | None = None  # (link index, force, end time)
+        self._time = 0.0
+        self.reset(robot.nominal_configuration())
+
+    # ------------------------------------------------------------------ building
+    def _static_body(
+        self,
+        label: str,
+        shape: int,
+        position: list[float],
+        orientation_xyzw=(0, 0, 0, 1),
+        rgba=(0.45, 0.5, 0.45, 1.0),
+        friction: float | None = None,
+    ) -> int:
+        c = self.client
+        visual = -1
+        body = p.createMultiBody(
+            0.0, shape, visual, basePosition=position, baseOrientation=orientation_xyzw, physicsClientId=c
+        )
+        p.changeDynamics(
+            body,
+            -1,
+            lateralFriction=self._friction if friction is None else friction,
+            rollingFriction=0.0,
+            spinningFriction=0.0,
+            physicsClientId=c,
+        )
+        p.changeVisualShape(body, -1, rgbaColor=list(rgba), physicsClientId=c)
+        self._world_label[body] = label
+        return body
+
+    def _build_terrain(self) -> None:
+        c, terrain = self.client, self.terrain
+        slabs = terrain.floor_slabs()
+        if not slabs:
+            plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
+            self._static_body("floor", plane, [0, 0, 0])
+        for slab in slabs:
+            shape = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=[0.5 * s for s in slab.size], physicsClientId=c
+            )
+            self._static_body(slab.name, shape, list(slab.centre_world))
+        hf = terrain.heightfield
+        if hf is not None:
+            # Bullet's grid: "rows" along x (fastest index), "columns" along y; the shape is
+            # centred at the mid-height of its data, hence the z offset of the body.
+            shape = p.createCollisionShape(
+                p.GEOM_HEIGHTFIELD,
+                meshScale=[hf.size_x / (hf.ncol - 1), hf.size_y / (hf.nrow - 1), 1.0],
+                heightfieldData=hf.heights.ravel().tolist(),
+                numHeightfieldRows=hf.ncol,
+                numHeightfieldColumns=hf.nrow,
+                physicsClientId=c,
+            )
+            z_mid = 0.5 * (hf.heights.min() + hf.heights.max())
+            self._static_body(
+                "terrain", shape, [hf.centre_xy[0], hf.centre_xy[1], z_mid], rgba=(0.55, 0.5, 0.4, 1)
+            )
+        for box in terrain.boxes:
+            shape = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=[0.5 * s for s in box.size], physicsClientId=c
+            )
+            quat = [0.0, 0.0, np.sin(0.5 * box.yaw), np.cos(0.5 * box.yaw)]
+            self._static_body(
+                box.name, shape, list(box.centre_world), quat, rgba=(0.8, 0.35, 0.2, 1), friction=box.friction
+            )
+
+    def _index_joints(self) -> None:
+        c, rid = self.client, self.robot_id
+        by_name: dict[str, int] = {}
+        self._link_names = {-1: self.robot.base_frame_name}
+        for j in range(p.getNumJoints(rid, physicsClientId=c)):
+            info = p.getJointInfo(rid, j, physicsClientId=c)
+            by_name[info[1].decode()] = j
+            self._link_names[j] = info[12].decode()
+        missing = [n for n in self.robot.actuated_joint_names if n not in by_name]
+        if missing:
+            raise ValueError(f"PyBullet did not load joints {missing}")
+        self._joint_ids = [by_name[n] for n in self.robot.actuated_joint_names]
+        self._link_index = {name: j for j, name in self._link_names.items()}
+        self._wheel_links = [self._link_index[n] for n in self.robot.wheel_frame_names]
+
+    def _configure_dynamics(self) -> None:
+        c, rid = self.client, self.robot_id
+        for link in [-1, *range(p.getNumJoints(rid, physicsClientId=c))]:
+            p.changeDynamics(
+                rid,
+                link,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                jointDamping=0.0,
+                lateralFriction=1.0,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+                maxJointVelocity=MAX_JOINT_VELOCITY,
+                physicsClientId=c,
+            )
+        p.setJointMotorControlArray(
+            rid,
+            self._joint_ids,
+            p.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * len(self._joint_ids),
+            forces=[0.0] * len(self._joint_ids),
+            physicsClientId=c,
+        )
+        info = p.getDynamicsInfo(rid, -1, physicsClientId=c)
+        self._base_inertial_pos = np.array(info[3])  # CoM in the pelvis frame
+        self._base_inertial_orn = np.array(info[4])  # xyzw
+
+    # ------------------------------------------------------------------ base pose conversions
+    def _base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pelvis origin position, xyzw quaternion, origin linear velocity and ω, world frame."""
+        c, rid = self.client, self.robot_id
+        com_pos, com_orn = p.getBasePositionAndOrientation(rid, physicsClientId=c)
+        inv_pos, inv_orn = p.invertTransform(self._base_inertial_pos, self._base_inertial_orn)
+        pos, orn = p.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
+        lin, ang = p.getBaseVelocity(rid, physicsClientId=c)
+        pos, orn, lin, ang = np.array(pos), np.array(orn), np.array(lin), np.array(ang)
+        com_offset_world = np.array(com_pos) - pos
+        lin_origin = lin - np.cross(ang, com_offset_world)
+        return pos, orn, lin_origin, ang
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        c, rid, robot = self.client, self.robot_id, self.robot
+        q = np.asarray(q, float)
+        v = np.zeros(robot.nv) if v is None else np.asarray(v, float)
+        if q.shape != (robot.nq,) or v.shape != (robot.nv,):
+            raise ValueError(f"reset needs q ({robot.nq},) and v ({robot.nv},)")
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        rotation = rotation_from_quat_xyzw(quat)
+        com_pos, com_orn = p.multiplyTransforms(
+            q[0:3], quat, self._base_inertial_pos, self._base_inertial_orn
+        )
+        p.resetBasePositionAndOrientation(rid, com_pos, com_orn, physicsClientId=c)
+        omega_world = rotation @ v[3:6]
+        lin_com = rotation @ v[0:3] + np.cross(omega_world, np.array(com_pos) - q[0:3])
+        p.resetBaseVelocity(rid, lin_com.tolist(), omega_world.tolist(), physicsClientId=c)
+        angles = robot.joint_positions(q)
+        rates = v[robot.actuated_idx_v]
+        for jid, angle, rate in zip(self._joint_ids, angles, rates, strict=True):
+            p.resetJointState(rid, jid, float(angle), float(rate), physicsClientId=c)
+        self._tau[:] = 0.0
+        self._push = None
+        self._time = 0.0
+        self._noise.reset()
+        p.performCollisionDetection(physicsClientId=c)
+        self._previous_velocity_world = rotation @ v[0:3]
+        self._acc_world = np.zeros(3)
+
+    def set_torques(self, tau: np.ndarray) -> None:
+        tau = np.asarray(tau, float)
+        if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
+        self._tau = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
+
+    def step(self, n: int = 1) -> None:
+        c, rid = self.client, self.robot_id
+        forces = self._tau.tolist()
+        for _ in range(int(n)):
+            p.setJointMotorControlArray(
+                rid, self._joint_ids, p.TORQUE_CONTROL, forces=forces, physicsClientId=c
+            )
+            self._apply_push()
+            v_before = self._previous_velocity_world
+            p.stepSimulation(physicsClientId=c)
+            self._time += self.physics_dt
+            velocity = self._base_state()[2]
+            self._acc_world = (velocity - v_before) / self.physics_dt
+            self._previous_velocity_world = velocity
+
+    def read_sensors(self) -> SensorReadings:
+        _, orn, _, ang = self._base_state()
+        rotation = rotation_from_quat_xyzw(orn)
+        states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
+        clean = SensorReadings(
+            time_s=self._time,
+            imu_quaternion_xyzw=orn,
+            imu_gyro_base=rotation.T @ ang,
+            imu_accelerometer_base=rotation.T @ (self._acc_world - GRAVITY_WORLD),
+            joint_position=np.array([s[0] for s in states]),
+            joint_velocity=np.array([s[1] for s in states]),
+            joint_torque=self._tau.copy(),
+        )
+        return self._noise.apply(clean)
+
+    def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        pos, orn, lin, ang = self._base_state()
+        rotation = rotation_from_quat_xyzw(orn)
+        states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
+        q = self.robot.configuration(pos, orn, np.array([s[0] for s in states]))
+        v = np.zeros(self.robot.nv)
+        v[0:3] = rotation.T @ lin
+        v[3:6] = rotation.T @ ang
+        v[self.robot.actuated_idx_v] = [s[1] for s in states]
+        return q, v
+
+    def contacts(self) -> list[Contact]:
+        out = []
+        for point in p.getContactPoints(bodyA=self.robot_id, physicsClientId=self.client):
+            other = self._world_label.get(point[2])
+            if other is None:
+                continue  # robot-robot (self-collision is off anyway)
+            out.append(Contact(self._link_names[point[3]], other, np.array(point[5]), float(point[9])))
+        return out
+
+    def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:
+        if body not in self._link_index:
+            raise ValueError(f"unknown robot body {body!r}; bodies: {sorted(self._link_index)}")
+        self._push = (
+            self._link_index[body],
+            np.asarray(force_world, float).copy(),
+            self._time + float(duration_s),
+        )
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        pos = self._base_state()[0]
+        view = p.computeViewMatrixFromYawPitchRoll(
+            pos.tolist(), 2.8, 30.0, -18.0, 0.0, 2, physicsClientId=self.client
+        )
+        projection = p.computeProjectionMatrixFOV(
+            45.0, width / height, 0.05, 50.0, physicsClientId=self.client
+        )
+        _, _, rgba, _, _ = p.getCameraImage(
+            width, height, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=self.client
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None  # type: ignore[assignment]
+
+    # ------------------------------------------------------------------ extras
+    def joint_ids(self) -> list[int]:
+        """PyBullet joint indices of the actuated joints, in ``actuated_joint_names`` order."""
+        return list(self._joint_ids)
+
+    def wheel_contact_slip(self) -> np.ndarray:
+        """(2,) [m/s] tangential speed of each wheel's material point at its ground contact.
+
+        Rows (left, right); averaged over contact points; NaN when a wheel is not in contact.
+        """
+        slip: list[list[float]] = [[], []]
+        for k, link in enumerate(self._wheel_links):
+            points = p.getContactPoints(bodyA=self.robot_id, linkIndexA=link, physicsClientId=self.client)
+            if not points:
+                continue
+            state = p.getLinkState(self.robot_id, link, computeLinkVelocity=1, physicsClientId=self.client)
+            com, lin, ang = np.array(state[0]), np.array(state[6]), np.array(state[7])
+            for point in points:
+                if point[2] not in self._world_label:
+                    continue
+                position, normal = np.array(point[5]), np.array(point[7])
+                velocity = lin + np.cross(ang, position - com)
+                slip[k].append(float(np.linalg.norm(velocity - normal * (normal @ velocity))))
+        return np.array([np.mean(s) if s else np.nan for s in slip])
+
+    def ray_height(self, x: float, y: float, z_from: float = 5.0) -> float:
+        """[m] height of the first world surface below (x, y, z_from); the robot is ignored."""
+        z = z_from
+        for _ in range(20):  # restart below every robot hit
+            hit = p.rayTest([x, y, z], [x, y, -5.0], physicsClientId=self.client)[0]
+            if hit[0] < 0:
+                return float("nan")
+            if hit[0] != self.robot_id:
+                return float(hit[3][2])
+            z = hit[3][2] - 1e-4
+        return float("nan")
+
+    # ------------------------------------------------------------------ internals
+    def _apply_push(self) -> None:
+        if self._push is None:
+            return
+        link, force, end = self._push
+        if self._time >= end - 1e-12:
+            self._push = None
+            return
+        if link == -1:
+            origin = self._base_state()[0]
+        else:
+            origin = np.array(p.getLinkState(self.robot_id, link, physicsClientId=self.client)[4])
+        p.applyExternalForce(
+            self.robot_id, link, force.tolist(), origin.tolist(), p.WORLD_FRAME, physicsClientId=self.client
+        )

@@ -1,0 +1,136 @@
+"""Pinocchio, MuJoCo and PyBullet load the same URDF: same mass, mass matrix and gravity.
+
+Velocity conventions (all compared in Pinocchio's, ``v = [v_base, ω_base, q̇_joints]``):
+
+* MuJoCo ``qvel = [v_world, ω_body, q̇]`` = T v with T = blockdiag(R, I, I):  M_pin = Tᵀ M_mj T,
+  g_pin = Tᵀ g_mj.
+* PyBullet ``calculateMassMatrix`` for a floating base uses ``[ω_base, v_base, q̇]`` (base
+  frame, angular first): a permutation. PyBullet's floating-base ``calculateInverseDynamics``
+  disagrees with both other engines on the base rows and its input layout is undocumented, so
+  gravity torques come from a fixed-base copy (joint rows of the generalized gravity do not
+  depend on whether the base is free). PyBullet's inverse dynamics ignores the base orientation
+  (it assumes the identity), so the gravity vector is rotated into the base frame instead.
+
+Tolerances reached: mass matrix and gravity agree to ~1e-12 relative (MuJoCo) and ~1e-14
+(PyBullet); the tests assert 1e-8 relative, far below any modelling error worth catching
+(e.g. a 1 g mass change or a 1e-6 kg m² inertia change fails them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rollwalk.robot.model import RobotModel
+from rollwalk.sim.terrain import Terrain
+
+RELATIVE_TOLERANCE = 1e-8
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.default()
+
+
+def random_configurations(robot: RobotModel, count: int = 5) -> list[np.ndarray]:
+    rng = np.random.default_rng(42)
+    out = []
+    for _ in range(count):
+        lower = np.where(np.isfinite(robot.position_lower), robot.position_lower, -np.pi)
+        upper = np.where(np.isfinite(robot.position_upper), robot.position_upper, np.pi)
+        joints = rng.uniform(lower, upper)
+        quat = pin.Quaternion(pin.SE3.Random().rotation).coeffs()
+        out.append(robot.configuration(rng.uniform(-1, 1, 3), quat, joints))
+    return out
+
+
+def pinocchio_mass_and_gravity(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    data = robot.pin_model.createData()
+    mass = pin.crba(robot.pin_model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    gravity = pin.computeGeneralizedGravity(robot.pin_model, data, q).copy()
+    return mass, gravity
+
+
+def assert_close(actual: np.ndarray, expected: np.ndarray, what: str) -> None:
+    scale = max(1.0, float(np.abs(expected).max()))
+    error = float(np.abs(actual - expected).max())
+    assert error <= RELATIVE_TOLERANCE * scale, f"{what}: max error {error:.3g} (scale {scale:.3g})"
+
+
+# ---------------------------------------------------------------------- MuJoCo
+def test_mujoco_total_mass(robot: RobotModel) -> None:
+    from rollwalk.sim.mujoco_backend import MujocoBackend
+
+    sim = MujocoBackend(robot, Terrain.flat())
+    assert sim.mj_model.body_mass.sum() == pytest.approx(robot.total_mass, rel=1e-12)
+    assert robot.total_mass == pytest.approx(26.1, abs=1e-9)  # DESIGN §3: 3.5 + 2 x 11.3 kg
+
+
+def test_mujoco_mass_matrix_and_gravity(robot: RobotModel) -> None:
+    from rollwalk.sim.mujoco_backend import MujocoBackend
+
+    sim = MujocoBackend(robot, Terrain.flat())
+    assert np.all(sim.mj_model.dof_armature == 0) and np.all(sim.mj_model.dof_damping == 0)
+    for q in random_configurations(robot):
+        sim.reset(q)
+        mass_pin, gravity_pin = pinocchio_mass_and_gravity(robot, q)
+        assert_close(sim.mass_matrix_pinocchio(), mass_pin, "MuJoCo mass matrix")
+        assert_close(sim.gravity_pinocchio(), gravity_pin, "MuJoCo gravity")
+
+
+# ---------------------------------------------------------------------- PyBullet
+@pytest.fixture(scope="module")
+def bullet(robot: RobotModel):
+    import pybullet as p
+
+    client = p.connect(p.DIRECT)
+    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    floating = p.loadURDF(str(robot.urdf_path), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+    fixed = p.loadURDF(
+        str(robot.urdf_path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client
+    )
+    names = {
+        p.getJointInfo(floating, j, physicsClientId=client)[1].decode(): j
+        for j in range(p.getNumJoints(floating, physicsClientId=client))
+    }
+    order = [names[n] for n in robot.actuated_joint_names]
+    yield p, client, floating, fixed, order
+    p.disconnect(client)
+
+
+def test_pybullet_total_mass(robot: RobotModel, bullet) -> None:
+    p, client, floating, _, _ = bullet
+    masses = [
+        p.getDynamicsInfo(floating, link, physicsClientId=client)[0]
+        for link in range(-1, p.getNumJoints(floating, physicsClientId=client))
+    ]
+    assert sum(masses) == pytest.approx(robot.total_mass, rel=1e-12)
+
+
+def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
+    p, client, floating, fixed, order = bullet
+    assert order == sorted(order), "PyBullet joint order differs from actuated_joint_names"
+    idx = robot.actuated_idx_v
+    # v_bullet = T v_pinocchio: [ω_base, v_base, q̇]
+    transform = np.zeros((robot.nv, robot.nv))
+    transform[0:3, 3:6] = np.eye(3)
+    transform[3:6, 0:3] = np.eye(3)
+    transform[6 + np.arange(12), idx] = 1.0
+    for q in random_configurations(robot):
+        joints = robot.joint_positions(q).tolist()
+        for body in (floating, fixed):
+            p.resetBasePositionAndOrientation(body, q[0:3], q[3:7], physicsClientId=client)
+            for j, angle in zip(order, joints, strict=True):
+                p.resetJointState(body, j, angle, 0.0, physicsClientId=client)
+        mass_pin, gravity_pin = pinocchio_mass_and_gravity(robot, q)
+        mass_bullet = np.array(p.calculateMassMatrix(floating, joints, physicsClientId=client))
+        assert_close(transform.T @ mass_bullet @ transform, mass_pin, "PyBullet mass matrix")
+        rotation = pin.Quaternion(q[3:7]).toRotationMatrix()  # pin.Quaternion(xyzw coeffs)
+        p.setGravity(*(rotation.T @ [0.0, 0.0, -9.81]), physicsClientId=client)
+        gravity_joints = np.array(
+            p.calculateInverseDynamics(fixed, joints, [0.0] * 12, [0.0] * 12, physicsClientId=client)
+        )
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        assert_close(gravity_joints, gravity_pin[idx], "PyBullet joint gravity torques")

@@ -1,0 +1,297 @@
+"""Both simulators, same tests: conventions, sensors, contacts, pushes, and physics sanity.
+
+Physics sanity ("the robot falls with zero torque; it balances with a controller"): the robot is
+a wheeled inverted pendulum, so a pure joint PD hold tips over. The hold used here is a stiff
+joint PD on the ten leg joints around the nominal posture plus an LQR balance law on the wheels,
+designed on the planar wheel + rigid-body pendulum model built from the Pinocchio model, fed by
+the IMU (pitch, pitch rate) and the wheel encoders (odometry).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.linalg import solve_continuous_are
+
+from rollwalk.robot.model import RobotModel
+from rollwalk.sim import make_backend
+from rollwalk.sim.backend import SensorNoise, SensorReadings, SimBackend, SimConfig
+from rollwalk.sim.terrain import Box, Terrain, perlin_heightfield
+
+SIMS = ("mujoco", "pybullet")
+GRAVITY = 9.81  # [m/s^2]
+ATOL = 1e-6  # PyBullet returns base orientations to ~1e-7; convention errors are O(1)
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.default()
+
+
+def pitch_of(quat_xyzw: np.ndarray) -> float:
+    """[rad] pitch (rotation about y, nose down positive) of a yaw-pitch-roll orientation."""
+    rotation = pin.Quaternion(np.asarray(quat_xyzw)).toRotationMatrix()
+    return float(np.arcsin(np.clip(-rotation[2, 0], -1.0, 1.0)))
+
+
+def tilt_of(quat_xyzw: np.ndarray) -> float:
+    """[rad] angle between the base z axis and the world vertical."""
+    rotation = pin.Quaternion(np.asarray(quat_xyzw)).toRotationMatrix()
+    return float(np.arccos(np.clip(rotation[2, 2], -1.0, 1.0)))
+
+
+class BalanceHold:
+    """Leg joint PD + wheel LQR on the planar wheeled inverted pendulum (state θ, θ̇, x, ẋ).
+
+    Planar model (x: wheel-centre position, θ: body pitch, τ: total wheel torque):
+        (m_w + m_b + I_w / r²) ẍ + m_b l θ̈ = τ / r
+        m_b l ẍ + (m_b l² + I_b) θ̈ - m_b g l θ = -τ
+    """
+
+    def __init__(self, robot: RobotModel, pd_frequency_hz: float = 20.0) -> None:
+        model, data = robot.pin_model, robot.pin_model.createData()
+        q0 = robot.nominal_configuration()
+        mass = pin.crba(model, data, q0)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        # PD gains from the apparent inertia of each joint (1 / (M⁻¹)_ii): critically damped at
+        # pd_frequency_hz, which keeps explicit integration at 1 ms stable on the light joints.
+        apparent = 1.0 / np.diag(np.linalg.inv(mass))[robot.actuated_idx_v]
+        omega = 2.0 * np.pi * pd_frequency_hz
+        self.kp, self.kd = apparent * omega**2, 2.0 * apparent * omega
+        self.wheels = list(robot.wheel_joint_indices)
+        self.legs = [i for i in range(robot.num_actuated) if i not in self.wheels]
+        self.posture = robot.nominal_joint_positions()
+        self.pitch_nominal = pitch_of(q0[3:7])
+        self.radius = robot.wheel_radius
+
+        wheel_inertia = model.inertias[model.getJointId(robot.wheel_joint_names[0])]
+        m_w, i_w = 2.0 * wheel_inertia.mass, 2.0 * wheel_inertia.inertia[1, 1]
+        m_t = robot.total_mass
+        m_b = m_t - m_w
+        pin.ccrba(model, data, q0, np.zeros(robot.nv))
+        com = pin.centerOfMass(model, data, q0)
+        length = (com[2] * m_t - m_w * self.radius) / m_b - self.radius  # [m] axle to body CoM
+        i_b = data.Ig.inertia[1, 1]
+        r = self.radius
+        inertia = np.array([[m_w + m_b + i_w / r**2, m_b * length], [m_b * length, m_b * length**2 + i_b]])
+        inv = np.linalg.inv(inertia)
+        a = np.zeros((4, 4))  # state [θ, θ̇, x, ẋ]
+        b = np.zeros((4, 1))
+        a[0, 1] = a[2, 3] = 1.0
+        from_tilt = inv @ np.array([0.0, m_b * GRAVITY * length])
+        from_torque = inv @ np.array([1.0 / r, -1.0])
+        a[1, 0], a[3, 0] = from_tilt[1], from_tilt[0]
+        b[1, 0], b[3, 0] = from_torque[1], from_torque[0]
+        q_cost, r_cost = np.diag([10.0, 1.0, 10.0, 10.0]), np.array([[1.0]])
+        p = solve_continuous_are(a, b, q_cost, r_cost)
+        self.gain = np.linalg.solve(r_cost, b.T @ p)[0]  # τ = -K s
+        self.wheel_angle_start: np.ndarray | None = None
+
+    def __call__(self, readings: SensorReadings) -> np.ndarray:
+        q_j, v_j = readings.joint_position, readings.joint_velocity
+        tau = np.zeros_like(q_j)
+        tau[self.legs] = (
+            self.kp[self.legs] * (self.posture[self.legs] - q_j[self.legs])
+            - self.kd[self.legs] * v_j[self.legs]
+        )
+        if self.wheel_angle_start is None:
+            self.wheel_angle_start = q_j[self.wheels].copy()
+        tilt = pitch_of(readings.imu_quaternion_xyzw) - self.pitch_nominal
+        rate = readings.imu_gyro_base[1]
+        # odometry: the wheel's angle in the world is the joint angle plus the body pitch
+        x = self.radius * (np.mean(q_j[self.wheels] - self.wheel_angle_start) + tilt)
+        x_dot = self.radius * (np.mean(v_j[self.wheels]) + rate)
+        tau[self.wheels] = -0.5 * self.gain @ np.array([tilt, rate, x, x_dot])
+        return tau
+
+
+def run(sim: SimBackend, controller, duration_s: float, every_s: float = 0.05):
+    """Closed loop at the physics rate; yields the ground truth every ``every_s``."""
+    steps, stride = int(round(duration_s / sim.physics_dt)), int(round(every_s / sim.physics_dt))
+    for k in range(steps):
+        if controller is not None:
+            sim.set_torques(controller(sim.read_sensors()))
+        sim.step(1)
+        if (k + 1) % stride == 0:
+            yield sim.ground_truth()
+
+
+def random_state(robot: RobotModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    lower = np.where(np.isfinite(robot.position_lower), robot.position_lower, -np.pi)
+    upper = np.where(np.isfinite(robot.position_upper), robot.position_upper, np.pi)
+    joints = rng.uniform(lower + 0.05, upper - 0.05)
+    quat = pin.Quaternion(pin.SE3.Random().rotation).coeffs()
+    q = robot.configuration(np.array([0.3, -0.2, 2.0]), quat, joints)  # in the air: no contact
+    v = rng.normal(0.0, 1.0, robot.nv)
+    return q, v
+
+
+# ---------------------------------------------------------------------- conventions
+@pytest.mark.parametrize("name", SIMS)
+def test_reset_ground_truth_round_trip_and_sensors(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        sim.reset(q, v)
+        q_sim, v_sim = sim.ground_truth()
+        np.testing.assert_allclose(q_sim[0:3], q[0:3], atol=ATOL)
+        sign = np.sign(q_sim[3:7] @ q[3:7])  # q and -q are the same rotation
+        np.testing.assert_allclose(sign * q_sim[3:7], q[3:7], atol=ATOL)
+        np.testing.assert_allclose(q_sim[7:], q[7:], atol=ATOL)
+        np.testing.assert_allclose(v_sim, v, atol=ATOL)
+
+        readings = sim.read_sensors()
+        assert readings.time_s == 0.0
+        sign = np.sign(readings.imu_quaternion_xyzw @ q[3:7])
+        np.testing.assert_allclose(sign * readings.imu_quaternion_xyzw, q[3:7], atol=ATOL)
+        np.testing.assert_allclose(readings.imu_gyro_base, v[3:6], atol=ATOL)
+        np.testing.assert_allclose(readings.joint_position, robot.joint_positions(q), atol=ATOL)
+        np.testing.assert_allclose(readings.joint_velocity, v[robot.actuated_idx_v], atol=ATOL)
+
+        sim.step(5)  # free flight: the readings follow the state
+        q_sim, v_sim = sim.ground_truth()
+        readings = sim.read_sensors()
+        assert readings.time_s == pytest.approx(5 * sim.physics_dt)
+        sign = np.sign(readings.imu_quaternion_xyzw @ q_sim[3:7])
+        np.testing.assert_allclose(sign * readings.imu_quaternion_xyzw, q_sim[3:7], atol=ATOL)
+        np.testing.assert_allclose(readings.imu_gyro_base, v_sim[3:6], atol=ATOL)
+
+        sim.reset(q)  # at rest in free fall, the whole body falls with g: no specific force
+        sim.step(5)
+        assert np.linalg.norm(sim.read_sensors().imu_accelerometer_base) < 1e-3
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_torques_are_clamped_at_the_urdf_limits(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    sim.set_torques(np.full(robot.num_actuated, 1e4))
+    sim.step(1)
+    np.testing.assert_allclose(sim.read_sensors().joint_torque, robot.effort_limit)
+    with pytest.raises(ValueError):
+        sim.set_torques(np.full(robot.num_actuated, np.nan))
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_sensor_noise_is_seeded(robot: RobotModel, name: str) -> None:
+    noise = SensorNoise(
+        gyro=0.01, accelerometer=0.1, orientation=0.01, joint_position=0.001, joint_velocity=0.01, seed=3
+    )
+    sim = make_backend(name, robot, Terrain.flat(), SimConfig(noise=noise))
+    first = [sim.read_sensors() for _ in range(200)]
+    q, v = sim.ground_truth()
+    errors = np.array([r.joint_position - robot.joint_positions(q) for r in first])
+    assert np.std(errors) == pytest.approx(0.001, rel=0.15)
+    gyro_errors = np.array([r.imu_gyro_base - v[3:6] for r in first])
+    assert np.std(gyro_errors) == pytest.approx(0.01, rel=0.15)
+    sim.reset(q, v)  # the noise generator restarts with the seed
+    again = sim.read_sensors()
+    np.testing.assert_array_equal(again.joint_position, first[0].joint_position)
+    sim.close()
+
+
+# ---------------------------------------------------------------------- physics sanity
+@pytest.mark.parametrize("name", SIMS)
+def test_zero_torque_collapses(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    z_start = sim.ground_truth()[0][2]
+    heights = [q[2] for q, _ in run(sim, None, 1.5)]
+    assert z_start > 0.85
+    assert min(heights) < z_start - 0.3, f"{name}: base only dropped to {min(heights):.3f} m"
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_balance_hold_keeps_the_robot_up_on_its_wheels(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    controller = BalanceHold(robot)
+    q_start = sim.ground_truth()[0]
+    bodies: set[str] = set()
+    for q, _ in run(sim, controller, 3.0):
+        assert q[2] > q_start[2] - 0.03, f"{name}: base sank to {q[2]:.3f} m"
+        assert tilt_of(q[3:7]) < 0.15, f"{name}: tilted {tilt_of(q[3:7]):.3f} rad"
+        contacts = sim.contacts()
+        bodies |= {c.robot_body for c in contacts}
+        assert {c.other for c in contacts} <= {"floor"}
+    assert bodies == set(robot.wheel_frame_names), f"{name}: bodies touching the ground: {bodies}"
+    q, v = sim.ground_truth()
+    assert np.linalg.norm(q[0:2] - q_start[0:2]) < 0.3, f"{name}: drifted {q[0:2] - q_start[0:2]}"
+    # standing still: the accelerometer reads gravity's reaction, about 9.81 m/s^2 upward
+    readings = sim.read_sensors()
+    rotation = pin.Quaternion(readings.imu_quaternion_xyzw).toRotationMatrix()
+    np.testing.assert_allclose(rotation @ readings.imu_accelerometer_base, [0, 0, GRAVITY], atol=0.5)
+    slip = sim.wheel_contact_slip()  # type: ignore[attr-defined]
+    assert np.all(np.isfinite(slip)) and np.all(slip < 0.05)
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_external_force_changes_the_momentum(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    q, _ = random_state(robot, np.random.default_rng(1))
+    sim.reset(q, np.zeros(robot.nv))
+    force, duration = np.array([60.0, -30.0, 0.0]), 0.1  # [N], [s]
+    sim.apply_external_force("pelvis", force, duration)
+    sim.step(int(round(0.2 / sim.physics_dt)))  # in free flight
+    q_end, v_end = sim.ground_truth()
+    data = robot.pin_model.createData()
+    pin.centerOfMass(robot.pin_model, data, q_end, v_end)
+    com_velocity = data.vcom[0].copy()  # [m/s] world frame
+    expected = force * duration / robot.total_mass + np.array([0.0, 0.0, -GRAVITY * 0.2])
+    np.testing.assert_allclose(com_velocity, expected, atol=0.02 * np.linalg.norm(expected))
+    with pytest.raises(ValueError):
+        sim.apply_external_force("no_such_link", force, duration)
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_contacts_name_the_box_the_robot_stands_on(robot: RobotModel, name: str) -> None:
+    platform = Box("platform", (0.0, 0.0, 0.05), (2.0, 2.0, 0.1))
+    sim = make_backend(name, robot, Terrain(boxes=(platform,)))
+    q = robot.nominal_configuration()
+    q[2] += 0.1
+    sim.reset(q)
+    for _ in run(sim, BalanceHold(robot), 0.5, every_s=0.5):
+        pass
+    contacts = sim.contacts()
+    assert {c.robot_body for c in contacts} == set(robot.wheel_frame_names)
+    assert {c.other for c in contacts} == {"platform"}
+    assert sum(c.normal_force for c in contacts) == pytest.approx(robot.total_mass * GRAVITY, rel=0.1)
+    for c in contacts:
+        assert c.position_world[2] == pytest.approx(0.1, abs=0.005)
+    sim.close()
+
+
+# ---------------------------------------------------------------------- terrain in the simulators
+@pytest.mark.parametrize("name", SIMS)
+def test_simulated_ground_matches_terrain_height(robot: RobotModel, name: str) -> None:
+    field = perlin_heightfield(0.08, seed=4, size_x=6.0, size_y=4.0, resolution=0.1, centre_xy=(3.0, 0.0))
+    terrain = Terrain(heightfield=field, boxes=(Box("obstacle", (-2.0, 1.0, 0.04), (0.5, 0.5, 0.08)),))
+    sim = make_backend(name, robot, terrain)
+    rng = np.random.default_rng(0)
+    cols = rng.integers(1, field.ncol - 1, 25)
+    rows = rng.integers(1, field.nrow - 1, 25)
+    xs = field.x_min + cols * field.size_x / (field.ncol - 1)
+    ys = field.y_min + rows * field.size_y / (field.nrow - 1)
+    for x, y in zip(xs, ys, strict=True):  # grid points: exact in every triangulation
+        assert sim.ray_height(x, y) == pytest.approx(terrain.height_at(x, y), abs=1e-3)  # type: ignore[attr-defined]
+    assert sim.ray_height(-2.0, 1.1) == pytest.approx(0.08, abs=1e-4)  # type: ignore[attr-defined]
+    assert sim.ray_height(-3.0, -1.0) == pytest.approx(0.0, abs=1e-4)  # type: ignore[attr-defined]
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_trench_is_a_gap_in_the_floor(robot: RobotModel, name: str) -> None:
+    terrain = Terrain.with_trench(1.0, 0.3, 0.2, y_min=0.0, y_max=0.5)
+    sim = make_backend(name, robot, terrain)
+    assert sim.ray_height(1.15, 0.25) == pytest.approx(-0.2, abs=1e-4)  # type: ignore[attr-defined]
+    assert sim.ray_height(1.15, -0.25) == pytest.approx(0.0, abs=1e-4)  # type: ignore[attr-defined]
+    assert sim.ray_height(0.5, 0.25) == pytest.approx(0.0, abs=1e-4)  # type: ignore[attr-defined]
+    # the robot stands on the slab floor with the wheels only
+    sim.step(50)
+    assert {c.robot_body for c in sim.contacts()} == set(robot.wheel_frame_names)
+    assert {c.other for c in sim.contacts()} == {"floor"}
+    sim.close()
