@@ -55,7 +55,7 @@ class Trajectory:
     contact_height: np.ndarray  # (n, 2) [m] height of each wheel's contact point C
     constraint_residual: float  # max |J_C v| over stance wheels and ticks [m/s]
     joint_position: np.ndarray  # (n, 12) unwrapped encoder angles
-    stance: tuple[bool, bool]
+    stance: np.ndarray  # (n, 2) bool, wheels on the ground (left, right)
 
     def __len__(self) -> int:
         return self.q.shape[0]
@@ -90,62 +90,68 @@ def make_trajectory(
     robot: RobotModel,
     duration: float,
     leg_velocity: Callable[[float], np.ndarray],
-    forward_speed: Callable[[float], float],
+    forward_speed: Callable[[float], float] | None,
     yaw_rate: Callable[[float], float] = lambda t: 0.0,
-    stance: tuple[bool, bool] = (True, True),
+    stance: tuple[bool, bool] | Callable[[float], tuple[bool, bool]] = (True, True),
     swing_wheel_speed: float = 0.0,
+    locked_wheels: bool = False,
     dt: float = DT,
 ) -> Trajectory:
     """Integrate a rolling-without-slipping motion from the nominal configuration.
 
     ``leg_velocity(t)`` gives the (12,) joint-vector velocity of the non-wheel joints (wheel
-    entries ignored); ``forward_speed(t)`` the base's world x velocity [m/s]; ``yaw_rate(t)``
-    the world z angular velocity [rad/s]. A swing wheel (stance False) spins at
-    ``swing_wheel_speed`` [rad/s].
+    entries ignored); ``forward_speed(t)`` the base's world x velocity [m/s] (None: free);
+    ``yaw_rate(t)`` the world z angular velocity [rad/s]; ``stance`` the wheels on the ground,
+    constant or a function of time. A swing wheel spins at ``swing_wheel_speed`` [rad/s];
+    ``locked_wheels`` never spin (walking on point feet).
     """
     model = robot.pin_model
     data = model.createData()
     n = int(round(duration / dt)) + 1
     wheel_v = [robot.joints[k].idx_v for k in robot.wheel_joint_indices]
-    # min ||W (v - v_des)|| s.t. A v = b: base translation and stance-wheel spin are free (tiny
-    # weight), the base rotation is cheap, leg joints follow their prescription unless closing
-    # the double-stance loop needs them to deviate.
-    weight = np.ones(model.nv)
-    weight[0:3] = 1e-3
-    weight[3:6] = 0.3
-    for i in (0, 1):
-        if stance[i]:
-            weight[wheel_v[i]] = 1e-3
-    w_inv = 1.0 / weight
+    stance_at = stance if callable(stance) else (lambda t: stance)
     q = robot.nominal_configuration()
     joint_angle = robot.nominal_joint_positions()
-    out_q, out_v, out_vw, out_com, out_vcom, out_h, out_jp = [], [], [], [], [], [], []
+    out_q, out_v, out_vw, out_com, out_vcom, out_h, out_jp, out_stance = [], [], [], [], [], [], [], []
     residual = 0.0
     for k in range(n):
         t = k * dt
+        contact = tuple(bool(c) for c in stance_at(t))
+        # min ||W (v - v_des)|| s.t. A v = b: base translation and stance-wheel spin are free
+        # (tiny weight), the base rotation is cheap, leg joints follow their prescription unless
+        # closing the double-stance loop needs them to deviate; locked wheels cannot spin.
+        weight = np.ones(model.nv)
+        weight[0:3] = 1e-3
+        weight[3:6] = 0.3
         v_des = np.zeros(model.nv)
         v_des[robot.actuated_idx_v] = leg_velocity(t)
         for i in (0, 1):
-            v_des[wheel_v[i]] = 0.0 if stance[i] else swing_wheel_speed
+            v_des[wheel_v[i]] = 0.0 if (contact[i] or locked_wheels) else swing_wheel_speed
+            weight[wheel_v[i]] = 1e8 if locked_wheels else (1e-3 if contact[i] else 1.0)
+        w_inv = 1.0 / weight
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         rot = pin.Quaternion(q[3:7]).toRotationMatrix()
-        rows, rhs, heights = [], [], []
+        rows, heights = [], []
         for i, fid in enumerate(robot.wheel_frame_ids):
             jc, h = _contact_jacobian(model, data, fid, robot.wheel_radius)
             heights.append(h)
-            if stance[i]:
+            if contact[i]:
                 rows.append(jc)
-                rhs.append(np.zeros(3))
-        a_fwd = np.zeros((1, model.nv))
-        a_fwd[0, 0:3] = rot[0]
+        rhs = [np.zeros(3 * len(rows))]
+        if forward_speed is not None:
+            a_fwd = np.zeros((1, model.nv))
+            a_fwd[0, 0:3] = rot[0]
+            rows.append(a_fwd)
+            rhs.append([forward_speed(t)])
         a_yaw = np.zeros((1, model.nv))
         a_yaw[0, 3:6] = rot[2]
-        a = np.vstack(rows + [a_fwd, a_yaw])
-        b = np.concatenate(rhs + [[forward_speed(t)], [yaw_rate(t)]])
+        a = np.vstack(rows + [a_yaw])
+        b = np.concatenate(rhs + [[yaw_rate(t)]])
         v = v_des + w_inv * (np.linalg.pinv(a * w_inv) @ (b - a @ v_des))
-        if any(stance):
-            residual = max(residual, float(np.abs(np.vstack(rows) @ v).max()))
+        if any(contact):
+            n_c = sum(contact)
+            residual = max(residual, float(np.abs(a[: 3 * n_c] @ v).max()))
         com = pin.centerOfMass(model, data, q, v)
         out_q.append(q.copy())
         out_v.append(v.copy())
@@ -154,6 +160,7 @@ def make_trajectory(
         out_vcom.append(data.vcom[0].copy())
         out_h.append(heights)
         out_jp.append(joint_angle.copy())
+        out_stance.append(contact)
         q = pin.integrate(model, q, v * dt)
         joint_angle = joint_angle + v[robot.actuated_idx_v] * dt
     return Trajectory(
@@ -166,7 +173,7 @@ def make_trajectory(
         contact_height=np.array(out_h),
         constraint_residual=residual,
         joint_position=np.array(out_jp),
-        stance=stance,
+        stance=np.array(out_stance),
     )
 
 
@@ -252,6 +259,42 @@ def ramp_then_cruise(accel: float, speed: float) -> Callable[[float], float]:
     return lambda t: min(accel * t, speed)
 
 
+def walking_leg_velocity(
+    robot: RobotModel, step_time: float, ds_time: float
+) -> Callable[[float], np.ndarray]:
+    """Walking in place: the swing leg lifts its wheel (hip pitch + knee) and puts it down,
+    both hip rolls sway the base sideways. Phases: DS, then LS/RS alternating (see
+    :func:`walking_stance`)."""
+    idx = {n: robot.joint_index(n) for n in robot.actuated_joint_names}
+    period = step_time + ds_time
+
+    def f(t: float) -> np.ndarray:
+        qd = np.zeros(12)
+        w_sway = np.pi / period
+        qd[idx["left_hip_roll"]] = qd[idx["right_hip_roll"]] = 0.04 * w_sway * np.cos(w_sway * t)
+        phase = t % period
+        if phase >= ds_time:  # single stance: swing leg up and down, one sine period
+            swing = "right" if int(t // period) % 2 == 0 else "left"
+            ws = 2.0 * np.pi / step_time
+            rate = 0.25 * ws * np.sin(ws * (phase - ds_time))
+            qd[idx[f"{swing}_knee"]] = rate
+            qd[idx[f"{swing}_hip_pitch"]] = -0.5 * rate
+        return qd
+
+    return f
+
+
+def walking_stance(step_time: float, ds_time: float) -> Callable[[float], tuple[bool, bool]]:
+    period = step_time + ds_time
+
+    def stance(t: float) -> tuple[bool, bool]:
+        if t % period < ds_time:
+            return (True, True)
+        return (True, False) if int(t // period) % 2 == 0 else (False, True)
+
+    return stance
+
+
 @pytest.fixture(scope="session")
 def robot() -> RobotModel:
     return RobotModel.default()
@@ -268,6 +311,20 @@ def turning_trajectory(robot: RobotModel) -> Trajectory:
     """Both wheels rolling at 0.8 m/s world-x while yawing at 0.4 rad/s. 2 s."""
     return make_trajectory(
         robot, 2.0, rolling_leg_velocity(robot), ramp_then_cruise(2.0, 0.8), yaw_rate=lambda t: 0.4
+    )
+
+
+@pytest.fixture(scope="session")
+def walking_trajectory(robot: RobotModel) -> Trajectory:
+    """Walking in place on locked wheels (point feet): DS 0.1 s, then 0.35 s steps. 2.2 s."""
+    step, ds = 0.35, 0.1
+    return make_trajectory(
+        robot,
+        2.2,
+        walking_leg_velocity(robot, step, ds),
+        forward_speed=None,
+        stance=walking_stance(step, ds),
+        locked_wheels=True,
     )
 
 

@@ -43,8 +43,8 @@ def run_estimator(
     est = StateEstimator(robot, config)
     est.reset(traj.q[0], traj.v[0])
     readings = sensor_readings(traj, noise) if readings is None else readings
-    contact = traj.stance if contact is None else contact
-    states = [est.update(s, contact, traj.dt) for s in readings]
+    stance = traj.stance[1:] if contact is None else [contact] * len(readings)
+    states = [est.update(s, (bool(c[0]), bool(c[1])), traj.dt) for s, c in zip(readings, stance, strict=True)]
     vel = np.array([s.base_linear_velocity_world for s in states])
     pos = np.array([s.base_position_world for s in states])
     com = np.array([s.com_position_world for s in states])
@@ -63,13 +63,20 @@ def run_estimator(
 
 
 # ---------------------------------------------------------------------- the synthetic data itself
-@pytest.mark.parametrize("name", ["rolling_trajectory", "turning_trajectory", "swing_trajectory"])
+@pytest.mark.parametrize(
+    "name", ["rolling_trajectory", "turning_trajectory", "swing_trajectory", "walking_trajectory"]
+)
 def test_synthetic_trajectories_roll_without_slipping(name: str, request: pytest.FixtureRequest) -> None:
     traj: Trajectory = request.getfixturevalue(name)
     assert traj.constraint_residual < 1e-9  # J_C v = 0 at every tick for every stance wheel
-    stance = np.array(traj.stance)
-    assert np.abs(traj.contact_height[:, stance]).max() < 1e-3  # stance wheels stay on the ground
-    assert np.abs(traj.base_velocity_world[-1, 0] - traj.base_velocity_world[0, 0]) > 0.5  # it moved
+    touchdown_height = traj.contact_height.copy()  # a wheel stays where it touched down
+    for k in range(1, len(traj)):
+        for i in (0, 1):
+            if traj.stance[k, i] and traj.stance[k - 1, i]:
+                touchdown_height[k, i] = touchdown_height[k - 1, i]
+    drift = np.abs(traj.contact_height - touchdown_height)[traj.stance]
+    assert drift.max() < 1e-3  # stance wheels stay on the ground
+    assert np.abs(traj.base_velocity_world).max() > 0.1  # it moved
 
 
 def test_readings_match_backend() -> None:
@@ -93,7 +100,7 @@ def test_reset_reproduces_the_initial_state(robot: RobotModel, rolling_trajector
     )
 
 
-@pytest.mark.parametrize("name", ["rolling_trajectory", "turning_trajectory"])
+@pytest.mark.parametrize("name", ["rolling_trajectory", "turning_trajectory", "walking_trajectory"])
 def test_noise_free_tracking(robot: RobotModel, name: str, request: pytest.FixtureRequest) -> None:
     """Perfect sensors: the kinematic velocity is exact, so is the filter (to integration error)."""
     traj: Trajectory = request.getfixturevalue(name)
@@ -108,7 +115,9 @@ def test_noise_free_tracking(robot: RobotModel, name: str, request: pytest.Fixtu
     np.testing.assert_allclose(last.q[3:], truth_q[3:], atol=1e-5)  # orientation (1e-6 rad off) and joints
 
 
-@pytest.mark.parametrize("name", ["rolling_trajectory", "turning_trajectory", "swing_trajectory"])
+@pytest.mark.parametrize(
+    "name", ["rolling_trajectory", "turning_trajectory", "swing_trajectory", "walking_trajectory"]
+)
 def test_realistic_noise(robot: RobotModel, name: str, request: pytest.FixtureRequest) -> None:
     """gyro 0.01 rad/s, accel 0.1 m/s², orientation 5 mrad, encoders 1e-3 rad and 0.05 rad/s."""
     traj: Trajectory = request.getfixturevalue(name)
