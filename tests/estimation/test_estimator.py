@@ -300,3 +300,17 @@ def test_reset_rejects_bad_q0(robot: RobotModel) -> None:
         est.reset(np.full(robot.nq, math.nan))
     with pytest.raises(ValueError, match="q0"):
         est.reset(np.zeros(5))
+
+
+def test_wrong_joint_vector_shape_is_an_error(robot: RobotModel, rolling_trajectory: Trajectory) -> None:
+    est = StateEstimator(robot)
+    reading = sensor_readings(rolling_trajectory)[0]
+    with pytest.raises(ValueError, match="shape"):
+        est.update(dataclasses.replace(reading, joint_position=np.zeros(11)), (True, True), 0.001)
+
+
+def test_covariance_is_reported_and_bounded(robot: RobotModel, rolling_trajectory: Trajectory) -> None:
+    est, _ = run_estimator(robot, rolling_trajectory, REALISTIC_NOISE)
+    assert np.all(est.velocity_std_world < 0.05)
+    assert est.position_std_world[2] < 0.01  # z is measured; x, y are odometry and grow
+    assert np.all(est.position_std_world[:2] > est.position_std_world[2])

@@ -17,12 +17,20 @@ believes are on the ground. From these alone :class:`StateEstimator` builds a
     applied to the contact point ``C = W + r r̂_WC`` with ``r̂_WC = ŷ_W × (ŷ_W × ẑ)``: the
     material point of the wheel at ``C`` does not move, so with ``ω`` from the gyro and ``q̇``
     from the encoders ``v_base_world = −(v_C relative to the base)``. Locked wheels used as point
-    feet (walking) obey the same constraint;
+    feet (walking) obey the same constraint. A wheel the gait calls a contact but that slips or
+    is still in the air disagrees with the prediction: beyond ``velocity_robust_sigma`` its noise
+    is inflated by ``(d/σ)²`` (Huber-like), beyond ``velocity_gate_sigma`` it is rejected;
   - for each wheel in contact, a pseudo-measurement of the contact point's height. The robot is
     blind to the terrain, so ``height_reference="touchdown"`` (default) holds the height at which
     the wheel touched down (the reset pose counts as a touchdown), and ``"flat"`` assumes the
     ground at ``ground_height``. On uneven ground both are off by the terrain height under the
-    wheel (bounded: ≤ the terrain amplitude, not a drift). x and y are pure odometry and drift.
+    wheel (bounded: ≤ the terrain amplitude, not a drift), and the vertical velocity by about
+    ``speed × slope`` (the contact point is not straight below the wheel centre there); the
+    horizontal velocity is barely affected. x and y are pure odometry and drift slowly.
+
+Timing conventions: the accelerometer reading at tick k is taken as the acceleration over the
+step k−1 → k (MuJoCo's, with ``mj_step2`` then ``mj_step1``); the gyro is averaged over the last
+two ticks for the orientation prediction.
 
 * **CoM position and velocity** — Pinocchio's ``centerOfMass`` on the estimated ``(q, v)``.
 
@@ -161,6 +169,7 @@ class StateEstimator:
         # linear velocity; world positions/velocities then add the filter's p and v.
         self._q_kin = np.zeros(model.nq)
         self._v_kin = np.zeros(model.nv)
+        self._joint_shape = (robot.num_actuated,)
         self._last_joint_position = np.zeros(robot.num_actuated)
         self._last_joint_velocity = np.zeros(robot.num_actuated)
         self.num_invalid_readings = 0
@@ -216,6 +225,16 @@ class StateEstimator:
         return self._state
 
     @property
+    def position_std_world(self) -> np.ndarray:
+        """(3,) [m] the filter's standard deviation of the base position (world axes)."""
+        return np.sqrt(self._P00)
+
+    @property
+    def velocity_std_world(self) -> np.ndarray:
+        """(3,) [m/s] the filter's standard deviation of the base linear velocity (world axes)."""
+        return np.sqrt(self._P11)
+
+    @property
     def contact_height(self) -> tuple[float, float]:
         """[m] (left, right) contact-point heights the z pseudo-measurement holds."""
         return (self._contact_height[0], self._contact_height[1])
@@ -233,6 +252,11 @@ class StateEstimator:
         acc = sensors.imu_accelerometer_base.tolist()
         joint_position = sensors.joint_position
         joint_velocity = sensors.joint_velocity
+        if joint_position.shape != self._joint_shape or joint_velocity.shape != self._joint_shape:
+            raise ValueError(
+                f"joint readings must have shape {self._joint_shape}, got {joint_position.shape} "
+                f"and {joint_velocity.shape}"
+            )
         time_s = sensors.time_s
         dt = float(dt)
         isfinite = math.isfinite
@@ -436,11 +460,10 @@ class StateEstimator:
             ("joint position", jp, self._last_joint_position),
             ("joint velocity", jv, self._last_joint_velocity),
         ):
-            ok = np.isfinite(values) if values.shape == last.shape else np.zeros(last.shape, bool)
+            ok = np.isfinite(values)
             if not ok.all():
                 bad.append(name)
-            if values.shape == last.shape:
-                last[ok] = values[ok]
+            last[ok] = values[ok]
         if n == 1 or n % 1000 == 0:
             logger.warning(
                 "state estimator: non-finite or invalid %s at t=%.3f s; using the last valid values "
