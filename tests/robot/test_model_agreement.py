@@ -11,9 +11,9 @@ Velocity conventions (all compared in Pinocchio's, ``v = [v_base, ω_base, q̇_j
   depend on whether the base is free). PyBullet's inverse dynamics ignores the base orientation
   (it assumes the identity), so the gravity vector is rotated into the base frame instead.
 
-Tolerances reached: mass matrix and gravity agree to ~1e-12 relative (MuJoCo) and ~1e-14
-(PyBullet); the tests assert 1e-8 relative, far below any modelling error worth catching
-(e.g. a 1 g mass change or a 1e-6 kg m² inertia change fails them).
+Tolerances reached: mass matrix and gravity agree to machine precision, ~5e-16 relative
+(MuJoCo) and ~2e-15 (PyBullet), at random configurations; the tests assert 1e-10 relative, which
+a 1 g mass change or a 1e-6 kg m² inertia change fails.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import pytest
 from rollwalk.robot.model import RobotModel
 from rollwalk.sim.terrain import Terrain
 
-RELATIVE_TOLERANCE = 1e-8
+RELATIVE_TOLERANCE = 1e-10
 
 
 @pytest.fixture(scope="module")

@@ -49,7 +49,14 @@ class BalanceHold:
         m_b l ẍ + (m_b l² + I_b) θ̈ - m_b g l θ = -τ
     """
 
-    def __init__(self, robot: RobotModel, pd_frequency_hz: float = 20.0) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        pd_frequency_hz: float = 20.0,
+        acceleration: float = 0.0,
+        top_speed: float = 0.0,
+    ) -> None:
+        self.acceleration, self.top_speed = acceleration, top_speed  # [m/s^2], [m/s] speed ramp
         model, data = robot.pin_model, robot.pin_model.createData()
         q0 = robot.nominal_configuration()
         mass = pin.crba(model, data, q0)
@@ -102,8 +109,18 @@ class BalanceHold:
         # odometry: the wheel's angle in the world is the joint angle plus the body pitch
         x = self.radius * (np.mean(q_j[self.wheels] - self.wheel_angle_start) + tilt)
         x_dot = self.radius * (np.mean(v_j[self.wheels]) + rate)
-        tau[self.wheels] = -0.5 * self.gain @ np.array([tilt, rate, x, x_dot])
+        x_ref, v_ref = self.reference(readings.time_s)
+        tau[self.wheels] = -0.5 * self.gain @ np.array([tilt, rate, x - x_ref, x_dot - v_ref])
         return tau
+
+    def reference(self, t: float) -> tuple[float, float]:
+        """Forward position [m] and speed [m/s] of a ramp to ``top_speed`` at ``acceleration``."""
+        if self.acceleration <= 0.0:
+            return 0.0, 0.0
+        t_ramp = self.top_speed / self.acceleration
+        if t < t_ramp:
+            return 0.5 * self.acceleration * t * t, self.acceleration * t
+        return 0.5 * self.top_speed * t_ramp + self.top_speed * (t - t_ramp), self.top_speed
 
 
 def run(sim: SimBackend, controller, duration_s: float, every_s: float = 0.05):
@@ -176,6 +193,26 @@ def test_torques_are_clamped_at_the_urdf_limits(robot: RobotModel, name: str) ->
 
 
 @pytest.mark.parametrize("name", SIMS)
+def test_motors_stop_pushing_at_the_velocity_limit(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat())
+    q = robot.nominal_configuration()
+    q[2] += 3.0  # a free-spinning wheel, in the air
+    sim.reset(q)
+    wheel = robot.wheel_joint_indices[0]
+    tau = np.zeros(robot.num_actuated)
+    tau[wheel] = 5.0  # [N m] ~ 1500 rad/s^2 on the bare wheel
+    sim.set_torques(tau)
+    speeds = []
+    for _ in range(150):
+        sim.step(1)
+        speeds.append(sim.read_sensors().joint_velocity[wheel])
+    limit = robot.velocity_limit[wheel]
+    assert limit - 5.0 < max(speeds) < limit + 5.0, f"{name}: wheel reached {max(speeds):.1f} rad/s"
+    assert sim.read_sensors().joint_torque[wheel] in (0.0, 5.0)
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
 def test_sensor_noise_is_seeded(robot: RobotModel, name: str) -> None:
     noise = SensorNoise(
         gyro=0.01, accelerometer=0.1, orientation=0.01, joint_position=0.001, joint_velocity=0.01, seed=3
@@ -225,6 +262,24 @@ def test_balance_hold_keeps_the_robot_up_on_its_wheels(robot: RobotModel, name: 
     np.testing.assert_allclose(rotation @ readings.imu_accelerometer_base, [0, 0, GRAVITY], atol=0.5)
     slip = sim.wheel_contact_slip()  # type: ignore[attr-defined]
     assert np.all(np.isfinite(slip)) and np.all(slip < 0.05)
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_wheels_roll_fast_without_slipping(robot: RobotModel, name: str) -> None:
+    """Ramp to 4.5 m/s (wheels at ~56 rad/s) under the balance law: DESIGN §11's speed check."""
+    sim = make_backend(name, robot, Terrain.flat())
+    controller = BalanceHold(robot, acceleration=1.5, top_speed=4.5)
+    speeds, slips = [], []
+    for q, v in run(sim, controller, 3.8, every_s=0.1):
+        assert q[2] > 0.85 and tilt_of(q[3:7]) < 0.35, f"{name}: fell at x = {q[0]:.2f} m"
+        assert {c.robot_body for c in sim.contacts()} == set(robot.wheel_frame_names)
+        speeds.append(v[0])
+        slips.append(np.nanmax(sim.wheel_contact_slip()))  # type: ignore[attr-defined]
+    assert max(speeds) > 4.3, f"{name}: top speed {max(speeds):.2f} m/s"
+    assert max(slips) < 0.1, f"{name}: wheel slip up to {max(slips):.3f} m/s"
+    q, _ = sim.ground_truth()
+    assert abs(q[1]) < 0.2, f"{name}: lateral drift {q[1]:.3f} m"
     sim.close()
 
 

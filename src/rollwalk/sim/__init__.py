@@ -72,6 +72,20 @@ def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
     )
 
 
+def motor_torques(
+    command: np.ndarray, joint_velocity: np.ndarray, effort_limit: np.ndarray, velocity_limit: np.ndarray
+) -> np.ndarray:
+    """Torques (12,) [N m] the motors apply: ``command`` clamped at ``±effort_limit``, and zero
+    where a joint at or beyond its ``velocity_limit`` [rad/s] would be driven faster still.
+
+    (A crude torque-speed limit: a motor cannot push past its no-load speed. Braking torques
+    always pass.)
+    """
+    tau = np.clip(command, -effort_limit, effort_limit)
+    too_fast = (np.abs(joint_velocity) >= velocity_limit) & (tau * joint_velocity > 0.0)
+    return np.where(too_fast, 0.0, tau)
+
+
 class SensorNoiseModel:
     """White noise on the sensors, drawn from a generator seeded with ``SensorNoise.seed``."""
 

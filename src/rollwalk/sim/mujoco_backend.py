@@ -13,6 +13,10 @@ discarded (``discardvisual``: the collision geoms are drawn); the URDF inertias 
 (diagonalised into ``body_iquat``). Joint damping, friction loss and armature stay zero, so the
 mass matrix equals Pinocchio's (``tests/robot/test_model_agreement.py``).
 
+Motors: the commanded torque is clamped at the URDF effort limit, and a joint at its URDF
+velocity limit gets no torque that would drive it faster (``rollwalk.sim.motor_torques``); the
+reported ``joint_torque`` is what was applied in the last step.
+
 Stepping uses ``mj_step2`` then ``mj_step1`` so that, between steps, every position- and
 velocity-dependent quantity (sensors, contacts, body poses) belongs to the current state; the
 accelerometer reports the acceleration of the last step.
@@ -31,7 +35,7 @@ import mujoco
 
 from rollwalk.errors import DependencyError
 from rollwalk.robot.model import RobotModel
-from rollwalk.sim import SensorNoiseModel, rotation_from_quat_xyzw
+from rollwalk.sim import SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
@@ -70,7 +74,8 @@ class MujocoBackend:
         self.mj_data = mujoco.MjData(self.mj_model)
         self._index_model()
         self._noise = SensorNoiseModel(self.config.noise)
-        self._tau = np.zeros(robot.num_actuated)
+        self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
+        self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
         self._push: tuple[int, np.ndarray, float] | None = None  # (body id, force, end time)
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self.reset(robot.nominal_configuration())
@@ -238,6 +243,7 @@ class MujocoBackend:
         self.mj_data.qpos[:] = self.qpos_from_pinocchio(q)
         self.mj_data.qvel[:] = self.qvel_from_pinocchio(q, v)
         self._tau[:] = 0.0
+        self._tau_command[:] = 0.0
         self.mj_data.ctrl[:] = 0.0
         self._push = None
         self._noise.reset()
@@ -247,12 +253,16 @@ class MujocoBackend:
         tau = np.asarray(tau, float)
         if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
-        self._tau = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
-        self.mj_data.ctrl[:] = self._tau
+        self._tau_command = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
 
     def step(self, n: int = 1) -> None:
         m, d = self.mj_model, self.mj_data
+        robot = self.robot
         for _ in range(int(n)):
+            self._tau = motor_torques(
+                self._tau_command, d.qvel[self._vadr], robot.effort_limit, robot.velocity_limit
+            )
+            d.ctrl[:] = self._tau
             self._apply_push()
             mujoco.mj_step2(m, d)
             mujoco.mj_step1(m, d)

@@ -8,11 +8,18 @@ Conventions handled here (DESIGN.md section 11):
 * Continuous wheel joints report unwrapped angles.
 
 Choices: ``URDF_USE_INERTIA_FROM_FILE`` (otherwise PyBullet recomputes the inertias from the
-collision shapes); the default velocity motors are disabled (``VELOCITY_CONTROL`` with zero force);
-PyBullet's default link damping (0.04) is removed; ``maxJointVelocity`` is raised to 100 rad/s so
-the wheels can spin at 4.5 m/s; cone friction on. PyBullet combines friction as the product of the
+collision shapes); ``URDF_USE_IMPLICIT_CYLINDER`` (otherwise URDF cylinders become polygonal
+convex hulls and the wheels bump and slip: ~0.3 m/s of slip at 2 m/s instead of ~0.02); the
+default velocity motors are disabled (``VELOCITY_CONTROL`` with zero force); PyBullet's default
+link damping (0.04) is removed; ``maxJointVelocity`` is 100 rad/s, above the 80 rad/s wheel
+limit; cone friction on; 100 solver iterations. PyBullet combines friction as the product of the
 two bodies' coefficients: robot links get 1.0 and the world gets μ. Torques are re-sent every
-physics step (PyBullet clears ``TORQUE_CONTROL`` forces and external forces after each step).
+physics step (the velocity limit below depends on the current speed); external forces too, as
+PyBullet clears them after each step.
+
+Motors: the commanded torque is clamped at the URDF effort limit, and a joint at its URDF
+velocity limit gets no torque that would drive it faster (``rollwalk.sim.motor_torques``); the
+reported ``joint_torque`` is what was applied in the last step.
 
 The accelerometer is a finite difference of the pelvis-origin velocity over the last physics step
 (PyBullet has no accelerometer): ``R^T ((v_k - v_{k-1}) / dt - g)``; right after ``reset`` it
@@ -25,7 +32,7 @@ import numpy as np
 import pybullet as p
 
 from rollwalk.robot.model import RobotModel
-from rollwalk.sim import SensorNoiseModel, rotation_from_quat_xyzw
+from rollwalk.sim import SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
@@ -66,13 +73,14 @@ class PybulletBackend:
             str(robot.urdf_path),
             basePosition=[0, 0, 1],
             useFixedBase=False,
-            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
             physicsClientId=c,
         )
         self._index_joints()
         self._configure_dynamics()
         self._noise = SensorNoiseModel(self.config.noise)
-        self._tau = np.zeros(robot.num_actuated)
+        self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
+        self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
         self._push: tuple[int, np.ndarray, float] | None = None  # (link index, force, end time)
         self._time = 0.0
         self.reset(robot.nominal_configuration())
@@ -216,6 +224,7 @@ class PybulletBackend:
         for jid, angle, rate in zip(self._joint_ids, angles, rates, strict=True):
             p.resetJointState(rid, jid, float(angle), float(rate), physicsClientId=c)
         self._tau[:] = 0.0
+        self._tau_command[:] = 0.0
         self._push = None
         self._time = 0.0
         self._noise.reset()
@@ -227,14 +236,18 @@ class PybulletBackend:
         tau = np.asarray(tau, float)
         if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
-        self._tau = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
+        self._tau_command = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
 
     def step(self, n: int = 1) -> None:
-        c, rid = self.client, self.robot_id
-        forces = self._tau.tolist()
+        c, rid, robot = self.client, self.robot_id, self.robot
         for _ in range(int(n)):
+            states = p.getJointStates(rid, self._joint_ids, physicsClientId=c)
+            joint_velocity = np.array([state[1] for state in states])
+            self._tau = motor_torques(
+                self._tau_command, joint_velocity, robot.effort_limit, robot.velocity_limit
+            )
             p.setJointMotorControlArray(
-                rid, self._joint_ids, p.TORQUE_CONTROL, forces=forces, physicsClientId=c
+                rid, self._joint_ids, p.TORQUE_CONTROL, forces=self._tau.tolist(), physicsClientId=c
             )
             self._apply_push()
             v_before = self._previous_velocity_world
