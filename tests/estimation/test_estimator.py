@@ -294,6 +294,13 @@ def test_config_validation(overrides: dict) -> None:
         EstimatorConfig(**overrides)
 
 
+def test_overridden_config_is_validated_by_the_estimator(robot: RobotModel) -> None:
+    config = EstimatorConfig()
+    config.kinematic_velocity_noise = -1.0  # e.g. a `--set estimator.kinematic_velocity_noise=-1`
+    with pytest.raises(ConfigError, match="kinematic_velocity_noise"):
+        StateEstimator(robot, config)
+
+
 def test_reset_rejects_bad_q0(robot: RobotModel) -> None:
     est = StateEstimator(robot)
     with pytest.raises(ValueError, match="q0"):

@@ -88,6 +88,10 @@ class EstimatorConfig:
     initial_velocity_std: float = 0.05  # [m/s] prior std of the reset base velocity
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Range checks (also run by :class:`StateEstimator`, after any override); raises ConfigError."""
         positive = {
             "acceleration_noise_density": self.acceleration_noise_density,
             "kinematic_velocity_noise": self.kinematic_velocity_noise,
@@ -151,6 +155,7 @@ class StateEstimator:
     def __init__(self, robot: RobotModel, config: EstimatorConfig | None = None) -> None:
         self.robot = robot
         self.config = config if config is not None else EstimatorConfig()
+        self.config.validate()  # fields may have been overridden after construction
         model = robot.pin_model
         self._model = model
         self._data = model.createData()
