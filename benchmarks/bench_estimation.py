@@ -86,9 +86,7 @@ def run(quick: bool = False) -> dict:
         times[k] = clock() - t0
     us = times * 1e6
     return {
-        "estimator_tick_us": {"median": float(np.median(us)), "p99": float(np.percentile(us, 99))},
-        "ticks": n,
-        "machine": f"{platform.machine()} {platform.processor()} python {platform.python_version()}",
+        "estimator_tick_us": {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "n": n}
     }
 
 
@@ -98,4 +96,6 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer ticks")
     args = parser.parse_args()
-    print(json.dumps(run(quick=args.quick), indent=2))
+    result = run(quick=args.quick)
+    result["machine"] = f"{platform.machine()} {platform.processor()} python {platform.python_version()}"
+    print(json.dumps(result, indent=2))
