@@ -14,8 +14,17 @@ ZC, TS, D = 0.54, 0.3, 0.22
 
 
 def make_qp(periodic=True, N=3, Q=1.0, R=1.0, d_min=0.12, d_max=0.40, clearance=D):
-    return FootstepQP(com_height=ZC, step_duration=TS, horizon=N, clearance=clearance, d_min=d_min,
-                      d_max=d_max, weight_velocity=Q, weight_step=R, periodic_targets=periodic)
+    return FootstepQP(
+        com_height=ZC,
+        step_duration=TS,
+        horizon=N,
+        clearance=clearance,
+        d_min=d_min,
+        d_max=d_max,
+        weight_velocity=Q,
+        weight_step=R,
+        periodic_targets=periodic,
+    )
 
 
 def reference_solution(qp, y0, yp0, T0, s, v, v_targets, step_targets):
@@ -36,7 +45,8 @@ def reference_solution(qp, y0, yp0, T0, s, v, v_targets, step_targets):
     def cost(yp):
         steps = np.diff(np.r_[yp0, yp])
         return qp.weight_velocity * np.sum((velocities(yp) - v_targets) ** 2) + qp.weight_step * np.sum(
-            (steps - step_targets) ** 2)
+            (steps - step_targets) ** 2
+        )
 
     # velocities and steps are affine in y_p: extract them column by column, then solve the QP
     # by enumerating active sets (KKT conditions), independent of the condensing and of DAQP
@@ -90,9 +100,11 @@ def test_matches_independent_solver_on_random_instances(periodic):
             assert ours.shape == (N,)
             assert cost(ours) <= cost(ref) + 1e-7 * max(1.0, cost(ref))
             np.testing.assert_allclose(ours, ref, atol=2e-4)
-            np.testing.assert_allclose(qp.predicted_velocities(y0, yp0, T0, ours)[-1],
-                                       LIPM(ZC).propagate(*_touchdown(y0, yp0, T0, ours), ours[-1], TS)[1],
-                                       atol=1e-9)
+            np.testing.assert_allclose(
+                qp.predicted_velocities(y0, yp0, T0, ours)[-1],
+                LIPM(ZC).propagate(*_touchdown(y0, yp0, T0, ours), ours[-1], TS)[1],
+                atol=1e-9,
+            )
 
 
 def _touchdown(y0, yp0, T0, footholds):

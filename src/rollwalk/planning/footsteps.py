@@ -115,10 +115,20 @@ class FootstepQP:
             lower = np.where(sign > 0, self.d_min, -self.d_max)
             upper = np.where(sign > 0, self.d_max, -self.d_min)
             v_offset = a * self.clearance * sign  # V* part from the gait width
-            self._bounds[s] = (lower, upper, 2.0 * R * self.clearance * sign, self._W @ v_offset)
+            # f = W (M y_1 + m y_p0 − V*) − 2R Δ*, the side-dependent constant part of it:
+            self._bounds[s] = (lower, upper, -self._W @ v_offset - 2.0 * R * self.clearance * sign)
+        # f = F [y_1; ẏ_1; y_p0; v*] + f_side
+        self._F = np.column_stack(
+            [
+                self._W @ M[:, 0],
+                self._W @ M[:, 1],
+                self._W @ self.m,
+                -b * self._W @ np.ones(N) - 2.0 * R * c * np.ones(N),
+            ]
+        )
         self._A_empty = np.zeros((0, N))
         self._solver = daqp.Model()
-        lower, upper, _, _ = self._bounds[1]
+        lower, upper, _ = self._bounds[1]
         flag, _ = self._solver.setup(self.H, np.zeros(N), self._A_empty, upper, lower)
         if flag < 0:
             raise InfeasibleProblemError(f"DAQP setup of the footstep QP failed (exit flag {flag})")
@@ -198,11 +208,8 @@ class FootstepQP:
         if support_side not in (1, -1):
             raise ValueError(f"support_side must be +1 (left) or -1 (right), got {support_side!r}")
         y1 = self.lipm.propagate(y_c, yd_c, support_y, remaining_time)
-        b = self._target_velocity_coeffs[1]
-        c = self._target_step_velocity_coeff
-        r = self.M[:, 0] * y1[0] + self.M[:, 1] * y1[1] + (self.m * support_y - b * velocity_ref)
-        lower, upper, step_target, w_offset = self._bounds[support_side]
-        f = self._W @ r - w_offset - step_target - (2.0 * self.weight_step * c * velocity_ref)
+        lower, upper, f_side = self._bounds[support_side]
+        f = self._F @ np.array((y1[0], y1[1], support_y, velocity_ref)) + f_side
         if support_side != self._side:
             self._solver.update(f=f, bupper=upper, blower=lower)
             self._side = support_side
@@ -214,7 +221,7 @@ class FootstepQP:
                 f"footstep QP failed (DAQP exit flag {flag})", problem=(self.H, f, lower, upper)
             )
         self.last_step_lengths = delta
-        return support_y + np.cumsum(delta)
+        return delta.cumsum() + support_y
 
     def predicted_velocities(
         self, com_state: np.ndarray, support_y: float, remaining_time: float, footholds: np.ndarray

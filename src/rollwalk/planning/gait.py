@@ -91,11 +91,16 @@ class GaitStatus:
     @property
     def support_side(self) -> int:
         """The paper's ``s``: +1 left support, −1 right support, 0 in double support."""
-        return {ContactPhase.LS: 1, ContactPhase.RS: -1, ContactPhase.DS: 0}[self.current.phase]
+        return _SUPPORT_SIDE[self.current.phase]
 
     @property
     def swing_side(self) -> Side | None:
-        return {ContactPhase.LS: Side.RIGHT, ContactPhase.RS: Side.LEFT}.get(self.current.phase)
+        """The wheel in the air, None in double support."""
+        return _SWING_SIDE.get(self.current.phase)
+
+
+_SUPPORT_SIDE = {ContactPhase.LS: 1, ContactPhase.RS: -1, ContactPhase.DS: 0}
+_SWING_SIDE = {ContactPhase.LS: Side.RIGHT, ContactPhase.RS: Side.LEFT}
 
 
 def _other(phase: ContactPhase) -> ContactPhase:

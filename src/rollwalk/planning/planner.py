@@ -31,11 +31,11 @@ import numpy as np
 from rollwalk.errors import ConfigError, InfeasibleProblemError
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
-from rollwalk.planning.footsteps import FootstepQP
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.planning.rolling import RollingLimits, RollingLQR, RollingMPC, SagittalReference
 from rollwalk.planning.swing import Quintic, SwingTrajectory
+from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
 from rollwalk.robot.state import RobotState
 
 
@@ -168,19 +168,23 @@ class MotionPlanner:
             RollingMPC(self.cart, Q, c.lqr_r, self.limits, c.mpc_dt, c.mpc_horizon) if c.use_mpc else None
         )
         self.sagittal = SagittalReference(self.cart, self, reinit=c.reference_reinit)
-        common = dict(
-            com_height=c.com_height,
-            step_duration=c.step_duration,
-            horizon=c.footstep_horizon,
-            weight_velocity=c.footstep_weight_velocity,
-            weight_step=c.footstep_weight_step,
-            periodic_targets=c.periodic_footstep_targets,
-            gravity=c.gravity,
+        self.walking = WalkingPlanner3D(
+            WalkingParams(
+                com_height=c.com_height,
+                step_duration=c.step_duration,
+                horizon=c.footstep_horizon,
+                clearance_y=c.clearance,
+                d_min_y=c.d_min,
+                d_max_y=c.d_max,
+                step_length_max_x=c.step_length_max_x,
+                weight_velocity=c.footstep_weight_velocity,
+                weight_step=c.footstep_weight_step,
+                periodic_targets=c.periodic_footstep_targets,
+                gravity=c.gravity,
+            )
         )
-        self.footsteps_y = FootstepQP(clearance=c.clearance, d_min=c.d_min, d_max=c.d_max, **common)
-        self.footsteps_x = FootstepQP(
-            clearance=0.0, d_min=-c.step_length_max_x, d_max=c.step_length_max_x, **common
-        )
+        self.footsteps_y = self.walking.qp_y  # lateral footstep MPC (hybrid and walking)
+        self.footsteps_x = self.walking.qp_x  # sagittal footstep MPC (walking)
         self.mpc_failures = 0  # constrained MPC solves that fell back to the saturated LQR
         self.footstep_failures = 0
         self._lat_y = _LipmPlan(self.lipm)
@@ -198,6 +202,16 @@ class MotionPlanner:
         self._footholds_x = np.zeros(0)
         self._swing: SwingTrajectory | None = None
         self._command = VelocityCommand()
+
+    def reset(self) -> None:
+        """Forget all planning state (a new run); failure counters are kept."""
+        self.sagittal.initialized = False
+        self._interval = None
+        self._next_plan_s = -math.inf
+        self._swing = None
+        self._ds_quintic = None
+        self._footholds_y = np.zeros(0)
+        self._footholds_x = np.zeros(0)
 
     # SagittalController protocol: LQR, or MPC with a saturated-LQR fallback
     def input(self, state: np.ndarray, velocity_ref: float) -> float:
@@ -249,7 +263,11 @@ class MotionPlanner:
         self._wheel_hold = wheels.copy()
         com = state.com_position_world
         vcom = state.com_velocity_world
-        if not self.sagittal.initialized:
+        leaving_walk = (
+            prev is not None and prev.mode is LocomotionMode.WALK and cur.mode is not LocomotionMode.WALK
+        )
+        if not self.sagittal.initialized or leaving_walk:
+            # the Cart-LIPM was idle (or never ran): start it at rest relative to the CoM
             self.sagittal.reset(t, (com[0], vcom[0], wheels[:, 0].mean(), vcom[0]))
         if cur.phase is ContactPhase.DS:
             self._swing = None
@@ -283,15 +301,11 @@ class MotionPlanner:
         self._stance = 0 if cur.phase is ContactPhase.LS else 1
         swing_row = 1 - self._stance
         self._foothold = wheels[self._stance, :2].copy()
-        support_side = gait.support_side
-        T0 = max(cur.end_s - t, 0.0)
-        fy = self._solve_footsteps_y(state, T0, support_side)
+        # provisional target (nominal step); the re-plan that follows at once retargets it
         walking = cur.mode is LocomotionMode.WALK
-        if walking:
-            fx = self._solve_footsteps_x(state, T0, support_side)
-            target = np.array((fx[0], fy[0], c.wheel_radius))
-        else:
-            target = np.array((0.0, fy[0], c.wheel_radius))  # x: offset from the stance wheel
+        nominal_y = self._foothold[1] - gait.support_side * c.clearance
+        x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
+        target = np.array((x_target, nominal_y, c.wheel_radius))
         x_follow0 = wheels[self._stance, 0]
         self._swing = SwingTrajectory(
             wheels[swing_row],
@@ -353,70 +367,77 @@ class MotionPlanner:
         else:
             target = (0.0, fy[0], self.config.wheel_radius)
         if self._swing is not None:
-            self._swing.retarget(t, np.array(target))
+            self._swing.retarget(t, target)
 
     # ------------------------------------------------------------------ sampling
     def _sample(self, t: float, gait: GaitStatus) -> TaskReferences:
+        # Scalars first, one array per field at the end: numpy calls dominate a tick's cost.
         c = self.config
         cur = gait.current
         mode = cur.mode
-        com_p = np.empty(3)
-        com_v = np.empty(3)
-        com_a = np.empty(3)
-        com_p[2], com_v[2], com_a[2] = c.com_height, 0.0, 0.0
-        wp = self._wheel_hold.copy()
-        wv = np.zeros((2, 3))
-        wa = np.zeros((2, 3))
-        wp[:, 2] = c.wheel_radius
-        zmp = np.zeros(3)
-        if mode is not LocomotionMode.WALK:
-            sx = self.sagittal.sample(t)
-            com_p[0], com_v[0], com_a[0] = sx.com_position, sx.com_velocity, sx.com_acceleration
-            x_follow = (sx.zmp_position, sx.zmp_velocity, sx.zmp_acceleration)
-            zmp[0] = sx.zmp_position
+        walking = mode is LocomotionMode.WALK
+        r = c.wheel_radius
+        hold = self._wheel_hold
+        cx = cvx = cax = 0.0
+        zmp_x = zmp_y = 0.0
+        if not walking:
+            cx, cvx, cax, px, pvx, pax = self.sagittal.sample(t)
+            zmp_x = px
         if cur.phase is ContactPhase.DS:
             if self._ds_quintic is not None:
                 tau = t - self._ds_t0
                 qx, qy = self._ds_quintic
-                com_p[1], com_v[1], com_a[1] = qy(tau)
-                if mode is LocomotionMode.WALK:
-                    com_p[0], com_v[0], com_a[0] = qx(tau)
+                cy, cvy, cay = qy(tau)
+                if walking:
+                    cx, cvx, cax = qx(tau)
             else:
-                com_p[1], com_v[1], com_a[1] = self._ds_hold[1], 0.0, 0.0
-                if mode is LocomotionMode.WALK:
-                    com_p[0], com_v[0], com_a[0] = self._ds_hold[0], 0.0, 0.0
-            zmp[1] = 0.5 * (wp[0, 1] + wp[1, 1])
-            if mode is LocomotionMode.WALK:
-                zmp[0] = 0.5 * (wp[0, 0] + wp[1, 0])
+                cy, cvy, cay = self._ds_hold[1], 0.0, 0.0
+                if walking:
+                    cx, cvx, cax = self._ds_hold[0], 0.0, 0.0
+            zmp_y = 0.5 * (hold[0, 1] + hold[1, 1])
+            if walking:
+                zmp_x = 0.5 * (hold[0, 0] + hold[1, 0])
+                wp = ((hold[0, 0], hold[0, 1], r), (hold[1, 0], hold[1, 1], r))
+                wv = wa = _ZEROS23
             else:
-                wp[:, 0] = x_follow[0] + self._wheel_x_offset
-                wv[:, 0] = x_follow[1]
-                wa[:, 0] = x_follow[2]
+                off = self._wheel_x_offset
+                wp = ((px + off[0], hold[0, 1], r), (px + off[1], hold[1, 1], r))
+                wv = ((pvx, 0.0, 0.0), (pvx, 0.0, 0.0))
+                wa = ((pax, 0.0, 0.0), (pax, 0.0, 0.0))
         else:
-            st, sw = self._stance, 1 - self._stance
-            com_p[1], com_v[1], com_a[1] = self._lat_y.sample(t)
-            wp[st, 0], wp[st, 1] = self._foothold
-            zmp[1] = self._foothold[1]
-            if mode is LocomotionMode.WALK:
-                com_p[0], com_v[0], com_a[0] = self._lat_x.sample(t)
-                zmp[0] = self._foothold[0]
-                swing = self._swing.sample(t)
+            cy, cvy, cay = self._lat_y.sample(t)
+            fx, fy = self._foothold
+            zmp_y = fy
+            if walking:
+                cx, cvx, cax = self._lat_x.sample(t)
+                zmp_x = fx
+                sp, sv, sa = self._swing.sample_tuple(t)
+                st_p, st_v, st_a = (fx, fy, r), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
             else:
-                wp[st, 0], wv[st, 0], wa[st, 0] = x_follow
-                swing = self._swing.sample(t, x_follow)
-            wp[sw], wv[sw], wa[sw] = swing
+                sp, sv, sa = self._swing.sample_tuple(t, (px, pvx, pax))
+                st_p, st_v, st_a = (px, fy, r), (pvx, 0.0, 0.0), (pax, 0.0, 0.0)
+            if self._stance == 0:
+                wp, wv, wa = (st_p, sp), (st_v, sv), (st_a, sa)
+            else:
+                wp, wv, wa = (sp, st_p), (sv, st_v), (sa, st_a)
         return TaskReferences(
             time_s=t,
             mode=mode,
             phase=cur.phase,
             phase_time_left_s=gait.time_left_s,
-            com_position_world=com_p,
-            com_velocity_world=com_v,
-            com_acceleration_world=com_a,
-            wheel_centre_position_world=wp,
-            wheel_centre_velocity_world=wv,
-            wheel_centre_acceleration_world=wa,
-            wheels_locked=mode is LocomotionMode.WALK,
-            zmp_position_world=zmp,
+            com_position_world=np.array((cx, cy, c.com_height)),
+            com_velocity_world=np.array((cvx, cvy, 0.0)),
+            com_acceleration_world=np.array((cax, cay, 0.0)),
+            base_rotation_world=_EYE3.copy(),
+            base_angular_velocity_world=np.zeros(3),
+            wheel_centre_position_world=np.array(wp),
+            wheel_centre_velocity_world=np.array(wv),
+            wheel_centre_acceleration_world=np.array(wa),
+            wheels_locked=walking,
+            zmp_position_world=np.array((zmp_x, zmp_y, 0.0)),
             footholds_y_world=self._footholds_y.copy(),
         )
+
+
+_EYE3 = np.eye(3)
+_ZEROS23 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))

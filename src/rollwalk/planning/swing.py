@@ -43,7 +43,7 @@ class Quintic:
 
     def __call__(self, tau: float) -> tuple[float, float, float]:
         """``(p, ṗ, p̈)`` at ``τ`` [s]; beyond ``T`` it continues with the end state (constant velocity)."""
-        if tau >= self.T:
+        if tau > self.T:
             dt = tau - self.T
             return self.p1 + self.v1 * dt, self.v1, 0.0
         tau = max(tau, 0.0)
@@ -124,28 +124,27 @@ class SwingTrajectory:
         self._fall = Quintic(Tr, self.apex_z, 0.0, 0.0, target[2])
         self._fall_t0 = self.end_time_s - Tr
 
-    def retarget(self, time_s: float, target_position: np.ndarray) -> bool:
+    def retarget(self, time_s: float, target_position: np.ndarray | tuple[float, float, float]) -> bool:
         """Move the touchdown point (x, y; z if the descent has not begun) without jumps.
 
         Returns False (and changes nothing) in the last ``retarget_cutoff·T`` of the swing.
         """
-        target = np.asarray(target_position, dtype=float)
-        if target.shape != (3,) or not np.all(np.isfinite(target)):
-            raise ValueError("swing target must be a finite (3,) array")
+        tx, ty, tz = (float(v) for v in target_position)
+        if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
+            raise ValueError(f"swing target must be finite, got {target_position!r}")
         remaining = self.end_time_s - time_s
         if remaining <= self.retarget_cutoff * self.duration_s:
             return False
         if time_s <= self.start_time_s:
             time_s = self.start_time_s
             remaining = self.duration_s
-        for axis, attr, t0_attr in ((0, "_x", "_x_t0"), (1, "_y", "_y_t0")):
-            q: Quintic = getattr(self, attr)
-            p, v, a = q(time_s - getattr(self, t0_attr))
-            setattr(self, attr, Quintic(remaining, p, v, a, target[axis]))
-            setattr(self, t0_attr, time_s)
-        if time_s < self._fall_t0 and target[2] != self.target_position[2]:
-            self._fall = Quintic(self._fall.T, self.apex_z, 0.0, 0.0, target[2])
-        self.target_position = target.copy()
+        tau_x, tau_y = time_s - self._x_t0, time_s - self._y_t0
+        self._x = Quintic(remaining, *self._x(tau_x), tx)
+        self._y = Quintic(remaining, *self._y(tau_y), ty)
+        self._x_t0 = self._y_t0 = time_s
+        if time_s < self._fall_t0 and tz != self.target_position[2]:
+            self._fall = Quintic(self._fall.T, self.apex_z, 0.0, 0.0, tz)
+        self.target_position = np.array((tx, ty, tz))
         return True
 
     def height(self, time_s: float) -> tuple[float, float, float]:
@@ -163,6 +162,17 @@ class SwingTrajectory:
         py, vy, ay = self._y(time_s - self._y_t0)
         pz, vz, az = self.height(time_s)
         return SwingSample(np.array((px, py, pz)), np.array((vx, vy, vz)), np.array((ax, ay, az)))
+
+    def sample_tuple(
+        self, time_s: float, x_follow: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+        """As :meth:`sample`, as plain ``((x, y, z), (ẋ, ẏ, ż), (ẍ, ÿ, z̈))`` tuples (fast path)."""
+        px, vx, ax = self._x(time_s - self._x_t0)
+        if self.follow_x:
+            px, vx, ax = px + x_follow[0], vx + x_follow[1], ax + x_follow[2]
+        py, vy, ay = self._y(time_s - self._y_t0)
+        pz, vz, az = self.height(time_s)
+        return (px, py, pz), (vx, vy, vz), (ax, ay, az)
 
     def time_above(self, height: float) -> tuple[float, float] | None:
         """``(t_up, t_down)`` [s]: the interval in which the centre is at or above ``height`` [m]

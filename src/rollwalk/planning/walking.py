@@ -30,6 +30,8 @@ class WalkingParams:
     step_length_max_x: float = 0.2  # |Δx| bound [m]
     weight_velocity: float = 1.0  # Q [s^2/m^2]
     weight_step: float = 1.0  # R [1/m^2]
+    periodic_targets: bool = True  # FootstepQP docstring
+    gravity: float = 9.81  # [m/s^2]
 
 
 class Footholds3D(NamedTuple):
@@ -42,27 +44,18 @@ class WalkingPlanner3D:
 
     def __init__(self, params: WalkingParams = WalkingParams()) -> None:
         self.params = p = params
-        self.lipm = LIPM(p.com_height)
-        self.qp_y = FootstepQP(
+        self.lipm = LIPM(p.com_height, p.gravity)
+        common = dict(
             com_height=p.com_height,
             step_duration=p.step_duration,
             horizon=p.horizon,
-            clearance=p.clearance_y,
-            d_min=p.d_min_y,
-            d_max=p.d_max_y,
             weight_velocity=p.weight_velocity,
             weight_step=p.weight_step,
+            periodic_targets=p.periodic_targets,
+            gravity=p.gravity,
         )
-        self.qp_x = FootstepQP(
-            com_height=p.com_height,
-            step_duration=p.step_duration,
-            horizon=p.horizon,
-            clearance=0.0,
-            d_min=-p.step_length_max_x,
-            d_max=p.step_length_max_x,
-            weight_velocity=p.weight_velocity,
-            weight_step=p.weight_step,
-        )
+        self.qp_y = FootstepQP(clearance=p.clearance_y, d_min=p.d_min_y, d_max=p.d_max_y, **common)
+        self.qp_x = FootstepQP(clearance=0.0, d_min=-p.step_length_max_x, d_max=p.step_length_max_x, **common)
 
     def solve(
         self,

@@ -1,0 +1,201 @@
+"""MotionPlanner: smoke tests per mode and closed loops with an ideal tracker (fake RobotState)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rollwalk.errors import ConfigError
+from rollwalk.planning import (
+    ContactPhase,
+    GaitEvent,
+    GaitStateMachine,
+    LocomotionMode,
+    MotionPlanner,
+    PlannerConfig,
+)
+from rollwalk.robot.state import RobotState
+
+R_WHEEL = 0.08
+
+
+class IdealRobot:
+    """A fake robot whose CoM and wheel centres follow the references' accelerations exactly."""
+
+    def __init__(self, com=(0.0, 0.0, 0.54)):
+        self.t = 0.0
+        self.com = np.array(com, dtype=float)
+        self.vcom = np.zeros(3)
+        self.wheels = np.array([[0.0, 0.11, R_WHEEL], [0.0, -0.11, R_WHEEL]])
+
+    def state(self):
+        contact = self.wheels[:, 2] < R_WHEEL + 1e-3
+        return RobotState(
+            self.t,
+            np.zeros(21),
+            np.zeros(18),
+            self.com.copy(),
+            self.vcom.copy(),
+            self.vcom.copy(),
+            np.zeros(3),
+            self.wheels.copy(),
+            contact,
+        )
+
+    def track(self, refs, dt):
+        self.com = (
+            refs.com_position_world + refs.com_velocity_world * dt + 0.5 * refs.com_acceleration_world * dt**2
+        )
+        self.vcom = refs.com_velocity_world + refs.com_acceleration_world * dt
+        self.wheels = (
+            refs.wheel_centre_position_world
+            + refs.wheel_centre_velocity_world * dt
+            + 0.5 * refs.wheel_centre_acceleration_world * dt**2
+        )
+        self.t += dt
+
+
+def run(planner, gait, robot, command, duration, dt=0.002, events=(), log=None):
+    events = sorted(events)
+    steps = int(round(duration / dt))
+    refs = None
+    for _ in range(steps):
+        while events and robot.t >= events[0][0] - 1e-9:
+            gait.process_event(events.pop(0)[1], robot.t)
+        status = gait.update(robot.t)
+        refs = planner.update(robot.state(), command, status)
+        if log is not None:
+            log.append(refs)
+        robot.track(refs, dt)
+    return refs
+
+
+def check_references_are_sane(refs):
+    for name in (
+        "com_position_world",
+        "com_velocity_world",
+        "com_acceleration_world",
+        "wheel_centre_position_world",
+        "wheel_centre_velocity_world",
+        "wheel_centre_acceleration_world",
+    ):
+        assert np.all(np.isfinite(getattr(refs, name))), name
+    np.testing.assert_allclose(refs.base_rotation_world, np.eye(3))
+    assert refs.com_position_world[2] == pytest.approx(0.54)
+
+
+@pytest.mark.parametrize("use_mpc", [False, True])
+def test_rolling_reaches_commanded_speed(use_mpc):
+    planner = MotionPlanner(PlannerConfig(use_mpc=use_mpc))
+    gait, robot, log = GaitStateMachine(), IdealRobot(), []
+    refs = run(planner, gait, robot, (1.0, 0.0), 3.0, log=log)
+    check_references_are_sane(refs)
+    assert refs.mode is LocomotionMode.ROLL and refs.phase is ContactPhase.DS and not refs.wheels_locked
+    assert robot.vcom[0] == pytest.approx(1.0, abs=0.01)
+    speeds = np.array([r.com_velocity_world[0] for r in log])
+    rise = np.argmax(speeds >= 0.9) * 0.002
+    assert 0.0 < rise < 2.0
+    # wheels under the CoM, side by side, nominal width, on the ground
+    np.testing.assert_allclose(refs.wheel_centre_position_world[:, 0], robot.com[0], atol=0.01)
+    np.testing.assert_allclose(refs.wheel_centre_position_world[:, 1], [0.11, -0.11], atol=1e-9)
+    np.testing.assert_allclose(refs.wheel_centre_position_world[:, 2], R_WHEEL)
+    assert refs.com_position_world[1] == pytest.approx(0.0, abs=1e-9)
+    wheel_acc = np.array([r.wheel_centre_acceleration_world[0, 0] for r in log])
+    assert np.max(np.abs(wheel_acc)) <= planner.config.wheel_acceleration_max + 1e-9
+    assert planner.mpc_failures == 0
+
+
+def test_hybrid_steps_while_rolling_and_returns_to_rolling():
+    cfg = PlannerConfig()
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
+    robot, log = IdealRobot(), []
+    run(
+        planner,
+        gait,
+        robot,
+        (1.0, 0.0),
+        5.0,
+        events=[(2.0, GaitEvent.HYBRID), (4.0, GaitEvent.ROLL)],
+        log=log,
+    )
+    phases = [r.phase for r in log]
+    assert ContactPhase.LS in phases and ContactPhase.RS in phases
+    assert log[-1].mode is LocomotionMode.ROLL
+    ss = [r for r in log if r.phase is not ContactPhase.DS]
+    for r in ss:
+        check_references_are_sane(r)
+        assert r.mode is LocomotionMode.HYBRID and not r.wheels_locked
+        stance = 0 if r.phase is ContactPhase.LS else 1
+        assert r.wheel_centre_position_world[stance, 2] == pytest.approx(R_WHEEL)
+        assert r.footholds_y_world.shape == (cfg.footstep_horizon,)
+    # mid-swing the swing wheel is lifted; the forward speed is kept while stepping
+    lifted = [
+        r.wheel_centre_position_world[1 if r.phase is ContactPhase.LS else 0, 2]
+        for r in ss
+        if abs(r.phase_time_left_s - cfg.step_duration / 2) < 1e-3
+    ]
+    assert lifted and min(lifted) == pytest.approx(R_WHEEL + cfg.lift_height, abs=1e-3)
+    assert all(abs(r.com_velocity_world[0] - 1.0) < 0.05 for r in ss)
+    # the lateral motion stays bounded and the wheels keep apart
+    assert max(abs(r.com_position_world[1]) for r in log) < 0.2
+    gaps = [r.wheel_centre_position_world[0, 1] - r.wheel_centre_position_world[1, 1] for r in log]
+    assert min(gaps) >= cfg.d_min - 1e-6
+    assert robot.vcom[1] == pytest.approx(0.0, abs=0.05)  # settled after stepping
+
+
+def test_hybrid_lateral_command_moves_sideways():
+    cfg = PlannerConfig()
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
+    robot = IdealRobot()
+    run(planner, gait, robot, (1.0, 0.2), 4.0, events=[(0.5, GaitEvent.HYBRID)])
+    y0 = robot.com[1]
+    run(planner, gait, robot, (1.0, 0.2), 1.2)
+    assert (robot.com[1] - y0) / 1.2 == pytest.approx(0.2, abs=0.05)
+
+
+def test_walking_in_place_keeps_the_com_near_the_start():
+    cfg = PlannerConfig()
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
+    robot, log = IdealRobot(), []
+    run(
+        planner,
+        gait,
+        robot,
+        (0.0, 0.0),
+        0.3 + 20 * cfg.step_duration + 0.1,
+        events=[(0.0, GaitEvent.WALK)],
+        log=log,
+    )
+    assert gait.status().step_index >= 20
+    assert all(r.wheels_locked for r in log)
+    assert all(r.mode is LocomotionMode.WALK for r in log)
+    assert max(np.hypot(r.com_position_world[0], r.com_position_world[1]) for r in log) < 0.2
+    for r in log:
+        check_references_are_sane(r)
+
+
+def test_bad_command_and_config():
+    planner = MotionPlanner()
+    gait = GaitStateMachine()
+    robot = IdealRobot()
+    with pytest.raises(ValueError):
+        planner.update(robot.state(), (math.nan, 0.0), gait.update(0.0))
+    with pytest.raises(ValueError):
+        planner.update(robot.state(), (100.0, 0.0), gait.update(0.0))
+    with pytest.raises(ConfigError):
+        PlannerConfig(step_duration=-1.0)
+    with pytest.raises(ConfigError):
+        PlannerConfig(d_min=0.5, d_max=0.2)
+
+
+def test_config_from_robot_model():
+    from rollwalk.robot.model import RobotModel
+
+    cfg = PlannerConfig.from_robot_model(RobotModel.default(), use_mpc=True)
+    assert cfg.use_mpc and cfg.wheel_radius == pytest.approx(0.08)
+    assert 0.4 < cfg.com_height < 0.7 and cfg.clearance == pytest.approx(0.22, abs=0.02)
+    with pytest.raises(ConfigError):
+        PlannerConfig.from_robot_model(RobotModel.default(), no_such_option=1)
