@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import REALISTIC_NOISE, Noise, SensorReadings, Trajectory, sensor_readings
+from synthetic_motion import REALISTIC_NOISE, Noise, SensorReadings, Trajectory, sensor_readings
 
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig, StateEstimator
