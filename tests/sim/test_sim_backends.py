@@ -235,7 +235,11 @@ def test_sensor_noise_is_seeded(robot: RobotModel, name: str) -> None:
 def test_zero_torque_collapses(robot: RobotModel, name: str) -> None:
     sim = make_backend(name, robot, Terrain.flat())
     z_start = sim.ground_truth()[0][2]
-    heights = [q[2] for q, _ in run(sim, None, 1.5)]
+    heights = []
+    for q, _ in run(sim, None, 1.5, every_s=0.01):
+        heights.append(q[2])
+        forces = [c.normal_force for c in sim.contacts()]
+        assert all(f >= 0.0 for f in forces), f"{name}: negative contact normal force in {forces}"
     assert z_start > 0.85
     assert min(heights) < z_start - 0.3, f"{name}: base only dropped to {min(heights):.3f} m"
     sim.close()
@@ -296,7 +300,9 @@ def test_external_force_changes_the_momentum(robot: RobotModel, name: str) -> No
     pin.centerOfMass(robot.pin_model, data, q_end, v_end)
     com_velocity = data.vcom[0].copy()  # [m/s] world frame
     expected = force * duration / robot.total_mass + np.array([0.0, 0.0, -GRAVITY * 0.2])
-    np.testing.assert_allclose(com_velocity, expected, atol=0.02 * np.linalg.norm(expected))
+    # one physics step more or less of push would be 0.0023 m/s off in x
+    np.testing.assert_allclose(com_velocity[:2], expected[:2], atol=1e-3)
+    assert com_velocity[2] == pytest.approx(expected[2], abs=1e-2)
     with pytest.raises(ValueError):
         sim.apply_external_force("no_such_link", force, duration)
     sim.close()
@@ -349,4 +355,30 @@ def test_trench_is_a_gap_in_the_floor(robot: RobotModel, name: str) -> None:
     sim.step(50)
     assert {c.robot_body for c in sim.contacts()} == set(robot.wheel_frame_names)
     assert {c.other for c in sim.contacts()} == {"floor"}
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_robot_stands_on_the_heightfield_at_its_height(robot: RobotModel, name: str) -> None:
+    field = perlin_heightfield(0.08, seed=6, size_x=6.0, size_y=4.0, resolution=0.05, centre_xy=(3.0, 0.0))
+    terrain = Terrain(heightfield=field)
+    # a spot where both wheels are high on the bumps and about level with each other
+    xs = np.linspace(1.0, 5.0, 81)
+    lefts = terrain.height_at(xs, 0.11)
+    rights = terrain.height_at(xs, -0.11)
+    k = int(np.argmax(np.minimum(lefts, rights) - 5.0 * np.abs(lefts - rights)))
+    x = xs[k]
+    ground = 0.5 * (lefts[k] + rights[k])
+    assert ground > 0.02
+    sim = make_backend(name, robot, terrain)
+    q = robot.nominal_configuration(x=x)
+    q[2] += max(lefts[k], rights[k]) + 0.002
+    sim.reset(q)
+    for _ in run(sim, BalanceHold(robot), 0.5, every_s=0.5):
+        pass
+    contacts = sim.contacts()
+    assert {c.robot_body for c in contacts} == set(robot.wheel_frame_names)
+    assert {c.other for c in contacts} == {"terrain"}
+    for c in contacts:  # the contact points lie on the terrain surface
+        assert c.position_world[2] == pytest.approx(terrain.height_at(*c.position_world[:2]), abs=0.01)
     sim.close()

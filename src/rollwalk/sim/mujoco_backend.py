@@ -39,10 +39,11 @@ from rollwalk.sim import SensorNoiseModel, motor_torques, rotation_from_quat_xyz
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
-#: Contact model. Elliptic cones with impratio 10 make friction close to hard Coulomb (little
-#: creep of a loaded wheel); condim 3 (no torsional friction: a 4 cm wide wheel pivoting on the
-#: ground is nearly free to yaw); solref (0.005 s, critical damping) is stiff enough that a wheel
-#: carrying half the robot sinks ~1 mm, and is >= 2 physics steps at the default 1 ms step.
+#: Contact model (the world geoms' values win through ``priority``). Elliptic friction cones with
+#: impratio 10 make friction close to hard Coulomb: accelerating at 3 m/s² to 4.5 m/s, the wheels
+#: creep < 0.001 m/s at the contact (0.002 m/s with impratio 1). condim 3: no torsional friction,
+#: a 4 cm wide wheel pivots nearly freely when turning. solref (5 ms, critical damping) is stiff:
+#: a standing wheel sinks ~0.05 mm; MuJoCo raises the time constant to 2 physics steps if needed.
 CONTACT_SOLREF = (0.005, 1.0)
 CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 IMPRATIO = 10.0
@@ -77,6 +78,7 @@ class MujocoBackend:
         self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
         self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
         self._push: tuple[int, np.ndarray, float] | None = None  # (body id, force, end time)
+        self._forces_time = -1.0  # [s] time of the state whose contact forces are solved
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self.reset(robot.nominal_configuration())
 
@@ -248,6 +250,7 @@ class MujocoBackend:
         self._push = None
         self._noise.reset()
         mujoco.mj_forward(self.mj_model, self.mj_data)
+        self._forces_time = self.mj_data.time  # mj_forward solved the contact forces
 
     def set_torques(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, float)
@@ -293,6 +296,7 @@ class MujocoBackend:
 
     def contacts(self) -> list[Contact]:
         m, d = self.mj_model, self.mj_data
+        self._update_constraint_forces()
         out: list[Contact] = []
         wrench = np.zeros(6)
         for i in range(d.ncon):
@@ -391,11 +395,22 @@ class MujocoBackend:
         return z_from - dist if dist >= 0 else float("nan")
 
     # ------------------------------------------------------------------ internals
+    def _update_constraint_forces(self) -> None:
+        """Solve the contact forces of the current state, once per state.
+
+        After ``mj_step1`` the contact list belongs to the current state but ``efc_force`` still
+        holds the previous step's solution (other rows, other order): run the acceleration stage
+        (no integration, sensors untouched) so that ``mj_contactForce`` is consistent.
+        """
+        if self._forces_time != self.mj_data.time:
+            mujoco.mj_forwardSkip(self.mj_model, self.mj_data, mujoco.mjtStage.mjSTAGE_VEL, 1)
+            self._forces_time = self.mj_data.time
+
     def _apply_push(self) -> None:
         if self._push is None:
             return
         bid, force, end = self._push
-        if self.mj_data.time >= end:
+        if self.mj_data.time >= end - 0.5 * self.physics_dt:  # robust to float round-off
             self._clear_push()
             return
         # xfrc_applied acts at the body's CoM: add the moment that moves it to the body origin.

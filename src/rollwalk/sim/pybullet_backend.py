@@ -361,7 +361,7 @@ class PybulletBackend:
         if self._push is None:
             return
         link, force, end = self._push
-        if self._time >= end - 1e-12:
+        if self._time >= end - 0.5 * self.physics_dt:  # robust to float round-off
             self._push = None
             return
         if link == -1:
