@@ -321,3 +321,22 @@ def test_covariance_is_reported_and_bounded(robot: RobotModel, rolling_trajector
     assert np.all(est.velocity_std_world < 0.05)
     assert est.position_std_world[2] < 0.01  # z is measured; x, y are odometry and grow
     assert np.all(est.position_std_world[:2] > est.position_std_world[2])
+
+
+def test_no_wheel_in_contact_predicts_with_the_accelerometer(
+    robot: RobotModel, rolling_trajectory: Trajectory
+) -> None:
+    """A 100 ms gap without any contact (a jump, or a wrong gait flag): prediction only."""
+    est = StateEstimator(robot)
+    est.reset(rolling_trajectory.q[0], rolling_trajectory.v[0])
+    readings = sensor_readings(rolling_trajectory, REALISTIC_NOISE)
+    errors = []
+    for k, s in enumerate(readings[:1500]):
+        contact = (False, False) if 1000 <= k < 1100 else (True, True)
+        state = est.update(s, contact, 0.001)
+        if 1000 <= k < 1100:
+            errors.append(
+                np.abs(state.base_linear_velocity_world - rolling_trajectory.base_velocity_world[k + 1])
+            )
+    assert np.max(errors) < 0.05  # accelerometer noise integrated over 0.1 s, plus the initial error
+    assert np.all(est.velocity_std_world > 0)
