@@ -280,7 +280,7 @@ class StateEstimator:
             valid = 0.25 < qn < 4.0
         if not valid:
             quat, gyro, acc, joint_position, joint_velocity, dt = self._sanitize(
-                quat, gyro, acc, joint_position, joint_velocity, dt
+                quat, gyro, acc, joint_position, joint_velocity, dt, time_s
             )
             qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
         else:
@@ -288,7 +288,7 @@ class StateEstimator:
             self._last_joint_velocity[:] = joint_velocity
         gyro_prev = self._gyro  # the previous tick's
         self._gyro = gyro
-        self._time_s = float(time_s) if valid else self._time_s + dt
+        self._time_s = float(time_s) if isfinite(time_s) else self._time_s + dt
 
         # ---- orientation: complementary filter, gyro integral ⊕ IMU quaternion
         s = 1.0 / math.sqrt(qn)
@@ -438,12 +438,14 @@ class StateEstimator:
             w * dw - x * dx - y * dy - z * dz,
         )
 
-    def _sanitize(self, quat, gyro, acc, joint_position, joint_velocity, dt):  # noqa: ANN001, ANN202
+    def _sanitize(self, quat, gyro, acc, joint_position, joint_velocity, dt, time_s):  # noqa: ANN001, ANN202
         """Replace each non-finite sensor group by its fallback; warn (rate-limited) and count."""
         self.num_invalid_readings += 1
         n = self.num_invalid_readings
         bad = []
         isfinite = math.isfinite
+        if not isfinite(time_s):
+            bad.append("time")
         if not (isfinite(dt) and dt >= 0.0):
             bad.append("dt")
             dt = 0.0
