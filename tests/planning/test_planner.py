@@ -81,7 +81,7 @@ def check_references_are_sane(refs):
     ):
         assert np.all(np.isfinite(getattr(refs, name))), name
     np.testing.assert_allclose(refs.base_rotation_world, np.eye(3))
-    assert refs.com_position_world[2] == pytest.approx(0.54)
+    assert refs.com_position_world[2] == pytest.approx(0.54, abs=1e-4)
 
 
 @pytest.mark.parametrize("use_mpc", [False, True])
@@ -127,7 +127,7 @@ def test_hybrid_steps_while_rolling_and_returns_to_rolling():
         check_references_are_sane(r)
         assert r.mode is LocomotionMode.HYBRID and not r.wheels_locked
         stance = 0 if r.phase is ContactPhase.LS else 1
-        assert r.wheel_centre_position_world[stance, 2] == pytest.approx(R_WHEEL)
+        assert r.wheel_centre_position_world[stance, 2] == pytest.approx(R_WHEEL, abs=1e-4)
         assert r.footholds_y_world.shape == (cfg.footstep_horizon,)
     # mid-swing the swing wheel is lifted; the forward speed is kept while stepping
     lifted = [
@@ -199,3 +199,53 @@ def test_config_from_robot_model():
     assert 0.4 < cfg.com_height < 0.7 and cfg.clearance == pytest.approx(0.22, abs=0.02)
     with pytest.raises(ConfigError):
         PlannerConfig.from_robot_model(RobotModel.default(), no_such_option=1)
+
+
+def test_heights_follow_the_ground_under_the_stance_wheels():
+    planner = MotionPlanner(PlannerConfig())
+    gait = GaitStateMachine()
+    robot = IdealRobot()
+    robot.wheels[:, 2] += 0.05  # on a 5 cm plateau
+    robot.com[2] += 0.05
+    refs = run(planner, gait, robot, (0.5, 0.0), 1.0)
+    assert refs.com_position_world[2] == pytest.approx(0.59, abs=1e-6)
+    np.testing.assert_allclose(refs.wheel_centre_position_world[:, 2], R_WHEEL + 0.05, atol=1e-6)
+    flat = MotionPlanner(PlannerConfig(follow_ground_height=False))
+    refs = run(flat, GaitStateMachine(), robot, (0.5, 0.0), 0.1)
+    assert refs.com_position_world[2] == pytest.approx(0.54)
+
+
+def test_hybrid_obstacle_window_at_speed_lifts_the_blocked_wheel_over_the_box():
+    from rollwalk.planning import Side, plan_hybrid_window
+    from rollwalk.planning.swing import obstacle_margin
+
+    cfg = PlannerConfig(step_duration=0.35)
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
+    robot = IdealRobot()
+    v, box = 4.5, (5.0, 5.5, 0.08)
+    robot.vcom[0] = v
+    lift, rise = 0.12, 0.3
+    margin = obstacle_margin(v, cfg.step_duration, lift, rise, box[2], R_WHEEL, clearance=0.01)
+    window = plan_hybrid_window(
+        robot.wheels[0, 0],
+        v,
+        box[0],
+        box[1],
+        Side.LEFT,
+        cfg.step_duration,
+        margin,
+        t_now=0.0,
+        weight_shift_duration=cfg.weight_shift_duration,
+        lift_height=lift,
+        rise_fraction=rise,
+    )
+    gait.schedule(window, 0.0)
+    log = []
+    run(planner, gait, robot, (v, 0.0), 2.0, dt=0.001, log=log)
+    over = [r for r in log if box[0] - R_WHEEL <= r.wheel_centre_position_world[0, 0] <= box[1] + R_WHEEL]
+    assert over
+    assert min(r.wheel_centre_position_world[0, 2] - R_WHEEL for r in over) >= box[2] + 0.01 - 1e-3
+    assert all(r.wheel_centre_position_world[1, 2] == pytest.approx(R_WHEEL, abs=1e-4) for r in log)
+    assert min(r.com_velocity_world[0] for r in log) > 4.4
+    assert log[-1].mode is LocomotionMode.ROLL

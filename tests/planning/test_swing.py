@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from rollwalk.planning import Quintic, Side, SwingTrajectory, plan_hybrid_window
+from rollwalk.planning.swing import obstacle_margin
 
 R_WHEEL = 0.08
 
@@ -103,3 +104,30 @@ def test_bad_arguments():
         SwingTrajectory(np.zeros(3), np.full(3, np.nan), 0.0, 0.3, 0.1)
     with pytest.raises(ValueError):
         SwingTrajectory(np.zeros(3), np.zeros(3), 0.0, 0.3, 0.1, rise_fraction=0.8)
+
+
+def test_obstacle_margin_and_window_overrides_clear_the_box():
+    """The margin helper + per-window swing profile: clear 0.08 m at 4.5 m/s with Ts = 0.35 s."""
+    v, Ts, box_h, lift, rise = 4.5, 0.35, 0.08, 0.12, 0.3
+    margin = obstacle_margin(v, Ts, lift, rise, box_h, R_WHEEL, clearance=0.01)
+    assert margin > R_WHEEL
+    w = plan_hybrid_window(0.0, v, 6.0, 6.5, Side.RIGHT, Ts, margin, lift_height=lift, rise_fraction=rise)
+    swing = next(p for p in w.phases if p.lift_height is not None)
+    assert swing.rise_fraction == rise and swing.start_s == pytest.approx(w.swing_start_s)
+    x0 = v * w.swing_start_s
+    traj = SwingTrajectory(
+        np.array([x0, -0.11, R_WHEEL]),
+        np.array([0.0, -0.11, R_WHEEL]),
+        w.swing_start_s,
+        Ts,
+        lift,
+        rise_fraction=rise,
+        follow_x=True,
+        x_follow_start=x0,
+    )
+    for t in np.linspace(w.swing_start_s, w.swing_end_s, 3001):
+        p = traj.sample(t, (v * t, v, 0.0)).position
+        if 6.0 - R_WHEEL <= p[0] <= 6.5 + R_WHEEL:
+            assert p[2] - R_WHEEL >= box_h + 0.01 - 1e-6
+    with pytest.raises(ValueError):
+        obstacle_margin(v, Ts, 0.05, rise, box_h, R_WHEEL)

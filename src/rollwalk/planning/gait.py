@@ -16,7 +16,7 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rollwalk.errors import InfeasibleProblemError
 from rollwalk.planning.references import ContactPhase, LocomotionMode
@@ -56,6 +56,8 @@ class PhaseInterval:
     start_s: float  # [s]
     end_s: float  # [s], inf while rolling with no request pending
     weight_shift: bool = False  # DS before single support: shift the CoM toward the stance wheel
+    lift_height: float | None = None  # swing apex override [m] (None: the planner's default)
+    rise_fraction: float | None = None  # swing rise-time share override [-]
 
     @property
     def duration_s(self) -> float:
@@ -180,7 +182,7 @@ class GaitStateMachine:
                     )
                 )
             else:  # already shifting: keep the timing, change the mode
-                self._current = PhaseInterval(target, cur.phase, cur.start_s, cur.end_s, True)
+                self._current = replace(cur, mode=target)
         # single support: the request is applied at the end of the step (_generate_next)
         return self.status()
 
@@ -200,7 +202,7 @@ class GaitStateMachine:
             raise ValueError(
                 f"hybrid window starts at {window.switch_time_s:.3f} s, before now ({self._time:.3f} s)"
             )
-        self._current = PhaseInterval(cur.mode, cur.phase, cur.start_s, window.switch_time_s)
+        self._current = replace(cur, end_s=window.switch_time_s)
         self._queue = deque(window.phases)
         self._requested = LocomotionMode.ROLL  # after the window: roll on
         return self.update(time_s)
@@ -218,13 +220,7 @@ class GaitStateMachine:
     # ------------------------------------------------------------------ internals
     def _enter(self, interval: PhaseInterval) -> None:
         if self._current.end_s > interval.start_s:  # cut short (e.g. event in DS)
-            self._current = PhaseInterval(
-                self._current.mode,
-                self._current.phase,
-                self._current.start_s,
-                interval.start_s,
-                self._current.weight_shift,
-            )
+            self._current = replace(self._current, end_s=interval.start_s)
         self.history.append(self._current)
         self._current = interval
         if interval.phase is not ContactPhase.DS:
@@ -275,6 +271,8 @@ def plan_hybrid_window(
     weight_shift_duration: float = 0.3,
     lead_steps: int = 0,
     trail_steps: int = 0,
+    lift_height: float | None = None,
+    rise_fraction: float | None = None,
 ) -> HybridWindow:
     """Time a hybrid episode so that ``side``'s wheel swings over ``[obstacle_x_start, obstacle_x_end]``.
 
@@ -285,7 +283,9 @@ def plan_hybrid_window(
     obstacle (see ``rollwalk.planning.swing``). The swing is centred on that interval.
 
     Sequence: DS weight shift (``weight_shift_duration``), ``lead_steps`` single-support steps,
-    the swing step of ``side``, ``trail_steps`` more steps, then rolling DS.
+    the swing step of ``side``, ``trail_steps`` more steps, then rolling DS. ``lift_height`` and
+    ``rise_fraction`` (if given) override the swing profile of the obstacle step only;
+    :func:`rollwalk.planning.swing.obstacle_margin` gives the ``margin`` that profile needs.
 
     Raises:
         ValueError: non-finite input, ``v <= 0``, ``Ts <= 0`` or an empty interval.
@@ -322,7 +322,12 @@ def plan_hybrid_window(
         PhaseInterval(LocomotionMode.HYBRID, ContactPhase.DS, switch, switch + weight_shift_duration, True)
     ]
     t, ph = switch + weight_shift_duration, first
-    for _ in range(lead_steps + 1 + trail_steps):
-        phases.append(PhaseInterval(LocomotionMode.HYBRID, ph, t, t + Ts))
+    for k in range(lead_steps + 1 + trail_steps):
+        if k == lead_steps:
+            phases.append(
+                PhaseInterval(LocomotionMode.HYBRID, ph, t, t + Ts, False, lift_height, rise_fraction)
+            )
+        else:
+            phases.append(PhaseInterval(LocomotionMode.HYBRID, ph, t, t + Ts))
         t, ph = t + Ts, _other(ph)
     return HybridWindow(side, switch, swing_start, swing_start + Ts, (a, b), tuple(phases))

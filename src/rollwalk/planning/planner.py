@@ -72,6 +72,8 @@ class PlannerConfig:
     ds_settle_duration: float = 0.4  # DS recentring of the CoM after stepping [s]
     # geometry and timing
     wheel_radius: float = 0.08  # [m]
+    follow_ground_height: bool = True  # CoM/landing heights relative to the stance wheels' ground
+    ground_filter_time: float = 0.1  # low-pass time constant of that ground height [s]
     planner_dt: float = 0.01  # re-planning period [s]
     velocity_max: float = 6.0  # |v*| accepted [m/s]
 
@@ -91,6 +93,7 @@ class PlannerConfig:
             "step_length_max_x",
             "ds_settle_duration",
             "wheel_radius",
+            "ground_filter_time",
             "planner_dt",
             "velocity_max",
         )
@@ -202,6 +205,9 @@ class MotionPlanner:
         self._footholds_x = np.zeros(0)
         self._swing: SwingTrajectory | None = None
         self._command = VelocityCommand()
+        self._ground_z = 0.0  # filtered ground height under the stance wheels [m]
+        self._wheel_z = (c.wheel_radius, c.wheel_radius)  # measured wheel-centre heights [m]
+        self._ground_initialized = False
 
     def reset(self) -> None:
         """Forget all planning state (a new run); failure counters are kept."""
@@ -212,6 +218,7 @@ class MotionPlanner:
         self._ds_quintic = None
         self._footholds_y = np.zeros(0)
         self._footholds_x = np.zeros(0)
+        self._ground_initialized = False
 
     # SagittalController protocol: LQR, or MPC with a saturated-LQR fallback
     def input(self, state: np.ndarray, velocity_ref: float) -> float:
@@ -305,18 +312,39 @@ class MotionPlanner:
         walking = cur.mode is LocomotionMode.WALK
         nominal_y = self._foothold[1] - gait.support_side * c.clearance
         x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
-        target = np.array((x_target, nominal_y, c.wheel_radius))
+        self._update_ground(state, cur.phase)
+        target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius))
         x_follow0 = wheels[self._stance, 0]
+        lift = c.lift_height if cur.lift_height is None else cur.lift_height
+        rise = c.swing_rise_fraction if cur.rise_fraction is None else cur.rise_fraction
         self._swing = SwingTrajectory(
             wheels[swing_row],
             target,
             t,
             max(cur.end_s - t, 1e-3),
-            c.lift_height,
-            rise_fraction=c.swing_rise_fraction,
+            lift,
+            rise_fraction=rise,
             follow_x=not walking,
             x_follow_start=x_follow0,
         )
+
+    def _update_ground(self, state: RobotState, phase: ContactPhase) -> None:
+        """Low-pass the ground height under the stance wheel(s); keep the measured wheel heights."""
+        c = self.config
+        z_left = float(state.wheel_centre_position_world[0, 2])
+        z_right = float(state.wheel_centre_position_world[1, 2])
+        self._wheel_z = (z_left, z_right)
+        if not c.follow_ground_height:
+            return
+        if phase is ContactPhase.DS:
+            measured = 0.5 * (z_left + z_right) - c.wheel_radius
+        else:
+            measured = (z_left if phase is ContactPhase.LS else z_right) - c.wheel_radius
+        if not self._ground_initialized:
+            self._ground_z, self._ground_initialized = measured, True
+            return
+        alpha = c.planner_dt / (c.ground_filter_time + c.planner_dt)
+        self._ground_z += alpha * (measured - self._ground_z)
 
     def _solve_footsteps_y(self, state: RobotState, T0: float, side: int) -> np.ndarray:
         com, vcom = state.com_position_world, state.com_velocity_world
@@ -349,6 +377,7 @@ class MotionPlanner:
         wheels = state.wheel_centre_position_world
         cur = gait.current
         mode = cur.mode
+        self._update_ground(state, cur.phase)
         if mode is not LocomotionMode.WALK:
             if cur.phase is ContactPhase.DS:
                 x_p = 0.5 * (wheels[0, 0] + wheels[1, 0])
@@ -363,9 +392,9 @@ class MotionPlanner:
         if mode is LocomotionMode.WALK:
             fx = self._solve_footsteps_x(state, T0, gait.support_side)
             self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
-            target = (fx[0], fy[0], self.config.wheel_radius)
+            target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius)
         else:
-            target = (0.0, fy[0], self.config.wheel_radius)
+            target = (0.0, fy[0], self._ground_z + self.config.wheel_radius)
         if self._swing is not None:
             self._swing.retarget(t, target)
 
@@ -376,7 +405,7 @@ class MotionPlanner:
         cur = gait.current
         mode = cur.mode
         walking = mode is LocomotionMode.WALK
-        r = c.wheel_radius
+        zl, zr = self._wheel_z  # stance wheels: measured heights (the contact decides them)
         hold = self._wheel_hold
         cx = cvx = cax = 0.0
         zmp_x = zmp_y = 0.0
@@ -397,17 +426,18 @@ class MotionPlanner:
             zmp_y = 0.5 * (hold[0, 1] + hold[1, 1])
             if walking:
                 zmp_x = 0.5 * (hold[0, 0] + hold[1, 0])
-                wp = ((hold[0, 0], hold[0, 1], r), (hold[1, 0], hold[1, 1], r))
+                wp = ((hold[0, 0], hold[0, 1], zl), (hold[1, 0], hold[1, 1], zr))
                 wv = wa = _ZEROS23
             else:
                 off = self._wheel_x_offset
-                wp = ((px + off[0], hold[0, 1], r), (px + off[1], hold[1, 1], r))
+                wp = ((px + off[0], hold[0, 1], zl), (px + off[1], hold[1, 1], zr))
                 wv = ((pvx, 0.0, 0.0), (pvx, 0.0, 0.0))
                 wa = ((pax, 0.0, 0.0), (pax, 0.0, 0.0))
         else:
             cy, cvy, cay = self._lat_y.sample(t)
             fx, fy = self._foothold
             zmp_y = fy
+            r = zl if self._stance == 0 else zr
             if walking:
                 cx, cvx, cax = self._lat_x.sample(t)
                 zmp_x = fx
@@ -425,7 +455,7 @@ class MotionPlanner:
             mode=mode,
             phase=cur.phase,
             phase_time_left_s=gait.time_left_s,
-            com_position_world=np.array((cx, cy, c.com_height)),
+            com_position_world=np.array((cx, cy, self._ground_z + c.com_height)),
             com_velocity_world=np.array((cvx, cvy, 0.0)),
             com_acceleration_world=np.array((cax, cay, 0.0)),
             base_rotation_world=_EYE3.copy(),
@@ -434,7 +464,7 @@ class MotionPlanner:
             wheel_centre_velocity_world=np.array(wv),
             wheel_centre_acceleration_world=np.array(wa),
             wheels_locked=walking,
-            zmp_position_world=np.array((zmp_x, zmp_y, 0.0)),
+            zmp_position_world=np.array((zmp_x, zmp_y, self._ground_z)),
             footholds_y_world=self._footholds_y.copy(),
         )
 

@@ -184,6 +184,36 @@ class SwingTrajectory:
         return t_up, t_down
 
 
+def obstacle_margin(
+    speed: float,
+    step_duration: float,
+    lift_height: float,
+    rise_fraction: float,
+    obstacle_height: float,
+    wheel_radius: float,
+    clearance: float = 0.01,
+) -> float:
+    """x margin [m] to pass to :func:`rollwalk.planning.gait.plan_hybrid_window` for a box.
+
+    With the z profile of :class:`SwingTrajectory` (lift ``lift_height`` [m] from flat ground,
+    ``rise_fraction`` of ``step_duration`` [s] rising), the wheel's lowest point is above
+    ``obstacle_height + clearance`` [m] from ``t_up`` after lift-off until ``t_up`` before
+    touchdown; meanwhile it travels ``speed·t_up`` [m]. The margin adds the wheel radius (its
+    front reaches the box ``r`` before its centre does).
+
+    Raises:
+        ValueError: the lift is too low to clear the obstacle.
+    """
+    need = obstacle_height + clearance
+    if not lift_height > need:
+        raise ValueError(
+            f"lift_height {lift_height} m cannot clear {obstacle_height} m + {clearance} m clearance"
+        )
+    rise = Quintic(rise_fraction * step_duration, 0.0, 0.0, 0.0, lift_height)
+    t_up = _bisect(lambda t: rise(t)[0] - need, 0.0, rise.T)
+    return wheel_radius + speed * t_up
+
+
 def _bisect(f, lo: float, hi: float, iters: int = 60) -> float:
     """Root of an increasing ``f`` on [lo, hi] (returns an end if there is no sign change)."""
     if f(lo) >= 0.0:
