@@ -72,6 +72,30 @@ def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
     )
 
 
+class ConfigurationPacker:
+    """Fast Pinocchio ``q`` from a base pose and joint angles (vectorised ``RobotModel.configuration``)."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.nq = robot.nq
+        revolute = [(k, j.idx_q) for k, j in enumerate(robot.joints) if j.nq == 1]
+        continuous = [(k, j.idx_q) for k, j in enumerate(robot.joints) if j.nq == 2]
+        self.revolute_k, self.revolute_q = (np.array(a, dtype=int) for a in zip(*revolute, strict=True))
+        self.continuous_k, self.continuous_q = (np.array(a, dtype=int) for a in zip(*continuous, strict=True))
+
+    def __call__(
+        self, base_position_world: np.ndarray, base_quaternion_xyzw: np.ndarray, joint_positions: np.ndarray
+    ) -> np.ndarray:
+        q = np.empty(self.nq)
+        q[0:3] = base_position_world
+        q[3:7] = base_quaternion_xyzw
+        q[3:7] /= np.linalg.norm(q[3:7])
+        q[self.revolute_q] = joint_positions[self.revolute_k]
+        angles = joint_positions[self.continuous_k]
+        q[self.continuous_q] = np.cos(angles)
+        q[self.continuous_q + 1] = np.sin(angles)
+        return q
+
+
 def motor_torques(
     command: np.ndarray, joint_velocity: np.ndarray, effort_limit: np.ndarray, velocity_limit: np.ndarray
 ) -> np.ndarray:

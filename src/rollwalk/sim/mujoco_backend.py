@@ -35,7 +35,7 @@ import mujoco
 
 from rollwalk.errors import DependencyError
 from rollwalk.robot.model import RobotModel
-from rollwalk.sim import SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
+from rollwalk.sim import ConfigurationPacker, SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
@@ -75,6 +75,7 @@ class MujocoBackend:
         self.mj_data = mujoco.MjData(self.mj_model)
         self._index_model()
         self._noise = SensorNoiseModel(self.config.noise)
+        self._pack_configuration = ConfigurationPacker(robot)
         self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
         self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
         self._push: tuple[int, np.ndarray, float] | None = None  # (body id, force, end time)
@@ -287,7 +288,7 @@ class MujocoBackend:
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.mj_data
         quat_xyzw = np.array([d.qpos[4], d.qpos[5], d.qpos[6], d.qpos[3]])
-        q = self.robot.configuration(d.qpos[0:3], quat_xyzw, d.qpos[self._qadr])
+        q = self._pack_configuration(d.qpos[0:3], quat_xyzw, d.qpos[self._qadr])
         v = np.zeros(self.robot.nv)
         v[0:3] = rotation_from_quat_xyzw(quat_xyzw).T @ d.qvel[0:3]
         v[3:6] = d.qvel[3:6]
@@ -296,18 +297,21 @@ class MujocoBackend:
 
     def contacts(self) -> list[Contact]:
         m, d = self.mj_model, self.mj_data
+        if d.ncon == 0:
+            return []
         self._update_constraint_forces()
+        geom1, geom2 = d.contact.geom1, d.contact.geom2  # (ncon,)
+        body1, body2 = m.geom_bodyid[geom1], m.geom_bodyid[geom2]
+        # with elliptic cones the first constraint row of a contact is its normal force
+        address = d.contact.efc_address
+        normal = np.where(address >= 0, d.efc_force[np.maximum(address, 0)], 0.0)
+        positions = d.contact.pos
         out: list[Contact] = []
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
-            if (b1 == 0) == (b2 == 0):
-                continue  # robot-robot (excluded anyway) or world-world
-            robot_body = self._body_names[b2 if b1 == 0 else b1]
-            other = self._world_label[con.geom1 if b1 == 0 else con.geom2]
-            mujoco.mj_contactForce(m, d, i, wrench)
-            out.append(Contact(robot_body, other, con.pos.copy(), float(wrench[0])))
+        for i in np.flatnonzero((body1 == 0) != (body2 == 0)):  # robot-world pairs only
+            world_first = body1[i] == 0
+            robot_body = self._body_names[body2[i] if world_first else body1[i]]
+            other = self._world_label[geom1[i] if world_first else geom2[i]]
+            out.append(Contact(robot_body, other, positions[i].copy(), float(normal[i])))
         return out
 
     def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:

@@ -32,7 +32,7 @@ import numpy as np
 import pybullet as p
 
 from rollwalk.robot.model import RobotModel
-from rollwalk.sim import SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
+from rollwalk.sim import ConfigurationPacker, SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
@@ -79,6 +79,7 @@ class PybulletBackend:
         self._index_joints()
         self._configure_dynamics()
         self._noise = SensorNoiseModel(self.config.noise)
+        self._pack_configuration = ConfigurationPacker(robot)
         self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
         self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
         self._push: tuple[int, np.ndarray, float] | None = None  # (link index, force, end time)
@@ -276,7 +277,7 @@ class PybulletBackend:
         pos, orn, lin, ang = self._base_state()
         rotation = rotation_from_quat_xyzw(orn)
         states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
-        q = self.robot.configuration(pos, orn, np.array([s[0] for s in states]))
+        q = self._pack_configuration(pos, orn, np.array([s[0] for s in states]))
         v = np.zeros(self.robot.nv)
         v[0:3] = rotation.T @ lin
         v[3:6] = rotation.T @ ang
