@@ -177,15 +177,19 @@ def _daqp(H, f, C, upper, lower, sense, **settings):
 class CascadeSolver:
     """Nullspace cascade of dense DAQP solves (see the module docstring).
 
-    ``rank_tol`` decides the rank of ``A N`` (relative to its largest singular value);
-    ``regularization`` adds ``ε I`` to each level's Hessian in ``z`` (which is singular when the
-    level does not use all remaining freedom), relative to the Hessian's mean diagonal.
+    ``rank_tol`` decides the rank of ``A N`` (relative to its largest |R_ii|); each level's
+    Hessian in ``z`` is singular when the level does not use all remaining freedom: DAQP's
+    proximal-point iterations (``eps_prox``) handle that exactly; ``regularization`` optionally
+    adds ``ε I`` (relative to the mean diagonal) instead, which is inexact.
     """
 
     name = "cascade"
 
-    def __init__(self, rank_tol: float = 1e-9, regularization: float = 1e-10, eq_tol: float = 1e-6) -> None:
+    def __init__(
+        self, rank_tol: float = 1e-9, eps_prox: float = 1e-6, regularization: float = 0.0, eq_tol: float = 1e-6
+    ) -> None:
         self.rank_tol = rank_tol
+        self.eps_prox = eps_prox
         self.regularization = regularization
         self.eq_tol = eq_tol
         self._senses: dict[int, np.ndarray] = {}
@@ -258,9 +262,12 @@ class CascadeSolver:
                 hx = hard_C @ x
                 upper = hard_u - hx
                 lower = hard_l - hx
-            H.flat[:: nvar + 1] += self.regularization * (1.0 + H.trace() / nvar)
+            if self.regularization:
+                H.flat[:: nvar + 1] += self.regularization * (1.0 + H.trace() / nvar)
             sense = self._sense(mh + mi)
-            z, exitflag = _daqp(H, f, C, upper, lower, sense)
+            # H is only semidefinite when the level leaves freedom: DAQP's proximal-point mode
+            # solves such QPs exactly (a tiny εI instead makes its LDP transform ill-conditioned)
+            z, exitflag = _daqp(H, f, C, upper, lower, sense, eps_prox=self.eps_prox)
             if exitflag not in _DAQP_OK:
                 raise HQPError(f"level {k}: DAQP exitflag {exitflag}", levels)
             x = x + N @ z[:nz]
@@ -354,8 +361,11 @@ class DaqpHierarchicalSolver:
         if last_eq is not None and last_eq.A.shape[0]:
             H[:n, :n] = last_eq.A.T @ last_eq.A
             f[:n] = -(last_eq.A.T @ last_eq.b)
-        eps = self.regularization * (1.0 + np.trace(H) / N)
-        H[np.diag_indices(N)] += eps
+        # t is pinned by the levels; its weight only conditions DAQP's LDP transform (ε here
+        # would make it ill-conditioned, like a singular ξ-block)
+        scale = 1.0 + np.trace(H) / n
+        H.flat[:: N + 1] += self.regularization * scale
+        H[n:, n:] += scale * np.eye(na)
         C = np.vstack(blocks_C)
         upper = np.concatenate(blocks_u)
         lower = np.concatenate(blocks_l)
