@@ -48,6 +48,14 @@ def test_perlin_flat_start_zone() -> None:
     )
 
 
+def test_perlin_falls_to_the_ground_at_its_border() -> None:
+    field = perlin_heightfield(0.08, seed=5, edge_blend=0.5)
+    for border in (field.heights[0], field.heights[-1], field.heights[:, 0], field.heights[:, -1]):
+        np.testing.assert_array_equal(border, 0.0)
+    no_blend = perlin_heightfield(0.08, seed=5, edge_blend=0.0)
+    assert np.abs(no_blend.heights[:, -1]).max() > 0.005
+
+
 def test_heightfield_height_at_is_bilinear_and_exact_on_grid() -> None:
     heights = np.array([[0.0, 1.0], [2.0, 3.0]])  # rows along y, columns along x
     field = Heightfield(heights, size_x=2.0, size_y=4.0, centre_xy=(1.0, 0.0))

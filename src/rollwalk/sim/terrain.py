@@ -20,7 +20,9 @@ import numpy as np
 
 from rollwalk.errors import ConfigError
 
-RESERVED_NAMES = ("floor", "terrain", "trench")
+#: What ``Contact.other`` says for the ground; box names must differ from these.
+GROUND_NAMES = ("floor", "terrain", "trench")
+RESERVED_NAMES = GROUND_NAMES
 
 
 # ---------------------------------------------------------------------- heightfield
@@ -133,15 +135,20 @@ def perlin_heightfield(
     octaves: int = 3,
     persistence: float = 0.5,
     flat_start_radius: float = 0.6,
-    flat_start_blend: float = 0.6,
+    flat_start_blend: float = 1.0,
+    edge_blend: float = 0.5,
 ) -> Heightfield:
     """Perlin-noise terrain: heights [m] in ``[0, max_height]``, reaching both ends exactly.
 
     ``octaves`` layers of gradient noise, the first with feature ``wavelength`` [m], each next
     one at twice the frequency and ``persistence`` times the amplitude; the sum is rescaled to
     ``[0, max_height]``. Within ``flat_start_radius`` [m] of the world origin the ground is level
-    at 0 (so the robot starts on flat ground), blending smoothly into the noise over
-    ``flat_start_blend`` [m]; the result is rescaled again so the maximum is ``max_height``.
+    at 0 (so the robot starts on flat ground, with ``RobotModel.nominal_configuration()``),
+    blending smoothly into the noise over ``flat_start_blend`` [m] (the noise averages about
+    ``max_height / 2``, so the start zone is a shallow dip that the robot rolls out of).
+    Likewise the heights fall smoothly to 0 within ``edge_blend`` [m] of the grid's border, so
+    that leaving the field is no cliff. The result is rescaled again so that the maximum is
+    ``max_height``.
 
     ``resolution`` [m] is the grid spacing; by default the grid starts 2 m behind the origin
     (``centre_xy = (size_x / 2 - 2, 0)``). Deterministic for a given ``seed``.
@@ -178,8 +185,13 @@ def perlin_heightfield(
         r = np.hypot(x, y)
         t = np.clip((r - flat_start_radius) / max(flat_start_blend, 1e-9), 0.0, 1.0)
         heights = heights * _fade(t)
+    if edge_blend > 0:
+        to_edge = np.minimum(
+            np.minimum(x - xs[0], xs[-1] - x), np.minimum(y - ys[0], ys[-1] - y)
+        )  # [m] distance to the border
+        heights = heights * _fade(np.clip(to_edge / edge_blend, 0.0, 1.0))
     if heights.max() <= 0:
-        raise ConfigError("the flat start zone covers the whole heightfield")
+        raise ConfigError("the flat start zone and the edge blend cover the whole heightfield")
     heights = heights * (max_height / heights.max())
     return Heightfield(heights=heights, size_x=size_x, size_y=size_y, centre_xy=tuple(centre_xy))
 
@@ -347,4 +359,4 @@ class Terrain:
         return ", ".join(parts)
 
 
-__all__ = ["Box", "Heightfield", "Slab", "Terrain", "Trench", "perlin_heightfield"]
+__all__ = ["GROUND_NAMES", "Box", "Heightfield", "Slab", "Terrain", "Trench", "perlin_heightfield"]
