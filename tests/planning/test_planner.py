@@ -249,3 +249,55 @@ def test_hybrid_obstacle_window_at_speed_lifts_the_blocked_wheel_over_the_box():
     assert all(r.wheel_centre_position_world[1, 2] == pytest.approx(R_WHEEL, abs=1e-4) for r in log)
     assert min(r.com_velocity_world[0] for r in log) > 4.4
     assert log[-1].mode is LocomotionMode.ROLL
+
+
+class PDRobot(IdealRobot):
+    """Keeps its own state: acceleration = reference feed-forward + PD on the reference error
+    (a stand-in for the WBC), so that estimate noise is not injected into the true state."""
+
+    kp, kd = 100.0, 20.0
+
+    def __init__(self):
+        super().__init__()
+        self.vwheels = np.zeros((2, 3))
+
+    def track(self, refs, dt):
+        a = (
+            refs.com_acceleration_world
+            + self.kp * (refs.com_position_world - self.com)
+            + self.kd * (refs.com_velocity_world - self.vcom)
+        )
+        aw = refs.wheel_centre_acceleration_world + self.kp * (refs.wheel_centre_position_world - self.wheels)
+        aw += self.kd * (refs.wheel_centre_velocity_world - self.vwheels)
+        self.com = self.com + self.vcom * dt + 0.5 * a * dt**2
+        self.vcom = self.vcom + a * dt
+        self.wheels = self.wheels + self.vwheels * dt + 0.5 * aw * dt**2
+        self.vwheels = self.vwheels + aw * dt
+        self.t += dt
+
+
+@pytest.mark.parametrize("use_mpc", [False, True])
+def test_noisy_estimates_give_finite_bounded_references(use_mpc):
+    rng = np.random.default_rng(3)
+    cfg = PlannerConfig(use_mpc=use_mpc)
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
+    robot = PDRobot()
+    speeds = []
+    for k in range(3000):
+        if k == 500:
+            gait.process_event(GaitEvent.HYBRID, robot.t)
+        status = gait.update(robot.t)
+        state = robot.state()
+        state.com_position_world += rng.normal(0, 0.003, 3)
+        state.com_velocity_world += rng.normal(0, 0.03, 3)
+        state.wheel_centre_position_world += rng.normal(0, 0.002, (2, 3))
+        refs = planner.update(state, (1.5, 0.0), status)
+        for name in ("com_position_world", "wheel_centre_position_world", "wheel_centre_acceleration_world"):
+            assert np.all(np.isfinite(getattr(refs, name)))
+        assert np.all(np.abs(refs.wheel_centre_acceleration_world[:, 0]) <= cfg.wheel_acceleration_max + 1e-6)
+        robot.track(refs, 0.002)
+        speeds.append(robot.vcom[0])
+    assert np.mean(speeds[-500:]) == pytest.approx(1.5, abs=0.05)
+    assert abs(robot.com[1]) < 0.3
+    assert gait.status().step_index > 10

@@ -155,3 +155,16 @@ def test_sagittal_reference_samples_exact_solution_and_reinitialises(model):
     ref2.replan(0.0, 0.0, 0.0, 0.0, 1.0)
     ref2.replan(0.01, 0.5, 0.2, 0.45, 1.0)
     assert ref2.sample(0.01).com_position == pytest.approx(x1[0])
+
+
+def test_mpc_with_fallback_uses_the_saturated_lqr_when_infeasible(model):
+    from rollwalk.planning import MPCWithFallback
+
+    limits = RollingLimits(zmp_offset_max=0.1, wheel_acceleration_max=1.0)
+    lqr = RollingLQR(model, Q, R, input_limit=1.0)
+    ctrl = MPCWithFallback(RollingMPC(model, Q, R, limits), lqr)
+    bad = np.array([0.0, 0.0, 0.3, 2.0])
+    assert ctrl.input(bad, 0.0) == lqr.input(bad, 0.0) and abs(lqr.input(bad, 0.0)) == 1.0
+    assert ctrl.failures == 1
+    ctrl.input(np.zeros(4), 0.1)
+    assert ctrl.failures == 1

@@ -12,7 +12,13 @@ from rollwalk.planning.gait import (
 )
 from rollwalk.planning.planner import MotionPlanner, PlannerConfig, VelocityCommand
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
-from rollwalk.planning.rolling import RollingLimits, RollingLQR, RollingMPC, SagittalReference
+from rollwalk.planning.rolling import (
+    MPCWithFallback,
+    RollingLimits,
+    RollingLQR,
+    RollingMPC,
+    SagittalReference,
+)
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
 
@@ -24,6 +30,7 @@ __all__ = [
     "GaitStatus",
     "HybridWindow",
     "LocomotionMode",
+    "MPCWithFallback",
     "MotionPlanner",
     "PhaseInterval",
     "PlannerConfig",

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -33,10 +33,20 @@ from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
-from rollwalk.planning.rolling import RollingLimits, RollingLQR, RollingMPC, SagittalReference
+from rollwalk.planning.rolling import (
+    MPCWithFallback,
+    RollingLimits,
+    RollingLQR,
+    RollingMPC,
+    SagittalController,
+    SagittalReference,
+)
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
 from rollwalk.robot.state import RobotState
+
+if TYPE_CHECKING:
+    from rollwalk.robot.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -116,8 +126,12 @@ class PlannerConfig:
         if not (math.isfinite(self.lift_height) and self.lift_height >= 0):
             raise ConfigError(f"planner.lift_height must be >= 0 [m], got {self.lift_height}")
 
+    def validate(self) -> None:
+        """Re-run the checks (after in-place overrides); raises :class:`ConfigError`."""
+        self.__post_init__()
+
     @classmethod
-    def from_robot_model(cls, robot, **overrides) -> PlannerConfig:
+    def from_robot_model(cls, robot: RobotModel, **overrides: object) -> PlannerConfig:
         """Defaults, then values derived from a ``RobotModel`` (CoM height at the nominal pose,
         wheel radius, nominal inter-wheel distance), then ``overrides``."""
         q = robot.nominal_configuration()
@@ -170,7 +184,10 @@ class MotionPlanner:
         self.mpc = (
             RollingMPC(self.cart, Q, c.lqr_r, self.limits, c.mpc_dt, c.mpc_horizon) if c.use_mpc else None
         )
-        self.sagittal = SagittalReference(self.cart, self, reinit=c.reference_reinit)
+        self.controller: SagittalController = (
+            self.lqr if self.mpc is None else MPCWithFallback(self.mpc, self.lqr)
+        )
+        self.sagittal = SagittalReference(self.cart, self.controller, reinit=c.reference_reinit)
         self.walking = WalkingPlanner3D(
             WalkingParams(
                 com_height=c.com_height,
@@ -188,7 +205,6 @@ class MotionPlanner:
         )
         self.footsteps_y = self.walking.qp_y  # lateral footstep MPC (hybrid and walking)
         self.footsteps_x = self.walking.qp_x  # sagittal footstep MPC (walking)
-        self.mpc_failures = 0  # constrained MPC solves that fell back to the saturated LQR
         self.footstep_failures = 0
         self._lat_y = _LipmPlan(self.lipm)
         self._lat_x = _LipmPlan(self.lipm)
@@ -220,15 +236,10 @@ class MotionPlanner:
         self._footholds_x = np.zeros(0)
         self._ground_initialized = False
 
-    # SagittalController protocol: LQR, or MPC with a saturated-LQR fallback
-    def input(self, state: np.ndarray, velocity_ref: float) -> float:
-        if self.mpc is None:
-            return self.lqr.input(state, velocity_ref)
-        try:
-            return self.mpc.solve(state, velocity_ref).first_input
-        except InfeasibleProblemError:
-            self.mpc_failures += 1
-            return self.lqr.input(state, velocity_ref)
+    @property
+    def mpc_failures(self) -> int:
+        """Constrained-MPC solves that fell back to the saturated LQR (0 without MPC)."""
+        return self.controller.failures if isinstance(self.controller, MPCWithFallback) else 0
 
     # ------------------------------------------------------------------ main entry
     def update(

@@ -192,6 +192,27 @@ class RollingMPC:
         return e.reshape(self.horizon + 1, 4)
 
 
+class MPCWithFallback:
+    """:class:`RollingMPC` that falls back to a saturated :class:`RollingLQR` when infeasible.
+
+    A planner must always produce an input: when the hard limits cannot be met from the
+    estimated state (e.g. after a push the offset already exceeds its limit), the LQR input,
+    saturated at the wheel-acceleration limit, is used and :attr:`failures` counts it.
+    """
+
+    def __init__(self, mpc: RollingMPC, fallback: RollingLQR) -> None:
+        self.mpc = mpc
+        self.fallback = fallback
+        self.failures = 0  # solves that fell back
+
+    def input(self, state: np.ndarray, velocity_ref: float) -> float:
+        try:
+            return self.mpc.solve(state, velocity_ref).first_input
+        except InfeasibleProblemError:
+            self.failures += 1
+            return self.fallback.input(state, velocity_ref)
+
+
 def _sampled_cost(
     A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray, float]:
