@@ -382,3 +382,24 @@ def test_robot_stands_on_the_heightfield_at_its_height(robot: RobotModel, name: 
     for c in contacts:  # the contact points lie on the terrain surface
         assert c.position_world[2] == pytest.approx(terrain.height_at(*c.position_world[:2]), abs=0.01)
     sim.close()
+
+
+def test_free_flight_agrees_between_simulators(robot: RobotModel) -> None:
+    """Same rigid-body dynamics, same (semi-implicit Euler) integrator: the two simulators agree
+    to ~1e-7 after 0.2 s of tumbling flight (joints moving, no contact, no joint limit hit)."""
+    sims = [make_backend(name, robot, Terrain.flat()) for name in SIMS]
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        q, v = random_state(robot, rng)
+        v *= 0.5
+        finals = []
+        for sim in sims:
+            sim.reset(q, v)
+            sim.step(200)
+            finals.append(sim.ground_truth())
+        (q_mj, v_mj), (q_pb, v_pb) = finals
+        np.testing.assert_allclose(q_mj, q_pb, atol=1e-5)
+        np.testing.assert_allclose(v_mj, v_pb, atol=1e-5)
+        assert np.abs(v_mj - v).max() > 0.1  # the state did change
+    for sim in sims:
+        sim.close()

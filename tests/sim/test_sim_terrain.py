@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from rollwalk.errors import ConfigError
-from rollwalk.sim import make_backend
+from rollwalk.robot.model import RobotModel
+from rollwalk.sim import SimConfig, make_backend
 from rollwalk.sim.terrain import Box, Heightfield, Terrain, Trench, perlin_heightfield
 
 
@@ -102,6 +103,11 @@ def test_terrain_validation() -> None:
         Terrain(heightfield=perlin_heightfield(0.05, 1), trench=Trench(1.0, 0.3, 0.2))
 
 
-def test_make_backend_rejects_unknown_names() -> None:
+def test_make_backend_rejects_unknown_names_and_bad_timesteps() -> None:
     with pytest.raises(ConfigError, match="mujoco, pybullet"):
         make_backend("gazebo", robot=None, terrain=Terrain.flat())  # type: ignore[arg-type]
+    robot = RobotModel.default()
+    for name in ("mujoco", "pybullet"):
+        for dt in (0.0, -0.001, 0.05):
+            with pytest.raises(ConfigError, match="physics_dt"):
+                make_backend(name, robot, Terrain.flat(), SimConfig(physics_dt=dt))

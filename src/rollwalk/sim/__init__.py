@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from rollwalk.robot.model import RobotModel
 
 BACKEND_NAMES = ("mujoco", "pybullet")
+MAX_PHYSICS_DT = 0.01  # [s] beyond this the wheel contact and 80 rad/s wheels are not resolved
 
 
 def make_backend(

@@ -31,8 +31,15 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from rollwalk.errors import ConfigError
 from rollwalk.robot.model import RobotModel
-from rollwalk.sim import ConfigurationPacker, SensorNoiseModel, motor_torques, rotation_from_quat_xyzw
+from rollwalk.sim import (
+    MAX_PHYSICS_DT,
+    ConfigurationPacker,
+    SensorNoiseModel,
+    motor_torques,
+    rotation_from_quat_xyzw,
+)
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
 from rollwalk.sim.terrain import Terrain
 
@@ -55,6 +62,8 @@ class PybulletBackend:
         self.terrain = Terrain.flat() if terrain is None else terrain
         self.config = SimConfig() if config is None else config
         self.physics_dt = float(self.config.physics_dt)
+        if not 0.0 < self.physics_dt <= MAX_PHYSICS_DT:
+            raise ConfigError(f"physics_dt must be in (0, {MAX_PHYSICS_DT}] s, got {self.config.physics_dt}")
         self._friction = self.terrain.ground_friction(self.config.friction)
         self.client = p.connect(p.DIRECT)
         c = self.client
