@@ -146,6 +146,16 @@ def random_state(robot: RobotModel, rng: np.random.Generator) -> tuple[np.ndarra
 
 # ---------------------------------------------------------------------- conventions
 @pytest.mark.parametrize("name", SIMS)
+def test_backends_implement_the_protocol(robot: RobotModel, name: str) -> None:
+    sim = make_backend(name, robot, Terrain.flat(), SimConfig(physics_dt=0.002))
+    assert isinstance(sim, SimBackend)
+    assert sim.physics_dt == 0.002
+    sim.step(3)
+    assert sim.read_sensors().time_s == pytest.approx(0.006)
+    sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
 def test_reset_ground_truth_round_trip_and_sensors(robot: RobotModel, name: str) -> None:
     sim = make_backend(name, robot, Terrain.flat())
     rng = np.random.default_rng(5)

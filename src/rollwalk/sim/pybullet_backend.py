@@ -66,34 +66,38 @@ class PybulletBackend:
             raise ConfigError(f"physics_dt must be in (0, {MAX_PHYSICS_DT}] s, got {self.config.physics_dt}")
         self._friction = self.terrain.ground_friction(self.config.friction)
         self.client = p.connect(p.DIRECT)
-        c = self.client
-        p.setGravity(*GRAVITY_WORLD, physicsClientId=c)
-        p.setPhysicsEngineParameter(
-            fixedTimeStep=self.physics_dt,
-            numSubSteps=0,
-            numSolverIterations=SOLVER_ITERATIONS,
-            enableConeFriction=1,
-            deterministicOverlappingPairs=1,
-            physicsClientId=c,
-        )
-        self._world_label: dict[int, str] = {}
-        self._build_terrain()
-        self.robot_id = p.loadURDF(
-            str(robot.urdf_path),
-            basePosition=[0, 0, 1],
-            useFixedBase=False,
-            flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
-            physicsClientId=c,
-        )
-        self._index_joints()
-        self._configure_dynamics()
-        self._noise = SensorNoiseModel(self.config.noise)
-        self._pack_configuration = ConfigurationPacker(robot)
-        self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
-        self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
-        self._push: tuple[int, np.ndarray, float] | None = None  # (link index, force, end time)
-        self._time = 0.0
-        self.reset(robot.nominal_configuration())
+        try:
+            c = self.client
+            p.setGravity(*GRAVITY_WORLD, physicsClientId=c)
+            p.setPhysicsEngineParameter(
+                fixedTimeStep=self.physics_dt,
+                numSubSteps=0,
+                numSolverIterations=SOLVER_ITERATIONS,
+                enableConeFriction=1,
+                deterministicOverlappingPairs=1,
+                physicsClientId=c,
+            )
+            self._world_label: dict[int, str] = {}
+            self._build_terrain()
+            self.robot_id = p.loadURDF(
+                str(robot.urdf_path),
+                basePosition=[0, 0, 1],
+                useFixedBase=False,
+                flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
+                physicsClientId=c,
+            )
+            self._index_joints()
+            self._configure_dynamics()
+            self._noise = SensorNoiseModel(self.config.noise)
+            self._pack_configuration = ConfigurationPacker(robot)
+            self._tau_command = np.zeros(robot.num_actuated)  # [N m] clamped at the effort limits
+            self._tau = np.zeros(robot.num_actuated)  # [N m] applied in the last step (speed limit too)
+            self._push: tuple[int, np.ndarray, float] | None = None  # (link index, force, end time)
+            self._time = 0.0
+            self.reset(robot.nominal_configuration())
+        except Exception:
+            p.disconnect(self.client)
+            raise
 
     # ------------------------------------------------------------------ building
     def _static_body(
