@@ -25,3 +25,55 @@ def random_state(robot: RobotModel, rng: np.random.Generator, speed: float = 1.0
 def advance(robot: RobotModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
     """State after ``t`` [s] at constant acceleration ``a``: ``q ⊕ (v t + ½ a t²)``, ``v + a t``."""
     return pin.integrate(robot.pin_model, q, v * t + 0.5 * a * t * t), v + a * t
+
+
+class BalanceReferences:
+    """Stand references for the WBC from a sagittal Cart-LIPM LQR (test scaffolding; the real
+    ones come from ``rollwalk.planning``).
+
+    Cart-LIPM (eq. 3–4): ``ẍ_c = ω² (x_c − x_p)``, input ``u = ẍ_p`` (the wheels' acceleration),
+    state ``[x_c − x*, ẋ_c, x_p − x*, ẋ_p]`` regulated to zero by LQR. The WBC gets the CoM's
+    LIPM acceleration and the wheels' ``u`` as feed-forward (positions and velocities at their
+    measured values); CoM y, z, the base orientation and the wheels' lateral position are fixed.
+    """
+
+    def __init__(self, com_position_world: np.ndarray, wheel_centre_position_world: np.ndarray,
+                 Q=(10.0, 1.0, 10.0, 1.0), R=1.0) -> None:
+        import scipy.linalg
+
+        from rollwalk.planning.references import TaskReferences
+
+        self.x_ref = float(np.mean(wheel_centre_position_world[:, 0]))  # CoM over the axles
+        self.omega2 = 9.81 / (com_position_world[2] - wheel_centre_position_world[0, 2] + 0.08)
+        w2 = self.omega2
+        A = np.array([[0, 1, 0, 0], [w2, 0, -w2, 0], [0, 0, 0, 1], [0, 0, 0, 0.0]])
+        B = np.array([[0.0], [0.0], [0.0], [1.0]])
+        P = scipy.linalg.solve_continuous_are(A, B, np.diag(Q), np.array([[R]]))
+        self.K = (B.T @ P / R)[0]
+        self.offset0 = wheel_centre_position_world[:, 0] - self.x_ref
+        self.kp_side, self.kd_side = 25.0, 10.0  # [1/s²], [1/s]
+        com_ref = np.array([self.x_ref, 0.0, com_position_world[2]])
+        self.refs = TaskReferences(
+            com_position_world=com_ref,
+            base_rotation_world=np.eye(3),
+            wheel_centre_position_world=np.array(wheel_centre_position_world, dtype=float),
+        )
+
+    def update(self, com_position_world, com_velocity_world, wheel_position_world, wheel_velocity_world):
+        """The references for the current state; ``wheel_*`` (2, 3) rows (left, right)."""
+        x_c, xd_c = com_position_world[0], com_velocity_world[0]
+        x_p = float(np.mean(wheel_position_world[:, 0]))
+        xd_p = float(np.mean(wheel_velocity_world[:, 0]))
+        u = -self.K @ np.array([x_c - self.x_ref, xd_c, x_p - self.x_ref, xd_p])
+        refs = self.refs
+        refs.com_position_world[0] = x_c
+        refs.com_velocity_world[0] = xd_c
+        refs.com_acceleration_world[0] = self.omega2 * (x_c - x_p)
+        refs.wheel_centre_position_world[:, 0] = wheel_position_world[:, 0]
+        refs.wheel_centre_velocity_world[:, 0] = wheel_velocity_world[:, 0]
+        # keep the wheels side by side: PD on each wheel's offset from their mean (the
+        # differential mode, i.e. the legs' relative yaw, is otherwise left to the posture task)
+        offset = wheel_position_world[:, 0] - x_p - self.offset0
+        offset_rate = wheel_velocity_world[:, 0] - xd_p
+        refs.wheel_centre_acceleration_world[:, 0] = u - self.kp_side * offset - self.kd_side * offset_rate
+        return refs

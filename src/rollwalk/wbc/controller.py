@@ -52,7 +52,7 @@ def _default_levels() -> dict[str, int]:
         "com": 1,
         "base_orientation": 1,
         "swing_wheel": 1,
-        "stance_wheel": 2,
+        "stance_wheel": 1,
         "posture": 2,
         "swing_wheel_torque": 2,
         "force_regularization": 2,
@@ -65,7 +65,7 @@ def _default_weights() -> dict[str, float]:
         "com": 1.0,
         "base_orientation": 1.0,
         "swing_wheel": 1.0,
-        "stance_wheel": 0.3,
+        "stance_wheel": 1.0,
         "posture": 0.3,
         "swing_wheel_torque": 0.1,
         "force_regularization": 1e-3,
@@ -80,6 +80,12 @@ class WBCConfig:
     ``levels`` maps each task of :data:`TASK_NAMES` to its priority level (≥ 1; level 0 holds
     the hard constraints: dynamics 15a, torque limits 15b, friction, rolling 20, wheel lock).
     ``weights`` are the diagonal weights ``W`` of eq. (14) inside a level.
+
+    The stance wheel-centre task shares level 1 with the CoM, as in the paper (Section IV): the
+    planner's Cart-LIPM gives the wheel acceleration that balances the CoM. With a *fixed* CoM
+    reference and the wheels at a lower level the robot is not stable: keeping the CoM and the
+    base still leaves the legs' pitch as zero dynamics, an inverted pendulum (the wheels run
+    away exponentially, ≈ e^{7 t}, tests/wbc/test_stand.py uses a Cart-LIPM LQR for the refs).
     """
 
     com_kp: tuple[float, float, float] = (60.0, 60.0, 200.0)  # [1/s²]
@@ -125,6 +131,7 @@ class WBCSolution:
     nonholonomic_residual: float  # [m/s²] max |J_C q̈ + drift| over stance wheels
     success: bool
     fallback: bool
+    message: str = "ok"  # the HQP's note, e.g. a lower level skipped for numerical trouble
 
 
 class WholeBodyController:
@@ -134,7 +141,9 @@ class WholeBodyController:
     >>> tau = wbc.compute(state, refs)  # (12,) [N m], actuated_joint_names order
 
     ``qp_failures`` counts the ticks that fell back (previous torques decayed by
-    ``config.fallback_decay``); ``last_solution`` and ``last_timing_us`` describe the last tick.
+    ``config.fallback_decay``; logged); ``level_skips`` the ticks where a level ≥ 2 could not be
+    solved numerically and the higher levels' solution was kept; ``last_solution`` and
+    ``last_timing_us`` describe the last tick.
     """
 
     def __init__(self, robot: RobotModel, config: WBCConfig | None = None) -> None:
@@ -175,6 +184,7 @@ class WholeBodyController:
         self.num_levels = 1 + max(c.levels.values())
         self.solver = CascadeSolver() if c.solver == "cascade" else DaqpHierarchicalSolver()
         self.qp_failures = 0
+        self.level_skips = 0  # ticks where a lower level (≥ 2) was dropped; τ still valid
         self.ticks = 0
         self.last_solution: WBCSolution | None = None
         self.last_timing_us: dict[str, float] = {}
@@ -254,6 +264,9 @@ class WholeBodyController:
                     r = rolling.jacobian(config) @ qdd + rolling.drift(config)
                     residual = max(residual, float(np.abs(r).max()))
             costs = solution.level_costs
+            message = solution.message
+            if message != "ok":
+                self.level_skips += 1
         except (HQPError, np.linalg.LinAlgError, ValueError) as error:
             self.qp_failures += 1
             fallback = True
@@ -267,9 +280,10 @@ class WholeBodyController:
             forces = np.full((NUM_WHEELS, 3), np.nan)
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
+            message = f"fallback: {error}"
         np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
         self._previous_tau = tau
-        self.last_solution = WBCSolution(qdd, forces, tau.copy(), costs, residual, not fallback, fallback)
+        self.last_solution = WBCSolution(qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message)
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau

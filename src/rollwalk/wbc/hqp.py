@@ -223,6 +223,7 @@ class CascadeSolver:
             x = np.zeros(n)
             N = np.eye(n)
         hard_C, hard_u, hard_l = ineq0.C, ineq0.upper, ineq0.lower
+        messages: list[str] = []
         if timer is not None:
             timer("level_0")
         for k in range(1, len(levels)):
@@ -269,7 +270,17 @@ class CascadeSolver:
             # solves such QPs exactly (a tiny εI instead makes its LDP transform ill-conditioned)
             z, exitflag = _daqp(H, f, C, upper, lower, sense, eps_prox=self.eps_prox)
             if exitflag not in _DAQP_OK:
-                raise HQPError(f"level {k}: DAQP exitflag {exitflag}", levels)
+                # numerical trouble (the problem is feasible for k ≥ 2: z = 0 is): retry with a
+                # small Tikhonov term, then, for k ≥ 2, keep the higher levels' solution
+                H.flat[:: nvar + 1] += 1e-7 * (1.0 + H.trace() / nvar)
+                z, exitflag = _daqp(H, f, C, upper, lower, self._sense(mh + mi))
+            if exitflag not in _DAQP_OK:
+                if k == 1:
+                    raise HQPError(f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels)
+                messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
+                logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
+                costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
+                break
             x = x + N @ z[:nz]
             if mi:
                 w = z[nz:]
@@ -287,7 +298,7 @@ class CascadeSolver:
                 N = N @ Q[:, rank:]
             if timer is not None:
                 timer(f"level_{k}")
-        return HQPSolution(x, costs, True, "ok")
+        return HQPSolution(x, costs, True, "; ".join(messages) or "ok")
 
 
 class DaqpHierarchicalSolver:

@@ -1,0 +1,80 @@
+"""Closed loop: the WBC balances the robot on its wheels for 10 s (ground-truth state).
+
+References: Cart-LIPM LQR balance (``wbc_helpers.BalanceReferences``), CoM over the axles,
+base upright, both wheels in contact, nominal posture. Checked every tick: torques finite and
+within the URDF limits, no QP failure; at the end: no fall, CoM drift small; and the wheels roll
+without slipping (contact-point velocity of the wheel body, from the simulator state).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.state import state_from_qv
+from rollwalk.wbc import WBCConfig, WholeBodyController
+from rollwalk.wbc.configuration import Configuration
+
+from wbc_helpers import BalanceReferences
+
+DURATION_S = 10.0
+DT = 0.001
+
+
+def _backend(name: str, robot: RobotModel):
+    if name == "mujoco":
+        from rollwalk.sim.mujoco_backend import MujocoBackend
+
+        return MujocoBackend(robot)
+    if importlib.util.find_spec("pybullet") is None:
+        pytest.skip("pybullet not installed")
+    try:
+        from rollwalk.sim.pybullet_backend import PybulletBackend
+    except ImportError as error:  # the backend is being written
+        pytest.skip(f"PyBullet backend unavailable: {error}")
+    return PybulletBackend(robot)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
+def test_stand_10s(sim):
+    robot = RobotModel.default()
+    backend = _backend(sim, robot)
+    backend.reset(robot.nominal_configuration(), np.zeros(robot.nv))
+    wbc = WholeBodyController(robot, WBCConfig())
+    q, v = backend.ground_truth()
+    state = state_from_qv(robot, 0.0, q, v)
+    balance = BalanceReferences(state.com_position_world, state.wheel_centre_position_world)
+    com_start = state.com_position_world.copy()
+    kin = Configuration(robot)
+    max_slip = 0.0
+    max_tilt = 0.0
+    min_height = np.inf
+    for k in range(int(DURATION_S / DT)):
+        q, v = backend.ground_truth()
+        state = state_from_qv(robot, k * DT, q, v)
+        kin.update(q, v)
+        refs = balance.update(state.com_position_world, state.com_velocity_world,
+                              kin.wheel_position, kin.wheel_velocity)
+        tau = wbc.compute(state, refs)
+        assert np.all(np.isfinite(tau))
+        assert np.all(np.abs(tau) <= robot.effort_limit + 1e-9)
+        backend.set_torques(tau)
+        backend.step(1)
+        if k > 100:  # after the initial contact settling
+            max_slip = max(max_slip, float(np.abs(kin.contact_point_velocity[:, :2]).max()))
+        tilt = np.arccos(np.clip(pin.Quaternion(q[3:7]).toRotationMatrix()[2, 2], -1, 1))
+        max_tilt = max(max_tilt, tilt)
+        min_height = min(min_height, q[2])
+    backend.close()
+    assert wbc.qp_failures == 0
+    assert wbc.level_skips <= 0.01 * wbc.ticks
+    assert max_tilt < 0.2, f"base tilted {max_tilt:.3f} rad"
+    assert min_height > 0.8, f"base dropped to {min_height:.3f} m"
+    drift = np.linalg.norm(state.com_position_world[:2] - com_start[:2])
+    assert drift < 0.05, f"CoM drifted {drift:.3f} m"
+    assert max_slip < 0.01, f"contact point slipped at {max_slip:.4f} m/s"
