@@ -1,0 +1,168 @@
+"""WholeBodyController on single ticks: physics of the solution, phases, fallback, options."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.state import state_from_qv
+from rollwalk.wbc import WBCConfig, WholeBodyController
+from rollwalk.wbc.tasks import force_slice
+
+from wbc_helpers import random_state
+
+ROBOT = RobotModel.default()
+G = 9.81
+
+
+def _standing(rng=None, speed=0.0):
+    q = ROBOT.nominal_configuration()
+    v = np.zeros(ROBOT.nv) if rng is None else speed * rng.normal(size=ROBOT.nv)
+    state = state_from_qv(ROBOT, 0.0, q, v)
+    refs = TaskReferences(
+        com_position_world=state.com_position_world.copy(),
+        base_rotation_world=_rotation(state.q),
+        wheel_centre_position_world=state.wheel_centre_position_world.copy(),
+    )
+    return state, refs
+
+
+def _rotation(q):
+    import pinocchio as pin
+
+    return pin.Quaternion(q[3:7]).toRotationMatrix()
+
+
+def _check_equation_of_motion(wbc: WholeBodyController, tau: np.ndarray) -> None:
+    """M q̈ + h = Sᵀ τ + Σ J_Cᵀ λ on all nv rows."""
+    c = wbc.configuration
+    sol = wbc.last_solution
+    generalized = np.zeros(ROBOT.nv)
+    generalized[ROBOT.actuated_idx_v] = tau
+    for i in range(2):
+        generalized += c.contact_jacobian[i].T @ sol.forces_world[i]
+    np.testing.assert_allclose(c.M @ sol.qdd + c.h, generalized, atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["cascade", "daqp_hierarchical"])
+def test_static_stand_carries_the_weight(solver):
+    state, refs = _standing()
+    wbc = WholeBodyController(ROBOT, WBCConfig(solver=solver))
+    tau = wbc.compute(state, refs)
+    sol = wbc.last_solution
+    assert sol.success and wbc.qp_failures == 0
+    assert np.all(np.abs(tau) <= ROBOT.effort_limit)
+    assert sol.forces_world[:, 2].sum() == pytest.approx(ROBOT.total_mass * G, rel=1e-5)
+    np.testing.assert_allclose(sol.forces_world[0], sol.forces_world[1], atol=1e-6)  # symmetric
+    assert sol.nonholonomic_residual < 1e-8
+    assert np.abs(sol.qdd).max() < 0.1  # near rest (the nominal CoM is over the axles to ~1e-4 m)
+    _check_equation_of_motion(wbc, tau)
+    expected_timers = {"configuration", "assembly", "level_0", "total"}
+    if solver == "cascade":
+        expected_timers |= {"level_1", "level_2"}
+    assert expected_timers <= set(wbc.last_timing_us)
+
+
+def test_both_solvers_agree_on_a_moving_state():
+    rng = np.random.default_rng(0)
+    state, refs = _standing(rng, speed=0.3)
+    refs.com_position_world[0] += 0.02
+    taus = []
+    for solver in ("cascade", "daqp_hierarchical"):
+        wbc = WholeBodyController(ROBOT, WBCConfig(solver=solver))
+        taus.append(wbc.compute(state, refs))
+        _check_equation_of_motion(wbc, taus[-1])
+    np.testing.assert_allclose(taus[0], taus[1], atol=1e-3 * np.abs(taus[0]).max())
+
+
+def test_single_support_swing_wheel_has_no_force_and_tracks():
+    state, refs = _standing()
+    refs.phase = ContactPhase.LS
+    refs.mode = LocomotionMode.HYBRID
+    refs.wheel_centre_acceleration_world[1] = [0.0, 0.0, 2.0]  # lift the right wheel
+    wbc = WholeBodyController(ROBOT, WBCConfig())
+    tau = wbc.compute(state, refs)
+    sol = wbc.last_solution
+    assert sol.success
+    np.testing.assert_allclose(sol.forces_world[1], 0.0, atol=1e-9)
+    assert sol.forces_world[0, 2] == pytest.approx(ROBOT.total_mass * G, rel=0.05)
+    c = wbc.configuration
+    a_swing = c.wheel_jacobian[1, :3] @ sol.qdd + c.wheel_drift[1, :3]
+    # level 1 shares it with the CoM, base and stance-wheel tasks: nearly exact
+    np.testing.assert_allclose(a_swing, [0.0, 0.0, 2.0], atol=1e-3)
+    _check_equation_of_motion(wbc, tau)
+
+
+def test_wheels_locked_hold_their_spin():
+    rng = np.random.default_rng(1)
+    state, refs = _standing(rng, speed=0.1)
+    refs.wheels_locked = True
+    config = WBCConfig()
+    wbc = WholeBodyController(ROBOT, config)
+    wbc.compute(state, refs)
+    idx = ROBOT.actuated_idx_v[list(ROBOT.wheel_joint_indices)]
+    np.testing.assert_allclose(wbc.last_solution.qdd[idx], -config.wheel_lock_gain * state.v[idx], atol=1e-8)
+
+
+def test_paper_nonholonomic_form_runs():
+    state, refs = _standing()
+    wbc = WholeBodyController(ROBOT, WBCConfig(nonholonomic_form="paper"))
+    tau = wbc.compute(state, refs)
+    assert wbc.last_solution.success and np.all(np.isfinite(tau))
+
+
+def test_torque_limits_hold_when_tight():
+    rng = np.random.default_rng(2)
+    q, v = random_state(ROBOT, rng, speed=0.5)
+    state = state_from_qv(ROBOT, 0.0, ROBOT.nominal_configuration(), v)
+    _, refs = _standing()
+    refs.com_acceleration_world[:] = [3.0, 0.0, 0.0]
+    wbc = WholeBodyController(ROBOT, WBCConfig(torque_limit_fraction=0.2))
+    tau = wbc.compute(state, refs)
+    assert np.all(np.abs(tau) <= 0.2 * ROBOT.effort_limit + 1e-9)
+
+
+def test_failure_falls_back_to_decayed_torques_and_is_counted(caplog):
+    state, refs = _standing()
+    config = WBCConfig(fallback_decay=0.5)
+    wbc = WholeBodyController(ROBOT, config)
+    tau_ok = wbc.compute(state, refs).copy()
+    bad = state_from_qv(ROBOT, 0.001, state.q, state.v)
+    bad.v[7] = np.nan
+    with caplog.at_level(logging.WARNING, logger="rollwalk.wbc.controller"):
+        tau = wbc.compute(bad, refs)
+    assert wbc.qp_failures == 1
+    assert wbc.last_solution.fallback and not wbc.last_solution.success
+    np.testing.assert_allclose(tau, 0.5 * tau_ok)
+    assert "fallback" in caplog.text
+    # infeasible hard constraints (f_min above f_max) also fall back
+    broken = WholeBodyController(ROBOT, WBCConfig(min_normal_force=3000.0, max_normal_force=2000.0))
+    tau = broken.compute(state, refs)
+    assert broken.qp_failures == 1 and np.all(np.isfinite(tau))
+    np.testing.assert_allclose(tau, 0.0)  # no previous torques: decays from zero
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="unknown WBC tasks"):
+        WBCConfig(levels={"bogus": 1})
+    with pytest.raises(ValueError, match="level 0"):
+        WBCConfig(levels={"com": 0})
+    with pytest.raises(ValueError, match="solver"):
+        WBCConfig(solver="osqp")
+
+
+def test_custom_levels_change_the_hierarchy():
+    """CoM alone at level 1, everything else at level 2: the CoM acceleration is exact."""
+    state, refs = _standing()
+    refs.com_acceleration_world[:] = [0.5, 0.2, 0.3]
+    levels = {name: 2 for name in WBCConfig().levels}
+    levels["com"] = 1
+    wbc = WholeBodyController(ROBOT, WBCConfig(levels=levels))
+    wbc.compute(state, refs)
+    c, sol = wbc.configuration, wbc.last_solution
+    np.testing.assert_allclose(c.com_jacobian @ sol.qdd + c.com_drift, [0.5, 0.2, 0.3], atol=1e-6)
+    assert force_slice(ROBOT.nv, 1) == slice(21, 24)
