@@ -27,32 +27,42 @@ def test_roll_hybrid_roll_sequence_and_timing():
     assert g.update(1.0).phase is DS and g.update(1.0).time_left_s == math.inf
     s = g.process_event(GaitEvent.HYBRID, 1.0)
     assert s.mode is HYBRID and s.phase is DS and s.current.weight_shift
-    assert s.next.phase is LS and s.time_left_s == pytest.approx(0.2)
-    seq = run(g, [1.1, 1.2, 1.45, 1.5, 1.7])
+    # weight shift 1.0-1.2, half step LS 1.2-1.35, then RS 1.35-1.65, LS 1.65-1.95, ...
+    assert s.next.phase is LS and s.next.duration_s == pytest.approx(0.15)
+    assert s.time_left_s == pytest.approx(0.2)
+    seq = run(g, [1.1, 1.2, 1.34, 1.35, 1.6])
     assert [p for *_, p in seq] == [DS, LS, LS, RS, RS]
-    s = g.update(1.7)
-    assert s.support_side == -1 and s.swing_side is Side.LEFT and s.time_left_s == pytest.approx(0.1)
-    assert g.update(1.8).phase is LS
+    s = g.update(1.6)
+    assert s.support_side == -1 and s.swing_side is Side.LEFT and s.time_left_s == pytest.approx(0.05)
+    assert g.update(1.65).phase is LS
     # rolling request mid-step: the wheel lands first
-    g.process_event(GaitEvent.ROLL, 1.85)
-    assert g.update(2.0).phase is LS
-    s = g.update(2.1)
-    assert (s.mode, s.phase) == (ROLL, DS) and s.current.start_s == pytest.approx(2.1)
+    g.process_event(GaitEvent.ROLL, 1.7)
+    assert g.update(1.9).phase is LS
+    s = g.update(1.95)
+    assert (s.mode, s.phase) == (ROLL, DS) and s.current.start_s == pytest.approx(1.95)
     assert s.step_index == 3
     phases = [(p.mode, p.phase) for p in g.history]
     assert phases == [(ROLL, DS), (HYBRID, DS), (HYBRID, LS), (HYBRID, RS), (HYBRID, LS)]
-    durations = [p.duration_s for p in g.history[2:]]
-    assert durations == pytest.approx([0.3, 0.3, 0.3])
+    durations = [p.duration_s for p in g.history[1:]]
+    assert durations == pytest.approx([0.2, 0.15, 0.3, 0.3])
 
 
 def test_walk_then_hybrid_switch_at_step_boundary():
-    g = GaitStateMachine(0.4, 0.4, first_stance=RS)
+    g = GaitStateMachine(0.4, 0.4, first_stance=RS, first_step_fraction=1.0)
     g.process_event(GaitEvent.WALK, 0.0)
     assert g.update(0.5).phase is RS and g.update(0.5).mode is WALK
     g.process_event(GaitEvent.HYBRID, 0.6)
     assert g.update(0.7).mode is WALK  # the current step keeps its mode
     s = g.update(0.85)
     assert (s.mode, s.phase) == (HYBRID, LS)
+
+
+def test_from_config():
+    from rollwalk.planning import PlannerConfig
+
+    g = GaitStateMachine.from_config(PlannerConfig(step_duration=0.4, first_step_fraction=0.25))
+    g.process_event(GaitEvent.WALK, 0.0)
+    assert g.status().next.duration_s == pytest.approx(0.1)
 
 
 def test_roll_request_during_weight_shift_returns_at_once():
@@ -77,8 +87,14 @@ def test_hybrid_window_at_paper_speed():
     # the left wheel is in the air from before it reaches a until after it passes b
     assert w.swing_start_s <= a / v and w.swing_end_s >= b / v
     assert w.swing_end_s - w.swing_start_s == pytest.approx(Ts)
+    # weight shift, then at once the left-wheel swing (a full step): the right wheel never lifts
     assert [(p.phase, p.weight_shift) for p in w.phases] == [(DS, True), (RS, False)]
     assert w.switch_time_s == pytest.approx(w.swing_start_s - 0.3)
+    assert w.phases[-1].duration_s == pytest.approx(Ts)
+    # with a lead step, that step is the half step after the shift
+    w1 = plan_hybrid_window(0.0, v, 5.0, 5.5, Side.LEFT, Ts, margin, weight_shift_duration=0.3, lead_steps=1)
+    assert [(p.phase, p.weight_shift) for p in w1.phases] == [(DS, True), (LS, False), (RS, False)]
+    assert w1.switch_time_s == pytest.approx(w.swing_start_s - 0.3 - Ts / 2)
     g = GaitStateMachine(Ts, 0.3)
     g.schedule(w, 0.0)
     assert g.update(w.switch_time_s - 0.01).mode is ROLL
@@ -95,6 +111,7 @@ def test_hybrid_window_lead_steps_keep_the_swing_side():
         swing = [p for p in w.phases if p.start_s == pytest.approx(w.swing_start_s)]
         assert swing and swing[0].phase is LS  # right wheel in the air
         assert len(w.phases) == 1 + lead + 1 + 1
+        assert w.phases[1].duration_s == pytest.approx(0.15) and w.phases[-1].duration_s == pytest.approx(0.3)
 
 
 def test_hybrid_window_infeasible_cases():

@@ -129,13 +129,14 @@ def test_hybrid_steps_while_rolling_and_returns_to_rolling():
         stance = 0 if r.phase is ContactPhase.LS else 1
         assert r.wheel_centre_position_world[stance, 2] == pytest.approx(R_WHEEL, abs=1e-4)
         assert r.footholds_y_world.shape == (cfg.footstep_horizon,)
-    # mid-swing the swing wheel is lifted; the forward speed is kept while stepping
-    lifted = [
-        r.wheel_centre_position_world[1 if r.phase is ContactPhase.LS else 0, 2]
-        for r in ss
-        if abs(r.phase_time_left_s - cfg.step_duration / 2) < 1e-3
-    ]
-    assert lifted and min(lifted) == pytest.approx(R_WHEEL + cfg.lift_height, abs=1e-3)
+    # every swing reaches the apex; the forward speed is kept while stepping
+    runs = {}
+    for r in ss:
+        swing_row = 1 if r.phase is ContactPhase.LS else 0
+        key = (r.phase, round(r.time_s + r.phase_time_left_s, 6))  # (phase, its end time)
+        runs[key] = max(runs.get(key, 0.0), r.wheel_centre_position_world[swing_row, 2])
+    assert len(runs) >= 5
+    np.testing.assert_allclose(list(runs.values()), R_WHEEL + cfg.lift_height, atol=2e-3)
     assert all(abs(r.com_velocity_world[0] - 1.0) < 0.05 for r in ss)
     # the lateral motion stays bounded and the wheels keep apart
     assert max(abs(r.com_position_world[1]) for r in log) < 0.2
@@ -227,7 +228,7 @@ def test_hybrid_obstacle_window_at_speed_lifts_the_blocked_wheel_over_the_box():
     robot.vcom[0] = v
     lift, rise = 0.12, 0.3
     margin = obstacle_margin(v, cfg.step_duration, lift, rise, box[2], R_WHEEL, clearance=0.01)
-    window = plan_hybrid_window(
+    window = plan_hybrid_window(  # only the blocked wheel lifts: a full first step, longer shift
         robot.wheels[0, 0],
         v,
         box[0],
@@ -236,7 +237,7 @@ def test_hybrid_obstacle_window_at_speed_lifts_the_blocked_wheel_over_the_box():
         cfg.step_duration,
         margin,
         t_now=0.0,
-        weight_shift_duration=cfg.weight_shift_duration,
+        weight_shift_duration=0.8,
         lift_height=lift,
         rise_fraction=rise,
     )
@@ -301,3 +302,27 @@ def test_noisy_estimates_give_finite_bounded_references(use_mpc):
     assert np.mean(speeds[-500:]) == pytest.approx(1.5, abs=0.05)
     assert abs(robot.com[1]) < 0.3
     assert gait.status().step_index > 10
+
+
+@pytest.mark.parametrize("obstacle", [False, True])
+def test_weight_shift_keeps_the_zmp_between_the_wheels(obstacle):
+    from rollwalk.planning import Side, plan_hybrid_window
+
+    cfg = PlannerConfig(step_duration=0.35)
+    planner = MotionPlanner(cfg)
+    gait = GaitStateMachine.from_config(cfg)
+    robot = IdealRobot()
+    if obstacle:
+        robot.vcom[0] = 4.5
+        gait.schedule(plan_hybrid_window(0.0, 4.5, 6.0, 6.5, Side.RIGHT, 0.35, 0.3), 0.0)
+        v = 4.5
+    else:
+        gait.process_event(GaitEvent.HYBRID, 0.0)
+        v = 1.0
+    log = []
+    run(planner, gait, robot, (v, 0.0), 1.5, dt=0.001, log=log)
+    shift = [r for r in log if r.mode is LocomotionMode.HYBRID and r.phase is ContactPhase.DS]
+    assert shift
+    for r in shift:
+        y_left, y_right = r.wheel_centre_position_world[:, 1]
+        assert y_right + 0.015 <= r.zmp_position_world[1] <= y_left - 0.015

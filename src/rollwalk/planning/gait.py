@@ -4,7 +4,11 @@ Rolling is double support (DS) only. Walking and hybrid alternate left/right sin
 (LS/RS) of duration ``T_s``. Entering single support from rest at the centre between the wheels
 diverges (the CoM falls away from the stance wheel, ×cosh(ω T_s) per step), so every switch to
 stepping starts with a short DS *weight shift* (mode already WALK/HYBRID, ``weight_shift=True``)
-during which the planner moves the CoM toward the first stance wheel.
+during which the planner moves the CoM toward the first stance wheel, followed by a *half step*:
+the first single support lasts ``first_step_fraction·T_s`` (default 0.5). Released at rest at the
+apex ``h/cosh(ω T_s/2)`` from the stance wheel (``h`` half the wheel distance), the LIPM is then
+exactly on the periodic in-place gait (mid-stance), and the shift is short (≈ 2 cm for
+``T_s = 0.3 s``), so the DS ZMP stays well inside the support.
 
 Events (``process_event``) express intent; phase boundaries are honoured: a request to roll while
 a wheel is in the air takes effect when it lands. :meth:`GaitStateMachine.schedule` installs an
@@ -116,15 +120,17 @@ class GaitStateMachine:
         step_duration: ``T_s`` [s] of every single-support phase.
         weight_shift_duration: DS weight shift before the first single support [s].
         first_stance: the stance phase (LS or RS) stepping starts with on a plain request.
+        first_step_fraction: duration of the first single support, in ``T_s`` (module doc).
         start_time_s: time of the initial rolling DS phase [s].
     """
 
     def __init__(
         self,
         step_duration: float = 0.3,
-        weight_shift_duration: float = 0.3,
+        weight_shift_duration: float = 0.4,
         first_stance: ContactPhase = ContactPhase.LS,
         start_time_s: float = 0.0,
+        first_step_fraction: float = 0.5,
     ) -> None:
         if not (math.isfinite(step_duration) and step_duration > 0.0):
             raise ValueError(f"step_duration must be finite and > 0 [s], got {step_duration!r}")
@@ -132,6 +138,9 @@ class GaitStateMachine:
             raise ValueError(f"weight_shift_duration must be > 0 [s], got {weight_shift_duration!r}")
         if first_stance is ContactPhase.DS:
             raise ValueError("first_stance must be ContactPhase.LS or ContactPhase.RS")
+        if not (0.0 < first_step_fraction <= 1.0):
+            raise ValueError(f"first_step_fraction must be in (0, 1], got {first_step_fraction!r}")
+        self.first_step_fraction = float(first_step_fraction)
         self.step_duration = float(step_duration)
         self.weight_shift_duration = float(weight_shift_duration)
         self.first_stance = first_stance
@@ -141,6 +150,17 @@ class GaitStateMachine:
         self._time = float(start_time_s)
         self._step_index = 0
         self.history: list[PhaseInterval] = []  # completed phases, oldest first
+
+    @classmethod
+    def from_config(cls, config: object, start_time_s: float = 0.0) -> GaitStateMachine:
+        """From any config with ``step_duration``, ``weight_shift_duration`` and
+        ``first_step_fraction`` (e.g. ``rollwalk.planning.PlannerConfig``)."""
+        return cls(
+            step_duration=config.step_duration,
+            weight_shift_duration=config.weight_shift_duration,
+            start_time_s=start_time_s,
+            first_step_fraction=config.first_step_fraction,
+        )
 
     # ------------------------------------------------------------------ queries
     @property
@@ -238,7 +258,7 @@ class GaitStateMachine:
         if req is LocomotionMode.ROLL:
             return PhaseInterval(LocomotionMode.ROLL, ContactPhase.DS, t, math.inf)
         if cur.phase is ContactPhase.DS:  # end of the weight shift (or of a scheduled DS)
-            return PhaseInterval(req, self.first_stance, t, t + self.step_duration)
+            return PhaseInterval(req, self.first_stance, t, t + self.first_step_fraction * self.step_duration)
         return PhaseInterval(req, _other(cur.phase), t, t + self.step_duration)
 
 
@@ -268,9 +288,10 @@ def plan_hybrid_window(
     margin: float,
     *,
     t_now: float = 0.0,
-    weight_shift_duration: float = 0.3,
+    weight_shift_duration: float = 0.8,
     lead_steps: int = 0,
     trail_steps: int = 0,
+    first_step_fraction: float = 0.5,
     lift_height: float | None = None,
     rise_fraction: float | None = None,
 ) -> HybridWindow:
@@ -282,8 +303,13 @@ def plan_hybrid_window(
     ``margin`` [m] must cover the wheel radius plus the distance needed to lift above the
     obstacle (see ``rollwalk.planning.swing``). The swing is centred on that interval.
 
-    Sequence: DS weight shift (``weight_shift_duration``), ``lead_steps`` single-support steps,
-    the swing step of ``side``, ``trail_steps`` more steps, then rolling DS. ``lift_height`` and
+    Sequence: DS weight shift (``weight_shift_duration``), ``lead_steps`` single-support steps
+    (the first of them a half step of ``first_step_fraction·Ts``, see the module doc), the swing
+    step of ``side`` (always a full ``Ts``), ``trail_steps`` more steps, then rolling DS.
+    With the default ``lead_steps = 0`` only the blocked wheel leaves the ground; the first
+    single support is then a full step, which needs a larger CoM shift beforehand
+    (≈ 5-6 cm for ``Ts`` = 0.3-0.35 s), hence the longer default weight shift (0.8 s keeps the
+    DS ZMP of the shift inside the support). ``lift_height`` and
     ``rise_fraction`` (if given) override the swing profile of the obstacle step only;
     :func:`rollwalk.planning.swing.obstacle_margin` gives the ``margin`` that profile needs.
 
@@ -300,6 +326,8 @@ def plan_hybrid_window(
         raise ValueError(f"forward speed must be > 0 [m/s] to time a swing, got {v}")
     if Ts <= 0.0 or weight_shift_duration <= 0.0 or lead_steps < 0 or trail_steps < 0:
         raise ValueError("Ts and weight_shift_duration must be > 0, lead/trail steps >= 0")
+    if not (0.0 < first_step_fraction <= 1.0):
+        raise ValueError(f"first_step_fraction must be in (0, 1], got {first_step_fraction!r}")
     a, b = obstacle_x_start - margin, obstacle_x_end + margin
     if b <= a:
         raise ValueError(f"empty swing interval [{a}, {b}]")
@@ -311,7 +339,8 @@ def plan_hybrid_window(
             f"longer than Ts = {Ts:.3f} s: raise Ts, lower the speed or the margin"
         )
     swing_start = 0.5 * (t_a + t_b) - 0.5 * Ts
-    switch = swing_start - lead_steps * Ts - weight_shift_duration
+    lead = [first_step_fraction * Ts] + [Ts] * (lead_steps - 1) if lead_steps else []
+    switch = swing_start - sum(lead) - weight_shift_duration
     if switch < t_now - 1e-9:
         raise InfeasibleProblemError(
             f"too late: the hybrid episode should have started at {switch:.3f} s (now {t_now:.3f} s)"
@@ -322,12 +351,12 @@ def plan_hybrid_window(
         PhaseInterval(LocomotionMode.HYBRID, ContactPhase.DS, switch, switch + weight_shift_duration, True)
     ]
     t, ph = switch + weight_shift_duration, first
-    for k in range(lead_steps + 1 + trail_steps):
+    for k, duration in enumerate(lead + [Ts] * (1 + trail_steps)):
         if k == lead_steps:
             phases.append(
-                PhaseInterval(LocomotionMode.HYBRID, ph, t, t + Ts, False, lift_height, rise_fraction)
+                PhaseInterval(LocomotionMode.HYBRID, ph, t, t + duration, False, lift_height, rise_fraction)
             )
         else:
-            phases.append(PhaseInterval(LocomotionMode.HYBRID, ph, t, t + Ts))
-        t, ph = t + Ts, _other(ph)
+            phases.append(PhaseInterval(LocomotionMode.HYBRID, ph, t, t + duration))
+        t, ph = t + duration, _other(ph)
     return HybridWindow(side, switch, swing_start, swing_start + Ts, (a, b), tuple(phases))

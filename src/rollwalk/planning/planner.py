@@ -17,7 +17,8 @@ every ``planner_dt`` (and at every phase change) from the estimated state, and s
 Double-support lateral references are quintics from the estimated CoM state at the start of the
 DS phase: to the centre line (after stepping, over ``ds_settle_duration``) or, in the weight shift
 before single support, to the point ``y_s + (y_mid − y_s)/cosh(ω T_s)`` (``y_s`` the first stance
-wheel) from which, released at rest, the LIPM reaches the centre line at the first touchdown.
+wheel) from which, released at rest, the LIPM reaches the centre line at the first touchdown
+(with the gait's half first step, this is the apex of the periodic gait).
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ class PlannerConfig:
     reference_reinit: bool = True  # re-initialise x_c, ẋ_c, x_p from the estimate every re-plan
     # stepping (walking and hybrid)
     step_duration: float = 0.3  # T_s [s]
-    weight_shift_duration: float = 0.3  # DS before the first single support [s]
+    weight_shift_duration: float = 0.4  # DS before the first single support [s]
+    first_step_fraction: float = 0.5  # first single support after the shift, in T_s [-]
     footstep_horizon: int = 3  # N [-]
     clearance: float = 0.22  # d [m], nominal inter-wheel distance
     d_min: float = 0.12  # [m]
@@ -118,6 +120,10 @@ class PlannerConfig:
         if not (0 <= self.d_min <= self.d_max):
             raise ConfigError(
                 f"planner.d_min/d_max must satisfy 0 <= d_min <= d_max, got {self.d_min}, {self.d_max}"
+            )
+        if not (0 < self.first_step_fraction <= 1):
+            raise ConfigError(
+                f"planner.first_step_fraction must be in (0, 1], got {self.first_step_fraction}"
             )
         if not (0 < self.swing_rise_fraction <= 0.5):
             raise ConfigError(
@@ -221,6 +227,7 @@ class MotionPlanner:
         self._footholds_x = np.zeros(0)
         self._swing: SwingTrajectory | None = None
         self._command = VelocityCommand()
+        self._omega2 = self.lipm.omega**2
         self._ground_z = 0.0  # filtered ground height under the stance wheels [m]
         self._wheel_z = (c.wheel_radius, c.wheel_radius)  # measured wheel-centre heights [m]
         self._ground_initialized = False
@@ -293,9 +300,11 @@ class MotionPlanner:
             self._wheel_x_offset = wheels[:, 0] - x_p
             mid = wheels[:, :2].mean(axis=0)
             if cur.weight_shift:
-                nxt = gait.next.phase if gait.next is not None else ContactPhase.LS
-                s_row = 0 if nxt is ContactPhase.LS else 1
-                gain = 1.0 / math.cosh(self.lipm.omega * c.step_duration)
+                nxt = gait.next
+                s_row = 0 if nxt is None or nxt.phase is ContactPhase.LS else 1
+                # at rest there, the LIPM reaches the centre line when the first step ends
+                first_step = c.step_duration if nxt is None else nxt.duration_s
+                gain = 1.0 / math.cosh(self.lipm.omega * first_step)
                 target_y = wheels[s_row, 1] + (mid[1] - wheels[s_row, 1]) * gain
                 target_x = mid[0]
                 T = max(cur.duration_s, 1e-3)
@@ -434,9 +443,10 @@ class MotionPlanner:
                 cy, cvy, cay = self._ds_hold[1], 0.0, 0.0
                 if walking:
                     cx, cvx, cax = self._ds_hold[0], 0.0, 0.0
-            zmp_y = 0.5 * (hold[0, 1] + hold[1, 1])
+            # the LIPM-consistent ZMP of the DS CoM reference (must lie between the wheels)
+            zmp_y = cy - cay / self._omega2
             if walking:
-                zmp_x = 0.5 * (hold[0, 0] + hold[1, 0])
+                zmp_x = cx - cax / self._omega2
                 wp = ((hold[0, 0], hold[0, 1], zl), (hold[1, 0], hold[1, 1], zr))
                 wv = wa = _ZEROS23
             else:
