@@ -5,6 +5,8 @@ Use :func:`make_backend` to build one by name; the backends import their simulat
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -15,6 +17,11 @@ from rollwalk.sim.terrain import Box, Heightfield, Terrain, Trench, perlin_heigh
 
 if TYPE_CHECKING:
     from rollwalk.robot.model import RobotModel
+
+if sys.platform.startswith("linux") and "mujoco" not in sys.modules:
+    # MuJoCo picks its OpenGL platform when it is imported: default to headless EGL so that
+    # offscreen rendering (videos) works without a display. Set MUJOCO_GL yourself to override.
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 BACKEND_NAMES = ("mujoco", "pybullet")
 MAX_PHYSICS_DT = 0.01  # [s] beyond this the wheel contact and 80 rad/s wheels are not resolved

@@ -24,14 +24,8 @@ accelerometer reports the acceleration of the last step.
 
 from __future__ import annotations
 
-import os
-
+import mujoco  # rollwalk.sim, imported first as the parent package, defaults MUJOCO_GL to egl
 import numpy as np
-
-if "mujoco" not in __import__("sys").modules:
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before import
-
-import mujoco
 
 from rollwalk.errors import ConfigError, DependencyError
 from rollwalk.robot.model import RobotModel
