@@ -18,8 +18,14 @@ velocity limit gets no torque that would drive it faster (``rollwalk.sim.motor_t
 reported ``joint_torque`` is what was applied in the last step.
 
 Stepping uses ``mj_step2`` then ``mj_step1`` so that, between steps, every position- and
-velocity-dependent quantity (sensors, contacts, body poses) belongs to the current state; the
-accelerometer reports the acceleration of the last step.
+velocity-dependent quantity (sensors, contact list, body poses) belongs to the current state; the
+accelerometer reports the acceleration of the last step, and :meth:`MujocoBackend.contacts` solves
+the contact forces of the current state on demand (once per state, ~6 µs).
+
+Collisions: robot geoms (contype 1, conaffinity 0) touch only world geoms (contype 0,
+conaffinity 1), never each other. World geoms are named ``floor`` (``floor_<k>`` slabs around a
+trench), ``terrain`` (heightfield), ``trench_<k>`` and the boxes' names; contacts report the
+:data:`~rollwalk.sim.terrain.GROUND_NAMES` label or the box name.
 """
 
 from __future__ import annotations
