@@ -305,7 +305,8 @@ def test_noisy_estimates_give_finite_bounded_references(use_mpc):
 
 
 @pytest.mark.parametrize("obstacle", [False, True])
-def test_weight_shift_keeps_the_zmp_between_the_wheels(obstacle):
+def test_double_support_zmp_stays_between_the_wheels(obstacle):
+    """The DS references before (weight shift) and after stepping (capture-point settle)."""
     from rollwalk.planning import Side, plan_hybrid_window
 
     cfg = PlannerConfig(step_duration=0.35)
@@ -313,16 +314,20 @@ def test_weight_shift_keeps_the_zmp_between_the_wheels(obstacle):
     gait = GaitStateMachine.from_config(cfg)
     robot = IdealRobot()
     if obstacle:
-        robot.vcom[0] = 4.5
+        robot.vcom[0] = v = 4.5
         gait.schedule(plan_hybrid_window(0.0, 4.5, 6.0, 6.5, Side.RIGHT, 0.35, 0.3), 0.0)
-        v = 4.5
+        events = []
     else:
-        gait.process_event(GaitEvent.HYBRID, 0.0)
         v = 1.0
+        events = [(0.0, GaitEvent.HYBRID), (2.0, GaitEvent.ROLL)]
     log = []
-    run(planner, gait, robot, (v, 0.0), 1.5, dt=0.001, log=log)
-    shift = [r for r in log if r.mode is LocomotionMode.HYBRID and r.phase is ContactPhase.DS]
-    assert shift
-    for r in shift:
+    run(planner, gait, robot, (v, 0.0), 4.0, dt=0.001, log=log, events=events)
+    ds = [r for r in log if r.phase is ContactPhase.DS]
+    assert any(r.mode is LocomotionMode.HYBRID for r in ds) and any(r.mode is LocomotionMode.ROLL for r in ds)
+    assert any(r.phase is not ContactPhase.DS for r in log)
+    for r in ds:
         y_left, y_right = r.wheel_centre_position_world[:, 1]
         assert y_right + 0.015 <= r.zmp_position_world[1] <= y_left - 0.015
+    mid = 0.5 * (log[-1].wheel_centre_position_world[0, 1] + log[-1].wheel_centre_position_world[1, 1])
+    assert log[-1].com_position_world[1] == pytest.approx(mid, abs=1e-3)  # recentred
+    assert abs(log[-1].com_velocity_world[1]) < 1e-2

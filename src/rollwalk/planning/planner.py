@@ -81,7 +81,7 @@ class PlannerConfig:
     step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
     lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
     swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
-    ds_settle_duration: float = 0.4  # DS recentring of the CoM after stepping [s]
+    ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s]
     # geometry and timing
     wheel_radius: float = 0.08  # [m]
     follow_ground_height: bool = True  # CoM/landing heights relative to the stance wheels' ground
@@ -177,6 +177,40 @@ class _LipmPlan:
         return self.lipm.propagate(self.p0, self.v0, self.foot, t - self.t0)
 
 
+_DS_ZMP_MARGIN = 0.03  # [m] kept between the DS ZMP and the wheel contacts (y); tolerance in x
+
+
+class _CaptureSettle:
+    """DS reference after stepping: ZMP held at the capture point, then a slow recentring.
+
+    ``y(τ) = LIPM(y_0, ẏ_0; foot p)(τ) + q(τ)``, ``p`` the capture point ``y_0 + ẏ_0/ω``
+    clamped to ``[lo, hi]``: with ``p`` at the capture point the CoM comes to rest at ``p``
+    (``y − p ∝ e^{−ωτ}``) with a constant ZMP; ``q`` is a rest-to-rest quintic from 0 to
+    ``target − p`` over ``T``. The ZMP of the sum is ``p + q − q̈/ω²``: inside the support
+    for a slow ``q``, unlike a quintic from the landing state that would have to reverse the
+    lateral velocity within ``T``.
+    """
+
+    __slots__ = ("w", "y0", "yd0", "p", "q")
+
+    def __init__(
+        self, w: float, y0: float, yd0: float, lo: float, hi: float, target: float, T: float
+    ) -> None:
+        self.w, self.y0, self.yd0 = w, y0, yd0
+        xi = y0 + yd0 / w
+        self.p = min(max(xi, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+        self.q = Quintic(T, 0.0, 0.0, 0.0, target - self.p)
+
+    def __call__(self, tau: float) -> tuple[float, float, float]:
+        w, p = self.w, self.p
+        c, s = math.cosh(w * tau), math.sinh(w * tau)
+        e = self.y0 - p
+        pos = p + e * c + self.yd0 / w * s
+        vel = e * w * s + self.yd0 * c
+        qp, qv, qa = self.q(tau)
+        return pos + qp, vel + qv, w * w * (pos - p) + qa
+
+
 class MotionPlanner:
     """Per-tick task references for rolling, walking and hybrid locomotion (module docstring)."""
 
@@ -216,7 +250,7 @@ class MotionPlanner:
         self._lat_x = _LipmPlan(self.lipm)
         self._interval: PhaseInterval | None = None
         self._next_plan_s = -math.inf
-        self._ds_quintic: tuple[Quintic, Quintic] | None = None  # (x, y) in DS
+        self._ds_quintic: tuple = None  # (x, y) DS references: Quintic or _CaptureSettle
         self._ds_t0 = 0.0
         self._ds_hold = np.zeros(2)  # (x, y) CoM hold in DS when no quintic
         self._wheel_hold = np.zeros((2, 3))  # wheel centres at the phase start
@@ -312,10 +346,19 @@ class MotionPlanner:
                 target_x, target_y = mid
                 T = c.ds_settle_duration
             stepping_before = prev is not None and prev.phase is not ContactPhase.DS
-            if cur.weight_shift or stepping_before:
+            if cur.weight_shift:
                 self._ds_quintic = (
                     Quintic(T, com[0], vcom[0], 0.0, target_x),
                     Quintic(T, com[1], vcom[1], 0.0, target_y),
+                )
+            elif stepping_before:
+                w = self.lipm.omega
+                lo_y, hi_y = sorted((wheels[0, 1], wheels[1, 1]))
+                lo_x, hi_x = sorted((wheels[0, 0], wheels[1, 0]))
+                m = _DS_ZMP_MARGIN
+                self._ds_quintic = (
+                    _CaptureSettle(w, com[0], vcom[0], lo_x - m, hi_x + m, target_x, T),
+                    _CaptureSettle(w, com[1], vcom[1], lo_y + m, hi_y - m, target_y, T),
                 )
             else:
                 self._ds_quintic = None
