@@ -100,16 +100,28 @@ def field_paths(obj: Any, prefix: str = "") -> list[str]:
         path = f"{prefix}{f.name}"
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             keys.extend(field_paths(value, path + "."))
+        elif isinstance(value, dict):
+            keys.extend(f"{path}.{k}" for k in value)
         else:
             keys.append(path)
     return keys
 
 
 def set_value(obj: Any, key: str, value: Any) -> None:
-    """Set the dotted ``key`` of the nested dataclass ``obj`` to ``value`` (parsed by type)."""
+    """Set the dotted ``key`` of the nested dataclass ``obj`` to ``value`` (parsed by type).
+
+    The last part of the key may also name an existing entry of a ``dict`` field
+    (e.g. ``wbc.weights.com``); its value is parsed by the type of the current value.
+    """
     parts = key.split(".")
     target = obj
     for depth, part in enumerate(parts):
+        if isinstance(target, dict) and depth == len(parts) - 1:
+            if part not in target:
+                raise ConfigError(f"unknown config key {key!r}; choose from {', '.join(sorted(target))}")
+            current = target[part]
+            target[part] = _parse(value, type(current), key) if current is not None else value
+            return
         if not dataclasses.is_dataclass(target):
             raise ConfigError(f"unknown config key {key!r}")
         names = {f.name for f in dataclasses.fields(target)}
@@ -124,8 +136,12 @@ def set_value(obj: Any, key: str, value: Any) -> None:
                 raise ConfigError(f"{key!r} is a section; set one of its fields, e.g. {key}.{field_paths(current)[0]}")
             if dataclasses.is_dataclass(current):
                 apply_mapping(current, value, prefix=key + ".")
+            elif isinstance(current, dict) and isinstance(value, Mapping):
+                for sub_key, sub_value in value.items():
+                    set_value(current, str(sub_key), sub_value)
             else:
-                setattr(target, part, _parse(value, _field_types(target)[part], key))
+                # Frozen config dataclasses are set in place too; ``validate`` re-checks them.
+                object.__setattr__(target, part, _parse(value, _field_types(target)[part], key))
         else:
             target = getattr(target, part)
 

@@ -8,7 +8,8 @@ each its own dataclass, with units on every field. The named scenarios live in
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any, Literal
 
 from rollwalk.errors import ConfigError
@@ -18,23 +19,31 @@ from rollwalk.sim.backend import SensorNoise
 from rollwalk.wbc import WBCConfig
 
 SIMULATORS = ("mujoco", "pybullet")
+
+
+@lru_cache(maxsize=1)
+def _robot():
+    from rollwalk.robot import RobotModel
+
+    return RobotModel.default()
 MAX_SPEED = 6.0  # [m/s] |command| allowed: the wheels' velocity limit is 80 rad/s (6.4 m/s)
 
 
 @dataclass
 class TimingConfig:
+    """Physics and control timesteps; the re-planning period is ``planner.planner_dt``."""
+
     physics_dt: float = 0.001  # [s]
     control_dt: float = 0.001  # [s] WBC rate (1 kHz)
-    planner_dt: float = 0.005  # [s] MPC re-planning period
 
-    def ticks(self) -> tuple[int, int]:
+    def ticks(self, planner_dt: float) -> tuple[int, int]:
         """(physics steps per control tick, control ticks per planner tick); checks divisibility."""
-        for name, value in (("physics_dt", self.physics_dt), ("control_dt", self.control_dt),
-                            ("planner_dt", self.planner_dt)):
+        for name, value in (("timing.physics_dt", self.physics_dt), ("timing.control_dt", self.control_dt),
+                            ("planner.planner_dt", planner_dt)):
             if not value > 0:
-                raise ConfigError(f"timing.{name} must be > 0, got {value}")
+                raise ConfigError(f"{name} must be > 0, got {value}")
         per_control = self.control_dt / self.physics_dt
-        per_planner = self.planner_dt / self.control_dt
+        per_planner = planner_dt / self.control_dt
         for label, ratio in (("control_dt/physics_dt", per_control), ("planner_dt/control_dt", per_planner)):
             if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
                 raise ConfigError(f"timing: {label} = {ratio:g} must be a positive integer")
@@ -67,6 +76,7 @@ class ObstacleConfig:
     size_x: float = 0.5  # [m]
     size_y: float = 0.5  # [m]
     height: float = 0.08  # [m]
+    inner_edge_y: float = 0.0  # [m] the box's edge nearest the centre line, |y| from it
 
 
 @dataclass
@@ -87,6 +97,8 @@ class TrenchConfig:
     width: float = 0.3  # [m] along x
     depth: float = 0.3  # [m]
     side: Literal["left", "right"] = "left"
+    lateral_extent: float = 0.5  # [m] from the centre line outwards, across that wheel's path
+    inner_edge_y: float = 0.0  # [m] the trench's edge nearest the centre line, |y| from it
 
 
 @dataclass
@@ -136,7 +148,7 @@ class ScenarioConfig:
     fall: FallConfig = field(default_factory=FallConfig)
     criteria: CriteriaConfig = field(default_factory=CriteriaConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.from_robot_model(_robot()))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
@@ -157,7 +169,15 @@ class ScenarioConfig:
             raise ConfigError(f"terrain.max_height must be in [0, 0.3] m, got {self.terrain.max_height}")
         if self.trench.width <= 0 or self.trench.width > 1.0:
             raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")
-        self.timing.ticks()
+        self.timing.ticks(self.planner.planner_dt)
+        # Re-run the component configs' own checks (``--set`` assigns fields in place).
+        for section in ("planner", "wbc", "estimator"):
+            try:
+                replace(getattr(self, section))
+            except ConfigError:
+                raise
+            except (ValueError, TypeError) as exc:
+                raise ConfigError(f"{section}: {exc}") from None
 
 
 @dataclass

@@ -1,0 +1,304 @@
+"""One closed-loop run: observe → estimate → gait → plan → WBC → actuate → log (DESIGN.md §1).
+
+The controller side (estimator, planner, WBC) sees only the sensors, the command and the
+obstacle layout a perception module would give; the simulator's ground truth is used for
+logging, the referee (fall detection, contacts) and — only with ``use_ground_truth`` —
+as the controller's state.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from rollwalk.config import to_dict
+from rollwalk.log import TickLog
+from rollwalk.metrics import PHASE_CODES, compute_metrics
+from rollwalk.robot import RobotModel
+from rollwalk.robot.state import state_from_qv
+from rollwalk.scenarios.arena import build_terrain
+from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
+from rollwalk.sim import make_backend
+from rollwalk.sim.backend import SimConfig
+
+LOGGER = logging.getLogger("rollwalk.loop")
+
+GROUND_NAMES = ("floor", "terrain", "trench")
+WHEEL_CONTACT_FORCE_MIN = 1.0  # [N] a wheel "touches" the ground above this normal force
+
+
+@dataclass
+class RunResult:
+    metrics: dict[str, Any]
+    log: TickLog
+    out_dir: Path | None = None
+    outputs: list[Path] = field(default_factory=list)
+
+
+def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
+    """Every channel a run logs, with its per-tick shape."""
+    return {
+        "time": 1, "command": 2, "phase": 1, "mode": 1,
+        "q_true": robot.nq, "v_true": robot.nv, "q_est": robot.nq, "v_est": robot.nv,
+        "base_position_true": 3, "base_rpy_true": 3, "base_velocity_true": 3, "base_velocity_est": 3,
+        "com_position_true": 3, "com_velocity_true": 3, "com_position_est": 3, "com_velocity_est": 3,
+        "com_position_ref": 3, "com_velocity_ref": 3, "com_acceleration_ref": 3, "zmp_ref": 3,
+        "wheel_centre_true": (2, 3), "wheel_centre_ref": (2, 3), "wheel_speed": 2,
+        "wheel_ground_contact": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
+        "tau": robot.num_actuated, "contact_force": (2, 3), "qp_failure": 1,
+        "wbc_us": 1, "planner_us": 1, "estimator_us": 1, "sim_us": 1,
+    }
+
+
+class ClosedLoop:
+    """The assembled system for one scenario configuration."""
+
+    def __init__(self, config: ScenarioConfig, robot: RobotModel | None = None) -> None:
+        from rollwalk.estimation import StateEstimator
+        from rollwalk.planning import GaitStateMachine, MotionPlanner
+        from rollwalk.wbc import WholeBodyController
+
+        config.validate()
+        self.config = config
+        self.robot = robot or RobotModel.default()
+        self.physics_per_control, self.control_per_planner = config.timing.ticks(config.planner.planner_dt)
+        self.terrain = build_terrain(config)
+        config.noise.seed = config.seed
+        self.sim = make_backend(config.sim, self.robot, self.terrain,
+                                SimConfig(physics_dt=config.timing.physics_dt, friction=config.friction,
+                                          noise=config.noise))
+        self.estimator = StateEstimator(self.robot, config.estimator)
+        self.planner = MotionPlanner(config.planner)
+        self.gait = GaitStateMachine(config.planner.step_duration, config.planner.weight_shift_duration)
+        self.wbc = WholeBodyController(self.robot, config.wbc)
+        self._truth_data = self.robot.pin_model.createData()
+
+    # ------------------------------------------------------------------ pieces of one tick
+    def command(self, t: float) -> np.ndarray:
+        """User command [v_x*, v_y*] (m/s) at time ``t``: a step at ``command.start_s``."""
+        c = self.config.command
+        return np.array([c.speed, c.lateral_speed]) if t >= c.start_s else np.zeros(2)
+
+    def _classify_contacts(self) -> tuple[np.ndarray, bool, bool]:
+        """(wheel touches ground (2,), any non-wheel body touches ground, anything touches an obstacle)."""
+        wheels = np.zeros(2, dtype=bool)
+        non_wheel = False
+        obstacle = False
+        wheel_links = self.robot.wheel_frame_names
+        for contact in self.sim.contacts():
+            on_ground = contact.other in GROUND_NAMES
+            if contact.robot_body in wheel_links:
+                if on_ground and contact.normal_force > WHEEL_CONTACT_FORCE_MIN:
+                    wheels[wheel_links.index(contact.robot_body)] = True
+            elif on_ground:
+                non_wheel = True
+            if not on_ground:
+                obstacle = True
+        return wheels, non_wheel, obstacle
+
+    # ------------------------------------------------------------------ the run
+    def run(self, progress: bool = False, frame_callback=None, snapshot_times: tuple[float, ...] = ()) -> TickLog:
+        cfg = self.config
+        robot = self.robot
+        dt = cfg.timing.control_dt
+        n_ticks = int(round(cfg.duration_s / dt))
+        log = TickLog(n_ticks, log_channels(robot))
+        log.meta.update(effort_limit=robot.effort_limit, joint_names=np.array(robot.actuated_joint_names),
+                        control_dt=dt, physics_dt=cfg.timing.physics_dt, planner_dt=cfg.planner.planner_dt,
+                        scenario=cfg.scenario, sim=cfg.sim)
+        q0 = robot.nominal_configuration()
+        self.sim.reset(q0, np.zeros(robot.nv))
+        self.estimator.reset(q0)
+        self.planner.reset()
+        planned_contact: tuple[bool, bool] = (True, True)
+        self.fall_reason = ""
+        self.fall_time_s = math.nan
+        self.snapshots: list[tuple[float, np.ndarray]] = []
+        pending_snapshots = sorted(snapshot_times)
+        frame_every = None
+        if frame_callback is not None:
+            frame_every = max(1, int(round(1.0 / (cfg.video.fps * dt))))
+        wall_start = time.perf_counter()
+        next_progress = 2.0
+        ch = {name: log.channel(name) for name in log.names}
+        for k in range(n_ticks):
+            t = k * dt
+            # --- observe and estimate
+            t0 = time.perf_counter()
+            sensors = self.sim.read_sensors()
+            q_true, v_true = self.sim.ground_truth()
+            if cfg.use_ground_truth:
+                state = state_from_qv(robot, t, q_true, v_true, planned_contact)
+            else:
+                state = self.estimator.update(sensors, planned_contact, dt)
+            t1 = time.perf_counter()
+            # --- gait and plan (the planner re-plans every planner_dt and samples in between)
+            cmd = self.command(t)
+            gait = self.gait.update(t)
+            refs = self.planner.update(state, cmd, gait)
+            planned_contact = refs.wheel_contact
+            t2 = time.perf_counter()
+            # --- whole-body control
+            tau = self.wbc.compute(state, refs)
+            t3 = time.perf_counter()
+            self.sim.set_torques(tau)
+            self.sim.step(self.physics_per_control)
+            t4 = time.perf_counter()
+            # --- log (ground truth at the start of the tick, what the controller used, what it did)
+            row = log.row()
+            truth = state_from_qv(robot, t, q_true, v_true, planned_contact, data=self._truth_data)
+            wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
+            ch["time"][row, 0] = t
+            ch["command"][row] = cmd
+            ch["phase"][row, 0] = PHASE_CODES[refs.phase.name]
+            ch["mode"][row, 0] = list(type(refs.mode)).index(refs.mode)
+            ch["q_true"][row] = q_true
+            ch["v_true"][row] = v_true
+            ch["q_est"][row] = state.q
+            ch["v_est"][row] = state.v
+            ch["base_position_true"][row] = q_true[0:3]
+            ch["base_rpy_true"][row] = pin.rpy.matrixToRpy(pin.Quaternion(q_true[3:7]).toRotationMatrix())
+            ch["base_velocity_true"][row] = truth.base_linear_velocity_world
+            ch["base_velocity_est"][row] = state.base_linear_velocity_world
+            ch["com_position_true"][row] = truth.com_position_world
+            ch["com_velocity_true"][row] = truth.com_velocity_world
+            ch["com_position_est"][row] = state.com_position_world
+            ch["com_velocity_est"][row] = state.com_velocity_world
+            ch["com_position_ref"][row] = refs.com_position_world
+            ch["com_velocity_ref"][row] = refs.com_velocity_world
+            ch["com_acceleration_ref"][row] = refs.com_acceleration_world
+            ch["zmp_ref"][row] = refs.zmp_position_world
+            ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
+            ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
+            ch["wheel_speed"][row] = v_true[robot.actuated_idx_v[list(robot.wheel_joint_indices)]]
+            ch["wheel_ground_contact"][row] = wheels_on_ground
+            ch["ground_height"][row, 0] = float(np.mean(
+                self.terrain.height_at(truth.wheel_centre_position_world[:, 0],
+                                       truth.wheel_centre_position_world[:, 1])))
+            ch["non_wheel_contact"][row, 0] = non_wheel
+            ch["obstacle_contact"][row, 0] = obstacle
+            ch["tau"][row] = tau
+            solution = self.wbc.last_solution
+            ch["contact_force"][row] = solution.forces_world
+            ch["qp_failure"][row, 0] = solution.fallback
+            ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
+            ch["planner_us"][row, 0] = (t2 - t1) * 1e6
+            ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
+            ch["sim_us"][row, 0] = (t4 - t3) * 1e6
+            # --- video frames and snapshots
+            if frame_every is not None and k % frame_every == 0:
+                frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
+            while pending_snapshots and t >= pending_snapshots[0]:
+                pending_snapshots.pop(0)
+                self.snapshots.append((t, self.sim.render(cfg.video.width, cfg.video.height)))
+            # --- referee
+            reason = self._fall_reason(q_true, ch["ground_height"][row, 0], ch["base_rpy_true"][row], non_wheel)
+            if reason:
+                self.fall_reason, self.fall_time_s = reason, t
+                LOGGER.warning("fall at t = %.3f s: %s", t, reason)
+                break
+            if progress and t >= next_progress:
+                next_progress += 2.0
+                elapsed = time.perf_counter() - wall_start
+                sys.stderr.write(f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {truth.com_velocity_world[0]:5.2f} m/s"
+                                 f"   {t / max(elapsed, 1e-9):4.1f}× real time ")
+                sys.stderr.flush()
+        if progress:
+            sys.stderr.write("\n")
+        self.wall_time_s = time.perf_counter() - wall_start
+        return log
+
+    def _fall_reason(self, q: np.ndarray, ground: float, rpy: np.ndarray, non_wheel: bool) -> str:
+        f = self.config.fall
+        if not np.all(np.isfinite(q)):
+            return "simulation state is not finite"
+        if q[2] - ground < f.min_base_height:
+            return f"base height {q[2] - ground:.3f} m < {f.min_base_height} m"
+        tilt = math.acos(max(-1.0, min(1.0, math.cos(rpy[0]) * math.cos(rpy[1]))))
+        if tilt > f.max_tilt_rad:
+            return f"tilt {tilt:.2f} rad > {f.max_tilt_rad} rad"
+        if non_wheel:
+            return "a body other than a wheel touched the ground"
+        return ""
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path | None = None,
+                 video: bool = False, progress: bool = False) -> RunResult:
+    """Run ``scenario`` with ``config``; write metrics.json, log.npz, plots/ (and video.mp4) to ``out_dir``."""
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    loop = ClosedLoop(config)
+    writer = None
+    outputs: list[Path] = []
+    try:
+        if video and out is not None:
+            from rollwalk.video import VideoWriter
+
+            writer = VideoWriter(out / "video.mp4", fps=config.video.fps)
+        snapshot_times = tuple(np.linspace(0.0, config.duration_s * 0.98, 6)) if (video and out is not None) else ()
+        if progress:
+            sys.stderr.write(f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n")
+        log = loop.run(progress=progress, frame_callback=writer.add if writer else None,
+                       snapshot_times=snapshot_times)
+    finally:
+        if writer is not None:
+            writer.close()
+            outputs.append(writer.path)
+        loop.close()
+    metrics = finalize_metrics(scenario, config, log, loop)
+    if out is not None:
+        log.save(out / "log.npz")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+        (out / "config.json").write_text(json.dumps(to_dict(config), indent=2))
+        outputs += [out / "log.npz", out / "metrics.json", out / "config.json"]
+        from rollwalk.plots import plot_all
+
+        outputs += plot_all(log, out / "plots", title=f"{scenario.name} [{config.sim}]")
+        if loop.snapshots:
+            from rollwalk.video import snapshot_strip
+
+            outputs.append(snapshot_strip([f for _, f in loop.snapshots], out / "plots" / "snapshots.png",
+                                          [f"t = {t:.1f} s" for t, _ in loop.snapshots]))
+    return RunResult(metrics=metrics, log=log, out_dir=out, outputs=outputs)
+
+
+def finalize_metrics(scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop) -> dict[str, Any]:
+    """The metrics.json content: generic figures, the scenario's verdict and run facts."""
+    steady = config.command.start_s + config.criteria.steady_after_s
+    m: dict[str, Any] = {"scenario": scenario.name, "sim": config.sim, "seed": config.seed}
+    m.update(compute_metrics(log, steady_start_s=steady, command_start_s=config.command.start_s))
+    fell = bool(loop.fall_reason)
+    com = log["com_position_true"]
+    m.update(
+        fell=fell, fall_reason=loop.fall_reason, fall_time_s=loop.fall_time_s if fell else None,
+        completed_duration=not fell, requested_duration_s=config.duration_s,
+        com_drift=float(np.linalg.norm(com[:, :2] - com[0, :2], axis=1).max()),
+        wall_time_s=loop.wall_time_s,
+        real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),
+        used_ground_truth=config.use_ground_truth,
+    )
+    reasons = scenario.judge(m, config)
+    m["success"] = not reasons
+    m["failure_reasons"] = reasons
+    return m
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
