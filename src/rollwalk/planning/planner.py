@@ -14,11 +14,24 @@ Timing: :meth:`MotionPlanner.update` may be called every control tick; the model
 every ``planner_dt`` (and at every phase change) from the estimated state, and sampled exactly
 (closed-form template solutions) in between.
 
-Double-support lateral references are quintics from the estimated CoM state at the start of the
-DS phase: to the centre line (after stepping, over ``ds_settle_duration``) or, in the weight shift
-before single support, to the point ``y_s + (y_mid − y_s)/cosh(ω T_s)`` (``y_s`` the first stance
-wheel) from which, released at rest, the LIPM reaches the centre line at the first touchdown
-(with the gait's half first step, this is the apex of the periodic gait).
+Double-support lateral references start from the estimated CoM state at the start of the DS
+phase and keep the implied ZMP ``y − ÿ/ω²`` (reported as ``zmp_position_world``) between the
+wheels:
+
+* weight shift before single support: a rest-to-rest quintic to ``y_s + (y_mid − y_s)/cosh(ω T_1)``
+  (``y_s`` the first stance wheel, ``T_1`` the first step's duration), from which, released at
+  rest, the LIPM reaches the centre line when the first step ends (with the gait's half first
+  step this is the apex of the periodic gait);
+* after stepping: the ZMP is held at the capture point ``y + ẏ/ω`` (clamped inside the support),
+  which brings the CoM to rest, plus a slow rest-to-rest recentring over ``ds_settle_duration``;
+* otherwise (rolling from the start): constant, on the line between the wheels.
+
+In walking the same applies to x (with the wheels side by side the x support is only the contact
+patches: the clamp there is a tolerance, not a polygon).
+
+Heights: with ``follow_ground_height`` the CoM height and the landing height are relative to a
+low-passed ground height under the stance wheels (the robot is blind to the terrain); stance
+wheel-centre height references are their measured heights (the contact decides them).
 """
 
 from __future__ import annotations
@@ -81,7 +94,7 @@ class PlannerConfig:
     step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
     lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
     swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
-    ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s]
+    ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s] (slow: ZMP margin)
     # geometry and timing
     wheel_radius: float = 0.08  # [m]
     follow_ground_height: bool = True  # CoM/landing heights relative to the stance wheels' ground
@@ -250,7 +263,7 @@ class MotionPlanner:
         self._lat_x = _LipmPlan(self.lipm)
         self._interval: PhaseInterval | None = None
         self._next_plan_s = -math.inf
-        self._ds_quintic: tuple = None  # (x, y) DS references: Quintic or _CaptureSettle
+        self._ds_quintic: tuple[Quintic | _CaptureSettle, Quintic | _CaptureSettle] | None = None  # (x, y)
         self._ds_t0 = 0.0
         self._ds_hold = np.zeros(2)  # (x, y) CoM hold in DS when no quintic
         self._wheel_hold = np.zeros((2, 3))  # wheel centres at the phase start
