@@ -97,6 +97,10 @@ class Configuration:
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
         self._normal_tuple = tuple(float(c) for c in self.ground_normal)
+        self._symmetrize = True
+        probe = pin.neutral(self.model)
+        pin.computeAllTerms(self.model, self.data, probe, np.ones(nv))
+        self._symmetrize = not np.array_equal(self.data.M, self.data.M.T)
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:
@@ -114,7 +118,8 @@ class Configuration:
         # M, h, joint Jacobians, com, vcom, Jcom, and data.a = drift accelerations (q̈ = 0).
         pin.computeAllTerms(model, data, self.q, self.v)
         self.M[:] = data.M
-        self.M[self._lower] = self.M.T[self._lower]  # only the upper triangle is guaranteed
+        if self._symmetrize:  # Pinocchio versions that fill only the upper triangle
+            self.M[self._lower] = self.M.T[self._lower]
         self.h[:] = data.nle
         pin.updateFramePlacements(model, data)
         self.com_position[:] = data.com[0]

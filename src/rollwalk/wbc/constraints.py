@@ -68,10 +68,17 @@ class FrictionPyramid:
         self.f_min = f_min
         self.f_max = f_max
         self.name = f"friction_{'left' if wheel == 0 else 'right'}"
+        self._rows: Inequality | None = None
 
     def compute(self, config: Configuration) -> Inequality:
-        n = num_variables(config.nv)
-        s = force_slice(config.nv, self.wheel).start
+        """Constant rows, built once (callers must not modify them)."""
+        if self._rows is None:
+            self._rows = self._build(config.nv)
+        return self._rows
+
+    def _build(self, nv: int) -> Inequality:
+        n = num_variables(nv)
+        s = force_slice(nv, self.wheel).start
         C = np.zeros((5, n))
         mu = self.mu
         # rows: f_x − μ f_z, −f_x − μ f_z, f_y − μ f_z, −f_y − μ f_z ≤ 0; f_min ≤ f_z ≤ f_max
@@ -91,11 +98,14 @@ class ZeroForce:
     def __init__(self, wheel: int) -> None:
         self.wheel = wheel
         self.name = f"zero_force_{'left' if wheel == 0 else 'right'}"
+        self._rows: Equality | None = None
 
     def compute(self, config: Configuration) -> Equality:
-        A = np.zeros((3, num_variables(config.nv)))
-        A[:, force_slice(config.nv, self.wheel)] = np.eye(3)
-        return Equality(A, np.zeros(3))
+        if self._rows is None:  # constant
+            A = np.zeros((3, num_variables(config.nv)))
+            A[:, force_slice(config.nv, self.wheel)] = np.eye(3)
+            self._rows = Equality(A, np.zeros(3))
+        return self._rows
 
 
 class NonholonomicConstraint:
@@ -153,8 +163,10 @@ class WheelLock:
         self.idx_v = int(wheel_idx_v)
         self.gain = gain
         self.name = f"wheel_lock_{'left' if wheel == 0 else 'right'}"
+        self._A: np.ndarray | None = None
 
     def compute(self, config: Configuration) -> Equality:
-        A = np.zeros((1, num_variables(config.nv)))
-        A[0, self.idx_v] = 1.0
-        return Equality(A, np.array([-self.gain * config.v[self.idx_v]]))
+        if self._A is None:
+            self._A = np.zeros((1, num_variables(config.nv)))
+            self._A[0, self.idx_v] = 1.0
+        return Equality(self._A, np.array([-self.gain * config.v[self.idx_v]]))

@@ -190,12 +190,14 @@ class WholeBodyController:
         self.last_timing_us: dict[str, float] = {}
         self.last_levels: list[Level] | None = None
         self._previous_tau = np.zeros(robot.num_actuated)
+        self._rolling_rows: list = []
 
     # ------------------------------------------------------------------ problem assembly
     def build_levels(self, refs: TaskReferences) -> list[Level]:
         """The prioritized problem at the current configuration (eq. 14)."""
         config, c = self.configuration, self.config
         contact = refs.wheel_contact
+        self._rolling_rows = rolling_rows = []
         hard: list[WeightedTask] = [WeightedTask("floating_base_dynamics", self.dynamics.compute(config))]
         hard.append(WeightedTask("torque_limits", self.torque_limits.compute(config)))
         levels: list[list[WeightedTask]] = [[] for _ in range(self.num_levels)]
@@ -207,7 +209,9 @@ class WholeBodyController:
 
         for i in range(NUM_WHEELS):
             if contact[i]:
-                hard.append(WeightedTask(self.rolling[i].name, self.rolling[i].compute(config)))
+                rows = self.rolling[i].compute(config)
+                rolling_rows.append(rows)
+                hard.append(WeightedTask(self.rolling[i].name, rows))
                 hard.append(WeightedTask(self.friction[i].name, self.friction[i].compute(config)))
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i].compute(config, refs))
             else:
@@ -258,11 +262,9 @@ class WholeBodyController:
             qdd = x[:nv]
             forces = x[nv:].reshape(NUM_WHEELS, 3)
             residual = 0.0
-            for i, in_contact in enumerate(refs.wheel_contact):
-                if in_contact:
-                    rolling = self.rolling[i]
-                    r = rolling.jacobian(config) @ qdd + rolling.drift(config)
-                    residual = max(residual, float(np.abs(r).max()))
+            for rows in self._rolling_rows:  # the stance wheels' eq. (20) rows of this tick
+                r = rows.A @ x - rows.b
+                residual = max(residual, float(abs(r).max()))
             costs = solution.level_costs
             message = solution.message
             if message != "ok":

@@ -18,7 +18,9 @@ optimal sets exactly.
 Two solvers implement the same cascade:
 
 * :class:`CascadeSolver` (default): level-0 equalities eliminated once by a QR nullspace
-  parametrisation ``ξ = ξ₀ + N z``; each level is a small dense DAQP solve in ``z`` whose optimal
+  parametrisation ``ξ = ξ₀ + N z``; each level is a least-squares problem in ``z``, solved
+  directly when its unconstrained optimum meets the inequalities (the common case: limits and
+  friction inactive) and otherwise as a small dense DAQP QP; the level's optimal
   equality-task values are then eliminated too (pivoted QR of ``(A N)ᵀ``, rank-revealing, so redundant
   tasks are harmless). Only inequalities remain as constraints.
 * :class:`DaqpHierarchicalSolver`: one call to DAQP's hierarchical mode (``break_points``).
@@ -159,13 +161,19 @@ def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray
     n, m = Bt.shape
     qr, jpvt, tau, _, info = lapack.dgeqp3(Bt)
     k = min(n, m)
-    diag = np.abs(qr.diagonal()[:k]) if k else np.zeros(0)
-    rank = int(np.count_nonzero(diag > rank_tol * max(diag[0], 1e-300))) if k else 0
-    buf = np.zeros((n, n), order="F")
-    buf[:, :k] = qr[:, :k]
-    tau_full = np.zeros(n)
-    tau_full[:k] = tau[:k]
-    Q, _, info = lapack.dorgqr(buf, tau_full, overwrite_a=1)
+    if k:
+        diag = np.abs(qr.diagonal())  # decreasing, thanks to the pivoting
+        rank = int(np.count_nonzero(diag > rank_tol * max(diag[0], 1e-300)))
+    else:
+        rank = 0
+    if m >= n:
+        Q, _, info = lapack.dorgqr(qr[:, :n], tau[:n])
+    else:
+        buf = np.zeros((n, n), order="F")
+        buf[:, :m] = qr
+        tau_full = np.zeros(n)
+        tau_full[:m] = tau
+        Q, _, info = lapack.dorgqr(buf, tau_full, overwrite_a=1)
     return Q, qr[:k], jpvt - 1, rank  # R is the upper triangle of qr[:k] (dtrtrs reads only it)
 
 
@@ -191,6 +199,7 @@ class CascadeSolver:
         self.rank_tol = rank_tol
         self.eps_prox = eps_prox
         self.regularization = regularization
+        self.retry_regularization = 1e-4
         self.eq_tol = eq_tol
         self._senses: dict[int, np.ndarray] = {}
 
@@ -201,6 +210,65 @@ class CascadeSolver:
         else:
             sense.fill(0)  # DAQP may write the active set into it
         return sense
+
+    def _least_squares(self, AN: np.ndarray, r: np.ndarray, qr) -> np.ndarray | None:
+        """A minimiser of ``‖AN z − r‖²`` (nz,), or None when it is not cheap to get: exact
+        min-norm solution when ``AN`` has full row rank (from its QR), normal equations when it
+        has full column rank."""
+        m, nz = AN.shape
+        if m == 0:
+            return np.zeros(nz)
+        if m <= nz and qr is not None:
+            Q, R, perm, rank = qr
+            if rank == m:  # ANᵀ[:, p] = Q R  ⇒  AN[p] = Rᵀ Qᵀ  ⇒  z = Q₁ R⁻ᵀ r[p]
+                y, info = lapack.dtrtrs(R[:m, :m], r[perm], trans=1)
+                return Q[:, :m] @ y
+            return None
+        H = AN.T @ AN
+        c, x, info = lapack.dposv(H, AN.T @ r)
+        return x if info == 0 else None
+
+    def _solve_qp(self, AN, r, N, x, ineq, hard_C, hard_u, hard_l) -> tuple[np.ndarray, int]:
+        """The level as a DAQP QP in ``[z, w]`` (w: slacks of this level's inequality tasks)."""
+        nz = N.shape[1]
+        mi = ineq.C.shape[0]
+        mh = hard_C.shape[0]
+        H = AN.T @ AN
+        f = AN.T @ r
+        np.negative(f, out=f)
+        hx = hard_C @ x
+        if mi:
+            nvar = nz + mi
+            Hf = np.zeros((nvar, nvar))
+            Hf[:nz, :nz] = H
+            Hf[nz:, nz:] = np.eye(mi)
+            ff = np.zeros(nvar)
+            ff[:nz] = f
+            H, f = Hf, ff
+            C = np.zeros((mh + mi, nvar))
+            C[:mh, :nz] = hard_C @ N
+            C[mh:, :nz] = ineq.C @ N
+            C[mh:, nz:] = -np.eye(mi)
+            upper = np.concatenate([hard_u - hx, ineq.upper - ineq.C @ x])
+            lower = np.concatenate([hard_l - hx, ineq.lower - ineq.C @ x])
+        else:
+            nvar = nz
+            C = hard_C @ N
+            upper = hard_u - hx
+            lower = hard_l - hx
+        if self.regularization:
+            H.flat[:: nvar + 1] += self.regularization * (1.0 + H.trace() / nvar)
+        # H is only semidefinite when the level leaves freedom: DAQP's proximal-point mode
+        # solves such QPs exactly (a tiny εI instead makes its LDP transform ill-conditioned)
+        z, exitflag = _daqp(H, f, C, upper, lower, self._sense(mh + mi), eps_prox=self.eps_prox)
+        if exitflag not in _DAQP_OK:
+            # numerical trouble, seen with an (almost) singular H on a degenerate, thin feasible
+            # set (friction rows active at z = 0, nearly parallel): retry with a Tikhonov term
+            # (inexact by ~1e-4 of this level's curvature, only on these rare ticks); the caller
+            # keeps the higher levels' solution if that fails too
+            H.flat[:: nvar + 1] += self.retry_regularization * (1.0 + H.trace() / nvar)
+            z, exitflag = _daqp(H, f, C, upper, lower, self._sense(mh + mi))
+        return z, exitflag
 
     def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
         """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible."""
@@ -215,10 +283,11 @@ class CascadeSolver:
             y, info = lapack.dtrtrs(R[:rank, :rank], b0[perm[:rank]], trans=1)
             x = Q[:, :rank] @ y
             N = Q[:, rank:]
-            res = A0 @ x - b0
-            costs[0] = float(res @ res)
-            if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
-                raise HQPError(f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels)
+            if rank < m0:  # redundant rows: they must be consistent (full row rank always is)
+                res = A0 @ x - b0
+                costs[0] = float(res @ res)
+                if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
+                    raise HQPError(f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels)
         else:
             x = np.zeros(n)
             N = np.eye(n)
@@ -237,50 +306,33 @@ class CascadeSolver:
             A, b = eq
             AN = A @ N  # (m, nz)
             r = b - A @ x
+            m = AN.shape[0]
             mi = ineq.C.shape[0]
-            H = AN.T @ AN
-            f = AN.T @ r
-            np.negative(f, out=f)
             mh = hard_C.shape[0]
-            if mi:  # slack variables w (mi) for this level's inequality tasks
-                nvar = nz + mi
-                Hf = np.zeros((nvar, nvar))
-                Hf[:nz, :nz] = H
-                Hf[nz:, nz:] = np.eye(mi)
-                ff = np.zeros(nvar)
-                ff[:nz] = f
-                H, f = Hf, ff
-                C = np.zeros((mh + mi, nvar))
-                C[:mh, :nz] = hard_C @ N
-                C[mh:, :nz] = ineq.C @ N
-                C[mh:, nz:] = -np.eye(mi)
-                hx = hard_C @ x
-                upper = np.concatenate([hard_u - hx, ineq.upper - ineq.C @ x])
-                lower = np.concatenate([hard_l - hx, ineq.lower - ineq.C @ x])
-            else:
-                nvar = nz
+            last = k + 1 == len(levels)
+            qr = _pivoted_qr(AN.T, self.rank_tol) if (m and not last) or (0 < m < nz) else None
+            z = None
+            if not mi:
+                # Fast path: the unconstrained least-squares optimum, kept if it satisfies the
+                # hard inequalities (then it is a minimiser of the constrained level too).
                 C = hard_C @ N
                 hx = hard_C @ x
                 upper = hard_u - hx
                 lower = hard_l - hx
-            if self.regularization:
-                H.flat[:: nvar + 1] += self.regularization * (1.0 + H.trace() / nvar)
-            sense = self._sense(mh + mi)
-            # H is only semidefinite when the level leaves freedom: DAQP's proximal-point mode
-            # solves such QPs exactly (a tiny εI instead makes its LDP transform ill-conditioned)
-            z, exitflag = _daqp(H, f, C, upper, lower, sense, eps_prox=self.eps_prox)
-            if exitflag not in _DAQP_OK:
-                # numerical trouble (the problem is feasible for k ≥ 2: z = 0 is): retry with a
-                # small Tikhonov term, then, for k ≥ 2, keep the higher levels' solution
-                H.flat[:: nvar + 1] += 1e-7 * (1.0 + H.trace() / nvar)
-                z, exitflag = _daqp(H, f, C, upper, lower, self._sense(mh + mi))
-            if exitflag not in _DAQP_OK:
-                if k == 1:
-                    raise HQPError(f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels)
-                messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
-                logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
-                costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
-                break
+                z = self._least_squares(AN, r, qr)
+                if z is not None:
+                    Cz = C @ z
+                    if not ((Cz <= upper + 1e-9).all() and (Cz >= lower - 1e-9).all()):
+                        z = None
+            if z is None:
+                z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)
+                if exitflag not in _DAQP_OK:
+                    if k == 1:
+                        raise HQPError(f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels)
+                    messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
+                    logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
+                    costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
+                    break
             x = x + N @ z[:nz]
             if mi:
                 w = z[nz:]
@@ -288,13 +340,14 @@ class CascadeSolver:
                 hard_C = np.vstack([hard_C, ineq.C])
                 hard_u = np.concatenate([hard_u, ineq.upper + w + slack_margin])
                 hard_l = np.concatenate([hard_l, ineq.lower + w - slack_margin])
-                costs[k] = float((A @ x - b) @ (A @ x - b) + w @ w)
+                e = A @ x - b
+                costs[k] = float(e @ e + w @ w)
             else:
                 e = A @ x - b
                 costs[k] = float(e @ e)
-            if k + 1 < len(levels) and AN.shape[0]:
+            if not last and m:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
-                Q, _, _, rank = _pivoted_qr(AN.T, self.rank_tol)
+                Q, _, _, rank = qr
                 N = N @ Q[:, rank:]
             if timer is not None:
                 timer(f"level_{k}")

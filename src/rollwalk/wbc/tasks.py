@@ -53,8 +53,7 @@ class MotionTask:
 
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         J = self.jacobian(config)
-        A = np.zeros((J.shape[0], num_variables(config.nv)))
-        A[:, : config.nv] = J
+        A = np.concatenate((J, np.zeros((J.shape[0], 3 * NUM_WHEELS))), axis=1)
         return Equality(A, self.desired_acceleration(config, refs) - self.drift(config))
 
 
@@ -153,6 +152,9 @@ class PostureTask(MotionTask):
         self.kd = float(kd)
         self._J = np.zeros((len(self.idx_v), robot.nv))
         self._J[np.arange(len(self.idx_v)), self.idx_v] = 1.0
+        self._A = np.zeros((len(self.idx_v), num_variables(robot.nv)))
+        self._A[:, : robot.nv] = self._J
+        self._zeros = np.zeros(len(self.idx_v))
 
     def position(self, config: Configuration) -> np.ndarray:
         return config.q[self.idx_q]
@@ -161,11 +163,14 @@ class PostureTask(MotionTask):
         return self._J
 
     def drift(self, config: Configuration) -> np.ndarray:
-        return np.zeros(len(self.idx_v))
+        return self._zeros
 
     def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
         target = self.nominal if refs.posture_joint_positions is None else refs.posture_joint_positions
         return self.kp * (target[self.joint_indices] - config.q[self.idx_q]) - self.kd * config.v[self.idx_v]
+
+    def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
+        return Equality(self._A, self.desired_acceleration(config, refs))  # constant A, no drift
 
 
 class JointTorqueTask:
@@ -194,11 +199,14 @@ class ForceRegularizationTask:
 
     def __init__(self, total_weight_n: float) -> None:
         self.total_weight_n = total_weight_n  # [N] m g
+        self._A: np.ndarray | None = None
 
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         nv = config.nv
-        A = np.zeros((3 * NUM_WHEELS, num_variables(nv)))
-        A[:, nv:] = np.eye(3 * NUM_WHEELS)
+        if self._A is None:  # constant
+            self._A = np.zeros((3 * NUM_WHEELS, num_variables(nv)))
+            self._A[:, nv:] = np.eye(3 * NUM_WHEELS)
+        A = self._A
         b = np.zeros(3 * NUM_WHEELS)
         contact = refs.wheel_contact
         n_contact = max(sum(contact), 1)
@@ -216,9 +224,14 @@ class AccelerationRegularizationTask:
 
     def __init__(self, kd: float = 0.0) -> None:
         self.kd = kd
+        self._rows: Equality | None = None
 
     def compute(self, config: Configuration, refs: TaskReferences | None = None) -> Equality:
         nv = config.nv
-        A = np.zeros((nv, num_variables(nv)))
-        A[:, :nv] = np.eye(nv)
-        return Equality(A, -self.kd * config.v)
+        if self._rows is None:  # constant A
+            A = np.zeros((nv, num_variables(nv)))
+            A[:, :nv] = np.eye(nv)
+            self._rows = Equality(A, np.zeros(nv))
+        if self.kd == 0.0:
+            return self._rows
+        return Equality(self._rows.A, -self.kd * config.v)
