@@ -92,8 +92,10 @@ def run(quick: bool = False, states=None) -> dict:
     if states is None:
         states = default_states(robot, 200 if quick else 1000)
     repeats = 1 if quick else 3
-    results = {name: _bench(robot, WBCConfig(solver=name), states, repeats)
-               for name in ("cascade", "daqp_hierarchical")}
+    results = {
+        name: _bench(robot, WBCConfig(solver=name), states, repeats)
+        for name in ("cascade", "daqp_hierarchical")
+    }
     main = results["cascade"]
     return {
         "wbc_tick_us": main["wbc_tick_us"],
@@ -101,8 +103,11 @@ def run(quick: bool = False, states=None) -> dict:
         "qp_failures": main["qp_failures"],
         "solvers": results,
         "target_us": {"median": 150.0, "p99": 400.0},
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
-                    "node": platform.node()},
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor() or platform.machine(),
+            "node": platform.node(),
+        },
     }
 
 

@@ -6,14 +6,13 @@ import logging
 
 import numpy as np
 import pytest
+from wbc_helpers import random_state
 
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.tasks import force_slice
-
-from wbc_helpers import random_state
 
 ROBOT = RobotModel.default()
 G = 9.81

@@ -1,8 +1,10 @@
 """The hierarchical QP against independent solves (SciPy + ProxQP) on random problems.
 
-Reference: level ``k`` solved alone (SciPy nullspace of the equalities, then ProxQP) over ``(ξ, w)`` with level 0 hard and the higher
-levels' optimal sets as constraints (``A_j ξ = A_j ξ_ref``, shifted inequality bounds), using the
-reference's own optima of the higher levels. Each level's optimal cost must match.
+Reference: level ``k`` solved alone (SciPy nullspace of the equalities, then ProxQP) over
+``(ξ, w)`` with level 0 hard and the higher levels' optimal sets as constraints (``A_j ξ =
+A_j ξ_ref``; inequality rows with a positive optimal slack as equalities, the others with their
+bounds), using the reference's own optima of the higher levels. Each level's optimal cost must
+match.
 """
 
 from __future__ import annotations
@@ -33,14 +35,23 @@ def random_problem(rng: np.random.Generator, conflicting: bool = True) -> list[L
     A0 = rng.normal(size=(3, N))
     C0 = rng.normal(size=(8, N))
     c0 = C0 @ x_feasible
-    level0 = Level([
-        WeightedTask("eq0", Equality(A0, A0 @ x_feasible)),
-        WeightedTask("box0", Inequality(C0, c0 + rng.uniform(0.1, 1.0, 8), c0 - rng.uniform(0.1, 1.0, 8))),
-    ])
+    level0 = Level(
+        [
+            WeightedTask("eq0", Equality(A0, A0 @ x_feasible)),
+            WeightedTask(
+                "box0", Inequality(C0, c0 + rng.uniform(0.1, 1.0, 8), c0 - rng.uniform(0.1, 1.0, 8))
+            ),
+        ]
+    )
     levels = [level0]
     for k, (m_eq, m_in) in enumerate([(2, 2), (2, 2), (N, 0)], start=1):
-        tasks = [WeightedTask(f"eq{k}", Equality(rng.normal(size=(m_eq, N)), 3 * rng.normal(size=m_eq)),
-                              rng.uniform(0.5, 3.0, m_eq))]
+        tasks = [
+            WeightedTask(
+                f"eq{k}",
+                Equality(rng.normal(size=(m_eq, N)), 3 * rng.normal(size=m_eq)),
+                rng.uniform(0.5, 3.0, m_eq),
+            )
+        ]
         if m_in:
             C = rng.normal(size=(m_in, N))
             upper = (C @ x_feasible - 2.0) if conflicting else (C @ x_feasible + 1.0)
@@ -74,8 +85,12 @@ def reference_cascade(levels: list[Level]) -> tuple[np.ndarray, list[float]]:
         g[:N] = -eq.A.T @ eq.b
         A = np.hstack([np.vstack(eq_rows), np.zeros((sum(r.shape[0] for r in eq_rows), mi))])
         b = np.concatenate(eq_rhs)
-        C = np.vstack([np.hstack([np.vstack(in_rows), np.zeros((sum(r.shape[0] for r in in_rows), mi))]),
-                       np.hstack([ineq.C, -np.eye(mi)])])
+        C = np.vstack(
+            [
+                np.hstack([np.vstack(in_rows), np.zeros((sum(r.shape[0] for r in in_rows), mi))]),
+                np.hstack([ineq.C, -np.eye(mi)]),
+            ]
+        )
         u = np.concatenate(in_u + [ineq.upper])
         lo = np.concatenate(in_l + [ineq.lower])
         # equalities eliminated by SciPy (SVD nullspace), inequalities left to ProxQP
@@ -140,8 +155,12 @@ def test_an_infeasible_lower_level_never_degrades_a_higher_one(seed):
     base = CascadeSolver().solve(levels, N)
     # a lower level that contradicts everything above it (and itself)
     A = rng.normal(size=(2 * N, N))
-    extra = Level([WeightedTask("wild", Equality(A, 1e3 * rng.normal(size=2 * N)), 10.0),
-                   WeightedTask("wild_in", Inequality(A[:3], -1e4 * np.ones(3)), 10.0)])
+    extra = Level(
+        [
+            WeightedTask("wild", Equality(A, 1e3 * rng.normal(size=2 * N)), 10.0),
+            WeightedTask("wild_in", Inequality(A[:3], -1e4 * np.ones(3)), 10.0),
+        ]
+    )
     for solver in (CascadeSolver(), DaqpHierarchicalSolver()):
         worse = solver.solve(levels[:-1] + [extra, levels[-1]], N)
         for k in range(1, len(levels) - 1):

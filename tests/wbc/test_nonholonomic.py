@@ -9,12 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from wbc_helpers import random_state
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import NonholonomicConstraint
-
-from wbc_helpers import random_state
 
 ROBOT = RobotModel.default()
 LWA = pin.LOCAL_WORLD_ALIGNED
@@ -28,7 +27,9 @@ def _material_point_model(config: Configuration, wheel: int) -> tuple[pin.Model,
     oMw = config.data.oMf[fid]
     offset_local = oMw.rotation.T @ config.contact_offset[wheel]
     placement = frame.placement * pin.SE3(np.eye(3), offset_local)
-    new = model.addFrame(pin.Frame("contact_point", frame.parentJoint, fid, placement, pin.FrameType.OP_FRAME))
+    new = model.addFrame(
+        pin.Frame("contact_point", frame.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
+    )
     return model, new
 
 

@@ -13,13 +13,12 @@ import importlib.util
 import numpy as np
 import pinocchio as pin
 import pytest
+from wbc_helpers import BalanceReferences
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.configuration import Configuration
-
-from wbc_helpers import BalanceReferences
 
 DURATION_S = 10.0
 DT = 0.001
@@ -52,14 +51,16 @@ def test_stand_10s(sim):
     com_start = state.com_position_world.copy()
     kin = Configuration(robot)
     max_slip = 0.0
+    max_sim_slip = 0.0
     max_tilt = 0.0
     min_height = np.inf
     for k in range(int(DURATION_S / DT)):
         q, v = backend.ground_truth()
         state = state_from_qv(robot, k * DT, q, v)
         kin.update(q, v)
-        refs = balance.update(state.com_position_world, state.com_velocity_world,
-                              kin.wheel_position, kin.wheel_velocity)
+        refs = balance.update(
+            state.com_position_world, state.com_velocity_world, kin.wheel_position, kin.wheel_velocity
+        )
         tau = wbc.compute(state, refs)
         assert np.all(np.isfinite(tau))
         assert np.all(np.abs(tau) <= robot.effort_limit + 1e-9)
@@ -67,6 +68,10 @@ def test_stand_10s(sim):
         backend.step(1)
         if k > 100:  # after the initial contact settling
             max_slip = max(max_slip, float(np.abs(kin.contact_point_velocity[:, :2]).max()))
+            if hasattr(backend, "wheel_contact_slip"):  # the simulator's own contact points
+                sim_slip = backend.wheel_contact_slip()
+                assert np.all(np.isfinite(sim_slip)), "a wheel left the ground"
+                max_sim_slip = max(max_sim_slip, float(sim_slip.max()))
         tilt = np.arccos(np.clip(pin.Quaternion(q[3:7]).toRotationMatrix()[2, 2], -1, 1))
         max_tilt = max(max_tilt, tilt)
         min_height = min(min_height, q[2])
@@ -78,3 +83,4 @@ def test_stand_10s(sim):
     drift = np.linalg.norm(state.com_position_world[:2] - com_start[:2])
     assert drift < 0.05, f"CoM drifted {drift:.3f} m"
     assert max_slip < 0.01, f"contact point slipped at {max_slip:.4f} m/s"
+    assert max_sim_slip < 0.01, f"simulator contact slipped at {max_sim_slip:.4f} m/s"

@@ -12,13 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from wbc_helpers import advance, random_state
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import NonholonomicConstraint
 from rollwalk.wbc.tasks import BaseOrientationTask, ComTask, PostureTask, WheelCentreTask
-
-from wbc_helpers import advance, random_state
 
 ROBOT = RobotModel.default()
 H = 1e-5  # [s] finite-difference step

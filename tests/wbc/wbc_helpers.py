@@ -8,7 +8,9 @@ import pinocchio as pin
 from rollwalk.robot.model import RobotModel
 
 
-def random_state(robot: RobotModel, rng: np.random.Generator, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def random_state(
+    robot: RobotModel, rng: np.random.Generator, speed: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """A random configuration (joints within limits, any base orientation) and velocity."""
     joints = robot.nominal_joint_positions() + rng.uniform(-0.3, 0.3, robot.num_actuated)
     for k, j in enumerate(robot.joints):
@@ -22,7 +24,9 @@ def random_state(robot: RobotModel, rng: np.random.Generator, speed: float = 1.0
     return q, v
 
 
-def advance(robot: RobotModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+def advance(
+    robot: RobotModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float
+) -> tuple[np.ndarray, np.ndarray]:
     """State after ``t`` [s] at constant acceleration ``a``: ``q ⊕ (v t + ½ a t²)``, ``v + a t``."""
     return pin.integrate(robot.pin_model, q, v * t + 0.5 * a * t * t), v + a * t
 
@@ -37,8 +41,13 @@ class BalanceReferences:
     measured values); CoM y, z, the base orientation and the wheels' lateral position are fixed.
     """
 
-    def __init__(self, com_position_world: np.ndarray, wheel_centre_position_world: np.ndarray,
-                 Q=(10.0, 1.0, 10.0, 1.0), R=1.0) -> None:
+    def __init__(
+        self,
+        com_position_world: np.ndarray,
+        wheel_centre_position_world: np.ndarray,
+        Q=(10.0, 1.0, 10.0, 1.0),
+        R=1.0,
+    ) -> None:
         import scipy.linalg
 
         from rollwalk.planning.references import TaskReferences

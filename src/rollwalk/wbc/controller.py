@@ -30,7 +30,6 @@ from rollwalk.wbc.tasks import (
     JointTorqueTask,
     PostureTask,
     WheelCentreTask,
-    force_slice,
 )
 
 logger = logging.getLogger(__name__)
@@ -218,7 +217,11 @@ class WholeBodyController:
                 hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
                 if not refs.wheels_locked:
-                    put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i].compute(config))
+                    put(
+                        "swing_wheel_torque",
+                        self.swing_torque_tasks[i].name,
+                        self.swing_torque_tasks[i].compute(config),
+                    )
             if refs.wheels_locked:
                 hard.append(WeightedTask(self.wheel_lock[i].name, self.wheel_lock[i].compute(config)))
         put("com", "com", self.com_task.compute(config, refs))
@@ -275,7 +278,9 @@ class WholeBodyController:
             if self.qp_failures == 1 or self.qp_failures % 100 == 0:
                 logger.warning(
                     "WBC QP failed at t=%.3f s (%s); fallback #%d: decayed previous torques",
-                    state.time_s, error, self.qp_failures,
+                    state.time_s,
+                    error,
+                    self.qp_failures,
                 )
             tau = self.config.fallback_decay * self._previous_tau
             qdd = np.full(nv, np.nan)
@@ -285,7 +290,9 @@ class WholeBodyController:
             message = f"fallback: {error}"
         np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
         self._previous_tau = tau
-        self.last_solution = WBCSolution(qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message)
+        self.last_solution = WBCSolution(
+            qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message
+        )
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau

@@ -155,8 +155,9 @@ def level_cost(level: Level, x: np.ndarray) -> float:
 def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Complete pivoted QR ``Bt[:, p] = Q R`` of ``Bt`` (n, m) by LAPACK (dgeqp3 + dorgqr).
 
-    Returns ``(Q (n, n), R (min(n, m), m) — upper triangle valid, p (m,), rank)``; ``Q[:, rank:]`` spans the nullspace
-    of ``Btᵀ``. Faster than an SVD and rank-revealing thanks to the column pivoting.
+    Returns ``(Q (n, n), R (min(n, m), m) — upper triangle valid, p (m,), rank)``;
+    ``Q[:, rank:]`` spans the nullspace of ``Btᵀ``. Faster than an SVD and rank-revealing
+    thanks to the column pivoting.
     """
     n, m = Bt.shape
     qr, jpvt, tau, _, info = lapack.dgeqp3(Bt)
@@ -194,7 +195,11 @@ class CascadeSolver:
     name = "cascade"
 
     def __init__(
-        self, rank_tol: float = 1e-9, eps_prox: float = 1e-6, regularization: float = 0.0, eq_tol: float = 1e-6
+        self,
+        rank_tol: float = 1e-9,
+        eps_prox: float = 1e-6,
+        regularization: float = 0.0,
+        eq_tol: float = 1e-6,
     ) -> None:
         self.rank_tol = rank_tol
         self.eps_prox = eps_prox
@@ -287,7 +292,9 @@ class CascadeSolver:
                 res = A0 @ x - b0
                 costs[0] = float(res @ res)
                 if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
-                    raise HQPError(f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels)
+                    raise HQPError(
+                        f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels
+                    )
         else:
             x = np.zeros(n)
             N = np.eye(n)
@@ -308,7 +315,6 @@ class CascadeSolver:
             r = b - A @ x
             m = AN.shape[0]
             mi = ineq.C.shape[0]
-            mh = hard_C.shape[0]
             last = k + 1 == len(levels)
             qr = _pivoted_qr(AN.T, self.rank_tol) if (m and not last) or (0 < m < nz) else None
             z = None
@@ -328,7 +334,9 @@ class CascadeSolver:
                 z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)
                 if exitflag not in _DAQP_OK:
                     if k == 1:
-                        raise HQPError(f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels)
+                        raise HQPError(
+                            f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels
+                        )
                     messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
                     logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
                     costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
@@ -359,8 +367,10 @@ class DaqpHierarchicalSolver:
 
     Variables ``X = [ξ, t]``; ``t`` (one per weighted row of levels 1..K−1) are defined by hard
     equalities ``t = W(Aξ − b)`` (inequality tasks: ``Wl ≤ WCξ − t ≤ Wu``) in DAQP's first level,
-    together with level 0; level ``k`` is ``t_k = 0``, whose least-squares violation DAQP minimises. The last level is the final objective ``½‖W(Aξ − b)‖²`` (its
-    inequality tasks, if any, get a level of their own before it). ``ε`` regularises ``t``.
+    together with level 0; level ``k`` is ``t_k = 0``, whose least-squares violation DAQP
+    minimises. The last level is the final objective ``½‖W(Aξ − b)‖²`` (its inequality tasks,
+    if any, get a level of their own before it). ``t`` gets a unit weight in that objective: it
+    is pinned by the levels, and a tiny one would make DAQP's LDP transform ill-conditioned.
     DAQP softens every level with ``rho_soft = 1e-8``, so priorities hold to ≈1e-8 relative.
     """
 
@@ -396,18 +406,20 @@ class DaqpHierarchicalSolver:
             add(np.hstack([ineq0.C, np.zeros((mi0, na))]), ineq0.upper, ineq0.lower, 0)
         off = n
         aux_slices = []
-        groups = list(mid) + ([(Equality(np.zeros((0, n)), np.zeros(0)), last_ineq)] if last_ineq is not None else [])
+        groups = list(mid) + (
+            [(Equality(np.zeros((0, n)), np.zeros(0)), last_ineq)] if last_ineq is not None else []
+        )
         for e, i in groups:
             me, mi = e.A.shape[0], i.C.shape[0]
             if me:
                 C = np.zeros((me, N))
                 C[:, :n] = e.A
-                C[:, off:off + me] = -np.eye(me)
+                C[:, off : off + me] = -np.eye(me)
                 add(C, e.b, e.b, 5)
             if mi:  # t ≥ Cξ − u  and  t ≤ Cξ − l: t is 0 at its level iff l ≤ Cξ ≤ u
                 C = np.zeros((mi, N))
                 C[:, :n] = i.C
-                C[:, off + me:off + me + mi] = -np.eye(mi)
+                C[:, off + me : off + me + mi] = -np.eye(mi)
                 add(C, i.upper, i.lower, 0)
             aux_slices.append((off, me, mi))
             off += me + mi
@@ -417,7 +429,7 @@ class DaqpHierarchicalSolver:
             if rows == 0:
                 continue
             C = np.zeros((rows, N))
-            C[:, start:start + rows] = np.eye(rows)
+            C[:, start : start + rows] = np.eye(rows)
             add(C, np.zeros(rows), np.zeros(rows), 5)  # t = 0, softened by DAQP at this level
             break_points.append(break_points[-1] + rows)
         H = np.zeros((N, N))
