@@ -141,13 +141,13 @@ class Configuration:
             placement = data.oMf[fid]
             self.wheel_position[i] = placement.translation
             self.wheel_axis[i] = placement.rotation[:, 1]
-            jac = self.wheel_jacobian[i]
-            jac[:] = pin.getFrameJacobian(model, data, fid, _LWA)
+            self.wheel_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)
             self.wheel_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-            twist = jac @ self.v
-            self.wheel_velocity[i] = twist[0:3]
-            self.wheel_angular_velocity[i] = twist[3:6]
-            self._update_contact(i)
+        twist = self.wheel_jacobian @ self.v  # (2, 6)
+        self.wheel_velocity[:] = twist[:, 0:3]
+        self.wheel_angular_velocity[:] = twist[:, 3:6]
+        self._update_contact(0)
+        self._update_contact(1)
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
     def _update_contact(self, i: int) -> None:

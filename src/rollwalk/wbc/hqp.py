@@ -107,6 +107,18 @@ def _weighted(task: WeightedTask, hard: bool = False) -> tuple[np.ndarray, np.nd
     return w[:, None] * rows.C, w * rows.upper, lower
 
 
+_MINUS_INF: dict[int, np.ndarray] = {}
+
+
+def _minus_inf(m: int) -> np.ndarray:
+    """A shared, read-only (m,) array of −∞ (DAQP's −1e30) lower bounds."""
+    lower = _MINUS_INF.get(m)
+    if lower is None:
+        lower = _MINUS_INF[m] = np.full(m, -_INF)
+        lower.flags.writeable = False
+    return lower
+
+
 def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Inequality]:
     """Weighted equality rows and (weighted) inequality rows of a level, stacked
     (``hard``: level 0, weights ignored)."""
@@ -119,7 +131,7 @@ def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Ine
         else:
             in_C.append(A)
             in_u.append(u)
-            in_l.append(np.full(u.shape, -_INF) if lo is None else lo)
+            in_l.append(_minus_inf(u.shape[0]) if lo is None else lo)
     cat = np.concatenate
     if not eq_A:
         eq = Equality(np.zeros((0, n)), np.zeros(0))

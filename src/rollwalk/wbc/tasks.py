@@ -51,9 +51,15 @@ class MotionTask:
         """Task velocity ``J_T q̇`` (k,)."""
         return self.jacobian(config) @ config.v
 
+    _force_zeros: dict[int, np.ndarray] = {}  # (k, 6) zero blocks, shared and never written
+
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         J = self.jacobian(config)
-        A = np.concatenate((J, np.zeros((J.shape[0], 3 * NUM_WHEELS))), axis=1)
+        k = J.shape[0]
+        zeros = MotionTask._force_zeros.get(k)
+        if zeros is None:
+            zeros = MotionTask._force_zeros[k] = np.zeros((k, 3 * NUM_WHEELS))
+        A = np.concatenate((J, zeros), axis=1)
         return Equality(A, self.desired_acceleration(config, refs) - self.drift(config))
 
 
