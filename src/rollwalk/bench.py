@@ -1,0 +1,327 @@
+"""``rollwalk bench``: the benchmark suite of DESIGN.md section 9 and its targets.
+
+:func:`run_benchmarks` times the real code paths (the measurements live in
+:mod:`rollwalk.benchmarks`) and returns one JSON-able dict:
+
+* ``machine`` — CPU model, cores, Python and library versions, UTC date;
+* ``wbc_tick_us`` — one :meth:`WholeBodyController.compute` (Configuration + tasks + every priority
+  level) over the (state, references) pairs recorded from real closed-loop runs of
+  :data:`WBC_SCENARIOS` in MuJoCo (``wbc_tick_by_scenario_us`` per scenario, ``wbc_states`` how they
+  were recorded), ``breakdown_us`` the medians of ``WholeBodyController.last_timing_us``;
+* ``footstep_qp_us``, ``lqr_step_us``, ``rolling_mpc_us``, ``planner_tick_us``, ``estimator_tick_us``;
+* ``sim_step_us`` — ``{sim: stats}``, one control tick of physics inside the ``rolling`` run;
+* ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
+* ``targets`` — per key the target and whether it is met (``None``: nothing measured).
+
+Every timing is ``{"median": µs, "p99": µs, "n": repetitions}``. A scenario that does not exist
+yet is reported as ``{"skipped": reason}``; a benchmark that raised as ``{"error": message}``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
+LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
+SIMULATORS = ("mujoco", "pybullet")
+SIM_STEP_SCENARIO = "rolling"
+
+# key → (limits, human-readable target); limits: "median"/"p99" upper bounds [µs], "min" lower bound
+TARGETS: dict[str, tuple[dict[str, float], str]] = {
+    "wbc_tick_us": ({"median": 150.0, "p99": 400.0}, "median ≤ 150 µs, p99 ≤ 400 µs"),
+    "footstep_qp_us": ({"median": 20.0}, "median ≤ 20 µs"),
+    "lqr_step_us": ({"median": 5.0}, "median ≤ 5 µs"),
+    "rolling_mpc_us": ({"median": 100.0}, "median ≤ 100 µs"),
+    "planner_tick_us": ({"median": 50.0}, "median ≤ 50 µs"),
+    "real_time_factor": ({"min": 4.0}, "≥ 4× real time in MuJoCo (every scenario run)"),
+}
+
+
+def _durations(quick: bool) -> dict[str, float]:
+    """Simulated durations [s]: WBC state recording and closed-loop runs."""
+    return {"record_s": 0.3, "loop_s": 0.3} if quick else {"record_s": 2.0, "loop_s": 3.0}
+
+
+class _Progress:
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.start = time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        if self.enabled:
+            sys.stderr.write(f"rollwalk bench [{time.perf_counter() - self.start:5.1f} s] {message}\n")
+            sys.stderr.flush()
+
+
+def _guarded(keys: tuple[str, ...], results: dict[str, Any], fn: Callable[[], dict[str, Any]]) -> None:
+    """Run one benchmark section into ``results``; if it raises, its ``keys`` hold ``{"error": ...}``
+    so that the report still has every key and says what broke."""
+    try:
+        results.update(fn())
+    except Exception as exc:  # noqa: BLE001 — one broken part must not hide the others' figures
+        for key in keys:
+            results.setdefault(key, {"error": f"{type(exc).__name__}: {exc}"})
+
+
+@contextlib.contextmanager
+def _c_stdout_to_stderr() -> Iterator[None]:
+    """Send what C libraries print to stdout (PyBullet's banner) to stderr instead, so that
+    ``rollwalk bench --json`` prints nothing but the JSON on stdout."""
+    try:
+        libc = ctypes.CDLL(None)
+        sys.stdout.flush()
+        libc.fflush(None)
+        saved = os.dup(1)
+    except (OSError, AttributeError, ValueError):  # no fd 1 (embedded) or no libc: leave it alone
+        yield
+        return
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        libc.fflush(None)  # the banner sits in C's stdout buffer until flushed
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _planning(quick: bool) -> dict[str, Any]:
+    from rollwalk.benchmarks import planning
+
+    r = planning.run(quick=quick)
+    main = ("footstep_qp_us", "lqr_step_us", "rolling_mpc_us", "planner_tick_us")
+    return {k: r[k] for k in main} | {"planning_details_us": {k: v for k, v in r.items() if k not in main}}
+
+
+def _estimation(quick: bool) -> dict[str, Any]:
+    from rollwalk.benchmarks import estimation
+
+    return estimation.run(quick=quick)
+
+
+def _wbc(quick: bool) -> dict[str, Any]:
+    """WBC ticks over states recorded from real runs (MuJoCo); both HQP solvers on the same states."""
+    from dataclasses import replace
+
+    from rollwalk.benchmarks import closed_loop, stats_us
+    from rollwalk.benchmarks.wbc import SOLVERS, TickTimes, default_states, time_controller
+    from rollwalk.robot import RobotModel
+
+    robot = RobotModel.default()
+    repeats = 1 if quick else 3
+    record_s = _durations(quick)["record_s"]
+    by_scenario: dict[str, Any] = {}
+    recorded: dict[str, Any] = {}
+    all_states = []
+    config = None
+    for name in WBC_SCENARIOS:
+        try:
+            states, facts = closed_loop.record_wbc_inputs(name, "mujoco", record_s)
+        except closed_loop.ScenarioUnavailable as exc:
+            by_scenario[name] = recorded[name] = {"skipped": str(exc)}
+            continue
+        config = config or closed_loop.scenario_config(name, "mujoco", record_s).wbc
+        info = facts.as_dict()
+        recorded[name] = {
+            "sim": "mujoco",
+            "states": len(states),
+            "simulated_s": info["simulated_s"],
+            "requested_s": info["requested_s"],
+            "fell": info["fell"],
+            "fall_reason": info["fall_reason"],
+        }
+        by_scenario[name] = time_controller(robot, config, states, repeats).summary()["wbc_tick_us"]
+        all_states += states
+    if not all_states:  # no scenario could run: say so and fall back to synthetic balancing states
+        from rollwalk.wbc import WBCConfig
+
+        config = WBCConfig()
+        all_states = default_states(robot, 200 if quick else 1000)
+        recorded["synthetic"] = {"states": len(all_states), "note": "no recorded run was available"}
+    solvers = {}
+    headline: TickTimes | None = None
+    for solver in SOLVERS:
+        times = time_controller(robot, replace(config, solver=solver), all_states, repeats)
+        solvers[solver] = times.summary()
+        if solver == config.solver:
+            headline = times
+    assert headline is not None
+    summary = headline.summary()
+    return {
+        "wbc_tick_us": stats_us(headline.total_us),
+        "breakdown_us": summary["breakdown_us"],
+        "wbc_tick_by_scenario_us": by_scenario,
+        "wbc_states": recorded,
+        "wbc_solver": config.solver,
+        "wbc_solvers": solvers,
+        "wbc_qp_failures": summary["qp_failures"],
+    }
+
+
+def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
+    from rollwalk.benchmarks import closed_loop
+    from rollwalk.benchmarks.sim import step_stats
+
+    loop_s = _durations(quick)["loop_s"]
+    rtf: dict[str, Any] = {}
+    sim_step: dict[str, Any] = {}
+    for name in LOOP_SCENARIOS:
+        rtf[name] = {}
+        for sim in SIMULATORS:
+            progress(f"closed loop: {name} in {sim} ({loop_s:g} s simulated)")
+            try:
+                facts, sim_us = closed_loop.measure_run(name, sim, loop_s)
+            except closed_loop.ScenarioUnavailable as exc:
+                rtf[name] = {"skipped": str(exc)}
+                break
+            except Exception as exc:  # noqa: BLE001 — e.g. one simulator missing: report, go on
+                rtf[name][sim] = {"error": f"{type(exc).__name__}: {exc}"}
+                continue
+            rtf[name][sim] = facts.as_dict()
+            if name == SIM_STEP_SCENARIO:
+                sim_step[sim] = step_stats(sim_us)
+    for sim in SIMULATORS:
+        sim_step.setdefault(sim, {"skipped": f"no {SIM_STEP_SCENARIO} run in {sim}"})
+    return {"real_time_factor": rtf, "sim_step_us": sim_step}
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
+    """Per target key: the target, the measured figure(s) and ``met`` (``None`` when not measured)."""
+    out: dict[str, Any] = {}
+    for key, (limits, text) in TARGETS.items():
+        entry: dict[str, Any] = {"target": text, "limits": dict(limits)}
+        if key == "real_time_factor":
+            runs = {
+                f"{name}/mujoco": by_sim["mujoco"]["real_time_factor"]
+                for name, by_sim in results.get(key, {}).items()
+                if isinstance(by_sim.get("mujoco"), dict) and "real_time_factor" in by_sim["mujoco"]
+            }
+            entry["measured"] = runs
+            entry["met"] = all(v >= limits["min"] for v in runs.values()) if runs else None
+        else:
+            value = results.get(key, {})
+            measured = {k: value.get(k) for k in limits}
+            entry["measured"] = measured
+            if all(_finite(v) for v in measured.values()):
+                entry["met"] = all(measured[k] <= limits[k] for k in limits)
+            else:
+                entry["met"] = None
+        out[key] = entry
+    return out
+
+
+def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any]:
+    """Run every benchmark (``quick``: few repetitions and 0.3 s runs, well under a minute) and
+    return the report described in the module docstring; ``progress`` writes steps to stderr."""
+    from rollwalk.benchmarks import machine_info
+
+    say = _Progress(progress)
+    results: dict[str, Any] = {"machine": machine_info(), "quick": bool(quick)}
+    with _c_stdout_to_stderr():
+        say("planning (footstep QP, LQR, MPC, planner tick)")
+        _guarded(
+            ("footstep_qp_us", "lqr_step_us", "rolling_mpc_us", "planner_tick_us"),
+            results,
+            lambda: _planning(quick),
+        )
+        say("state estimator")
+        _guarded(("estimator_tick_us",), results, lambda: _estimation(quick))
+        say("whole-body controller (recording states from closed-loop runs, then replaying them)")
+        _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
+        _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
+    results["targets"] = evaluate_targets(results)
+    results["elapsed_s"] = time.perf_counter() - say.start
+    say("done")
+    return results
+
+
+# ---------------------------------------------------------------------- the table
+def _fmt(x: Any, digits: int = 1) -> str:
+    return f"{x:.{digits}f}" if _finite(x) else "-"
+
+
+def _met(flag: Any) -> str:
+    return {True: "yes", False: "NO", None: "-"}[flag]
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """A readable report: machine, timings (key, median, p99, n, target, met), closed-loop runs."""
+    m = results.get("machine", {})
+    lines = [
+        f"rollwalk bench{' --quick' if results.get('quick') else ''} — {m.get('date', '?')}",
+        f"  {m.get('cpu', '?')}, {m.get('cores', '?')} cores; Python {m.get('python', '?')}, "
+        f"numpy {m.get('numpy')}, pinocchio {m.get('pinocchio')}, mujoco {m.get('mujoco')}, "
+        f"pybullet {m.get('pybullet')}",
+        "",
+    ]
+    targets = results.get("targets", {})
+    rows: list[tuple[str, Any, str, str]] = []  # (label, stats or message, target, met)
+    for key in (
+        "wbc_tick_us",
+        "footstep_qp_us",
+        "lqr_step_us",
+        "rolling_mpc_us",
+        "planner_tick_us",
+        "estimator_tick_us",
+    ):
+        t = targets.get(key, {})
+        rows.append((key, results.get(key, {}), t.get("target", ""), _met(t.get("met")) if t else ""))
+    for name, stats in results.get("wbc_tick_by_scenario_us", {}).items():
+        rows.append((f"  wbc on {name}", stats, "", ""))
+    for sim, stats in results.get("sim_step_us", {}).items():
+        rows.append((f"sim_step_us[{sim}]", stats, "", ""))
+    width = max(len(r[0]) for r in rows) + 2
+    lines.append(f"{'key':<{width}}{'median µs':>11}{'p99 µs':>11}{'n':>8}  {'target':<32}met")
+    for label, stats, target, met in rows:
+        if "median" in stats:
+            cells = f"{_fmt(stats['median']):>11}{_fmt(stats['p99']):>11}{stats.get('n', ''):>8}"
+        else:  # skipped or broken: the reason instead of the figures
+            why = stats.get("skipped") or stats.get("error") or "not measured"
+            prefix = "skipped: " if "skipped" in stats else ("ERROR: " if "error" in stats else "")
+            lines.append(f"{label:<{width}}  {prefix}{why}  {target}{'  ' + met if met else ''}")
+            continue
+        lines.append(f"{label:<{width}}{cells}  {target:<32}{met}")
+    breakdown = results.get("breakdown_us", {})
+    if isinstance(breakdown, dict) and breakdown and "error" not in breakdown:
+        parts = ", ".join(f"{k} {_fmt(v)}" for k, v in breakdown.items())
+        lines.append(f"  WBC breakdown (medians, µs): {parts}")
+    lines += ["", "closed loop at 1 kHz (sim + estimator + planner + WBC + log)"]
+    lines.append(
+        f"  {'scenario':<18}{'sim':<10}{'× real time':>12}{'simulated s':>14}  "
+        f"{'µs: sensors+est/plan/wbc/sim/other':<36}note"
+    )
+    for name, by_sim in results.get("real_time_factor", {}).items():
+        if "skipped" in by_sim or "error" in by_sim:
+            lines.append(f"  {name:<18}{'-':<10}  {by_sim.get('skipped') or by_sim.get('error')}")
+            continue
+        for sim, run in by_sim.items():
+            if "real_time_factor" not in run:
+                lines.append(f"  {name:<18}{sim:<10}  {run.get('error', run)}")
+                continue
+            stages = "/".join(
+                _fmt(run["stage_us"][s]["median"], 0) for s in ("sensors_estimator", "planner", "wbc", "sim")
+            )
+            stages += "/" + _fmt(run["other_mean_us"], 0)
+            note = f"fell: {run['fall_reason']}" if run["fell"] else ""
+            lines.append(
+                f"  {name:<18}{sim:<10}{_fmt(run['real_time_factor'], 2):>12}"
+                f"{run['simulated_s']:>9.3f}/{run['requested_s']:<4g}  {stages:<36}{note}"
+            )
+    rtf = targets.get("real_time_factor")
+    if rtf:
+        lines.append(f"  target {rtf['target']}: met {_met(rtf['met'])}")
+        lines.append("  (stage medians; other = mean of the rest of a tick: gait, log, contacts, referee)")
+    if "elapsed_s" in results:
+        lines += ["", f"benchmarks took {results['elapsed_s']:.1f} s"]
+    return "\n".join(lines)

@@ -1,0 +1,153 @@
+"""``rollwalk bench``: the installed command emits a complete report; targets are judged right."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rollwalk.bench import TARGETS, evaluate_targets, format_table
+from rollwalk.benchmarks import stats_us
+
+TIMING_KEYS = (
+    "wbc_tick_us",
+    "footstep_qp_us",
+    "lqr_step_us",
+    "rolling_mpc_us",
+    "planner_tick_us",
+    "estimator_tick_us",
+)
+SIMULATORS = ("mujoco", "pybullet")
+LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
+
+
+def _command() -> list[str]:
+    """The installed console script (next to this interpreter first), else ``python -m rollwalk.cli``."""
+    beside = Path(sys.executable).with_name("rollwalk")
+    if beside.exists():
+        return [str(beside)]
+    found = shutil.which("rollwalk")
+    return [found] if found else [sys.executable, "-m", "rollwalk.cli"]
+
+
+def _assert_stats(stats: dict, where: str) -> None:
+    assert "error" not in stats, f"{where}: {stats.get('error')}"
+    if "skipped" in stats:
+        assert isinstance(stats["skipped"], str) and stats["skipped"], where
+        return
+    assert math.isfinite(stats["median"]) and math.isfinite(stats["p99"]), where
+    assert stats["median"] > 0 and stats["p99"] >= stats["median"], where
+    assert isinstance(stats["n"], int) and stats["n"] > 0, where
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> dict:
+    # From an empty directory: the benchmarks must come from the installed package, not the checkout.
+    cwd = tmp_path_factory.mktemp("bench")
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    done = subprocess.run(
+        [*_command(), "bench", "--quick", "--json"],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout)  # stdout is nothing but the JSON (no simulator banners)
+
+
+def test_quick_json_has_every_timing_key(report):
+    for key in TIMING_KEYS:
+        assert key in report, key
+        _assert_stats(report[key], key)
+        assert "skipped" not in report[key], f"{key} must always be measured"
+
+
+def test_quick_json_has_machine_info(report):
+    machine = report["machine"]
+    for field in ("cpu", "cores", "python", "numpy", "pinocchio", "mujoco", "pybullet", "date"):
+        assert machine.get(field), field
+
+
+def test_quick_json_has_wbc_breakdown_and_recorded_states(report):
+    breakdown = report["breakdown_us"]
+    assert {"configuration", "assembly", "level_0"} <= set(breakdown)
+    assert all(math.isfinite(v) and v >= 0 for v in breakdown.values())
+    for name in ("rolling", "hybrid-obstacle"):
+        _assert_stats(report["wbc_tick_by_scenario_us"][name], f"wbc on {name}")
+    assert "skipped" not in report["wbc_tick_by_scenario_us"]["rolling"]
+
+
+def test_quick_json_has_sim_steps_and_closed_loop_runs(report):
+    for sim in SIMULATORS:
+        _assert_stats(report["sim_step_us"][sim], f"sim_step_us[{sim}]")
+    loops = report["real_time_factor"]
+    for name in LOOP_SCENARIOS:
+        runs = loops[name]
+        if "skipped" in runs:
+            assert runs["skipped"]
+            continue
+        for sim in SIMULATORS:
+            run = runs[sim]
+            assert "error" not in run, run.get("error")
+            assert math.isfinite(run["real_time_factor"]) and run["real_time_factor"] > 0
+            assert 0 < run["simulated_s"] <= run["requested_s"] + 1e-9
+            assert run["fell"] == bool(run["fall_reason"])
+
+
+def test_quick_json_judges_every_target(report):
+    assert set(report["targets"]) == set(TARGETS)
+    for key, entry in report["targets"].items():
+        assert entry["met"] in (True, False, None), key
+        assert entry["target"]
+    assert report["targets"]["wbc_tick_us"]["met"] is not None
+
+
+def test_quick_table_renders_the_report(report):
+    table = format_table(report)
+    for key in TIMING_KEYS:
+        assert key in table
+    assert "sim_step_us[mujoco]" in table and "closed loop" in table
+
+
+# ---------------------------------------------------------------------- no subprocess
+def _fake(median: float, p99: float) -> dict:
+    return {"median": median, "p99": p99, "n": 10}
+
+
+def test_targets_are_met_only_within_every_limit():
+    results = {
+        "wbc_tick_us": _fake(140.0, 401.0),  # p99 over
+        "footstep_qp_us": _fake(19.0, 90.0),  # only the median counts
+        "lqr_step_us": _fake(5.5, 6.0),
+        "rolling_mpc_us": {"error": "boom"},
+        "planner_tick_us": _fake(50.0, 50.0),  # on the limit is met
+        "real_time_factor": {
+            "rolling": {"mujoco": {"real_time_factor": 4.5}, "pybullet": {"real_time_factor": 0.5}},
+            "hybrid-obstacle": {"skipped": "not yet"},
+        },
+    }
+    t = evaluate_targets(results)
+    assert t["wbc_tick_us"]["met"] is False
+    assert t["footstep_qp_us"]["met"] is True
+    assert t["lqr_step_us"]["met"] is False
+    assert t["rolling_mpc_us"]["met"] is None
+    assert t["planner_tick_us"]["met"] is True
+    assert t["real_time_factor"]["met"] is True  # PyBullet is not held to the target
+    assert t["real_time_factor"]["measured"] == {"rolling/mujoco": 4.5}
+    results["real_time_factor"]["hybrid-obstacle"] = {"mujoco": {"real_time_factor": 3.9}}
+    assert evaluate_targets(results)["real_time_factor"]["met"] is False
+    assert evaluate_targets({})["real_time_factor"]["met"] is None
+
+
+def test_stats_us_median_and_p99():
+    s = stats_us(list(range(1, 101)))
+    assert s == {"median": 50.5, "p99": pytest.approx(99.01), "n": 100}
+    assert stats_us([])["n"] == 0
