@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -44,9 +45,25 @@ TARGETS: dict[str, tuple[dict[str, float], str]] = {
 }
 
 
-def _durations(quick: bool) -> dict[str, float]:
-    """Simulated durations [s]: WBC state recording and closed-loop runs."""
-    return {"record_s": 0.3, "loop_s": 0.3} if quick else {"record_s": 2.0, "loop_s": 3.0}
+QUICK_S = 0.3  # [s] simulated time of every closed-loop run with --quick
+LOOP_S = 3.0  # [s] simulated time of a real-time-factor run
+MAX_RECORD_S = 10.0  # [s] cap on a WBC state recording (else the scenario's whole duration)
+MAX_REPLAYED_TICKS = 6000  # per scenario and solver: fewer repetitions of long recordings
+
+
+def _record_duration(quick: bool, name: str) -> float:
+    """Simulated time [s] of the run whose WBC inputs are recorded: with ``quick`` :data:`QUICK_S`,
+    else the scenario's whole duration (capped at :data:`MAX_RECORD_S`), so that a hybrid run
+    reaches its obstacle and its single-support ticks are among the states."""
+    if quick:
+        return QUICK_S
+    from rollwalk.errors import ScenarioError
+    from rollwalk.scenarios import get_scenario
+
+    try:
+        return min(get_scenario(name).defaults().duration_s, MAX_RECORD_S)
+    except ScenarioError:
+        return QUICK_S  # record_wbc_inputs reports the missing scenario
 
 
 class _Progress:
@@ -107,7 +124,8 @@ def _estimation(quick: bool) -> dict[str, Any]:
 
 
 def _wbc(quick: bool) -> dict[str, Any]:
-    """WBC ticks over states recorded from real runs (MuJoCo); both HQP solvers on the same states."""
+    """WBC ticks over the states recorded from real runs (MuJoCo), per scenario and all together;
+    both HQP solvers on the same states (the scenario's configured solver is the headline)."""
     from dataclasses import replace
 
     from rollwalk.benchmarks import closed_loop, stats_us
@@ -115,52 +133,47 @@ def _wbc(quick: bool) -> dict[str, Any]:
     from rollwalk.robot import RobotModel
 
     robot = RobotModel.default()
-    repeats = 1 if quick else 3
-    record_s = _durations(quick)["record_s"]
-    by_scenario: dict[str, Any] = {}
     recorded: dict[str, Any] = {}
-    all_states = []
-    config = None
+    runs: dict[str, tuple[Any, list]] = {}  # scenario → (WBC config, states)
     for name in WBC_SCENARIOS:
+        record_s = _record_duration(quick, name)
         try:
             states, facts = closed_loop.record_wbc_inputs(name, "mujoco", record_s)
         except closed_loop.ScenarioUnavailable as exc:
-            by_scenario[name] = recorded[name] = {"skipped": str(exc)}
+            recorded[name] = {"skipped": str(exc)}
             continue
-        config = config or closed_loop.scenario_config(name, "mujoco", record_s).wbc
         info = facts.as_dict()
         recorded[name] = {
             "sim": "mujoco",
             "states": len(states),
-            "simulated_s": info["simulated_s"],
-            "requested_s": info["requested_s"],
-            "fell": info["fell"],
-            "fall_reason": info["fall_reason"],
+            **{k: info[k] for k in ("simulated_s", "requested_s", "fell", "fall_reason")},
+            "modes": dict(Counter(refs.mode.value for _, refs in states)),
+            "phases": dict(Counter(refs.phase.name for _, refs in states)),
         }
-        by_scenario[name] = time_controller(robot, config, states, repeats).summary()["wbc_tick_us"]
-        all_states += states
-    if not all_states:  # no scenario could run: say so and fall back to synthetic balancing states
+        runs[name] = (closed_loop.scenario_config(name, "mujoco", record_s).wbc, states)
+    if not runs:  # no scenario could run: say so and fall back to synthetic balancing states
         from rollwalk.wbc import WBCConfig
 
-        config = WBCConfig()
-        all_states = default_states(robot, 200 if quick else 1000)
-        recorded["synthetic"] = {"states": len(all_states), "note": "no recorded run was available"}
-    solvers = {}
-    headline: TickTimes | None = None
-    for solver in SOLVERS:
-        times = time_controller(robot, replace(config, solver=solver), all_states, repeats)
-        solvers[solver] = times.summary()
-        if solver == config.solver:
-            headline = times
-    assert headline is not None
-    summary = headline.summary()
+        runs["synthetic"] = (WBCConfig(), default_states(robot, 200 if quick else 1000))
+        recorded["synthetic"] = {"states": len(runs["synthetic"][1]), "note": "no recorded run was available"}
+    headline_solver = next(iter(runs.values()))[0].solver
+    by_scenario: dict[str, Any] = {name: dict(info) for name, info in recorded.items()}  # order kept
+    merged = {solver: TickTimes() for solver in SOLVERS}
+    for name, (config, states) in runs.items():
+        repeats = 1 if quick else max(1, min(3, MAX_REPLAYED_TICKS // max(len(states), 1)))
+        for solver in SOLVERS:
+            times = time_controller(robot, replace(config, solver=solver), states, repeats)
+            merged[solver].extend(times)
+            if solver == headline_solver:
+                by_scenario[name] = stats_us(times.total_us)
+    summary = merged[headline_solver].summary()
     return {
-        "wbc_tick_us": stats_us(headline.total_us),
+        "wbc_tick_us": summary["wbc_tick_us"],
         "breakdown_us": summary["breakdown_us"],
         "wbc_tick_by_scenario_us": by_scenario,
         "wbc_states": recorded,
-        "wbc_solver": config.solver,
-        "wbc_solvers": solvers,
+        "wbc_solver": headline_solver,
+        "wbc_solvers": {solver: times.summary() for solver, times in merged.items()},
         "wbc_qp_failures": summary["qp_failures"],
     }
 
@@ -169,7 +182,7 @@ def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
     from rollwalk.benchmarks import closed_loop
     from rollwalk.benchmarks.sim import step_stats
 
-    loop_s = _durations(quick)["loop_s"]
+    loop_s = QUICK_S if quick else LOOP_S
     rtf: dict[str, Any] = {}
     sim_step: dict[str, Any] = {}
     for name in LOOP_SCENARIOS:

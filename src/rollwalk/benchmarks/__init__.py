@@ -62,6 +62,13 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def _load_average() -> float | None:
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on Unix
+        return None
+
+
 def machine_info() -> dict:
     """The machine the benchmarks ran on: CPU model, cores, Python and library versions, UTC date."""
     try:
@@ -80,6 +87,7 @@ def machine_info() -> dict:
         "usable_cores": usable,
         "arch": platform.machine(),
         "os": f"{platform.system()} {platform.release()}",
+        "load_average_1min": _load_average(),  # other work on the machine skews every figure
         "python": platform.python_version(),
         **versions,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

@@ -64,6 +64,14 @@ class TickTimes:
     qp_failures: int = 0
     level_skips: int = 0
 
+    def extend(self, other: TickTimes) -> None:
+        """Append ``other``'s ticks (another replay) to these."""
+        self.total_us += other.total_us
+        for key, values in other.parts_us.items():
+            self.parts_us.setdefault(key, []).extend(values)
+        self.qp_failures += other.qp_failures
+        self.level_skips += other.level_skips
+
     def summary(self) -> dict:
         """``wbc_tick_us`` stats, ``breakdown_us`` medians, failure and skip counts."""
         return {
