@@ -11,7 +11,8 @@
 * ``footstep_qp_us``, ``lqr_step_us``, ``rolling_mpc_us``, ``planner_tick_us``, ``estimator_tick_us``;
 * ``sim_step_us`` — ``{sim: stats}``, one control tick of physics inside the ``rolling`` run;
 * ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
-* ``targets`` — per key the target and whether it is met (``None``: nothing measured).
+* ``targets`` — per key the target and whether it is met (``None``: nothing measured);
+* ``notes`` — what the figures include.
 
 Every timing is ``{"median": µs, "p99": µs, "n": repetitions}``. A scenario that does not exist
 yet is reported as ``{"skipped": reason}``; a benchmark that raised as ``{"error": message}``.
@@ -49,6 +50,17 @@ QUICK_S = 0.3  # [s] simulated time of every closed-loop run with --quick
 LOOP_S = 3.0  # [s] simulated time of a real-time-factor run
 MAX_RECORD_S = 10.0  # [s] cap on a WBC state recording (else the scenario's whole duration)
 MAX_REPLAYED_TICKS = 6000  # per scenario and solver: fewer repetitions of long recordings
+
+
+NOTES = (
+    "wbc_tick_us replays, garbage collector off, the (state, references) of every tick of closed-loop "
+    "runs in MuJoCo (wbc_states); the WBC inside a closed loop (real_time_factor.*.stage_us.wbc) costs more.",
+    "sim_step_us: set_torques + step of one 1 ms control tick, from the rolling closed-loop run's log.",
+    "stage_us.sensors_estimator = read_sensors + ground_truth + estimator update; other_mean_us = the rest "
+    "of a tick (gait, logging, contact classification, referee).",
+    "real_time_factor is over the simulated time that ran (simulated_s): a run stops when the robot falls.",
+    "Other work on the machine (machine.load_average_1min) inflates every figure, p99 most.",
+)
 
 
 def _record_duration(quick: bool, name: str) -> float:
@@ -254,6 +266,7 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
         _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
         _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
     results["targets"] = evaluate_targets(results)
+    results["notes"] = NOTES
     results["elapsed_s"] = time.perf_counter() - say.start
     say("done")
     return results
