@@ -37,14 +37,16 @@ def _rotation(q):
 
 
 def _check_equation_of_motion(wbc: WholeBodyController, tau: np.ndarray) -> None:
-    """M q̈ + h = Sᵀ τ + Σ J_Cᵀ λ on all nv rows."""
+    """M q̈ + h = Sᵀ τ + Σ J_Cᵀ λ on all nv rows (DAQP's hierarchical mode softens level 0
+    too, with rho_soft: its residuals scale with the lower levels' costs, ~1e-5 relative)."""
+    rtol = 1e-9 if wbc.config.solver == "cascade" else 1e-4
     c = wbc.configuration
     sol = wbc.last_solution
     generalized = np.zeros(ROBOT.nv)
     generalized[ROBOT.actuated_idx_v] = tau
     for i in range(2):
         generalized += c.contact_jacobian[i].T @ sol.forces_world[i]
-    np.testing.assert_allclose(c.M @ sol.qdd + c.h, generalized, atol=1e-6)
+    np.testing.assert_allclose(c.M @ sol.qdd + c.h, generalized, rtol=rtol, atol=1e-6)
 
 
 @pytest.mark.parametrize("solver", ["cascade", "daqp_hierarchical"])
@@ -91,8 +93,8 @@ def test_single_support_swing_wheel_has_no_force_and_tracks():
     assert sol.forces_world[0, 2] == pytest.approx(ROBOT.total_mass * G, rel=0.05)
     c = wbc.configuration
     a_swing = c.wheel_jacobian[1, :3] @ sol.qdd + c.wheel_drift[1, :3]
-    # level 1 shares it with the CoM, base and stance-wheel tasks: nearly exact
-    np.testing.assert_allclose(a_swing, [0.0, 0.0, 2.0], atol=1e-3)
+    # level 1 shares it with the CoM, base, stance-wheel and (light) posture tasks
+    np.testing.assert_allclose(a_swing, [0.0, 0.0, 2.0], atol=1e-2)
     _check_equation_of_motion(wbc, tau)
 
 

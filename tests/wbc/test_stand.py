@@ -84,3 +84,35 @@ def test_stand_10s(sim):
     assert drift < 0.05, f"CoM drifted {drift:.3f} m"
     assert max_slip < 0.01, f"contact point slipped at {max_slip:.4f} m/s"
     assert max_sim_slip < 0.01, f"simulator contact slipped at {max_sim_slip:.4f} m/s"
+
+
+@pytest.mark.slow
+def test_push_recovery_mujoco():
+    """A 100 N push at the pelvis for 0.2 s (20 N s): the robot rolls away, comes back, stays up."""
+    robot = RobotModel.default()
+    backend = _backend("mujoco", robot)
+    backend.reset(robot.nominal_configuration(), np.zeros(robot.nv))
+    wbc = WholeBodyController(robot, WBCConfig())
+    q, v = backend.ground_truth()
+    state = state_from_qv(robot, 0.0, q, v)
+    balance = BalanceReferences(state.com_position_world, state.wheel_centre_position_world)
+    kin = Configuration(robot)
+    max_tilt = 0.0
+    for k in range(int(4.0 / DT)):
+        if k == 500:
+            backend.apply_external_force("pelvis", np.array([100.0, 0.0, 0.0]), 0.2)
+        q, v = backend.ground_truth()
+        state = state_from_qv(robot, k * DT, q, v)
+        kin.update(q, v)
+        refs = balance.update(
+            state.com_position_world, state.com_velocity_world, kin.wheel_position, kin.wheel_velocity
+        )
+        backend.set_torques(wbc.compute(state, refs))
+        backend.step(1)
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        max_tilt = max(max_tilt, float(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+    backend.close()
+    assert wbc.qp_failures == 0
+    assert max_tilt < 0.8
+    assert q[2] > 0.85
+    assert abs(state.com_position_world[0] - balance.x_ref) < 0.1

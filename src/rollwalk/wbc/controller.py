@@ -52,7 +52,7 @@ def _default_levels() -> dict[str, int]:
         "base_orientation": 1,
         "swing_wheel": 1,
         "stance_wheel": 1,
-        "posture": 2,
+        "posture": 1,
         "swing_wheel_torque": 2,
         "force_regularization": 2,
         "acceleration_regularization": 2,
@@ -63,9 +63,9 @@ def _default_weights() -> dict[str, float]:
     return {
         "com": 1.0,
         "base_orientation": 1.0,
-        "swing_wheel": 1.0,
+        "swing_wheel": 10.0,
         "stance_wheel": 1.0,
-        "posture": 0.3,
+        "posture": 0.05,
         "swing_wheel_torque": 0.1,
         "force_regularization": 1e-3,
         "acceleration_regularization": 1e-2,
@@ -85,6 +85,12 @@ class WBCConfig:
     reference and the wheels at a lower level the robot is not stable: keeping the CoM and the
     base still leaves the legs' pitch as zero dynamics, an inverted pendulum (the wheels run
     away exponentially, ≈ e^{7 t}, tests/wbc/test_stand.py uses a Cart-LIPM LQR for the refs).
+
+    The posture task also sits at level 1, with a small weight: level 1's ten tracking rows
+    leave only two of the twelve free directions, and with the posture one level below, the
+    legs' internal motions (hip-yaw twist, found after a push) had no damping at all and ran
+    into the joint velocity limits; with it, the robot survives a 100 N × 0.2 s push at the
+    pelvis (MuJoCo), at the price of slightly inexact tracking when level 1 is saturated.
     """
 
     com_kp: tuple[float, float, float] = (60.0, 60.0, 200.0)  # [1/s²]
@@ -95,6 +101,7 @@ class WBCConfig:
     swing_wheel_kd: float = 40.0  # [1/s]
     stance_wheel_kp: float = 10.0  # [1/s²] horizontal, soft
     stance_wheel_kd: float = 6.0  # [1/s]
+    stance_wheel_axes: int = 2  # world axes of the stance wheel-centre task: 1 (x) or 2 (x, y)
     posture_kp: float = 40.0  # [1/s²]
     posture_kd: float = 12.0  # [1/s]
     acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
@@ -171,7 +178,8 @@ class WholeBodyController:
         self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
         self.swing_tasks = [WheelCentreTask(i, c.swing_wheel_kp, c.swing_wheel_kd) for i in range(NUM_WHEELS)]
         self.stance_tasks = [
-            WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, num_axes=2) for i in range(NUM_WHEELS)
+            WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, num_axes=c.stance_wheel_axes)
+            for i in range(NUM_WHEELS)
         ]
         self.posture_task = PostureTask(robot, posture_joints, c.posture_kp, c.posture_kd)
         self.swing_torque_tasks = [
