@@ -228,22 +228,37 @@ class CascadeSolver:
             sense.fill(0)  # DAQP may write the active set into it
         return sense
 
-    def _least_squares(self, AN: np.ndarray, r: np.ndarray, qr) -> np.ndarray | None:
-        """A minimiser of ``‖AN z − r‖²`` (nz,), or None when it is not cheap to get: exact
-        min-norm solution when ``AN`` has full row rank (from its QR), normal equations when it
-        has full column rank."""
+    def _least_squares(self, AN: np.ndarray, r: np.ndarray, qr) -> tuple[np.ndarray | None, object]:
+        """A minimiser of ``‖AN z − r‖²`` and the pivoted QR of ``ANᵀ`` if it was needed.
+
+        Full column rank: normal equations (Cholesky), no QR. Otherwise, from
+        ``ANᵀ[:, p] = Q R`` with rank ``ρ``: ``z = Q₁ y``, ``AN[p] z = R₁ᵀ y`` with ``R₁ = R[:ρ]``
+        (ρ, m) of full row rank, so ``y = R₁⁻ᵀ r[p]`` when ``ρ = m`` (all rows achievable) and
+        ``(R₁ R₁ᵀ) y = R₁ r[p]`` otherwise. Returns ``(None, qr)`` only on numerical failure.
+        """
         m, nz = AN.shape
         if m == 0:
-            return np.zeros(nz)
-        if m <= nz and qr is not None:
-            Q, R, perm, rank = qr
-            if rank == m:  # ANᵀ[:, p] = Q R  ⇒  AN[p] = Rᵀ Qᵀ  ⇒  z = Q₁ R⁻ᵀ r[p]
-                y, info = lapack.dtrtrs(R[:m, :m], r[perm], trans=1)
-                return Q[:, :m] @ y
-            return None
-        H = AN.T @ AN
-        c, x, info = lapack.dposv(H, AN.T @ r)
-        return x if info == 0 else None
+            return np.zeros(nz), qr
+        if qr is None and m >= nz:
+            c, z, info = lapack.dposv(AN.T @ AN, AN.T @ r)
+            if info == 0:
+                d = c.diagonal()  # Cholesky factor of ANᵀAN ~ |R_ii| of AN: a rank test
+                if d.min() > 1e-6 * d.max():
+                    return z, "full_column_rank"
+        if qr is None:
+            qr = _pivoted_qr(AN.T, self.rank_tol)
+        Q, R, perm, rank = qr
+        if rank == 0:
+            return np.zeros(nz), qr
+        rp = r[perm]
+        if rank == m:
+            y, info = lapack.dtrtrs(R[:m, :m], rp, trans=1)
+        else:
+            R1 = np.triu(R[:rank])  # below the diagonal: Householder vectors
+            _, y, info = lapack.dposv(R1 @ R1.T, R1 @ rp)
+        if info != 0:
+            return None, qr
+        return Q[:, :rank] @ y, qr
 
     def _solve_qp(self, AN, r, N, x, ineq, hard_C, hard_u, hard_l) -> tuple[np.ndarray, int]:
         """The level as a DAQP QP in ``[z, w]`` (w: slacks of this level's inequality tasks)."""
@@ -328,7 +343,7 @@ class CascadeSolver:
             m = AN.shape[0]
             mi = ineq.C.shape[0]
             last = k + 1 == len(levels)
-            qr = _pivoted_qr(AN.T, self.rank_tol) if (m and not last) or (0 < m < nz) else None
+            qr = None
             z = None
             if not mi:
                 # Fast path: the unconstrained least-squares optimum, kept if it satisfies the
@@ -337,7 +352,8 @@ class CascadeSolver:
                 hx = hard_C @ x
                 upper = hard_u - hx
                 lower = hard_l - hx
-                z = self._least_squares(AN, r, qr)
+                # levels that pass a nullspace on need the QR anyway: factorise once
+                z, qr = self._least_squares(AN, r, None if last else _pivoted_qr(AN.T, self.rank_tol))
                 if z is not None:
                     Cz = C @ z
                     if not ((Cz <= upper + 1e-9).all() and (Cz >= lower - 1e-9).all()):
@@ -367,8 +383,13 @@ class CascadeSolver:
                 costs[k] = float(e @ e)
             if not last and m:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
-                Q, _, _, rank = qr
-                N = N @ Q[:, rank:]
+                if qr == "full_column_rank":
+                    N = N[:, :0]
+                else:
+                    if qr is None:
+                        qr = _pivoted_qr(AN.T, self.rank_tol)
+                    Q, _, _, rank = qr
+                    N = N @ Q[:, rank:]
             if timer is not None:
                 timer(f"level_{k}")
         return HQPSolution(x, costs, True, "; ".join(messages) or "ok")
