@@ -116,3 +116,43 @@ def test_push_recovery_mujoco():
     assert max_tilt < 0.8
     assert q[2] > 0.85
     assert abs(state.com_position_world[0] - balance.x_ref) < 0.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("form", ["exact", "paper"])
+def test_rolling_at_1_5_m_s_mujoco(form):
+    """Ramp to 1.5 m/s in 1 s, roll 3 s more (the balance LQR also tracks the moving position).
+
+    The exact rolling constraint tracks the speed without slipping. The paper's eq. (20) as
+    written (material-point acceleration, spin-only ω_W) demands a wheel-centre acceleration of
+    q̇_W² r ≈ 4.4 m/s² downwards at 1.5 m/s, and the robot falls: why "exact" is the default.
+    """
+    robot = RobotModel.default()
+    backend = _backend("mujoco", robot)
+    backend.reset(robot.nominal_configuration(), np.zeros(robot.nv))
+    wbc = WholeBodyController(robot, WBCConfig(nonholonomic_form=form))
+    q, v = backend.ground_truth()
+    state = state_from_qv(robot, 0.0, q, v)
+    balance = BalanceReferences(state.com_position_world, state.wheel_centre_position_world)
+    kin = Configuration(robot)
+    max_slip = 0.0
+    for k in range(int(4.0 / DT)):
+        balance.advance(DT, 1.5 * min(1.0, k * DT))
+        q, v = backend.ground_truth()
+        state = state_from_qv(robot, k * DT, q, v)
+        kin.update(q, v)
+        refs = balance.update(
+            state.com_position_world, state.com_velocity_world, kin.wheel_position, kin.wheel_velocity
+        )
+        backend.set_torques(wbc.compute(state, refs))
+        backend.step(1)
+        if k > 100 and q[2] > 0.5:
+            max_slip = max(max_slip, float(np.abs(kin.contact_point_velocity[:, :2]).max()))
+    backend.close()
+    upright = q[2] > 0.85 and wbc.qp_failures == 0
+    if form == "exact":
+        assert upright
+        assert state.com_velocity_world[0] == pytest.approx(1.5, abs=0.1)
+        assert max_slip < 0.01
+    else:
+        assert not upright

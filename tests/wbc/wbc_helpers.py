@@ -61,6 +61,7 @@ class BalanceReferences:
         self.K = (B.T @ P / R)[0]
         self.offset0 = wheel_centre_position_world[:, 0] - self.x_ref
         self.kp_side, self.kd_side = 25.0, 10.0  # [1/s²], [1/s]
+        self.velocity_ref = 0.0  # [m/s], see advance()
         com_ref = np.array([self.x_ref, 0.0, com_position_world[2]])
         self.refs = TaskReferences(
             com_position_world=com_ref,
@@ -68,12 +69,18 @@ class BalanceReferences:
             wheel_centre_position_world=np.array(wheel_centre_position_world, dtype=float),
         )
 
+    def advance(self, dt: float, velocity_ref: float) -> None:
+        """Roll: move the balance point at ``velocity_ref`` [m/s] (x) for ``dt`` [s]."""
+        self.velocity_ref = velocity_ref
+        self.x_ref += velocity_ref * dt
+
     def update(self, com_position_world, com_velocity_world, wheel_position_world, wheel_velocity_world):
         """The references for the current state; ``wheel_*`` (2, 3) rows (left, right)."""
         x_c, xd_c = com_position_world[0], com_velocity_world[0]
         x_p = float(np.mean(wheel_position_world[:, 0]))
         xd_p = float(np.mean(wheel_velocity_world[:, 0]))
-        u = -self.K @ np.array([x_c - self.x_ref, xd_c, x_p - self.x_ref, xd_p])
+        v_ref = self.velocity_ref
+        u = -self.K @ np.array([x_c - self.x_ref, xd_c - v_ref, x_p - self.x_ref, xd_p - v_ref])
         refs = self.refs
         refs.com_position_world[0] = x_c
         refs.com_velocity_world[0] = xd_c
