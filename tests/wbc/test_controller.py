@@ -154,6 +154,10 @@ def test_config_validation():
         WBCConfig(levels={"com": 0})
     with pytest.raises(ValueError, match="solver"):
         WBCConfig(solver="osqp")
+    with pytest.raises(ValueError, match="nonholonomic_form"):
+        WBCConfig(nonholonomic_form="approximate")
+    with pytest.raises(ValueError, match="fallback_decay"):
+        WBCConfig(fallback_decay=2.0)
 
 
 def test_custom_levels_change_the_hierarchy():

@@ -77,8 +77,9 @@ class WBCConfig:
     """Whole-body controller settings. Gains are per axis (world x, y, z) where a triple.
 
     ``levels`` maps each task of :data:`TASK_NAMES` to its priority level (≥ 1; level 0 holds
-    the hard constraints: dynamics 15a, torque limits 15b, friction, rolling 20, wheel lock).
-    ``weights`` are the diagonal weights ``W`` of eq. (14) inside a level.
+    the hard constraints: dynamics 15a, torque limits 15b, friction, rolling 20, wheel lock); a
+    task left out is disabled. ``weights`` are the diagonal weights ``W`` of eq. (14) inside a
+    level (1.0 when left out).
 
     The stance wheel-centre task shares level 1 with the CoM, as in the paper (Section IV): the
     planner's Cart-LIPM gives the wheel acceleration that balances the CoM. With a *fixed* CoM
@@ -124,6 +125,14 @@ class WBCConfig:
             raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
+        if self.nonholonomic_form not in ("exact", "paper"):
+            raise ValueError(f"nonholonomic_form must be 'exact' or 'paper', got {self.nonholonomic_form!r}")
+        if self.stance_wheel_axes not in (1, 2):
+            raise ValueError(f"stance_wheel_axes must be 1 or 2, got {self.stance_wheel_axes!r}")
+        if not 0.0 <= self.fallback_decay <= 1.0:
+            raise ValueError(f"fallback_decay must be in [0, 1], got {self.fallback_decay!r}")
+        if self.min_normal_force < 0.0 or self.friction_coefficient <= 0.0:
+            raise ValueError("min_normal_force must be ≥ 0 and friction_coefficient > 0")
 
 
 @dataclass
