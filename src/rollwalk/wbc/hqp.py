@@ -20,13 +20,19 @@ Two solvers implement the same cascade:
 * :class:`CascadeSolver` (default): level-0 equalities eliminated once by a QR nullspace
   parametrisation ``ξ = ξ₀ + N z``; each level is a least-squares problem in ``z``, solved
   directly when its unconstrained optimum meets the inequalities (the common case: limits and
-  friction inactive) and otherwise as a small dense DAQP QP; the level's optimal
-  equality-task values are then eliminated too (pivoted QR of ``(A N)ᵀ``, rank-revealing, so redundant
-  tasks are harmless). Only inequalities remain as constraints.
+  friction inactive) and otherwise as a small dense DAQP QP (proximal mode: the level's
+  Hessian is often singular); the level's optimal equality-task values are then eliminated too
+  (pivoted QR of ``(A N)ᵀ``, rank-revealing, so redundant tasks are harmless). Only
+  inequalities remain as constraints. If a level ≥ 2 still fails numerically (seen on
+  degenerate, thin feasible sets) the higher levels' solution is kept and reported.
 * :class:`DaqpHierarchicalSolver`: one call to DAQP's hierarchical mode (``break_points``).
   DAQP normalises constraint rows, so weights cannot be expressed by scaling rows; each weighted
   task of levels ``1..K−1`` gets auxiliary variables ``t = W(Aξ − b)`` (hard) and the level is
   ``t = 0`` (unit rows). The last level enters as DAQP's final objective ``½ xᵀHx + fᵀx``.
+  DAQP softens level 0 too (``rho_soft``), so the dynamics hold only to ~1e-5 relative there.
+
+Both match independent lexicographic solves (SciPy + ProxQP) on random problems
+(tests/wbc/test_hqp.py); the cascade is the faster in the controller (benchmarks/bench_wbc.py).
 """
 
 from __future__ import annotations
