@@ -146,6 +146,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rollwalk: interrupted\n")
         return 130
+    except Exception as exc:  # noqa: BLE001 - a CLI user gets one line, the traceback goes to a file
+        import tempfile
+        import traceback
+
+        path = Path(tempfile.gettempdir()) / "rollwalk-error.log"
+        path.write_text(traceback.format_exc())
+        sys.stderr.write(f"rollwalk: internal error: {type(exc).__name__}: {exc} (traceback in {path}; "
+                         "please report it)\n")
+        return 3
 
 
 if __name__ == "__main__":

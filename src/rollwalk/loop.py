@@ -22,11 +22,12 @@ import pinocchio as pin
 
 from rollwalk.config import to_dict
 from rollwalk.log import TickLog
-from rollwalk.metrics import PHASE_CODES, compute_metrics
+from rollwalk.metrics import MODE_CODES, PHASE_CODES, compute_metrics
 from rollwalk.robot import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.scenarios.arena import build_terrain
 from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
+from rollwalk.scenarios.supervisor import make_supervisor
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
 
@@ -53,8 +54,8 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "com_position_true": 3, "com_velocity_true": 3, "com_position_est": 3, "com_velocity_est": 3,
         "com_position_ref": 3, "com_velocity_ref": 3, "com_acceleration_ref": 3, "zmp_ref": 3,
         "wheel_centre_true": (2, 3), "wheel_centre_ref": (2, 3), "wheel_speed": 2,
-        "wheel_ground_contact": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
-        "tau": robot.num_actuated, "contact_force": (2, 3), "qp_failure": 1,
+        "wheel_ground_contact": 2, "wheel_slip": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
+        "tau": robot.num_actuated, "contact_force": (2, 3), "nonholonomic_residual": 1, "qp_failure": 1,
         "wbc_us": 1, "planner_us": 1, "estimator_us": 1, "sim_us": 1,
     }
 
@@ -78,9 +79,11 @@ class ClosedLoop:
                                           noise=config.noise))
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
-        self.gait = GaitStateMachine(config.planner.step_duration, config.planner.weight_shift_duration)
+        self.gait = GaitStateMachine.from_config(config.planner)
+        self.supervisor = make_supervisor(config)
         self.wbc = WholeBodyController(self.robot, config.wbc)
         self._truth_data = self.robot.pin_model.createData()
+        self._flat_ground = self.terrain.heightfield is None and self.terrain.trench is None
 
     # ------------------------------------------------------------------ pieces of one tick
     def command(self, t: float) -> np.ndarray:
@@ -107,28 +110,46 @@ class ClosedLoop:
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: bool = False, frame_callback=None, snapshot_times: tuple[float, ...] = ()) -> TickLog:
-        cfg = self.config
-        robot = self.robot
-        dt = cfg.timing.control_dt
-        n_ticks = int(round(cfg.duration_s / dt))
+        """Run the scenario; returns the log (also kept as ``self.log``). Never raises for a
+        controller failure: the run ends, ``fall_reason``/``error`` say why, the log is kept."""
+        cfg, robot = self.config, self.robot
+        n_ticks = int(round(cfg.duration_s / cfg.timing.control_dt))
         log = TickLog(n_ticks, log_channels(robot))
         log.meta.update(effort_limit=robot.effort_limit, joint_names=np.array(robot.actuated_joint_names),
-                        control_dt=dt, physics_dt=cfg.timing.physics_dt, planner_dt=cfg.planner.planner_dt,
-                        scenario=cfg.scenario, sim=cfg.sim)
+                        control_dt=cfg.timing.control_dt, physics_dt=cfg.timing.physics_dt,
+                        planner_dt=cfg.planner.planner_dt, scenario=cfg.scenario, sim=cfg.sim)
         q0 = robot.nominal_configuration()
         self.sim.reset(q0, np.zeros(robot.nv))
         self.estimator.reset(q0)
         self.planner.reset()
-        planned_contact: tuple[bool, bool] = (True, True)
+        self.log = log
         self.fall_reason = ""
         self.fall_time_s = math.nan
+        self.error = ""
         self.snapshots: list[tuple[float, np.ndarray]] = []
-        pending_snapshots = sorted(snapshot_times)
-        frame_every = None
-        if frame_callback is not None:
-            frame_every = max(1, int(round(1.0 / (cfg.video.fps * dt))))
-        wall_start = time.perf_counter()
+        self._wall_start = time.perf_counter()
+        try:
+            self._run_ticks(log, n_ticks, progress, frame_callback, sorted(snapshot_times))
+        except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
+            t = log.size * cfg.timing.control_dt
+            LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
+            self.error = f"{type(exc).__name__}: {exc}"
+            self.fall_reason, self.fall_time_s = f"controller error ({self.error})", t
+        if progress:
+            sys.stderr.write("\n")
+        self.wall_time_s = time.perf_counter() - self._wall_start
+        return log
+
+    def _run_ticks(self, log: TickLog, n_ticks: int, progress: bool, frame_callback,
+                   pending_snapshots: list[float]) -> None:
+        cfg, robot = self.config, self.robot
+        dt = cfg.timing.control_dt
+        frame_every = None if frame_callback is None else max(1, int(round(1.0 / (cfg.video.fps * dt))))
+        referee_every = max(1, int(round(cfg.referee_dt / dt)))
+        wheel_v = robot.actuated_idx_v[list(robot.wheel_joint_indices)]
         next_progress = 2.0
+        planned_contact: tuple[bool, bool] = (True, True)
+        wheels_on_ground, non_wheel, obstacle = np.ones(2, dtype=bool), False, False
         ch = {name: log.channel(name) for name in log.names}
         for k in range(n_ticks):
             t = k * dt
@@ -141,8 +162,9 @@ class ClosedLoop:
             else:
                 state = self.estimator.update(sensors, planned_contact, dt)
             t1 = time.perf_counter()
-            # --- gait and plan (the planner re-plans every planner_dt and samples in between)
-            cmd = self.command(t)
+            # --- gait (the supervisor may schedule mode switches) and plan; the planner
+            # re-plans every planner_dt and samples its closed-form plan in between
+            cmd = self.supervisor.command(t, state, self.gait)
             gait = self.gait.update(t)
             refs = self.planner.update(state, cmd, gait)
             planned_contact = refs.wheel_contact
@@ -153,14 +175,15 @@ class ClosedLoop:
             self.sim.set_torques(tau)
             self.sim.step(self.physics_per_control)
             t4 = time.perf_counter()
-            # --- log (ground truth at the start of the tick, what the controller used, what it did)
+            # --- log: ground truth at the start of the tick, what the controller used, what it did
             row = log.row()
             truth = state_from_qv(robot, t, q_true, v_true, planned_contact, data=self._truth_data)
-            wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
+            if k % referee_every == 0:
+                wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
             ch["time"][row, 0] = t
             ch["command"][row] = cmd
             ch["phase"][row, 0] = PHASE_CODES[refs.phase.name]
-            ch["mode"][row, 0] = list(type(refs.mode)).index(refs.mode)
+            ch["mode"][row, 0] = MODE_CODES[refs.mode.name]
             ch["q_true"][row] = q_true
             ch["v_true"][row] = v_true
             ch["q_est"][row] = state.q
@@ -179,16 +202,16 @@ class ClosedLoop:
             ch["zmp_ref"][row] = refs.zmp_position_world
             ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
             ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
-            ch["wheel_speed"][row] = v_true[robot.actuated_idx_v[list(robot.wheel_joint_indices)]]
+            ch["wheel_speed"][row] = v_true[wheel_v]
             ch["wheel_ground_contact"][row] = wheels_on_ground
-            ch["ground_height"][row, 0] = float(np.mean(
-                self.terrain.height_at(truth.wheel_centre_position_world[:, 0],
-                                       truth.wheel_centre_position_world[:, 1])))
+            ch["wheel_slip"][row] = self.sim.wheel_contact_slip()
+            ch["ground_height"][row, 0] = self._ground_height(truth.wheel_centre_position_world)
             ch["non_wheel_contact"][row, 0] = non_wheel
             ch["obstacle_contact"][row, 0] = obstacle
             ch["tau"][row] = tau
             solution = self.wbc.last_solution
             ch["contact_force"][row] = solution.forces_world
+            ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
             ch["qp_failure"][row, 0] = solution.fallback
             ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
             ch["planner_us"][row, 0] = (t2 - t1) * 1e6
@@ -205,17 +228,19 @@ class ClosedLoop:
             if reason:
                 self.fall_reason, self.fall_time_s = reason, t
                 LOGGER.warning("fall at t = %.3f s: %s", t, reason)
-                break
+                return
             if progress and t >= next_progress:
                 next_progress += 2.0
-                elapsed = time.perf_counter() - wall_start
+                elapsed = time.perf_counter() - self._wall_start
                 sys.stderr.write(f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {truth.com_velocity_world[0]:5.2f} m/s"
                                  f"   {t / max(elapsed, 1e-9):4.1f}× real time ")
                 sys.stderr.flush()
-        if progress:
-            sys.stderr.write("\n")
-        self.wall_time_s = time.perf_counter() - wall_start
-        return log
+
+    def _ground_height(self, wheel_centres_world: np.ndarray) -> float:
+        """Mean terrain height [m] under the two wheel centres (referee's knowledge only)."""
+        if self._flat_ground:
+            return 0.0
+        return float(np.mean(self.terrain.height_at(wheel_centres_world[:, 0], wheel_centres_world[:, 1])))
 
     def _fall_reason(self, q: np.ndarray, ground: float, rpy: np.ndarray, non_wheel: bool) -> str:
         f = self.config.fall

@@ -10,6 +10,7 @@ import numpy as np
 from rollwalk.log import TickLog
 
 PHASE_CODES = {"DS": 0, "LS": 1, "RS": 2}
+MODE_CODES = {"ROLL": 0, "WALK": 1, "HYBRID": 2}
 
 
 def percentiles(values: np.ndarray) -> dict[str, float]:

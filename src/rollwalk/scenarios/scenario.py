@@ -102,6 +102,22 @@ class TrenchConfig:
 
 
 @dataclass
+class HybridConfig:
+    """How the supervisor times hybrid episodes (see ``rollwalk.scenarios.supervisor``)."""
+
+    lift_clearance: float = 0.04  # [m] swing apex above the obstacle top
+    swing_rise_fraction: float = 0.3  # share of T_s rising (and descending) for obstacle steps
+    extra_margin: float = 0.03  # [m] added to the swing's x margin each side
+    weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
+    lead_steps: int = 0  # single-support steps before the obstacle step
+    trail_steps: int = 0  # after it
+    lateral_speed: float = 0.3  # [m/s] barrier: lateral CoM velocity command
+    sidestep_lead_s: float = 0.6  # [s] barrier: extra time before the wall
+    robot_half_width: float = 0.15  # [m] half the pelvis width: what must clear the wall
+    wall_margin: float = 0.1  # [m] barrier: lateral clearance to keep
+
+
+@dataclass
 class FallConfig:
     min_base_height: float = 0.45  # [m] above the ground under the robot
     max_tilt_rad: float = 0.8  # [rad] base z axis from vertical
@@ -137,12 +153,15 @@ class ScenarioConfig:
     duration_s: float = 5.0  # [s]
     friction: float = 1.0  # ground friction coefficient μ
     use_ground_truth: bool = False  # feed the controller the simulator's state (debug only)
+    referee_dt: float = 0.002  # [s] how often contacts are classified for the referee and metrics
     timing: TimingConfig = field(default_factory=TimingConfig)
     command: CommandConfig = field(default_factory=CommandConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
     barrier: BarrierConfig = field(default_factory=BarrierConfig)
     trench: TrenchConfig = field(default_factory=TrenchConfig)
+    hybrid: HybridConfig = field(default_factory=HybridConfig)
+    supervisor: Literal["command", "walk", "obstacle", "barrier", "trench"] = "command"
     noise: SensorNoise = field(default_factory=lambda: SensorNoise(
         gyro=0.002, accelerometer=0.02, orientation=0.001, joint_position=1e-4, joint_velocity=0.005))
     fall: FallConfig = field(default_factory=FallConfig)

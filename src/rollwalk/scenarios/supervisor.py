@@ -1,0 +1,171 @@
+"""Mode supervisors: the user's command over time and, where obstacles need it, the gait switches.
+
+A supervisor plays the role of the operator plus a perception module: it knows the command
+schedule and the obstacle layout of the scenario (never the terrain roughness), looks at the
+*estimated* state, and drives the gait state machine with events (:class:`GaitEvent`) or an
+explicit timetable (:func:`plan_hybrid_window`). It returns the velocity command [v_x*, v_y*]
+that the motion planner tracks this tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Protocol
+
+import numpy as np
+
+from rollwalk.errors import InfeasibleProblemError
+from rollwalk.planning.gait import GaitEvent, GaitStateMachine, Side, plan_hybrid_window
+from rollwalk.planning.references import ContactPhase, LocomotionMode
+from rollwalk.planning.swing import obstacle_margin
+from rollwalk.robot.state import RobotState
+from rollwalk.scenarios.scenario import ScenarioConfig
+
+LOGGER = logging.getLogger("rollwalk.supervisor")
+
+
+class Supervisor(Protocol):
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        """Velocity command [v_x*, v_y*] (m/s) at ``t``; may send events to ``gait``."""
+
+
+class StepCommand:
+    """A step from rest to ``command.speed`` / ``command.lateral_speed`` at ``command.start_s``."""
+
+    def __init__(self, config: ScenarioConfig) -> None:
+        self.config = config
+        self._zero = np.zeros(2)
+        self._cmd = np.array([config.command.speed, config.command.lateral_speed])
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        return self._cmd if t >= self.config.command.start_s else self._zero
+
+
+class WalkInPlace(StepCommand):
+    """Switch to walking (wheels locked) at ``command.start_s``; the command stays as configured."""
+
+    def __init__(self, config: ScenarioConfig) -> None:
+        super().__init__(config)
+        self._started = False
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        if not self._started and t >= self.config.command.start_s:
+            gait.process_event(GaitEvent.WALK, t)
+            self._started = True
+        return super().command(t, state, gait)
+
+
+class SwingOverInterval(StepCommand):
+    """Roll at the commanded speed and, by itself, time one hybrid episode so that the wheel on
+    ``side`` is in the air while it passes world x ∈ [x_start, x_end] (a box or a trench).
+
+    Every tick while rolling it re-times the episode from the estimated wheel position and
+    speed (:func:`plan_hybrid_window`) and schedules it at the last tick before its switch time.
+    """
+
+    def __init__(self, config: ScenarioConfig, x_start: float, x_end: float, side: str,
+                 obstacle_height: float, min_speed_fraction: float = 0.8) -> None:
+        super().__init__(config)
+        p = config.planner
+        self.x_start, self.x_end = x_start, x_end
+        self.side = Side.LEFT if side == "left" else Side.RIGHT
+        self.obstacle_height = obstacle_height
+        self.min_speed = min_speed_fraction * max(config.command.speed, 1e-9)
+        self.lift_height = max(p.lift_height, obstacle_height + config.hybrid.lift_clearance)
+        self.rise_fraction = config.hybrid.swing_rise_fraction
+        self.scheduled = False
+        self.window = None
+        self.failure = ""
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        cmd = super().command(t, state, gait)
+        if self.scheduled or t < self.config.command.start_s:
+            return cmd
+        cur = gait.current
+        if cur.mode is not LocomotionMode.ROLL or cur.phase is not ContactPhase.DS:
+            return cmd
+        v = float(state.com_velocity_world[0])
+        if v < self.min_speed:
+            return cmd
+        p, h = self.config.planner, self.config.hybrid
+        x_wheel = float(state.wheel_centre_position_world[self.side.index, 0])
+        try:
+            margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction,
+                                     self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
+            window = plan_hybrid_window(
+                x_wheel, v, self.x_start, self.x_end, self.side, p.step_duration, margin + h.extra_margin,
+                t_now=t, weight_shift_duration=h.weight_shift_duration, lead_steps=h.lead_steps,
+                trail_steps=h.trail_steps, first_step_fraction=p.first_step_fraction,
+                lift_height=self.lift_height, rise_fraction=self.rise_fraction)
+        except InfeasibleProblemError as exc:
+            if "too late" in str(exc) and not self.failure:
+                self.failure = str(exc)
+                LOGGER.warning("cannot time the hybrid episode: %s", exc)
+            return cmd
+        if window.switch_time_s <= t + self.config.timing.control_dt:
+            gait.schedule(window, t)
+            self.scheduled, self.window = True, window
+            LOGGER.info("hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
+                        t, self.side.value, *window.swing_x_interval)
+        return cmd
+
+
+class SidestepPastWall(StepCommand):
+    """Roll forward; when the wall is close enough, step sideways while rolling (hybrid mode
+    with a lateral velocity command into the footstep MPC) until the CoM has shifted clear of
+    the wall, then roll on. No steering: yaw is held at zero by the WBC."""
+
+    def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
+        super().__init__(config)
+        self.wall_x = wall_x
+        self.required_shift = required_shift  # signed [m] (negative: to the right)
+        self.phase = "approach"
+        self.y0 = math.nan
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        cmd = super().command(t, state, gait).copy()
+        if t < self.config.command.start_s:
+            return cmd
+        h = self.config.hybrid
+        y = float(state.com_position_world[1])
+        x = float(state.com_position_world[0])
+        v = max(float(state.com_velocity_world[0]), 1e-3)
+        if self.phase == "approach":
+            if math.isnan(self.y0):
+                self.y0 = y
+            # time to shift at the lateral speed, plus the weight shift and settling, must fit
+            needed = abs(self.required_shift) / h.lateral_speed + h.weight_shift_duration + h.sidestep_lead_s
+            if (self.wall_x - x) / v <= needed:
+                gait.process_event(GaitEvent.HYBRID, t)
+                self.phase = "shift"
+                LOGGER.info("sidestep starts at t = %.3f s, %.2f m before the wall", t, self.wall_x - x)
+        if self.phase == "shift":
+            remaining = self.required_shift - (y - self.y0)
+            if remaining * math.copysign(1.0, self.required_shift) <= 0.0:
+                gait.process_event(GaitEvent.ROLL, t)
+                self.phase = "done"
+            else:
+                cmd[1] = math.copysign(h.lateral_speed, self.required_shift)
+        return cmd
+
+
+def make_supervisor(config: ScenarioConfig) -> Supervisor:
+    """The supervisor a scenario configuration asks for."""
+    kind = config.supervisor
+    if kind == "command":
+        return StepCommand(config)
+    if kind == "walk":
+        return WalkInPlace(config)
+    if kind == "obstacle":
+        o = config.obstacle
+        return SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height)
+    if kind == "trench":
+        tr = config.trench
+        return SwingOverInterval(config, tr.distance, tr.distance + tr.width, tr.side, 0.0)
+    if kind == "barrier":
+        b = config.barrier
+        robot_half_width = config.hybrid.robot_half_width
+        shift = b.overlap + robot_half_width + config.hybrid.wall_margin
+        return SidestepPastWall(config, b.distance, -shift if b.side == "left" else shift)
+    raise ValueError(f"unknown supervisor {kind!r}")
