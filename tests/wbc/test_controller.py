@@ -171,3 +171,19 @@ def test_custom_levels_change_the_hierarchy():
     c, sol = wbc.configuration, wbc.last_solution
     np.testing.assert_allclose(c.com_jacobian @ sol.qdd + c.com_drift, [0.5, 0.2, 0.3], atol=1e-6)
     assert force_slice(ROBOT.nv, 1) == slice(21, 24)
+
+
+def test_rolling_velocity_gain_feeds_back_slip():
+    """With k > 0 the rolling rows ask the slipping contact point to decelerate: b = −drift − k v_C."""
+    q = ROBOT.nominal_configuration()
+    v = np.zeros(ROBOT.nv)
+    v[ROBOT.actuated_idx_v[list(ROBOT.wheel_joint_indices)]] = 5.0  # spinning in place: slip
+    state = state_from_qv(ROBOT, 0.0, q, v)
+    _, refs = _standing()
+    wbc = WholeBodyController(ROBOT, WBCConfig(rolling_velocity_gain=20.0))
+    wbc.compute(state, refs)
+    c = wbc.configuration
+    slip = c.contact_point_velocity[0]
+    assert abs(slip[0]) > 0.1
+    a_contact = c.contact_jacobian[0] @ wbc.last_solution.qdd + c.contact_drift[0]
+    np.testing.assert_allclose(a_contact, -20.0 * slip, atol=1e-6)

@@ -126,11 +126,12 @@ class NonholonomicConstraint:
     ``C`` accelerates towards ``W`` while the wheel rolls without slipping.
     """
 
-    def __init__(self, wheel: int, form: str = "exact") -> None:
+    def __init__(self, wheel: int, form: str = "exact", velocity_gain: float = 0.0) -> None:
         if form not in NONHOLONOMIC_FORMS:
             raise ValueError(f"nonholonomic form must be one of {NONHOLONOMIC_FORMS}, got {form!r}")
         self.wheel = wheel
         self.form = form
+        self.velocity_gain = velocity_gain  # [1/s] Baumgarte term on the contact-point velocity
         self.name = f"nonholonomic_{'left' if wheel == 0 else 'right'}"
 
     def jacobian(self, config: Configuration) -> np.ndarray:
@@ -150,9 +151,16 @@ class NonholonomicConstraint:
         return config.wheel_drift[i, 0:3] + y_cross @ y_cross @ config.contact_offset[i] * qd_w**2
 
     def compute(self, config: Configuration) -> Equality:
+        """``A q̈ = −drift − k v_C``: with ``k > 0`` (Baumgarte stabilisation) a wheel that does
+        slip (``v_C = A q̇ ≠ 0``, the constraint only holds at acceleration level) is driven back
+        to rolling instead of being ignored; ``k = 0`` is eq. (20) exactly."""
+        J = self.jacobian(config)
         A = np.zeros((3, num_variables(config.nv)))
-        A[:, : config.nv] = self.jacobian(config)
-        return Equality(A, -self.drift(config))
+        A[:, : config.nv] = J
+        b = -self.drift(config)
+        if self.velocity_gain:
+            b -= self.velocity_gain * (J @ config.v)
+        return Equality(A, b)
 
 
 class WheelLock:

@@ -112,6 +112,7 @@ class WBCConfig:
     max_normal_force: float = 2000.0  # [N]
     torque_limit_fraction: float = 1.0  # of the URDF effort limits
     nonholonomic_form: str = "exact"  # "exact" | "paper" (eq. 20 as written)
+    rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
     fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
     levels: dict[str, int] = field(default_factory=_default_levels)
@@ -178,7 +179,9 @@ class WholeBodyController:
             FrictionPyramid(i, c.friction_coefficient, c.min_normal_force, c.max_normal_force)
             for i in range(NUM_WHEELS)
         ]
-        self.rolling = [NonholonomicConstraint(i, c.nonholonomic_form) for i in range(NUM_WHEELS)]
+        self.rolling = [
+            NonholonomicConstraint(i, c.nonholonomic_form, c.rolling_velocity_gain) for i in range(NUM_WHEELS)
+        ]
         self.zero_force = [ZeroForce(i) for i in range(NUM_WHEELS)]
         self.wheel_lock = [
             WheelLock(i, robot.actuated_idx_v[wheel_idx[i]], c.wheel_lock_gain) for i in range(NUM_WHEELS)
