@@ -286,7 +286,7 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
     metrics = finalize_metrics(scenario, config, log, loop)
     if out is not None:
         log.save(out / "log.npz")
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+        (out / "metrics.json").write_text(json.dumps(json_ready(metrics), indent=2, default=_json_default))
         (out / "config.json").write_text(json.dumps(to_dict(config), indent=2))
         outputs += [out / "log.npz", out / "metrics.json", out / "config.json"]
         from rollwalk.plots import plot_all
@@ -315,10 +315,69 @@ def finalize_metrics(scenario: Scenario, config: ScenarioConfig, log: TickLog, l
         real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),
         used_ground_truth=config.use_ground_truth,
     )
+    m.update(scenario_figures(config, log))
     reasons = scenario.judge(m, config)
     m["success"] = not reasons
     m["failure_reasons"] = reasons
     return m
+
+
+def scenario_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
+    """Figures the locomotion scenarios are judged on, from the log."""
+    t = log["time"].ravel()
+    dt = config.timing.control_dt
+    speed = log["com_velocity_true"][:, 0]
+    phase = log["phase"].ravel().astype(int)
+    on_ground = log["wheel_ground_contact"] > 0.5
+    # the speed kept from the moment v* is first reached (within 0.05 m/s) to the end
+    reached = np.flatnonzero(speed >= config.command.speed - 0.05) if config.command.speed > 0 else np.zeros(0, int)
+    min_after = float(speed[reached[0]:].min()) if reached.size else None
+    # single support: the stance wheel must stay on the ground (a few referee ticks of grace)
+    stance = np.where(phase == PHASE_CODES["LS"], 0, np.where(phase == PHASE_CODES["RS"], 1, -1))
+    ss = stance >= 0
+    lifted = np.zeros_like(ss)
+    lifted[ss] = ~on_ground[ss, stance[ss]]
+    grace = max(1, int(round(0.02 / dt)))
+    stance_lifted = bool(np.convolve(lifted.astype(float), np.ones(grace), "valid").max(initial=0) >= grace)
+    slip = log["wheel_slip"]
+    stance_slip = slip[on_ground & np.isfinite(slip)]
+    wheel_rotation = np.abs(np.cumsum(log["wheel_speed"], axis=0) * dt)
+    trench_drops = 0
+    if config.trench.enabled:
+        wheels = log["wheel_centre_true"]
+        tr = config.trench
+        over = (wheels[..., 0] > tr.distance) & (wheels[..., 0] < tr.distance + tr.width)
+        low = wheels[..., 2] < config.planner.wheel_radius - 0.02
+        from rollwalk.metrics import count_events
+
+        trench_drops = count_events(np.any(over & low, axis=1))
+    return {
+        "final_x": float(log["com_position_true"][-1, 0]),
+        "min_speed_after_reaching": min_after,
+        "stance_wheel_lifted": stance_lifted,
+        "max_stance_slip": float(stance_slip.max()) if stance_slip.size else 0.0,
+        "mean_stance_slip": float(stance_slip.mean()) if stance_slip.size else 0.0,
+        "max_nonholonomic_residual": float(np.nanmax(log["nonholonomic_residual"], initial=0.0)),
+        "max_wheel_rotation_rad": float(wheel_rotation.max()) if wheel_rotation.size else 0.0,
+        "trench_drops": trench_drops,
+        "hybrid_time_s": float(np.count_nonzero(log["mode"].ravel() == MODE_CODES["HYBRID"]) * dt),
+        "time_s_first_step": float(t[np.argmax(ss)]) if ss.any() else None,
+    }
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with NaN/inf floats as None and numpy scalars/arrays as Python (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _json_default(value: Any) -> Any:

@@ -70,6 +70,102 @@ def _rolling_terrain_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
     return reasons
 
 
+# -------------------------------------------------------------------------------------- walking
+def _walking_defaults() -> ScenarioConfig:
+    c = ScenarioConfig(scenario="walking", duration_s=9.0, supervisor="walk")
+    c.command.start_s = 0.5
+    c.criteria.min_steps = 20
+    c.criteria.max_com_drift = 0.2
+    return c
+
+
+def _walking_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
+    reasons = _no_fall(m, c)
+    if m["steps"] < c.criteria.min_steps:
+        reasons.append(f"{m['steps']} steps < {c.criteria.min_steps}")
+    if m["com_drift"] > c.criteria.max_com_drift:
+        reasons.append(f"CoM drifted {m['com_drift']:.3f} m > {c.criteria.max_com_drift} m")
+    if m["max_wheel_rotation_rad"] > c.criteria.max_wheel_rotation_rad:
+        reasons.append(f"a wheel turned {m['max_wheel_rotation_rad']:.2f} rad > "
+                       f"{c.criteria.max_wheel_rotation_rad} rad (wheels must stay locked)")
+    return reasons
+
+
+# ------------------------------------------------------------------------------- hybrid-obstacle
+def _hybrid_obstacle_defaults() -> ScenarioConfig:
+    c = ScenarioConfig(scenario="hybrid-obstacle", duration_s=5.0, supervisor="obstacle")
+    c.command.speed = 4.5
+    c.command.start_s = 0.3
+    c.command.ramp_acceleration = 2.5  # a 4.5 m/s step from rest saturates the wheels (see docs)
+    c.obstacle.enabled = True
+    c.obstacle.distance = 12.0
+    c.criteria.min_speed = 4.0
+    return c
+
+
+def _past(m: Metrics, x_end: float, what: str) -> list[str]:
+    return [] if m["final_x"] > x_end else [f"the robot ended at x = {m['final_x']:.2f} m, not past the {what} "
+                                            f"(x > {x_end:.2f} m)"]
+
+
+def _hybrid_obstacle_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
+    reasons = _no_fall(m, c)
+    if m["obstacle_contacts"]:
+        reasons.append(f"{m['obstacle_contacts']} contact(s) with the obstacle")
+    if not m["steps"]:
+        reasons.append("no step was taken (the hybrid episode was never scheduled)")
+    low = m["min_speed_after_reaching"]
+    if low is None:
+        reasons.append(f"never reached {c.command.speed} m/s")
+    elif low < c.criteria.min_speed:
+        reasons.append(f"speed fell to {low:.2f} m/s < {c.criteria.min_speed} m/s after reaching v*")
+    if m["stance_wheel_lifted"]:
+        reasons.append("the stance wheel left the ground during the hybrid episode")
+    return reasons + _past(m, c.obstacle.distance + c.obstacle.size_x, "obstacle")
+
+
+# -------------------------------------------------------------------------------- hybrid-barrier
+def _hybrid_barrier_defaults() -> ScenarioConfig:
+    c = ScenarioConfig(scenario="hybrid-barrier", duration_s=10.0, supervisor="barrier")
+    c.command.speed = 1.0
+    c.barrier.enabled = True
+    c.barrier.distance = 6.0
+    c.criteria.max_abs_yaw_rad = 0.3
+    return c
+
+
+def _hybrid_barrier_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
+    reasons = _no_fall(m, c)
+    if m["obstacle_contacts"]:
+        reasons.append(f"{m['obstacle_contacts']} contact(s) with the barrier")
+    if m["max_abs_yaw_rad"] > c.criteria.max_abs_yaw_rad:
+        reasons.append(f"|yaw| reached {m['max_abs_yaw_rad']:.2f} rad > {c.criteria.max_abs_yaw_rad} rad")
+    need = c.barrier.overlap + c.hybrid.robot_half_width
+    if abs(m["lateral_shift"]) < need:
+        reasons.append(f"lateral shift {m['lateral_shift']:.2f} m, the wall needs ≥ {need:.2f} m")
+    return reasons + _past(m, c.barrier.distance + c.barrier.thickness, "barrier")
+
+
+# --------------------------------------------------------------------------------- hybrid-trench
+def _hybrid_trench_defaults() -> ScenarioConfig:
+    c = ScenarioConfig(scenario="hybrid-trench", duration_s=5.0, supervisor="trench")
+    c.command.speed = 2.0
+    c.command.start_s = 0.3
+    c.trench.enabled = True
+    c.trench.distance = 5.0
+    c.trench.width = 0.3
+    return c
+
+
+def _hybrid_trench_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
+    reasons = _no_fall(m, c)
+    if m["trench_drops"]:
+        reasons.append(f"a wheel dropped into the trench ({m['trench_drops']} time(s))")
+    if not m["steps"]:
+        reasons.append("no step was taken (the hybrid episode was never scheduled)")
+    return reasons + _past(m, c.trench.distance + c.trench.width, "trench")
+
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -79,6 +175,14 @@ SCENARIOS: dict[str, Scenario] = {
                  _rolling_defaults, _rolling_judge),
         Scenario("rolling-terrain", "roll at 1.0 m/s over blind Perlin terrain up to 0.08 m (Fig. 6 bottom)",
                  _rolling_terrain_defaults, _rolling_terrain_judge),
+        Scenario("walking", "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)",
+                 _walking_defaults, _walking_judge),
+        Scenario("hybrid-obstacle", "roll at 4.5 m/s, step one wheel over a 0.5×0.5×0.08 m box (Fig. 8)",
+                 _hybrid_obstacle_defaults, _hybrid_obstacle_judge),
+        Scenario("hybrid-barrier", "step sideways past a high wall while rolling, no steering (Fig. 9)",
+                 _hybrid_barrier_defaults, _hybrid_barrier_judge),
+        Scenario("hybrid-trench", "one wheel steps over a trench while the other rolls on",
+                 _hybrid_trench_defaults, _hybrid_trench_judge),
     )
 }
 

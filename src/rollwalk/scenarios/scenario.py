@@ -55,6 +55,7 @@ class CommandConfig:
     speed: float = 0.0  # forward CoM velocity command v_x* [m/s]
     lateral_speed: float = 0.0  # lateral CoM velocity command v_y* [m/s]
     start_s: float = 0.5  # time of the step in the command [s]
+    ramp_acceleration: float = 0.0  # [m/s^2] forward command ramp rate; 0: a step (the paper's Fig. 7)
 
 
 @dataclass
@@ -134,6 +135,7 @@ class CriteriaConfig:
     min_steps: int = 0  # walking/hybrid
     min_speed: float = 0.0  # [m/s] hybrid-obstacle: minimum speed once reached
     max_abs_yaw_rad: float = 0.3  # [rad]
+    max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
 
 
 @dataclass

@@ -31,15 +31,27 @@ class Supervisor(Protocol):
 
 
 class StepCommand:
-    """A step from rest to ``command.speed`` / ``command.lateral_speed`` at ``command.start_s``."""
+    """From rest to ``command.speed`` / ``command.lateral_speed`` at ``command.start_s``: a step,
+    or with ``command.ramp_acceleration`` > 0 a ramp of the forward command at that rate."""
 
     def __init__(self, config: ScenarioConfig) -> None:
         self.config = config
         self._zero = np.zeros(2)
         self._cmd = np.array([config.command.speed, config.command.lateral_speed])
+        self._out = np.zeros(2)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
-        return self._cmd if t >= self.config.command.start_s else self._zero
+        c = self.config.command
+        if t < c.start_s:
+            return self._zero
+        if c.ramp_acceleration <= 0.0:
+            return self._cmd
+        out = self._out
+        out[:] = self._cmd
+        ramp = c.ramp_acceleration * (t - c.start_s)
+        if ramp < abs(c.speed):
+            out[0] = math.copysign(ramp, c.speed)
+        return out
 
 
 class WalkInPlace(StepCommand):

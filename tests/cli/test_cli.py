@@ -1,0 +1,101 @@
+"""The command line, run through the installed console script (not the source tree)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROLLWALK = shutil.which("rollwalk") or str(Path(sys.executable).with_name("rollwalk"))
+
+
+def run(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    return subprocess.run([ROLLWALK, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
+
+
+def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
+    assert Path(ROLLWALK).exists(), "the rollwalk console script is not installed"
+    out = run("--help", cwd=tmp_path)
+    assert out.returncode == 0 and "rollwalk" in out.stdout
+    listing = run("list", cwd=tmp_path)
+    assert listing.returncode == 0
+    names = [line.split()[0] for line in listing.stdout.splitlines() if line.strip()]
+    for name in ("stand", "rolling", "rolling-terrain", "walking", "hybrid-obstacle", "hybrid-barrier",
+                 "hybrid-trench"):
+        assert name in names
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("run", "no-such-scenario"), "unknown scenario 'no-such-scenario'; choose one of"),
+        (("run", "rolling", "--speed", "nan"), "finite"),
+        (("run", "rolling", "--speed", "100"), "out of range"),
+        (("run", "rolling", "--duration", "-1"), "duration"),
+        (("run", "rolling", "--sim", "gazebo"), "invalid choice"),
+        (("run", "rolling", "--set", "terrain.max_hieght=0.1"), "no 'max_hieght'"),
+        (("run", "rolling", "--set", "terrain.max_height=high"), "expected a number"),
+        (("run", "rolling", "--set", "novalue"), "key=value"),
+        (("run", "rolling", "--set", "timing.control_dt=0.0015"), "must be a positive integer"),
+        (("run", "rolling", "--config", "/no/such/file.toml"), "not found"),
+        (("run", "rolling", "--seed", "-3"), "seed"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
+    out = run(*args)
+    assert out.returncode == 2, out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.strip() and "pybullet build time" not in line]
+    assert len(lines) == 1, out.stderr
+    assert fragment in lines[0]
+    assert "Traceback" not in out.stderr
+
+
+def test_malformed_toml_is_reported(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[terrain\nmax_height = 0.1\n")
+    out = run("run", "rolling", "--config", str(bad))
+    assert out.returncode == 2 and "malformed TOML" in out.stderr
+
+
+def test_show_config_reaches_every_section(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[terrain]\nmax_height = 0.05\n")
+    out = run("run", "rolling-terrain", "--show-config", "--config", str(cfg), "--set", "terrain.seed=7",
+              "--set", "planner.step_duration=0.35", "--set", "wbc.weights.com=2", "--speed", "0.8")
+    assert out.returncode == 0, out.stderr
+    config = json.loads(out.stdout)
+    assert config["terrain"]["max_height"] == 0.05 and config["terrain"]["seed"] == 7
+    assert config["planner"]["step_duration"] == 0.35 and config["wbc"]["weights"]["com"] == 2.0
+    assert config["command"]["speed"] == 0.8
+    for section in ("timing", "noise", "estimator", "fall", "criteria", "obstacle", "barrier", "trench", "hybrid"):
+        assert section in config
+
+
+def test_run_writes_every_output_and_the_exit_code_follows_success(tmp_path):
+    out_dir = tmp_path / "run"
+    out = run("run", "stand", "--duration", "1.0", "--out", str(out_dir), "--video", "--seed", "3")
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    assert out.returncode == (0 if metrics["success"] else 1), out.stderr
+    for key in ("scenario", "sim", "seed", "success", "fell", "duration_s", "mean_speed", "speed_error",
+                "rise_time_s", "max_tilt_rad", "min_base_height", "distance_x", "lateral_shift", "steps",
+                "non_wheel_contacts", "obstacle_contacts", "qp_failures", "wall_time_s", "real_time_factor",
+                "wbc_tick_us", "planner_us"):
+        assert key in metrics, key
+    assert metrics["seed"] == 3 and metrics["scenario"] == "stand" and metrics["sim"] == "mujoco"
+    assert set(metrics["wbc_tick_us"]) == {"median", "p99"}
+    with np.load(out_dir / "log.npz") as log:
+        assert log["time"].shape[0] == 1000
+    plots = {p.name for p in (out_dir / "plots").glob("*.png")}
+    assert {"com_velocity.png", "torques.png", "contact_forces.png", "footholds.png", "snapshots.png"} <= plots
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(out_dir / "video.mp4", memtest=False)
+    assert 29 <= len(frames) <= 31  # 1 s at 30 fps (a frame every round(1/(fps·dt)) ticks)
+    assert frames[0].std() > 5.0  # an image of the scene, not a blank frame
