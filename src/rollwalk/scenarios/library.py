@@ -37,6 +37,10 @@ def _rolling_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="rolling", duration_s=8.0)
     c.command.speed = 1.0
     c.command.start_s = 0.5
+    # The paper's Fig. 7 is a step; here the command rises at 2 m/s^2 (1 m/s in 0.5 s). With a
+    # true step the LQR saturates the wheel acceleration and PyBullet's wheels slip at
+    # f_x/f_z ≈ 0.5 (MuJoCo holds); `--set command.ramp_acceleration=0` gives the step.
+    c.command.ramp_acceleration = 2.0
     return c
 
 
