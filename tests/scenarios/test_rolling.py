@@ -1,0 +1,59 @@
+"""Closed-loop runs of the rolling scenarios in both simulators, judged from the log.
+
+Same controller and gains in MuJoCo and PyBullet, estimated state (not ground truth). These
+are physics tests: each takes seconds of simulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollwalk.config import apply_overrides
+from rollwalk.loop import run_scenario
+from rollwalk.scenarios import get_scenario
+
+SIMS = ("mujoco", "pybullet")
+
+
+def run(name: str, sim: str, *overrides: str, out_dir=None):
+    scenario = get_scenario(name)
+    config = scenario.defaults()
+    config.sim = sim
+    apply_overrides(config, overrides)
+    result = run_scenario(scenario, config, out_dir=out_dir)
+    assert not config.use_ground_truth
+    return result.metrics, result.log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sim", SIMS)
+def test_stand_balances_on_the_wheels(sim):
+    m, log = run("stand", sim, "duration_s=5")
+    assert m["success"], m["failure_reasons"]
+    assert m["com_drift"] < 0.05 and m["max_tilt_rad"] < 0.05
+    assert m["max_torque_ratio"] <= 1.0 + 1e-9  # torques within the URDF limits at every tick
+    assert np.all(np.isfinite(log["tau"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sim", SIMS)
+def test_rolling_reaches_and_holds_one_metre_per_second(sim):
+    m, log = run("rolling", sim, "duration_s=6")
+    assert m["success"], m["failure_reasons"]
+    assert m["rise_time_s"] <= 2.0 and m["speed_error"] <= 0.03
+    assert m["max_torque_ratio"] <= 1.0 + 1e-9
+    # nonholonomic constraint: the stance wheels roll without slipping (measured in the simulator)
+    assert m["mean_stance_slip"] < 0.02
+    # the estimator tracks the truth while rolling
+    assert m["estimator_com_velocity_rmse"] < 0.1 and m["estimator_com_position_rmse"] < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sim, seed", [("mujoco", 0), ("mujoco", 1), ("pybullet", 2)])
+def test_rolling_over_blind_perlin_terrain(sim, seed):
+    m, log = run("rolling-terrain", sim, f"seed={seed}", "duration_s=8")
+    assert m["success"], m["failure_reasons"]
+    assert m["mean_speed"] >= 0.9
+    # the terrain really is rough under the robot's path (so the test can fail)
+    assert np.ptp(log["ground_height"]) > 0.03
