@@ -53,6 +53,7 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "base_position_true": 3, "base_rpy_true": 3, "base_velocity_true": 3, "base_velocity_est": 3,
         "com_position_true": 3, "com_velocity_true": 3, "com_position_est": 3, "com_velocity_est": 3,
         "com_position_ref": 3, "com_velocity_ref": 3, "com_acceleration_ref": 3, "zmp_ref": 3,
+        "foothold_y_ref": 1,
         "wheel_centre_true": (2, 3), "wheel_centre_ref": (2, 3), "wheel_speed": 2,
         "wheel_ground_contact": 2, "wheel_slip": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
         "tau": robot.num_actuated, "contact_force": (2, 3), "nonholonomic_residual": 1, "qp_failure": 1,
@@ -150,6 +151,7 @@ class ClosedLoop:
         next_progress = 2.0
         planned_contact: tuple[bool, bool] = (True, True)
         wheels_on_ground, non_wheel, obstacle = np.ones(2, dtype=bool), False, False
+        slip = np.zeros(2)
         ch = {name: log.channel(name) for name in log.names}
         for k in range(n_ticks):
             t = k * dt
@@ -178,8 +180,9 @@ class ClosedLoop:
             # --- log: ground truth at the start of the tick, what the controller used, what it did
             row = log.row()
             truth = state_from_qv(robot, t, q_true, v_true, planned_contact, data=self._truth_data)
-            if k % referee_every == 0:
+            if k % referee_every == 0:  # the referee's view of the contacts, at its own rate
                 wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
+                slip = self.sim.wheel_contact_slip()
             ch["time"][row, 0] = t
             ch["command"][row] = cmd
             ch["phase"][row, 0] = PHASE_CODES[refs.phase.name]
@@ -200,11 +203,13 @@ class ClosedLoop:
             ch["com_velocity_ref"][row] = refs.com_velocity_world
             ch["com_acceleration_ref"][row] = refs.com_acceleration_world
             ch["zmp_ref"][row] = refs.zmp_position_world
+            footholds = refs.footholds_y_world
+            ch["foothold_y_ref"][row, 0] = footholds[0] if footholds.size else math.nan
             ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
             ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
             ch["wheel_speed"][row] = v_true[wheel_v]
             ch["wheel_ground_contact"][row] = wheels_on_ground
-            ch["wheel_slip"][row] = self.sim.wheel_contact_slip()
+            ch["wheel_slip"][row] = slip
             ch["ground_height"][row, 0] = self._ground_height(truth.wheel_centre_position_world)
             ch["non_wheel_contact"][row, 0] = non_wheel
             ch["obstacle_contact"][row, 0] = obstacle

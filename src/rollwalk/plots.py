@@ -124,6 +124,12 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
         axes[1].plot(t, wheels[:, w, 2], label=f"{side} wheel centre z")
         axes[1].plot(t, log["wheel_centre_ref"][:, w, 2], "--", lw=0.7, label=f"{side} reference z")
     axes[0].plot(log["com_position_true"][:, 0], log["com_position_true"][:, 1], "k", lw=0.8, label="CoM")
+    if "foothold_y_ref" in log and np.any(np.isfinite(log["foothold_y_ref"])):
+        # the footstep MPC's first planned foothold y_p,1 (eq. 12), drawn at the CoM's x
+        planned = log["foothold_y_ref"].ravel()
+        ok = np.isfinite(planned)
+        axes[0].scatter(log["com_position_true"][ok, 0][::20], planned[ok][::20], s=4, c="tab:red",
+                        label="planned foothold y_p,1")
     axes[0].set_xlabel("x [m]")
     axes[0].set_ylabel("y [m]")
     axes[0].legend(fontsize=7)
