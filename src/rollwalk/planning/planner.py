@@ -94,6 +94,7 @@ class PlannerConfig:
     step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
     lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
     swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
+    touchdown_depth: float = 0.01  # swing target below the contact height [m]: lands before T_s ends
     ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s] (slow: ZMP margin)
     # geometry and timing
     wheel_radius: float = 0.08  # [m]
@@ -389,7 +390,7 @@ class MotionPlanner:
         nominal_y = self._foothold[1] - gait.support_side * c.clearance
         x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
         self._update_ground(state, cur.phase)
-        target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius))
+        target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius - c.touchdown_depth))
         x_follow0 = wheels[self._stance, 0]
         lift = c.lift_height if cur.lift_height is None else cur.lift_height
         rise = c.swing_rise_fraction if cur.rise_fraction is None else cur.rise_fraction
@@ -468,9 +469,9 @@ class MotionPlanner:
         if mode is LocomotionMode.WALK:
             fx = self._solve_footsteps_x(state, T0, gait.support_side)
             self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
-            target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius)
+            target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
         else:
-            target = (0.0, fy[0], self._ground_z + self.config.wheel_radius)
+            target = (0.0, fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
         if self._swing is not None:
             self._swing.retarget(t, target)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from dataclasses import replace
+
 from rollwalk.errors import ScenarioError
 from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
 
@@ -74,9 +76,17 @@ def _rolling_terrain_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
     return reasons
 
 
+# ------------------------------------------------------------------------------ stepping common
+def _stepping_planner(c: ScenarioConfig) -> None:
+    """Single support for the shipped robot (heavy lower legs): T_s = 0.4 s."""
+    c.planner = replace(c.planner, step_duration=0.4)
+
+
 # -------------------------------------------------------------------------------------- walking
 def _walking_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="walking", duration_s=9.0, supervisor="walk")
+    _stepping_planner(c)
+    c.planner = replace(c.planner, lift_height=0.04)
     c.command.start_s = 0.5
     c.criteria.min_steps = 20
     c.criteria.max_com_drift = 0.2
@@ -98,6 +108,7 @@ def _walking_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 # ------------------------------------------------------------------------------- hybrid-obstacle
 def _hybrid_obstacle_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="hybrid-obstacle", duration_s=5.0, supervisor="obstacle")
+    _stepping_planner(c)
     c.command.speed = 4.5
     c.command.start_s = 0.3
     c.command.ramp_acceleration = 2.5  # a 4.5 m/s step from rest saturates the wheels (see docs)
@@ -131,6 +142,7 @@ def _hybrid_obstacle_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 # -------------------------------------------------------------------------------- hybrid-barrier
 def _hybrid_barrier_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="hybrid-barrier", duration_s=10.0, supervisor="barrier")
+    _stepping_planner(c)
     c.command.speed = 1.0
     c.barrier.enabled = True
     c.barrier.distance = 6.0
@@ -153,8 +165,10 @@ def _hybrid_barrier_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 # --------------------------------------------------------------------------------- hybrid-trench
 def _hybrid_trench_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="hybrid-trench", duration_s=5.0, supervisor="trench")
+    _stepping_planner(c)
     c.command.speed = 2.0
     c.command.start_s = 0.3
+    c.command.ramp_acceleration = 2.5  # a 2 m/s step from rest saturates the wheels
     c.trench.enabled = True
     c.trench.distance = 5.0
     c.trench.width = 0.3

@@ -106,7 +106,9 @@ class TrenchConfig:
 class HybridConfig:
     """How the supervisor times hybrid episodes (see ``rollwalk.scenarios.supervisor``)."""
 
-    lift_clearance: float = 0.04  # [m] swing apex above the obstacle top
+    lift_clearance: float = 0.04  # [m] wheel bottom above the obstacle top while over it
+    apex_extra: float = 0.02  # [m] swing apex above obstacle top + lift_clearance
+    gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
     swing_rise_fraction: float = 0.3  # share of T_s rising (and descending) for obstacle steps
     extra_margin: float = 0.03  # [m] added to the swing's x margin each side
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support

@@ -77,15 +77,18 @@ class SwingOverInterval(StepCommand):
     """
 
     def __init__(self, config: ScenarioConfig, x_start: float, x_end: float, side: str,
-                 obstacle_height: float, min_speed_fraction: float = 0.8) -> None:
+                 obstacle_height: float, min_speed_fraction: float = 0.8, gap: bool = False) -> None:
         super().__init__(config)
         p = config.planner
         self.x_start, self.x_end = x_start, x_end
         self.side = Side.LEFT if side == "left" else Side.RIGHT
         self.obstacle_height = obstacle_height
         self.min_speed = min_speed_fraction * max(config.command.speed, 1e-9)
-        self.lift_height = max(p.lift_height, obstacle_height + config.hybrid.lift_clearance)
+        # apex above the obstacle top by the clearance plus a little (obstacle_margin needs > )
+        self.lift_height = obstacle_height + config.hybrid.lift_clearance + config.hybrid.apex_extra
         self.rise_fraction = config.hybrid.swing_rise_fraction
+        # a gap (trench) only needs the wheel centre off the ground over it: no wheel-radius term
+        self.gap = gap
         self.scheduled = False
         self.window = None
         self.failure = ""
@@ -103,8 +106,12 @@ class SwingOverInterval(StepCommand):
         p, h = self.config.planner, self.config.hybrid
         x_wheel = float(state.wheel_centre_position_world[self.side.index, 0])
         try:
-            margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction,
-                                     self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
+            if self.gap:
+                margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction, 0.0, 0.0,
+                                         clearance=h.gap_clearance)
+            else:
+                margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction,
+                                         self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
             window = plan_hybrid_window(
                 x_wheel, v, self.x_start, self.x_end, self.side, p.step_duration, margin + h.extra_margin,
                 t_now=t, weight_shift_duration=h.weight_shift_duration, lead_steps=h.lead_steps,
@@ -174,7 +181,7 @@ def make_supervisor(config: ScenarioConfig) -> Supervisor:
         return SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height)
     if kind == "trench":
         tr = config.trench
-        return SwingOverInterval(config, tr.distance, tr.distance + tr.width, tr.side, 0.0)
+        return SwingOverInterval(config, tr.distance, tr.distance + tr.width, tr.side, 0.0, gap=True)
     if kind == "barrier":
         b = config.barrier
         robot_half_width = config.hybrid.robot_half_width

@@ -25,11 +25,13 @@ from rollwalk.wbc.tasks import (
     NUM_WHEELS,
     AccelerationRegularizationTask,
     BaseOrientationTask,
+    BaseYawTask,
     ComTask,
     ForceRegularizationTask,
     JointTorqueTask,
     PostureTask,
     WheelCentreTask,
+    WheelHeadingTask,
 )
 
 logger = logging.getLogger(__name__)
@@ -37,6 +39,8 @@ logger = logging.getLogger(__name__)
 TASK_NAMES = (
     "com",
     "base_orientation",
+    "base_yaw",
+    "wheel_heading",
     "swing_wheel",
     "stance_wheel",
     "posture",
@@ -56,6 +60,21 @@ def _default_levels() -> dict[str, int]:
         "swing_wheel_torque": 2,
         "force_regularization": 2,
         "acceleration_regularization": 2,
+    }
+
+
+def _default_single_support_levels() -> dict[str, int]:
+    # as in double support, plus the swing wheel's spin and both wheels' headings (WBCConfig)
+    return {**_default_levels(), "swing_wheel_torque": 1, "wheel_heading": 1}
+
+
+def _default_single_support_weights() -> dict[str, float]:
+    return {
+        **_default_weights(),
+        "com": 10.0,
+        "swing_wheel": 1.0,
+        "swing_wheel_torque": 1.0,
+        "wheel_heading": 10.0,
     }
 
 
@@ -117,13 +136,16 @@ class WBCConfig:
     fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
     levels: dict[str, int] = field(default_factory=_default_levels)
     weights: dict[str, float] = field(default_factory=_default_weights)
+    single_support_levels: dict[str, int] = field(default_factory=_default_single_support_levels)
+    single_support_weights: dict[str, float] = field(default_factory=_default_single_support_weights)
 
     def __post_init__(self) -> None:
-        unknown = set(self.levels) - set(TASK_NAMES)
-        if unknown:
-            raise ValueError(f"unknown WBC tasks {sorted(unknown)}; known: {TASK_NAMES}")
-        if any(lv < 1 for lv in self.levels.values()):
-            raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
+        for levels in (self.levels, self.single_support_levels):
+            unknown = set(levels) - set(TASK_NAMES)
+            if unknown:
+                raise ValueError(f"unknown WBC tasks {sorted(unknown)}; known: {TASK_NAMES}")
+            if any(lv < 1 for lv in levels.values()):
+                raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
         if self.nonholonomic_form not in ("exact", "paper"):
@@ -188,6 +210,8 @@ class WholeBodyController:
         ]
         self.com_task = ComTask(c.com_kp, c.com_kd)
         self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
+        self.yaw_task = BaseYawTask(c.base_kp, c.base_kd)
+        self.heading_tasks = [WheelHeadingTask(i, c.base_kp[2], c.base_kd[2]) for i in range(NUM_WHEELS)]
         self.swing_tasks = [WheelCentreTask(i, c.swing_wheel_kp, c.swing_wheel_kd) for i in range(NUM_WHEELS)]
         self.stance_tasks = [
             WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, num_axes=c.stance_wheel_axes)
@@ -200,7 +224,7 @@ class WholeBodyController:
         ]
         self.force_task = ForceRegularizationTask(robot.total_mass * 9.81)
         self.accel_task = AccelerationRegularizationTask(c.acceleration_damping)
-        self.num_levels = 1 + max(c.levels.values())
+        self.num_levels = 1 + max(max(c.levels.values()), max(c.single_support_levels.values(), default=1))
         self.solver = CascadeSolver() if c.solver == "cascade" else DaqpHierarchicalSolver()
         self.qp_failures = 0
         self.level_skips = 0  # ticks where a lower level (≥ 2) was dropped; τ still valid
@@ -220,11 +244,14 @@ class WholeBodyController:
         hard: list[WeightedTask] = [WeightedTask("floating_base_dynamics", self.dynamics.compute(config))]
         hard.append(WeightedTask("torque_limits", self.torque_limits.compute(config)))
         levels: list[list[WeightedTask]] = [[] for _ in range(self.num_levels)]
+        single = sum(bool(x) for x in contact) == 1
+        level_map = c.single_support_levels if single else c.levels
+        weight_map = c.single_support_weights if single else c.weights
 
         def put(task_name: str, name: str, rows) -> None:
-            level = c.levels.get(task_name)
+            level = level_map.get(task_name)
             if level is not None:
-                levels[level].append(WeightedTask(name, rows, c.weights.get(task_name, 1.0)))
+                levels[level].append(WeightedTask(name, rows, weight_map.get(task_name, 1.0)))
 
         for i in range(NUM_WHEELS):
             if contact[i]:
@@ -246,11 +273,16 @@ class WholeBodyController:
                 hard.append(WeightedTask(self.wheel_lock[i].name, self.wheel_lock[i].compute(config)))
         put("com", "com", self.com_task.compute(config, refs))
         put("base_orientation", "base_orientation", self.base_task.compute(config, refs))
+        if "wheel_heading" in level_map:
+            for task in self.heading_tasks:
+                put("wheel_heading", task.name, task.compute(config, refs))
+        if "base_yaw" in level_map:
+            put("base_yaw", "base_yaw", self.yaw_task.compute(config, refs))
         put("posture", "posture", self.posture_task.compute(config, refs))
         put("force_regularization", "force_regularization", self.force_task.compute(config, refs))
         put("acceleration_regularization", "acceleration_regularization", self.accel_task.compute(config))
         levels[0] = hard
-        return [Level(tasks) for tasks in levels]
+        return [Level(tasks) for tasks in levels if tasks]
 
     # ------------------------------------------------------------------ one tick
     def compute(self, state: RobotState, refs: TaskReferences) -> np.ndarray:

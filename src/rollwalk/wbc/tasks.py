@@ -112,6 +112,23 @@ class BaseOrientationTask(MotionTask):
         return self.kp * error + self.kd * (refs.base_angular_velocity_world - config.base_angular_velocity)
 
 
+class BaseYawTask(BaseOrientationTask):
+    """The world-z row of :class:`BaseOrientationTask` (heading): a rolling stance wheel turns
+    with the base, and at speed a small yaw error becomes a large lateral velocity, so the
+    heading is kept at a higher priority than roll and pitch in single support."""
+
+    name = "base_yaw"
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
+        return config.base_angular_jacobian[2:3]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.base_angular_drift[2:3]
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        return super().desired_acceleration(config, refs)[2:3]
+
+
 class WheelCentreTask(MotionTask):
     """Wheel-centre W position tracking on the first ``num_axes`` world axes: 3 (x, y, z) for a
     swing wheel, 2 (x, y) for a stance wheel, whose height the ground fixes."""
@@ -139,6 +156,41 @@ class WheelCentreTask(MotionTask):
             + self.kd * (refs.wheel_centre_velocity_world[i, ax] - config.wheel_velocity[i, ax])
             + refs.wheel_centre_acceleration_world[i, ax]
         )
+
+
+class WheelHeadingTask(MotionTask):
+    """Wheel heading: the world-x component of the wheel axle ``ŷ_W`` toward 0 (the wheel
+    plane parallel to the world x-z plane, the paper's no-steering assumption, Section III-A).
+
+    ``ŷ̇ = ω × ŷ`` gives ``d(ŷ_x)/dt = ŷ_z ω_y − ŷ_y ω_z`` (the spin about ŷ drops out), so the
+    Jacobian is ``ŷ_z J_ω,y − ŷ_y J_ω,z`` (1, nv) and the drift ``(α_drift × ŷ + ω × (ω × ŷ))_x``.
+    A rolling wheel goes where it heads: at 4.5 m/s a 0.05 rad heading error is 0.22 m/s sideways.
+    """
+
+    def __init__(self, wheel: int, kp: float, kd: float) -> None:
+        self.wheel = wheel
+        self.kp = float(kp)
+        self.kd = float(kd)
+        self.name = f"wheel_heading_{'left' if wheel == 0 else 'right'}"
+
+    def position(self, config: Configuration) -> np.ndarray:
+        return config.wheel_axis[self.wheel, 0:1].copy()
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        y = config.wheel_axis[self.wheel]
+        J = config.wheel_jacobian[self.wheel]
+        return (y[2] * J[4] - y[1] * J[5])[None, :]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        y = config.wheel_axis[self.wheel]
+        w = config.wheel_angular_velocity[self.wheel]
+        alpha = config.wheel_drift[self.wheel, 3:6]
+        return (np.cross(alpha, y) + np.cross(w, np.cross(w, y)))[0:1]
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        y = config.wheel_axis[self.wheel]
+        rate = float((self.jacobian(config) @ config.v)[0])
+        return np.array([self.kp * (0.0 - y[0]) - self.kd * rate])
 
 
 class PostureTask(MotionTask):
