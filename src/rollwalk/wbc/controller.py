@@ -32,6 +32,7 @@ from rollwalk.wbc.tasks import (
     PostureTask,
     WheelCentreTask,
     WheelHeadingTask,
+    WheelRimSpeedTask,
 )
 
 logger = logging.getLogger(__name__)
@@ -45,6 +46,7 @@ TASK_NAMES = (
     "stance_wheel",
     "posture",
     "swing_wheel_torque",
+    "swing_wheel_spin",
     "force_regularization",
     "acceleration_regularization",
 )
@@ -65,7 +67,7 @@ def _default_levels() -> dict[str, int]:
 
 def _default_single_support_levels() -> dict[str, int]:
     # as in double support, plus the swing wheel's spin and both wheels' headings (WBCConfig)
-    return {**_default_levels(), "swing_wheel_torque": 1, "wheel_heading": 1}
+    return {**_default_levels(), "swing_wheel_spin": 1, "wheel_heading": 1}
 
 
 def _default_single_support_weights() -> dict[str, float]:
@@ -73,7 +75,7 @@ def _default_single_support_weights() -> dict[str, float]:
         **_default_weights(),
         "com": 10.0,
         "swing_wheel": 1.0,
-        "swing_wheel_torque": 1.0,
+        "swing_wheel_spin": 1.0,
         "wheel_heading": 10.0,
     }
 
@@ -126,6 +128,7 @@ class WBCConfig:
     posture_kd: float = 12.0  # [1/s]
     acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
     wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W
+    swing_wheel_spin_gain: float = 20.0  # [1/s] hybrid swing: rim speed ẍ_C = −k ẋ_C
     friction_coefficient: float = 0.7  # μ of the pyramid (below the simulator's μ)
     min_normal_force: float = 5.0  # [N] f_min of a stance wheel
     max_normal_force: float = 2000.0  # [N]
@@ -222,6 +225,7 @@ class WholeBodyController:
             JointTorqueTask(robot, np.array([wheel_idx[i]]), name=f"swing_wheel_torque_{i}")
             for i in range(NUM_WHEELS)
         ]
+        self.spin_tasks = [WheelRimSpeedTask(i, c.swing_wheel_spin_gain) for i in range(NUM_WHEELS)]
         self.force_task = ForceRegularizationTask(robot.total_mass * 9.81)
         self.accel_task = AccelerationRegularizationTask(c.acceleration_damping)
         self.num_levels = 1 + max(max(c.levels.values()), max(c.single_support_levels.values(), default=1))
@@ -269,6 +273,7 @@ class WholeBodyController:
                         self.swing_torque_tasks[i].name,
                         self.swing_torque_tasks[i].compute(config),
                     )
+                    put("swing_wheel_spin", self.spin_tasks[i].name, self.spin_tasks[i].compute(config, refs))
             if refs.wheels_locked:
                 hard.append(WeightedTask(self.wheel_lock[i].name, self.wheel_lock[i].compute(config)))
         put("com", "com", self.com_task.compute(config, refs))

@@ -193,6 +193,28 @@ class WheelHeadingTask(MotionTask):
         return np.array([self.kp * (0.0 - y[0]) - self.kd * rate])
 
 
+class WheelRimSpeedTask(MotionTask):
+    """Swing wheel spin matched to its travel: the forward velocity of the wheel-body point at
+    the bottom of the rim (``C``, eq. 16) toward 0, ``ẍ_C = −k ẋ_C``. A wheel that lands with
+    that velocity rolls on at once instead of skidding (at 4.5 m/s an unspun wheel slips
+    ≈ 1 m/s in PyBullet on landing). The leg's motion enters through ``J_C`` too, but only the
+    wheel joint is free once the centre is tracked, so it is what this task sets."""
+
+    def __init__(self, wheel: int, kd: float) -> None:
+        self.wheel = wheel
+        self.kd = float(kd)
+        self.name = f"rim_speed_{'left' if wheel == 0 else 'right'}"
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
+        return config.contact_jacobian[self.wheel, 0:1]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.contact_drift[self.wheel, 0:1]
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        return -self.kd * (config.contact_jacobian[self.wheel, 0:1] @ config.v)
+
+
 class PostureTask(MotionTask):
     """Joint posture regularisation toward ``refs.posture_joint_positions`` (or the nominal
     posture) on the joints in ``joint_indices`` (joint-vector positions; wheels excluded by the
