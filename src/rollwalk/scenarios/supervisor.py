@@ -73,7 +73,8 @@ class SwingOverInterval(StepCommand):
     ``side`` is in the air while it passes world x ∈ [x_start, x_end] (a box or a trench).
 
     Every tick while rolling it re-times the episode from the estimated wheel position and
-    speed (:func:`plan_hybrid_window`) and schedules it at the last tick before its switch time.
+    speed (:func:`plan_hybrid_window`) and schedules it once the switch is less than
+    ``hybrid.schedule_lookahead_s`` ahead.
     """
 
     def __init__(self, config: ScenarioConfig, x_start: float, x_end: float, side: str,
@@ -122,7 +123,9 @@ class SwingOverInterval(StepCommand):
                 self.failure = str(exc)
                 LOGGER.warning("cannot time the hybrid episode: %s", exc)
             return cmd
-        if window.switch_time_s <= t + self.config.timing.control_dt:
+        # fix the timetable a little ahead of the switch: re-timing up to the last tick lets
+        # the estimate's noise move the switch from just ahead of now to just behind it
+        if window.switch_time_s <= t + max(h.schedule_lookahead_s, self.config.timing.control_dt):
             gait.schedule(window, t)
             self.scheduled, self.window = True, window
             LOGGER.info("hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
