@@ -95,6 +95,8 @@ class MujocoBackend:
     def _build_model(self) -> mujoco.MjModel:
         robot, terrain = self.robot, self.terrain
         spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        # The URDF parser already dropped the visual geoms; keep what we add (sky, floor texture).
+        spec.compiler.discardvisual = False
         spec.option.timestep = self.physics_dt
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = IMPRATIO
@@ -137,6 +139,7 @@ class MujocoBackend:
         ):
             spec.add_sensor(name=name, type=sensor_type, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
 
+        self._add_visuals(spec)
         self._add_terrain(spec, terrain)
         spec.worldbody.add_light(
             name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
@@ -153,6 +156,21 @@ class MujocoBackend:
         geom.solref, geom.solimp = CONTACT_SOLREF, CONTACT_SOLIMP
         return geom
 
+    @staticmethod
+    def _add_visuals(spec: mujoco.MjSpec) -> None:
+        """Sky and a checkered floor material, so that motion is visible in videos
+        (visual only: no effect on the physics)."""
+        spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=512, height=3072,
+                         rgb1=[0.62, 0.76, 0.9], rgb2=[0.12, 0.16, 0.24])
+        spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
+                         rgb1=[0.47, 0.52, 0.47], rgb2=[0.38, 0.43, 0.38])
+        material = spec.add_material(name="floor_checker")
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
+        material.texrepeat = [1.0, 1.0]  # the 2 × 2 checker repeats every metre: 0.5 m squares
+        material.texuniform = True
+
     def _add_terrain(self, spec: mujoco.MjSpec, terrain: Terrain) -> None:
         self._geom_labels: dict[str, str] = {}
         slabs = terrain.floor_slabs()
@@ -162,6 +180,8 @@ class MujocoBackend:
             floor.size = [terrain.floor_half_extent, terrain.floor_half_extent, 0.1]
             # under a heightfield the plane shares its colour: their flat parts coincide at z = 0
             floor.rgba = TERRAIN_RGBA if terrain.heightfield is not None else FLOOR_RGBA
+            if terrain.heightfield is None:
+                floor.material, floor.rgba = "floor_checker", [1.0, 1.0, 1.0, 1.0]
             self._geom_labels["floor"] = "floor"
         for k, slab in enumerate(slabs):
             geom = self._world_geom(spec, f"{slab.name}_{k}")
@@ -343,7 +363,8 @@ class MujocoBackend:
         camera = mujoco.MjvCamera()
         camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         camera.trackbodyid = self._pelvis_id
-        camera.distance, camera.azimuth, camera.elevation = 2.8, 120.0, -18.0
+        camera.distance, camera.azimuth, camera.elevation = 2.6, 135.0, -15.0
+        camera.lookat[:] = self.mj_data.xpos[self._pelvis_id] - [0.0, 0.0, 0.35]
         renderer.update_scene(self.mj_data, camera=camera)
         return renderer.render().copy()
 
