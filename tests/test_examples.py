@@ -1,0 +1,31 @@
+"""The example scripts run and show what their docstrings say."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def run(name: str) -> str:
+    out = subprocess.run([sys.executable, str(EXAMPLES / name)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_cart_lipm_example_converges_to_the_command_after_a_backwards_wheel_motion():
+    text = run("cart_lipm_lqr.py")
+    speeds = [float(v) for v in re.findall(r"ẋ_c = +(-?[0-9.]+)", text)]
+    offsets = [float(v) for v in re.findall(r"x_p − x_c = ([+-][0-9.]+)", text)]
+    assert abs(speeds[-1] - 1.0) < 0.01
+    assert min(offsets) < -0.05  # the wheel gets behind the CoM to accelerate it
+
+
+def test_footstep_example_walks_sideways_at_the_commanded_velocity():
+    text = run("footstep_mpc.py")
+    supports = [float(v) for v in re.findall(r"at ([+-][0-9.]+) m", text)]
+    # every two steps (one gait cycle, 2 × 0.35 s) the footholds advance by v* · 0.7 s = 0.14 m
+    assert abs((supports[-1] - supports[-3]) - 0.14) < 0.01
