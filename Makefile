@@ -11,7 +11,7 @@ venv: $(VENV)/bin/python
 	$(VENV)/bin/pip install -q -e ".[dev]"
 
 demo: venv
-	MUJOCO_GL=egl $(VENV)/bin/rollwalk run rolling --video --out runs/demo
+	MUJOCO_GL=egl $(VENV)/bin/rollwalk run hybrid-obstacle --video --out runs/demo
 
 test: venv
 	MUJOCO_GL=egl $(PY) -m pytest -q

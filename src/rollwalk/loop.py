@@ -110,7 +110,7 @@ class ClosedLoop:
         return wheels, non_wheel, obstacle
 
     # ------------------------------------------------------------------ the run
-    def run(self, progress: bool = False, frame_callback=None, snapshot_times: tuple[float, ...] = ()) -> TickLog:
+    def run(self, progress: bool = False, frame_callback=None) -> TickLog:
         """Run the scenario; returns the log (also kept as ``self.log``). Never raises for a
         controller failure: the run ends, ``fall_reason``/``error`` say why, the log is kept."""
         cfg, robot = self.config, self.robot
@@ -127,10 +127,9 @@ class ClosedLoop:
         self.fall_reason = ""
         self.fall_time_s = math.nan
         self.error = ""
-        self.snapshots: list[tuple[float, np.ndarray]] = []
         self._wall_start = time.perf_counter()
         try:
-            self._run_ticks(log, n_ticks, progress, frame_callback, sorted(snapshot_times))
+            self._run_ticks(log, n_ticks, progress, frame_callback)
         except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
             t = log.size * cfg.timing.control_dt
             LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
@@ -141,8 +140,7 @@ class ClosedLoop:
         self.wall_time_s = time.perf_counter() - self._wall_start
         return log
 
-    def _run_ticks(self, log: TickLog, n_ticks: int, progress: bool, frame_callback,
-                   pending_snapshots: list[float]) -> None:
+    def _run_ticks(self, log: TickLog, n_ticks: int, progress: bool, frame_callback) -> None:
         cfg, robot = self.config, self.robot
         dt = cfg.timing.control_dt
         frame_every = None if frame_callback is None else max(1, int(round(1.0 / (cfg.video.fps * dt))))
@@ -222,12 +220,9 @@ class ClosedLoop:
             ch["planner_us"][row, 0] = (t2 - t1) * 1e6
             ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
             ch["sim_us"][row, 0] = (t4 - t3) * 1e6
-            # --- video frames and snapshots
+            # --- video frames
             if frame_every is not None and k % frame_every == 0:
                 frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
-            while pending_snapshots and t >= pending_snapshots[0]:
-                pending_snapshots.pop(0)
-                self.snapshots.append((t, self.sim.render(cfg.video.width, cfg.video.height)))
             # --- referee
             reason = self._fall_reason(q_true, ch["ground_height"][row, 0], ch["base_rpy_true"][row], non_wheel)
             if reason:
@@ -260,6 +255,27 @@ class ClosedLoop:
             return "a body other than a wheel touched the ground"
         return ""
 
+    def snapshots(self, log: TickLog, count: int = 6) -> list[tuple[float, np.ndarray]]:
+        """Frames of the run re-rendered from the logged true states, at the moments that show
+        it best: around the first single-support phase when the robot stepped (like the paper's
+        Fig. 8–10), else evenly spaced. Puts the simulator in the logged states: call after a run."""
+        t = log["time"].ravel()
+        phase = log["phase"].ravel()
+        single = np.flatnonzero(phase != PHASE_CODES["DS"])
+        if single.size:  # from just before the first lift-off to just after the next touchdowns
+            t0 = t[single[0]]
+            t1 = min(t0 + 2.0 * self.config.planner.step_duration, t[single[-1]])
+            times = np.concatenate([[t0 - 0.3], np.linspace(t0, t1, count - 2), [t1 + 0.3]])
+        else:
+            times = np.linspace(t[0], t[-1], count)
+        frames = []
+        for when in np.clip(times, t[0], t[-1]):
+            k = int(np.searchsorted(t, when))
+            k = min(k, t.size - 1)
+            self.sim.reset(log["q_true"][k], log["v_true"][k])
+            frames.append((float(t[k]), self.sim.render(self.config.video.width, self.config.video.height)))
+        return frames
+
     def close(self) -> None:
         self.sim.close()
 
@@ -278,11 +294,15 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
             from rollwalk.video import VideoWriter
 
             writer = VideoWriter(out / "video.mp4", fps=config.video.fps)
-        snapshot_times = tuple(np.linspace(0.0, config.duration_s * 0.98, 6)) if (video and out is not None) else ()
         if progress:
             sys.stderr.write(f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n")
-        log = loop.run(progress=progress, frame_callback=writer.add if writer else None,
-                       snapshot_times=snapshot_times)
+        log = loop.run(progress=progress, frame_callback=writer.add if writer else None)
+        snapshots = []
+        if out is not None and log.size:
+            try:
+                snapshots = loop.snapshots(log)
+            except Exception as exc:  # rendering is optional (no GL): the run's results stand
+                LOGGER.warning("no snapshot strip: %s", exc)
     finally:
         if writer is not None:
             writer.close()
@@ -297,11 +317,11 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         from rollwalk.plots import plot_all
 
         outputs += plot_all(log, out / "plots", title=f"{scenario.name} [{config.sim}]")
-        if loop.snapshots:
+        if snapshots:
             from rollwalk.video import snapshot_strip
 
-            outputs.append(snapshot_strip([f for _, f in loop.snapshots], out / "plots" / "snapshots.png",
-                                          [f"t = {t:.1f} s" for t, _ in loop.snapshots]))
+            outputs.append(snapshot_strip([f for _, f in snapshots], out / "plots" / "snapshots.png",
+                                          [f"t = {t:.2f} s" for t, _ in snapshots]))
     return RunResult(metrics=metrics, log=log, out_dir=out, outputs=outputs)
 
 
