@@ -56,7 +56,7 @@ class Configuration:
       ``wheel_axis[i]`` ŷ_W (3,), ``wheel_angular_velocity[i]`` (3,),
       ``contact_offset[i]`` r_WC (3,) [m], ``contact_offset_rate[i]`` ṙ_WC (3,) [m/s],
       ``contact_jacobian[i]`` J_C (3, nv), ``contact_drift[i]`` (3,) [m/s²] (see
-      :meth:`_update_contact`), ``wheel_joint_velocity[i]`` q̇_W [rad/s].
+      :meth:`_update_contacts`), ``wheel_joint_velocity[i]`` q̇_W [rad/s].
     """
 
     def __init__(self, robot: RobotModel, ground_normal: np.ndarray | None = None) -> None:
@@ -71,28 +71,36 @@ class Configuration:
         self.v = np.zeros(nv)
         self.M = np.zeros((nv, nv))
         self.h = np.zeros(nv)
-        self.com_position = np.zeros(3)
-        self.com_velocity = np.zeros(3)
+        # com position, velocity, drift: rows of one buffer, filled by one assignment
+        self._com_buffer = np.zeros((3, 3))
+        self.com_position, self.com_velocity, self.com_drift = self._com_buffer
         self.com_jacobian = np.zeros((3, nv))
-        self.com_drift = np.zeros(3)
         self.base_rotation = np.eye(3)
         self.base_angular_velocity = np.zeros(3)
         self.base_angular_jacobian = np.zeros((3, nv))
         self.base_angular_drift = np.zeros(3)
         self.wheel_frame_ids = robot.wheel_frame_ids
         self.wheel_idx_v = np.array([robot.actuated_idx_v[k] for k in robot.wheel_joint_indices])
-        self.wheel_position = np.zeros((2, 3))
-        self.wheel_velocity = np.zeros((2, 3))
+        # wheel placements (2, 4, 4) homogeneous: position and axis are views of them
+        self._wheel_pose = np.zeros((2, 4, 4))
+        self.wheel_position = self._wheel_pose[:, 0:3, 3]
+        self.wheel_axis = self._wheel_pose[:, 0:3, 1]
         self.wheel_jacobian = np.zeros((2, 6, nv))
         self.wheel_drift = np.zeros((2, 6))
-        self.wheel_axis = np.zeros((2, 3))
-        self.wheel_angular_velocity = np.zeros((2, 3))
+        self._wheel_twist = np.zeros((2, 6))
+        self.wheel_velocity = self._wheel_twist[:, 0:3]
+        self.wheel_angular_velocity = self._wheel_twist[:, 3:6]
         self.wheel_joint_velocity = np.zeros(2)
-        self.contact_offset = np.zeros((2, 3))
-        self.contact_offset_rate = np.zeros((2, 3))
+        # contact offset, offset rate, drift, position (each (2, 3)): one buffer, one assignment
+        self._contact_buffer = np.zeros((4, 2, 3))
+        self._contact_flat = self._contact_buffer.reshape(24)
+        self.contact_offset, self.contact_offset_rate, self.contact_drift, self.contact_position = (
+            self._contact_buffer
+        )
         self.contact_jacobian = np.zeros((2, 3, nv))
-        self.contact_drift = np.zeros((2, 3))
-        self.contact_position = np.zeros((2, 3))
+        self._skew_offset = np.zeros((2, 3, 3))  # [r_WC]ₓ per wheel
+        self._skew_flat = self._skew_offset.reshape(18)
+        self._skew_product = np.zeros((2, 3, nv))
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
@@ -117,41 +125,38 @@ class Configuration:
         self.v[:] = v
         # M, h, joint Jacobians, com, vcom, Jcom, and data.a = drift accelerations (q̈ = 0).
         pin.computeAllTerms(model, data, self.q, self.v)
-        self.M[:] = data.M
+        np.copyto(self.M, data.M)
         if self._symmetrize:  # Pinocchio versions that fill only the upper triangle
             self.M[self._lower] = self.M.T[self._lower]
-        self.h[:] = data.nle
+        np.copyto(self.h, data.nle)
         pin.updateFramePlacements(model, data)
-        self.com_position[:] = data.com[0]
-        self.com_velocity[:] = data.vcom[0]
-        self.com_jacobian[:] = data.Jcom
+        np.copyto(self.com_jacobian, data.Jcom)
         # CoM drift J̇_com q̇: the CoM acceleration of a forward pass with q̈ = 0. It recomputes
         # data.a with the same values (a = 0), so the frame drifts below stay valid.
         pin.centerOfMass(model, data, self.q, self.v, self._zero_v, False)
-        self.com_drift[:] = data.acom[0]
+        self._com_buffer[:] = (data.com[0], data.vcom[0], data.acom[0])
 
+        oMf = data.oMf
         base = self._base_frame_id
-        self.base_rotation[:] = data.oMf[base].rotation
-        jb = pin.getFrameJacobian(model, data, base, _LWA)
-        self.base_angular_jacobian[:] = jb[3:6]
+        self.base_rotation[:] = oMf[base].rotation
+        np.copyto(self.base_angular_jacobian, pin.getFrameJacobian(model, data, base, _LWA)[3:6])
         self.base_angular_drift[:] = pin.getFrameClassicalAcceleration(model, data, base, _LWA).angular
-        self.base_angular_velocity[:] = self.base_angular_jacobian @ self.v
+        np.matmul(self.base_angular_jacobian, self.v, out=self.base_angular_velocity)
 
-        for i, fid in enumerate(self.wheel_frame_ids):
-            placement = data.oMf[fid]
-            self.wheel_position[i] = placement.translation
-            self.wheel_axis[i] = placement.rotation[:, 1]
-            self.wheel_jacobian[i] = pin.getFrameJacobian(model, data, fid, _LWA)
-            self.wheel_drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        twist = self.wheel_jacobian @ self.v  # (2, 6)
-        self.wheel_velocity[:] = twist[:, 0:3]
-        self.wheel_angular_velocity[:] = twist[:, 3:6]
-        self._update_contact(0)
-        self._update_contact(1)
+        left, right = self.wheel_frame_ids
+        pose, jac, drift = self._wheel_pose, self.wheel_jacobian, self.wheel_drift
+        pose[0] = oMf[left].homogeneous
+        pose[1] = oMf[right].homogeneous
+        jac[0] = pin.getFrameJacobian(model, data, left, _LWA)
+        jac[1] = pin.getFrameJacobian(model, data, right, _LWA)
+        drift[0] = pin.getFrameClassicalAcceleration(model, data, left, _LWA).vector
+        drift[1] = pin.getFrameClassicalAcceleration(model, data, right, _LWA).vector
+        np.matmul(jac, self.v, out=self._wheel_twist)
+        self._update_contacts()
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
-    def _update_contact(self, i: int) -> None:
-        """Contact geometry of wheel ``i`` and its rolling-constraint terms.
+    def _update_contacts(self) -> None:
+        """Contact geometry of both wheels and their rolling-constraint terms.
 
         ``r̂ = u/|u|`` with ``u = ŷ × (ŷ × n) = ŷ (ŷ·n) − n``; ``ŷ̇ = ω × ŷ`` gives
         ``ṙ = r (I − r̂ r̂ᵀ) u̇ / |u|``. The velocity of the wheel-body point at C is
@@ -161,37 +166,45 @@ class Configuration:
         terms. This is the exact acceleration-level rolling constraint; see
         ``constraints.NonholonomicConstraint`` for the paper's eq. (20) and how they differ.
         """
-        # plain-float 3-vector algebra: ~20 numpy calls on 3-vectors would cost more than the
-        # rest of the tick's kinematics
+        # plain-float 3-vector algebra, both wheels, results written by one assignment each:
+        # ~20 numpy calls on 3-vectors per wheel would cost more than the tick's kinematics
         n0, n1, n2 = self._normal_tuple
-        y0, y1, y2 = self.wheel_axis[i].tolist()
-        w0, w1, w2 = self.wheel_angular_velocity[i].tolist()
-        yn = y0 * n0 + y1 * n1 + y2 * n2
-        u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
-        norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
-        h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
-        yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
-        ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
-        ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
-        hu = h0 * ud0 + h1 * ud1 + h2 * ud2
         r = self.wheel_radius
-        k = r / norm_u
-        rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
-        r0, r1, r2 = r * h0, r * h1, r * h2  # r_WC
-        drift = self.wheel_drift[i]
-        a0, a1, a2, al0, al1, al2 = drift.tolist()
-        # a_W + α × r_WC + ω × ṙ_WC
-        self.contact_drift[i] = (
-            a0 + al1 * r2 - al2 * r1 + w1 * rd2 - w2 * rd1,
-            a1 + al2 * r0 - al0 * r2 + w2 * rd0 - w0 * rd2,
-            a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0,
-        )
-        self.contact_offset[i] = (r0, r1, r2)
-        self.contact_offset_rate[i] = (rd0, rd1, rd2)
-        self.contact_position[i] = self.wheel_position[i] + self.contact_offset[i]
-        jac = self.wheel_jacobian[i]
-        skew_r = np.array(((0.0, -r2, r1), (r2, 0.0, -r0), (-r1, r0, 0.0)))
-        np.subtract(jac[0:3], skew_r @ jac[3:6], out=self.contact_jacobian[i])
+        axes = self.wheel_axis.tolist()
+        positions = self.wheel_position.tolist()
+        omegas = self.wheel_angular_velocity.tolist()
+        drifts = self.wheel_drift.tolist()
+        offset, rate, acc, point, skew_r = [], [], [], [], []
+        for i in (0, 1):
+            y0, y1, y2 = axes[i]
+            w0, w1, w2 = omegas[i]
+            yn = y0 * n0 + y1 * n1 + y2 * n2
+            u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
+            norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
+            h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
+            yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
+            ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
+            ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
+            hu = h0 * ud0 + h1 * ud1 + h2 * ud2
+            k = r / norm_u
+            rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
+            r0, r1, r2 = r * h0, r * h1, r * h2  # r_WC
+            a0, a1, a2, al0, al1, al2 = drifts[i]
+            p0, p1, p2 = positions[i]
+            offset += (r0, r1, r2)
+            rate += (rd0, rd1, rd2)
+            acc += (  # a_W + α × r_WC + ω × ṙ_WC
+                a0 + al1 * r2 - al2 * r1 + w1 * rd2 - w2 * rd1,
+                a1 + al2 * r0 - al0 * r2 + w2 * rd0 - w0 * rd2,
+                a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0,
+            )
+            point += (p0 + r0, p1 + r1, p2 + r2)
+            skew_r += (0.0, -r2, r1, r2, 0.0, -r0, -r1, r0, 0.0)
+        self._contact_flat[:] = offset + rate + acc + point
+        self._skew_flat[:] = skew_r
+        jac = self.wheel_jacobian
+        np.matmul(self._skew_offset, jac[:, 3:6], out=self._skew_product)
+        np.subtract(jac[:, 0:3], self._skew_product, out=self.contact_jacobian)
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

@@ -26,21 +26,22 @@ class FloatingBaseDynamics:
 
     def compute(self, config: Configuration) -> Equality:
         nv = config.nv
-        A = np.zeros((6, num_variables(nv)))
+        A = np.empty((6, num_variables(nv)))
         A[:, :nv] = config.M[:6]
-        for i in range(NUM_WHEELS):
-            A[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, :6].T
+        # force columns: −J_C,λᵀ of both wheels, (6, 3·NUM_WHEELS)
+        np.negative(config.contact_jacobian[:, :, :6].reshape(3 * NUM_WHEELS, 6).T, out=A[:, nv:])
         return Equality(A, -config.h[:6])
 
 
 def torque_map(config: Configuration, actuated_idx_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(T, t₀)`` of eq. (15b): actuated torques ``τ = T ξ + t₀`` (12,) [N m]."""
     nv = config.nv
-    T = np.zeros((len(actuated_idx_v), num_variables(nv)))
+    T = np.empty((len(actuated_idx_v), num_variables(nv)))
     T[:, :nv] = config.M[actuated_idx_v]
-    for i in range(NUM_WHEELS):
-        T[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, actuated_idx_v].T
-    return T, config.h[actuated_idx_v].copy()
+    # force columns: −J_C,τᵀ of both wheels, (12, 3·NUM_WHEELS)
+    T[:, nv:] = config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, actuated_idx_v].T
+    np.negative(T[:, nv:], out=T[:, nv:])
+    return T, config.h[actuated_idx_v]
 
 
 class TorqueLimits:
@@ -51,11 +52,12 @@ class TorqueLimits:
     def __init__(self, actuated_idx_v: np.ndarray, effort_limit: np.ndarray) -> None:
         self.actuated_idx_v = np.asarray(actuated_idx_v)
         self.effort_limit = np.asarray(effort_limit, float)
+        self._negative_limit = -self.effort_limit
 
     def compute(self, config: Configuration) -> Inequality:
         T, t0 = torque_map(config, self.actuated_idx_v)
         self.torque_map = (T, t0)  # reused to recover τ from the solution
-        return Inequality(T, self.effort_limit - t0, -self.effort_limit - t0)
+        return Inequality(T, self.effort_limit - t0, self._negative_limit - t0)
 
 
 class FrictionPyramid:
@@ -155,8 +157,10 @@ class NonholonomicConstraint:
         slip (``v_C = A q̇ ≠ 0``, the constraint only holds at acceleration level) is driven back
         to rolling instead of being ignored; ``k = 0`` is eq. (20) exactly."""
         J = self.jacobian(config)
-        A = np.zeros((3, num_variables(config.nv)))
-        A[:, : config.nv] = J
+        nv = config.nv
+        A = np.empty((3, num_variables(nv)))
+        A[:, :nv] = J
+        A[:, nv:] = 0.0
         b = -self.drift(config)
         if self.velocity_gain:
             b -= self.velocity_gain * (J @ config.v)

@@ -196,6 +196,7 @@ class WholeBodyController:
         self.nv = nv
         self.actuated_idx_v = robot.actuated_idx_v
         self.effort_limit = robot.effort_limit * c.torque_limit_fraction
+        self._negative_effort_limit = -self.effort_limit
         wheel_idx = robot.wheel_joint_indices
         posture_joints = np.array([k for k in range(robot.num_actuated) if k not in wheel_idx])
         self.dynamics = FloatingBaseDynamics()
@@ -345,7 +346,8 @@ class WholeBodyController:
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
             message = f"fallback: {error}"
-        np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
+        # = np.clip(tau, −τ_max, τ_max), without np.clip's ~10 µs of Python overhead
+        np.minimum(np.maximum(tau, self._negative_effort_limit, out=tau), self.effort_limit, out=tau)
         self._previous_tau = tau
         self.last_solution = WBCSolution(
             qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message

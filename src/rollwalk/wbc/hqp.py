@@ -125,32 +125,74 @@ def _minus_inf(m: int) -> np.ndarray:
     return lower
 
 
+_ROW_WEIGHTS: dict[tuple, np.ndarray] = {}
+
+
+def _row_weights(weights: tuple, sizes: tuple) -> np.ndarray:
+    """A shared, read-only (m, 1) column of per-row weights: ``weights[j]`` repeated ``sizes[j]``
+    times (scalar task weights only)."""
+    key = (weights, sizes)
+    column = _ROW_WEIGHTS.get(key)
+    if column is None:
+        if len(_ROW_WEIGHTS) > 256:  # weights are configuration: a few keys; never grow unbounded
+            _ROW_WEIGHTS.clear()
+        column = _ROW_WEIGHTS[key] = np.repeat(np.asarray(weights, float), sizes)[:, None]
+        column.flags.writeable = False
+    return column
+
+
 def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Inequality]:
     """Weighted equality rows and (weighted) inequality rows of a level, stacked
-    (``hard``: level 0, weights ignored)."""
-    eq_A, eq_b, in_C, in_u, in_l = [], [], [], [], []
+    (``hard``: level 0, weights ignored).
+
+    Equalities with scalar weights are concatenated first and scaled row-wise after (the same
+    products as scaling each task, in fewer NumPy calls); an unweighted single task's arrays are
+    returned as they are.
+    """
+    eq_A, eq_b, eq_w, in_tasks = [], [], [], []
+    scalar = True
     for task in level.tasks:
-        A, u, lo = _weighted(task, hard)
-        if type(task.rows) is Equality:
-            eq_A.append(A)
-            eq_b.append(u)
+        rows = task.rows
+        if type(rows) is Equality:
+            eq_A.append(rows.A)
+            eq_b.append(rows.b)
+            w = task.weight
+            if type(w) not in (float, int):
+                scalar = False
+            eq_w.append(w)
         else:
-            in_C.append(A)
-            in_u.append(u)
-            in_l.append(_minus_inf(u.shape[0]) if lo is None else lo)
+            in_tasks.append(task)
     cat = np.concatenate
     if not eq_A:
         eq = Equality(np.zeros((0, n)), np.zeros(0))
+    elif hard or (scalar and all(w == 1 for w in eq_w)):
+        eq = Equality(eq_A[0], eq_b[0]) if len(eq_A) == 1 else Equality(cat(eq_A), cat(eq_b))
+    elif not scalar:
+        parts = [_weighted(task) for task in level.tasks if type(task.rows) is Equality]
+        eq = Equality(cat([p[0] for p in parts]), cat([p[1] for p in parts]))
     elif len(eq_A) == 1:
-        eq = Equality(eq_A[0], eq_b[0])
+        w = eq_w[0]
+        eq = Equality(w * eq_A[0], w * eq_b[0])
     else:
-        eq = Equality(cat(eq_A), cat(eq_b))
-    if not in_C:
+        column = _row_weights(tuple(eq_w), tuple(len(b) for b in eq_b))
+        A = cat(eq_A)
+        A *= column
+        b = cat(eq_b)
+        b *= column[:, 0]
+        eq = Equality(A, b)
+    if not in_tasks:
         ineq = Inequality(np.zeros((0, n)), np.zeros(0), np.zeros(0))
-    elif len(in_C) == 1:
-        ineq = Inequality(in_C[0], in_u[0], in_l[0])
     else:
-        ineq = Inequality(cat(in_C), cat(in_u), cat(in_l))
+        in_C, in_u, in_l = [], [], []
+        for task in in_tasks:
+            C, u, lo = _weighted(task, hard)
+            in_C.append(C)
+            in_u.append(u)
+            in_l.append(_minus_inf(u.shape[0]) if lo is None else lo)
+        if len(in_C) == 1:
+            ineq = Inequality(in_C[0], in_u[0], in_l[0])
+        else:
+            ineq = Inequality(cat(in_C), cat(in_u), cat(in_l))
     return eq, ineq
 
 
@@ -170,30 +212,65 @@ def level_cost(level: Level, x: np.ndarray) -> float:
     return cost
 
 
+def _stacked_cost(eq: Equality, ineq: Inequality, x: np.ndarray) -> float:
+    """:func:`level_cost` from the level's stacked (weighted) rows."""
+    e = eq.A @ x
+    e -= eq.b
+    cost = float(e @ e)
+    if ineq.C.shape[0]:
+        y = ineq.C @ x
+        v = np.maximum(y - ineq.upper, 0.0) + np.minimum(y - ineq.lower, 0.0)
+        cost += float(v @ v)
+    return cost
+
+
+def _rank(qr: np.ndarray, rank_tol: float) -> int:
+    """Numerical rank from the diagonal of a column-pivoted QR: the ``|R_ii|`` above
+    ``rank_tol · max(|R_00|, 1e-300)`` (they decrease, thanks to the pivoting)."""
+    diag = np.abs(qr.diagonal()).tolist()
+    if not diag:
+        return 0
+    threshold = rank_tol * max(diag[0], 1e-300)
+    return sum(1 for d in diag if d > threshold)
+
+
+_QR_BUFFERS: dict[int, np.ndarray] = {}
+
+
 def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Complete pivoted QR ``Bt[:, p] = Q R`` of ``Bt`` (n, m) by LAPACK (dgeqp3 + dorgqr).
 
     Returns ``(Q (n, n), R (min(n, m), m) — upper triangle valid, p (m,), rank)``;
     ``Q[:, rank:]`` spans the nullspace of ``Btᵀ``. Faster than an SVD and rank-revealing
-    thanks to the column pivoting.
+    thanks to the column pivoting. ``Q`` is a fresh array.
     """
     n, m = Bt.shape
     qr, jpvt, tau, _, info = lapack.dgeqp3(Bt)
     k = min(n, m)
-    if k:
-        diag = np.abs(qr.diagonal())  # decreasing, thanks to the pivoting
-        rank = int(np.count_nonzero(diag > rank_tol * max(diag[0], 1e-300)))
-    else:
-        rank = 0
+    rank = _rank(qr, rank_tol) if k else 0
     if m >= n:
         Q, _, info = lapack.dorgqr(qr[:, :n], tau[:n])
     else:
-        buf = np.zeros((n, n), order="F")
+        # dorgqr builds the n columns of Q = H_1 … H_m from the first m columns of its input
+        # (the reflectors, len(tau) = m); the other columns are output only
+        buf = _QR_BUFFERS.get(n)
+        if buf is None:
+            buf = _QR_BUFFERS[n] = np.empty((n, n), order="F")
         buf[:, :m] = qr
-        tau_full = np.zeros(n)
-        tau_full[:m] = tau
-        Q, _, info = lapack.dorgqr(buf, tau_full, overwrite_a=1)
+        Q, _, info = lapack.dorgqr(buf, tau)  # copies buf: Q is the caller's
     return Q, qr[:k], jpvt - 1, rank  # R is the upper triangle of qr[:k] (dtrtrs reads only it)
+
+
+_UPPER_MASKS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _upper(R: np.ndarray) -> np.ndarray:
+    """The upper triangle (zeros below the diagonal) of ``R`` (k, m), as a new array."""
+    mask = _UPPER_MASKS.get(R.shape)
+    if mask is None:
+        mask = _UPPER_MASKS[R.shape] = np.triu(np.ones(R.shape))
+        mask.flags.writeable = False
+    return R * mask
 
 
 def _daqp(H, f, C, upper, lower, sense, **settings):
@@ -246,10 +323,11 @@ class CascadeSolver:
         if m == 0:
             return np.zeros(nz), qr
         if qr is None and m >= nz:
-            c, z, info = lapack.dposv(AN.T @ AN, AN.T @ r)
+            ANt = AN.T
+            c, z, info = lapack.dposv(ANt @ AN, ANt @ r)
             if info == 0:
-                d = c.diagonal()  # Cholesky factor of ANᵀAN ~ |R_ii| of AN: a rank test
-                if d.min() > 1e-6 * d.max():
+                d = c.diagonal().tolist()  # Cholesky factor of ANᵀAN ~ |R_ii| of AN: a rank test
+                if min(d) > 1e-6 * max(d):
                     return z, "full_column_rank"
         if qr is None:
             qr = _pivoted_qr(AN.T, self.rank_tol)
@@ -260,7 +338,7 @@ class CascadeSolver:
         if rank == m:
             y, info = lapack.dtrtrs(R[:m, :m], rp, trans=1)
         else:
-            R1 = np.triu(R[:rank])  # below the diagonal: Householder vectors
+            R1 = _upper(R[:rank])  # below the diagonal: Householder vectors
             _, y, info = lapack.dposv(R1 @ R1.T, R1 @ rp)
         if info != 0:
             return None, qr
@@ -311,7 +389,7 @@ class CascadeSolver:
     def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
         """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible."""
         eq0, ineq0 = stack_level(levels[0], n, hard=True)
-        costs = np.zeros(len(levels))
+        costs = [0.0] * len(levels)
         # ---- level 0 equalities: ξ = ξ₀ + N z via a pivoted QR of A₀ᵀ
         A0, b0 = eq0
         m0 = A0.shape[0]
@@ -326,20 +404,25 @@ class CascadeSolver:
                 costs[0] = float(res @ res)
                 if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
                     raise HQPError(
-                        f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})", levels
+                        f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})",
+                        _snapshot(levels),
                     )
         else:
             x = np.zeros(n)
             N = np.eye(n)
         hard_C, hard_u, hard_l = ineq0.C, ineq0.upper, ineq0.lower
+        # the hard inequalities as one-sided rows G ξ ≤ g (lower bounds negated), with the
+        # acceptance tolerance of the least-squares fast path folded into g
+        G = g = None
         messages: list[str] = []
         if timer is not None:
             timer("level_0")
-        for k in range(1, len(levels)):
+        num_levels = len(levels)
+        for k in range(1, num_levels):
             eq, ineq = stack_level(levels[k], n)
             nz = N.shape[1]
             if nz == 0:
-                costs[k] = level_cost(levels[k], x)
+                costs[k] = _stacked_cost(eq, ineq, x)
                 if timer is not None:
                     timer(f"level_{k}")
                 continue
@@ -348,44 +431,48 @@ class CascadeSolver:
             r = b - A @ x
             m = AN.shape[0]
             mi = ineq.C.shape[0]
-            last = k + 1 == len(levels)
+            last = k + 1 == num_levels
             qr = None
             z = None
+            x_next = None
             if not mi:
                 # Fast path: the unconstrained least-squares optimum, kept if it satisfies the
                 # hard inequalities (then it is a minimiser of the constrained level too).
-                C = hard_C @ N
-                hx = hard_C @ x
-                upper = hard_u - hx
-                lower = hard_l - hx
-                # levels that pass a nullspace on need the QR anyway: factorise once
+                # Levels that pass a nullspace on need the QR anyway: factorise once.
                 z, qr = self._least_squares(AN, r, None if last else _pivoted_qr(AN.T, self.rank_tol))
                 if z is not None:
-                    Cz = C @ z
-                    if not ((Cz <= upper + 1e-9).all() and (Cz >= lower - 1e-9).all()):
-                        z = None
+                    x_next = x + N @ z
+                    if hard_C.shape[0]:
+                        if G is None:
+                            G = np.concatenate((hard_C, -hard_C))
+                            g = np.concatenate((hard_u + 1e-9, 1e-9 - hard_l))
+                        if not (G @ x_next <= g).all():
+                            z = x_next = None
             if z is None:
                 z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)
                 if exitflag not in _DAQP_OK:
                     if k == 1:
                         raise HQPError(
-                            f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)", levels
+                            f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)",
+                            _snapshot(levels),
                         )
                     messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
                     logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
                     costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
                     break
-            x = x + N @ z[:nz]
+                x_next = x + N @ z[:nz]
+            x = x_next
+            e = A @ x
+            e -= b
             if mi:
                 w = z[nz:]
                 slack_margin = 1e-9 * (1.0 + np.abs(w))
                 hard_C = np.vstack([hard_C, ineq.C])
                 hard_u = np.concatenate([hard_u, ineq.upper + w + slack_margin])
                 hard_l = np.concatenate([hard_l, ineq.lower + w - slack_margin])
-                e = A @ x - b
+                G = g = None
                 costs[k] = float(e @ e + w @ w)
             else:
-                e = A @ x - b
                 costs[k] = float(e @ e)
             if not last and m:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
@@ -398,7 +485,16 @@ class CascadeSolver:
                     N = N @ Q[:, rank:]
             if timer is not None:
                 timer(f"level_{k}")
-        return HQPSolution(x, costs, True, "; ".join(messages) or "ok")
+        return HQPSolution(x, np.array(costs), True, "; ".join(messages) or "ok")
+
+
+def _snapshot(levels: list[Level]) -> list[Level]:
+    """A copy of the problem for :class:`HQPError` (tasks may reuse their arrays next tick)."""
+
+    def copy_rows(rows):
+        return type(rows)(*(None if a is None else np.array(a) for a in rows))
+
+    return [Level([WeightedTask(t.name, copy_rows(t.rows), t.weight) for t in lv.tasks]) for lv in levels]
 
 
 class DaqpHierarchicalSolver:
