@@ -177,7 +177,6 @@ class ClosedLoop:
             t4 = time.perf_counter()
             # --- log: ground truth at the start of the tick, what the controller used, what it did
             row = log.row()
-            truth = state_from_qv(robot, t, q_true, v_true, planned_contact, data=self._truth_data)
             if k % referee_every == 0:  # the referee's view of the contacts, at its own rate
                 wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
                 slip = self.sim.wheel_contact_slip()
@@ -190,11 +189,7 @@ class ClosedLoop:
             ch["q_est"][row] = state.q
             ch["v_est"][row] = state.v
             ch["base_position_true"][row] = q_true[0:3]
-            ch["base_rpy_true"][row] = pin.rpy.matrixToRpy(pin.Quaternion(q_true[3:7]).toRotationMatrix())
-            ch["base_velocity_true"][row] = truth.base_linear_velocity_world
             ch["base_velocity_est"][row] = state.base_linear_velocity_world
-            ch["com_position_true"][row] = truth.com_position_world
-            ch["com_velocity_true"][row] = truth.com_velocity_world
             ch["com_position_est"][row] = state.com_position_world
             ch["com_velocity_est"][row] = state.com_velocity_world
             ch["com_position_ref"][row] = refs.com_position_world
@@ -203,12 +198,11 @@ class ClosedLoop:
             ch["zmp_ref"][row] = refs.zmp_position_world
             footholds = refs.footholds_y_world
             ch["foothold_y_ref"][row, 0] = footholds[0] if footholds.size else math.nan
-            ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
             ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
             ch["wheel_speed"][row] = v_true[wheel_v]
             ch["wheel_ground_contact"][row] = wheels_on_ground
             ch["wheel_slip"][row] = slip
-            ch["ground_height"][row, 0] = self._ground_height(truth.wheel_centre_position_world)
+            ground = 0.0 if self._flat_ground else float(self.terrain.height_at(q_true[0], q_true[1]))
             ch["non_wheel_contact"][row, 0] = non_wheel
             ch["obstacle_contact"][row, 0] = obstacle
             ch["tau"][row] = tau
@@ -224,7 +218,7 @@ class ClosedLoop:
             if frame_every is not None and k % frame_every == 0:
                 frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
             # --- referee
-            reason = self._fall_reason(q_true, ch["ground_height"][row, 0], ch["base_rpy_true"][row], non_wheel)
+            reason = self._fall_reason(q_true, ground, non_wheel)
             if reason:
                 self.fall_reason, self.fall_time_s = reason, t
                 LOGGER.warning("fall at t = %.3f s: %s", t, reason)
@@ -232,23 +226,39 @@ class ClosedLoop:
             if progress and t >= next_progress:
                 next_progress += 2.0
                 elapsed = time.perf_counter() - self._wall_start
-                sys.stderr.write(f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {truth.com_velocity_world[0]:5.2f} m/s"
+                sys.stderr.write(f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {state.com_velocity_world[0]:5.2f} m/s"
                                  f"   {t / max(elapsed, 1e-9):4.1f}× real time ")
                 sys.stderr.flush()
 
-    def _ground_height(self, wheel_centres_world: np.ndarray) -> float:
-        """Mean terrain height [m] under the two wheel centres (referee's knowledge only)."""
-        if self._flat_ground:
-            return 0.0
-        return float(np.mean(self.terrain.height_at(wheel_centres_world[:, 0], wheel_centres_world[:, 1])))
+    def derive_truth(self, log: TickLog) -> None:
+        """Fill the ground-truth channels derived from the logged true ``(q, v)`` — CoM, base
+        orientation and world velocity, wheel centres, ground height under the wheels — after
+        the run, so that the control loop does not pay for them."""
+        robot, data = self.robot, self._truth_data
+        q_all, v_all = log["q_true"], log["v_true"]
+        ch = {name: log.channel(name) for name in ("com_position_true", "com_velocity_true", "base_rpy_true",
+                                                      "base_velocity_true", "wheel_centre_true", "ground_height")}
+        for row in range(log.size):
+            truth = state_from_qv(robot, 0.0, q_all[row], v_all[row], data=data)
+            ch["com_position_true"][row] = truth.com_position_world
+            ch["com_velocity_true"][row] = truth.com_velocity_world
+            ch["base_velocity_true"][row] = truth.base_linear_velocity_world
+            ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
+            ch["base_rpy_true"][row] = pin.rpy.matrixToRpy(pin.Quaternion(q_all[row, 3:7]).toRotationMatrix())
+        wheels = ch["wheel_centre_true"][: log.size]
+        ch["ground_height"][: log.size, 0] = 0.0 if self._flat_ground else np.mean(
+            self.terrain.height_at(wheels[:, :, 0], wheels[:, :, 1]), axis=1)
 
-    def _fall_reason(self, q: np.ndarray, ground: float, rpy: np.ndarray, non_wheel: bool) -> str:
+    def _fall_reason(self, q: np.ndarray, ground: float, non_wheel: bool) -> str:
+        """Why the run counts as a fall ("" if it does not): base height above the ground under
+        it, tilt of the base z axis from the vertical, or a non-wheel body on the ground."""
         f = self.config.fall
         if not np.all(np.isfinite(q)):
             return "simulation state is not finite"
         if q[2] - ground < f.min_base_height:
             return f"base height {q[2] - ground:.3f} m < {f.min_base_height} m"
-        tilt = math.acos(max(-1.0, min(1.0, math.cos(rpy[0]) * math.cos(rpy[1]))))
+        qx, qy = q[3], q[4]  # xyzw: the base z axis' world z component is 1 − 2(qx² + qy²)
+        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
         if tilt > f.max_tilt_rad:
             return f"tilt {tilt:.2f} rad > {f.max_tilt_rad} rad"
         if non_wheel:
@@ -297,6 +307,7 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         if progress:
             sys.stderr.write(f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n")
         log = loop.run(progress=progress, frame_callback=writer.add if writer else None)
+        loop.derive_truth(log)
         snapshots = []
         if out is not None and log.size:
             try:
