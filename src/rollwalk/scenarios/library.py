@@ -144,6 +144,7 @@ def _hybrid_barrier_defaults() -> ScenarioConfig:
     c = ScenarioConfig(scenario="hybrid-barrier", duration_s=10.0, supervisor="barrier")
     _stepping_planner(c)
     c.command.speed = 1.0
+    c.command.ramp_acceleration = 2.0  # as in rolling
     c.barrier.enabled = True
     c.barrier.distance = 6.0
     c.criteria.max_abs_yaw_rad = 0.3

@@ -108,6 +108,7 @@ class HybridConfig:
 
     lift_clearance: float = 0.04  # [m] wheel bottom above the obstacle top while over it
     apex_extra: float = 0.02  # [m] swing apex above obstacle top + lift_clearance
+    max_swing_duration: float = 0.7  # [s] longest swing the supervisor times (slow speeds)
     schedule_lookahead_s: float = 0.05  # [s] the timetable is fixed this long before the switch
     gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
     swing_rise_fraction: float = 0.3  # share of T_s rising (and descending) for obstacle steps

@@ -80,7 +80,6 @@ class SwingOverInterval(StepCommand):
     def __init__(self, config: ScenarioConfig, x_start: float, x_end: float, side: str,
                  obstacle_height: float, min_speed_fraction: float = 0.8, gap: bool = False) -> None:
         super().__init__(config)
-        p = config.planner
         self.x_start, self.x_end = x_start, x_end
         self.side = Side.LEFT if side == "left" else Side.RIGHT
         self.obstacle_height = obstacle_height
@@ -90,6 +89,7 @@ class SwingOverInterval(StepCommand):
         self.rise_fraction = config.hybrid.swing_rise_fraction
         # a gap (trench) only needs the wheel centre off the ground over it: no wheel-radius term
         self.gap = gap
+        self._next_plan_s = -math.inf
         self.scheduled = False
         self.window = None
         self.failure = ""
@@ -104,24 +104,13 @@ class SwingOverInterval(StepCommand):
         v = float(state.com_velocity_world[0])
         if v < self.min_speed:
             return cmd
-        p, h = self.config.planner, self.config.hybrid
+        h = self.config.hybrid
+        if t < self._next_plan_s:  # re-time every planner tick (well inside the look-ahead)
+            return cmd
+        self._next_plan_s = t + self.config.planner.planner_dt - 1e-9
         x_wheel = float(state.wheel_centre_position_world[self.side.index, 0])
-        try:
-            if self.gap:
-                margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction, 0.0, 0.0,
-                                         clearance=h.gap_clearance)
-            else:
-                margin = obstacle_margin(v, p.step_duration, self.lift_height, self.rise_fraction,
-                                         self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
-            window = plan_hybrid_window(
-                x_wheel, v, self.x_start, self.x_end, self.side, p.step_duration, margin + h.extra_margin,
-                t_now=t, weight_shift_duration=h.weight_shift_duration, lead_steps=h.lead_steps,
-                trail_steps=h.trail_steps, first_step_fraction=p.first_step_fraction,
-                lift_height=self.lift_height, rise_fraction=self.rise_fraction)
-        except InfeasibleProblemError as exc:
-            if "too late" in str(exc) and not self.failure:
-                self.failure = str(exc)
-                LOGGER.warning("cannot time the hybrid episode: %s", exc)
+        window = self._plan(t, x_wheel, v)
+        if window is None:
             return cmd
         # fix the timetable a little ahead of the switch: re-timing up to the last tick lets
         # the estimate's noise move the switch from just ahead of now to just behind it
@@ -131,6 +120,36 @@ class SwingOverInterval(StepCommand):
             LOGGER.info("hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
                         t, self.side.value, *window.swing_x_interval)
         return cmd
+
+    def _plan(self, t: float, x_wheel: float, v: float):
+        """The hybrid window from now, or None. The swing lasts ``T_s`` if that covers the
+        interval at ``v``, else the shortest longer duration (steps of 10 ms) up to
+        ``hybrid.max_swing_duration``: the hybrid "step length" is speed × swing time, so a slow
+        robot needs a longer swing (the planner's weight shift adapts to it)."""
+        p, h = self.config.planner, self.config.hybrid
+        Ts = p.step_duration
+        while True:
+            try:
+                if self.gap:
+                    margin = obstacle_margin(v, Ts, self.lift_height, self.rise_fraction, 0.0, 0.0,
+                                             clearance=h.gap_clearance)
+                else:
+                    margin = obstacle_margin(v, Ts, self.lift_height, self.rise_fraction,
+                                             self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
+                return plan_hybrid_window(
+                    x_wheel, v, self.x_start, self.x_end, self.side, Ts, margin + h.extra_margin,
+                    t_now=t, weight_shift_duration=h.weight_shift_duration, lead_steps=h.lead_steps,
+                    trail_steps=h.trail_steps, first_step_fraction=p.first_step_fraction,
+                    lift_height=self.lift_height, rise_fraction=self.rise_fraction)
+            except InfeasibleProblemError as exc:
+                if "too late" in str(exc):
+                    if not self.failure:
+                        self.failure = str(exc)
+                        LOGGER.warning("cannot time the hybrid episode: %s", exc)
+                    return None
+                if Ts + 0.01 > h.max_swing_duration + 1e-9:
+                    return None
+                Ts += 0.01
 
 
 class SidestepPastWall(StepCommand):
@@ -152,7 +171,9 @@ class SidestepPastWall(StepCommand):
         h = self.config.hybrid
         y = float(state.com_position_world[1])
         x = float(state.com_position_world[0])
-        v = max(float(state.com_velocity_world[0]), 1e-3)
+        # time to the wall at the commanded speed: the estimate swings while the LQR accelerates
+        # (with it the sidestep started 5.8 m early); the robot tracks the command when it matters
+        v = max(float(cmd[0]), 0.1)
         if self.phase == "approach":
             if math.isnan(self.y0):
                 self.y0 = y

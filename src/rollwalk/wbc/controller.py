@@ -59,6 +59,7 @@ def _default_levels() -> dict[str, int]:
         "swing_wheel": 1,
         "stance_wheel": 1,
         "posture": 1,
+        "wheel_heading": 1,
         "swing_wheel_torque": 2,
         "force_regularization": 2,
         "acceleration_regularization": 2,
@@ -87,6 +88,7 @@ def _default_weights() -> dict[str, float]:
         "swing_wheel": 10.0,
         "stance_wheel": 1.0,
         "posture": 0.05,
+        "wheel_heading": 10.0,
         "swing_wheel_torque": 0.1,
         "force_regularization": 1e-3,
         "acceleration_regularization": 1e-2,
@@ -113,6 +115,20 @@ class WBCConfig:
     legs' internal motions (hip-yaw twist, found after a push) had no damping at all and ran
     into the joint velocity limits; with it, the robot survives a 100 N × 0.2 s push at the
     pelvis (MuJoCo), at the price of slightly inexact tracking when level 1 is saturated.
+
+    Both wheels' headings (axles perpendicular to the world x axis, the paper's no-steering
+    assumption) are tracked at level 1: nothing else holds them, and a rolling wheel goes
+    where it heads. After a hybrid step the robot rolls on with a lateral CoM velocity; without
+    the heading task the wheels toe out under it and the legs split (PyBullet, 4.5 m/s).
+
+    ``single_support_levels``/``single_support_weights`` replace ``levels``/``weights`` when
+    exactly one wheel is in contact. There the CoM weighs 10× the other level-1 tasks: with
+    the heavy lower legs (45 % of the mass) the swing leg's accelerations otherwise pull the
+    CoM off its LIPM path (the lateral force no longer points at the stance wheel, the
+    footstep MPC then puts the next foot under the CoM). The swing wheel's spin is set by
+    the rim-speed task (:class:`WheelRimSpeedTask`) at level 1 in hybrid mode: with only the
+    paper's minimum torque, at a lower level, the spin is a free reaction wheel for the
+    other tasks and reverses in the air (an unspun wheel landing at 4.5 m/s skids ≈ 1 m/s).
     """
 
     com_kp: tuple[float, float, float] = (60.0, 60.0, 200.0)  # [1/s²]

@@ -1,0 +1,81 @@
+"""Stepping scenarios in closed loop (estimator, both simulators, same controller and gains).
+
+Each run is the registered scenario with its own pass criteria (``metrics["success"]``); the
+variants move the obstacle, and the log must show the automatic switch at the right place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollwalk.loop import run_scenario
+from rollwalk.metrics import PHASE_CODES
+from rollwalk.scenarios.library import get_scenario
+
+pytestmark = pytest.mark.slow
+
+SIMS = ("mujoco", "pybullet")
+
+
+def _run(name: str, sim: str, **changes):
+    scenario = get_scenario(name)
+    config = scenario.defaults()
+    config.sim = sim
+    for key, value in changes.items():
+        section, field = key.split("__")
+        setattr(getattr(config, section), field, value)
+    return run_scenario(scenario, config), config
+
+
+def _summary(metrics) -> str:
+    keys = ("failure_reasons", "steps", "min_speed_after_reaching", "obstacle_contacts", "trench_drops",
+            "max_abs_yaw_rad", "lateral_shift", "final_x")
+    return ", ".join(f"{k}={metrics.get(k)}" for k in keys)
+
+
+def _swing_over(log, wheel: int, x_start: float, x_end: float) -> np.ndarray:
+    """Per tick: the wheel centre is over [x_start, x_end] (rows where it is)."""
+    x = log["wheel_centre_true"][:, wheel, 0]
+    return (x >= x_start) & (x <= x_end)
+
+
+@pytest.mark.parametrize("sim", SIMS)
+def test_hybrid_obstacle_passes(sim):
+    result, config = _run("hybrid-obstacle", sim)
+    m = result.metrics
+    assert m["success"], _summary(m)
+    assert m["steps"] == 1  # one hybrid step: only the blocked (left) wheel leaves the ground
+
+
+@pytest.mark.parametrize(("sim", "distance", "side"), [("mujoco", 10.0, "right"), ("pybullet", 9.0, "left")])
+def test_hybrid_obstacle_switch_follows_the_obstacle(sim, distance, side):
+    """Another distance and side: the supervisor times the swing of *that* wheel over the box."""
+    result, config = _run("hybrid-obstacle", sim, obstacle__distance=distance, obstacle__side=side)
+    m = result.metrics
+    assert m["success"], _summary(m)
+    log = result.log
+    wheel = 0 if side == "left" else 1
+    swing_phase = PHASE_CODES["RS"] if side == "left" else PHASE_CODES["LS"]
+    over = _swing_over(log, wheel, distance, distance + config.obstacle.size_x)
+    assert over.any()
+    phase = log["phase"].ravel().astype(int)
+    # the whole time the wheel centre is above the box it is the swinging wheel, well above its top
+    assert np.all(phase[over] == swing_phase)
+    z_bottom = log["wheel_centre_true"][over, wheel, 2] - config.planner.wheel_radius
+    assert z_bottom.min() > config.obstacle.height
+    # and the episode happened there, not somewhere else: stepping only near the box
+    stepping = phase != PHASE_CODES["DS"]
+    x_stepping = log["wheel_centre_true"][stepping, wheel, 0]
+    assert x_stepping.min() > distance - 1.5 and x_stepping.max() < distance + config.obstacle.size_x + 1.5
+
+
+@pytest.mark.parametrize("sim", SIMS)
+def test_hybrid_trench_passes(sim):
+    result, config = _run("hybrid-trench", sim)
+    m = result.metrics
+    assert m["success"], _summary(m)
+    log = result.log
+    over = _swing_over(log, 0, config.trench.distance, config.trench.distance + config.trench.width)
+    phase = log["phase"].ravel().astype(int)
+    assert over.any() and np.all(phase[over] == PHASE_CODES["RS"])  # left wheel in the air over it
