@@ -10,6 +10,8 @@
   were recorded), ``breakdown_us`` the medians of ``WholeBodyController.last_timing_us``;
 * ``footstep_qp_us``, ``lqr_step_us``, ``rolling_mpc_us``, ``planner_tick_us``, ``estimator_tick_us``;
 * ``sim_step_us`` — ``{sim: stats}``, one control tick of physics inside the ``rolling`` run;
+* ``sim_io_us`` — ``{sim: {method: stats}}``, the backend's ``read_sensors``, ``ground_truth``,
+  ``contacts`` and ``wheel_contact_slip`` timed inside a ``rolling`` run;
 * ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
 * ``targets`` — per key the target and whether it is met (``None``: nothing measured);
 * ``notes`` — what the figures include.
@@ -56,6 +58,8 @@ NOTES = (
     "wbc_tick_us replays, garbage collector off, the (state, references) of every tick of closed-loop "
     "runs in MuJoCo (wbc_states); the WBC inside a closed loop (real_time_factor.*.stage_us.wbc) costs more.",
     "sim_step_us: set_torques + step of one 1 ms control tick, from the rolling closed-loop run's log.",
+    "sim_io_us: each backend read call timed inside a rolling run (sensors and ground truth every tick, "
+    "contacts and slip at the referee rate).",
     "stage_us.sensors_estimator = read_sensors + ground_truth + estimator update; other_mean_us = the rest "
     "of a tick (gait, logging, contact classification, referee).",
     "real_time_factor is over the simulated time that ran (simulated_s): a run stops when the robot falls.",
@@ -217,6 +221,23 @@ def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
     return {"real_time_factor": rtf, "sim_step_us": sim_step}
 
 
+def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
+    from rollwalk.benchmarks import closed_loop
+    from rollwalk.benchmarks.sim import measure_io
+
+    loop_s = QUICK_S if quick else LOOP_S
+    out: dict[str, Any] = {}
+    for sim in SIMULATORS:
+        progress(f"simulator read paths: {SIM_STEP_SCENARIO} in {sim} ({loop_s:g} s simulated)")
+        try:
+            out[sim] = measure_io(SIM_STEP_SCENARIO, sim, loop_s)
+        except closed_loop.ScenarioUnavailable as exc:
+            out[sim] = {"skipped": str(exc)}
+        except Exception as exc:  # noqa: BLE001 — e.g. one simulator missing: report, go on
+            out[sim] = {"error": f"{type(exc).__name__}: {exc}"}
+    return {"sim_io_us": out}
+
+
 def _finite(x: Any) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x)
 
@@ -265,6 +286,7 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
         say("whole-body controller (recording states from closed-loop runs, then replaying them)")
         _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
         _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
+        _guarded(("sim_io_us",), results, lambda: _sim_io(quick, say))
     results["targets"] = evaluate_targets(results)
     results["notes"] = NOTES
     results["elapsed_s"] = time.perf_counter() - say.start
@@ -307,6 +329,12 @@ def format_table(results: dict[str, Any]) -> str:
         rows.append((f"  wbc on {name}", stats, "", ""))
     for sim, stats in results.get("sim_step_us", {}).items():
         rows.append((f"sim_step_us[{sim}]", stats, "", ""))
+    for sim, by_method in results.get("sim_io_us", {}).items():
+        if not isinstance(by_method, dict) or "skipped" in by_method or "error" in by_method:
+            rows.append((f"sim_io_us[{sim}]", by_method if isinstance(by_method, dict) else {}, "", ""))
+            continue
+        for method, stats in by_method.items():
+            rows.append((f"  {sim}.{method}", stats, "", ""))
     width = max(len(r[0]) for r in rows) + 2
     lines.append(f"{'key':<{width}}{'median µs':>11}{'p99 µs':>11}{'n':>8}  {'target':<32}met")
     for label, stats, target, met in rows:

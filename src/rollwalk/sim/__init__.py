@@ -5,6 +5,7 @@ Use :func:`make_backend` to build one by name; the backends import their simulat
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from typing import TYPE_CHECKING
@@ -119,7 +120,13 @@ def motor_torques(
 
 
 class SensorNoiseModel:
-    """White noise on the sensors, drawn from a generator seeded with ``SensorNoise.seed``."""
+    """White noise on the sensors, drawn from a generator seeded with ``SensorNoise.seed``.
+
+    One tick's draws, in the order orientation (3), gyro (3), accelerometer (3), joint
+    positions, joint velocities (each only when its σ > 0), come from a single
+    ``rng.standard_normal`` call scaled per element: the same numbers as one
+    ``rng.normal(0, σ)`` call per sensor group.
+    """
 
     def __init__(self, noise: SensorNoise) -> None:
         self.noise = noise
@@ -127,29 +134,64 @@ class SensorNoiseModel:
 
     def reset(self) -> None:
         self.rng = np.random.default_rng(self.noise.seed)
+        self._key: tuple | None = None
+
+    def _layout(self, key: tuple) -> None:
+        """Per-element σ of one tick's draws and where each group sits in them."""
+        *sigmas, num_joints = key
+        sizes = (3, 3, 3, num_joints, num_joints)
+        scales: list[float] = []
+        self._slices: list[slice | None] = []
+        for sigma, size in zip(sigmas, sizes, strict=True):
+            if sigma > 0:
+                self._slices.append(slice(len(scales), len(scales) + size))
+                scales += [float(sigma)] * size
+            else:
+                self._slices.append(None)
+        self._scales = np.array(scales)
+        self._key = key
 
     def apply(self, clean: SensorReadings) -> SensorReadings:
         """The readings with noise added (the input is not modified)."""
-        n, rng = self.noise, self.rng
-        quat = clean.imu_quaternion_xyzw.copy()
-        if n.orientation > 0:
-            delta = rng.normal(0.0, n.orientation, 3)  # [rad] small rotation in the base frame
-            angle = np.linalg.norm(delta)
-            axis = delta / angle if angle > 0 else np.zeros(3)
-            dq = np.concatenate([np.sin(0.5 * angle) * axis, [np.cos(0.5 * angle)]])
-            quat = quat_multiply_xyzw(quat, dq)
-            quat /= np.linalg.norm(quat)
+        n = self.noise
+        key = (
+            n.orientation,
+            n.gyro,
+            n.accelerometer,
+            n.joint_position,
+            n.joint_velocity,
+            clean.joint_position.shape[0],
+        )
+        if key != self._key:
+            self._layout(key)
+        orientation, gyro, acc, position, velocity = self._slices
+        scales = self._scales
+        draws = self.rng.standard_normal(scales.size) * scales if scales.size else None
+        if orientation is None:
+            quat = clean.imu_quaternion_xyzw.copy()
+        else:  # quat ⊗ exp(δ/2), δ [rad] a small rotation in the base frame (plain floats)
+            d0, d1, d2 = draws[orientation].tolist()
+            angle = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            k = math.sin(0.5 * angle) / angle if angle > 0 else 0.0
+            bx, by, bz, bw = d0 * k, d1 * k, d2 * k, math.cos(0.5 * angle)
+            ax, ay, az, aw = clean.imu_quaternion_xyzw.tolist()
+            x = aw * bx + ax * bw + ay * bz - az * by
+            y = aw * by - ax * bz + ay * bw + az * bx
+            z = aw * bz + ax * by - ay * bx + az * bw
+            w = aw * bw - ax * bx - ay * by - az * bz
+            norm = math.sqrt(x * x + y * y + z * z + w * w)
+            quat = np.array((x / norm, y / norm, z / norm, w / norm))
 
-        def noisy(x: np.ndarray, sigma: float) -> np.ndarray:
-            return x + rng.normal(0.0, sigma, x.shape) if sigma > 0 else x.copy()
+        def noisy(x: np.ndarray, where: slice | None) -> np.ndarray:
+            return x + draws[where] if where is not None else x.copy()
 
         return SensorReadings(
             time_s=clean.time_s,
             imu_quaternion_xyzw=quat,
-            imu_gyro_base=noisy(clean.imu_gyro_base, n.gyro),
-            imu_accelerometer_base=noisy(clean.imu_accelerometer_base, n.accelerometer),
-            joint_position=noisy(clean.joint_position, n.joint_position),
-            joint_velocity=noisy(clean.joint_velocity, n.joint_velocity),
+            imu_gyro_base=noisy(clean.imu_gyro_base, gyro),
+            imu_accelerometer_base=noisy(clean.imu_accelerometer_base, acc),
+            joint_position=noisy(clean.joint_position, position),
+            joint_velocity=noisy(clean.joint_velocity, velocity),
             joint_torque=clean.joint_torque.copy(),
         )
 

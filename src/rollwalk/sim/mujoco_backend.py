@@ -30,6 +30,8 @@ trench), ``terrain`` (heightfield), ``trench_<k>`` and the boxes' names; contact
 
 from __future__ import annotations
 
+import math
+
 import mujoco  # rollwalk.sim, imported first as the parent package, defaults MUJOCO_GL to egl
 import numpy as np
 
@@ -160,12 +162,24 @@ class MujocoBackend:
     def _add_visuals(spec: mujoco.MjSpec) -> None:
         """Sky and a checkered floor material, so that motion is visible in videos
         (visual only: no effect on the physics)."""
-        spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=512, height=3072,
-                         rgb1=[0.62, 0.76, 0.9], rgb2=[0.12, 0.16, 0.24])
-        spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
-                         rgb1=[0.47, 0.52, 0.47], rgb2=[0.38, 0.43, 0.38])
+        spec.add_texture(
+            name="sky",
+            type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            width=512,
+            height=3072,
+            rgb1=[0.62, 0.76, 0.9],
+            rgb2=[0.12, 0.16, 0.24],
+        )
+        spec.add_texture(
+            name="checker",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            width=512,
+            height=512,
+            rgb1=[0.47, 0.52, 0.47],
+            rgb2=[0.38, 0.43, 0.38],
+        )
         material = spec.add_material(name="floor_checker")
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
         material.texrepeat = [1.0, 1.0]  # the 2 × 2 checker repeats every metre: 0.5 m squares
@@ -232,6 +246,25 @@ class MujocoBackend:
         self._wheel_body_ids = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in self.robot.wheel_frame_names
         ]
+        # read paths: sensor addresses as ints, and qpos → Pinocchio q gathers
+        self._quat_adr = int(self._sensor_adr["imu_quat"])
+        self._gyro_adr = int(self._sensor_adr["imu_gyro"])
+        self._acc_adr = int(self._sensor_adr["imu_acc"])
+        robot = self.robot
+        revolute = [(k, j.idx_q) for k, j in enumerate(robot.joints) if j.nq == 1]
+        continuous = [(k, j.idx_q) for k, j in enumerate(robot.joints) if j.nq == 2]
+        # q[0:3] = qpos[0:3] and the revolute joints in one gather; the quaternion and the
+        # continuous joints' (cos, sin) are computed
+        self._q_direct_dst = np.array([0, 1, 2] + [iq for _, iq in revolute])
+        self._q_direct_src = np.array([0, 1, 2] + [int(self._qadr[k]) for k, _ in revolute])
+        self._q_continuous_src = np.array([int(self._qadr[k]) for k, _ in continuous])
+        self._q_continuous_cos = np.array([iq for _, iq in continuous])
+        self._q_continuous_sin = self._q_continuous_cos + 1
+        self._actuated_idx_v = np.asarray(robot.actuated_idx_v)
+        # geom id → index of its wheel in wheel_frame_names (−1: not a wheel), for wheel_contact_slip
+        wheel_of_body = {bid: k for k, bid in enumerate(self._wheel_body_ids)}
+        self._wheel_of_geom = [wheel_of_body.get(int(b), -1) for b in m.geom_bodyid]
+        self._twist = np.zeros(6)
 
     # ------------------------------------------------------------------ conversions
     def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
@@ -300,46 +333,71 @@ class MujocoBackend:
             mujoco.mj_step1(m, d)
 
     def read_sensors(self) -> SensorReadings:
-        d, adr = self.mj_data, self._sensor_adr
-        quat_wxyz = d.sensordata[adr["imu_quat"] : adr["imu_quat"] + 4]
+        d = self.mj_data
+        sensordata = d.sensordata
+        qa, ga, aa = self._quat_adr, self._gyro_adr, self._acc_adr
+        w, x, y, z = sensordata[qa : qa + 4].tolist()
         clean = SensorReadings(
             time_s=float(d.time),
-            imu_quaternion_xyzw=np.array([quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]]),
-            imu_gyro_base=d.sensordata[adr["imu_gyro"] : adr["imu_gyro"] + 3].copy(),
-            imu_accelerometer_base=d.sensordata[adr["imu_acc"] : adr["imu_acc"] + 3].copy(),
-            joint_position=d.qpos[self._qadr].copy(),
-            joint_velocity=d.qvel[self._vadr].copy(),
+            imu_quaternion_xyzw=np.array((x, y, z, w)),
+            imu_gyro_base=sensordata[ga : ga + 3].copy(),
+            imu_accelerometer_base=sensordata[aa : aa + 3].copy(),
+            joint_position=d.qpos[self._qadr],  # fancy indexing: copies
+            joint_velocity=d.qvel[self._vadr],
             joint_torque=self._tau.copy(),
         )
         return self._noise.apply(clean)
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.mj_data
-        quat_xyzw = np.array([d.qpos[4], d.qpos[5], d.qpos[6], d.qpos[3]])
-        q = self._pack_configuration(d.qpos[0:3], quat_xyzw, d.qpos[self._qadr])
-        v = np.zeros(self.robot.nv)
-        v[0:3] = rotation_from_quat_xyzw(quat_xyzw).T @ d.qvel[0:3]
-        v[3:6] = d.qvel[3:6]
-        v[self.robot.actuated_idx_v] = d.qvel[self._vadr]
+        qpos, qvel = d.qpos, d.qvel
+        q = np.empty(self.robot.nq)
+        q[self._q_direct_dst] = qpos[self._q_direct_src]
+        qw, qx, qy, qz = qpos[3:7].tolist()
+        s = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        x, y, z, w = qx * s, qy * s, qz * s, qw * s
+        q[3:7] = (x, y, z, w)
+        angles = qpos[self._q_continuous_src]
+        q[self._q_continuous_cos] = np.cos(angles)
+        q[self._q_continuous_sin] = np.sin(angles)
+        v = np.empty(self.robot.nv)
+        # base linear velocity: Rᵀ v_world (R of the normalised quaternion), ω already in the base
+        v0, v1, v2 = qvel[0:3].tolist()
+        xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+        v[0:6] = (
+            (1 - 2 * (yy + zz)) * v0 + 2 * (xy + wz) * v1 + 2 * (xz - wy) * v2,
+            2 * (xy - wz) * v0 + (1 - 2 * (xx + zz)) * v1 + 2 * (yz + wx) * v2,
+            2 * (xz + wy) * v0 + 2 * (yz - wx) * v1 + (1 - 2 * (xx + yy)) * v2,
+            *qvel[3:6].tolist(),
+        )
+        v[self._actuated_idx_v] = qvel[self._vadr]
         return q, v
 
     def contacts(self) -> list[Contact]:
         m, d = self.mj_model, self.mj_data
-        if d.ncon == 0:
+        ncon = d.ncon
+        if ncon == 0:
             return []
         self._update_constraint_forces()
-        geom1, geom2 = d.contact.geom1, d.contact.geom2  # (ncon,)
-        body1, body2 = m.geom_bodyid[geom1], m.geom_bodyid[geom2]
+        contact = d.contact
+        geom1, geom2 = contact.geom1.tolist(), contact.geom2.tolist()  # (ncon,)
+        body = m.geom_bodyid
         # with elliptic cones the first constraint row of a contact is its normal force
-        address = d.contact.efc_address
-        normal = np.where(address >= 0, d.efc_force[np.maximum(address, 0)], 0.0)
-        positions = d.contact.pos
+        address = contact.efc_address.tolist()
+        efc_force = d.efc_force
+        positions = contact.pos
+        names, labels = self._body_names, self._world_label
         out: list[Contact] = []
-        for i in np.flatnonzero((body1 == 0) != (body2 == 0)):  # robot-world pairs only
-            world_first = body1[i] == 0
-            robot_body = self._body_names[body2[i] if world_first else body1[i]]
-            other = self._world_label[geom1[i] if world_first else geom2[i]]
-            out.append(Contact(robot_body, other, positions[i].copy(), float(normal[i])))
+        for i in range(ncon):
+            b1, b2 = body[geom1[i]], body[geom2[i]]
+            if (b1 == 0) == (b2 == 0):
+                continue  # robot-world pairs only
+            a = address[i]
+            normal = float(efc_force[a]) if a >= 0 else 0.0
+            if b1 == 0:
+                out.append(Contact(names[b2], labels[geom1[i]], positions[i].copy(), normal))
+            else:
+                out.append(Contact(names[b1], labels[geom2[i]], positions[i].copy(), normal))
         return out
 
     def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:
@@ -381,17 +439,38 @@ class MujocoBackend:
         Zero means rolling without slipping (the static ground does not move).
         """
         m, d = self.mj_model, self.mj_data
-        jacp = np.zeros((3, m.nv))
-        slip = [[], []]
-        for i in range(d.ncon):
-            con = d.contact[i]
-            for k, bid in enumerate(self._wheel_body_ids):
-                if bid in (m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]):
-                    mujoco.mj_jac(m, d, jacp, None, con.pos, bid)
-                    velocity = jacp @ d.qvel
-                    normal = con.frame[0:3]
-                    slip[k].append(np.linalg.norm(velocity - normal * (normal @ velocity)))
-        return np.array([np.mean(s) if s else np.nan for s in slip])
+        ncon = d.ncon
+        if ncon == 0:
+            return np.full(2, np.nan)
+        contact = d.contact
+        wheel_of_geom = self._wheel_of_geom
+        geom1, geom2 = contact.geom1.tolist(), contact.geom2.tolist()
+        total, count = [0.0, 0.0], [0, 0]
+        twists: list = [None, None]
+        positions = frames = None
+        for i in range(ncon):
+            k1, k2 = wheel_of_geom[geom1[i]], wheel_of_geom[geom2[i]]
+            for k in (k1, k2) if k1 != k2 else (k1,):
+                if k < 0:
+                    continue
+                if positions is None:
+                    positions, frames = contact.pos.tolist(), contact.frame.tolist()
+                if twists[k] is None:
+                    # the wheel body's twist [ω, v] at its frame origin, world axes: the velocity
+                    # of its material point at p is v + ω × (p − x_body), what mj_jac(p) q̇ gives
+                    bid = self._wheel_body_ids[k]
+                    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, self._twist, 0)
+                    twists[k] = (self._twist.tolist(), d.xpos[bid].tolist())
+                (w0, w1, w2, l0, l1, l2), (o0, o1, o2) = twists[k]
+                p0, p1, p2 = positions[i]
+                r0, r1, r2 = p0 - o0, p1 - o1, p2 - o2
+                v0, v1, v2 = l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0
+                n0, n1, n2 = frames[i][0:3]  # contact normal
+                vn = n0 * v0 + n1 * v1 + n2 * v2
+                t0, t1, t2 = v0 - n0 * vn, v1 - n1 * vn, v2 - n2 * vn
+                total[k] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+                count[k] += 1
+        return np.array([total[k] / count[k] if count[k] else math.nan for k in (0, 1)])
 
     def mass_matrix_pinocchio(self) -> np.ndarray:
         """Joint-space inertia (nv, nv) at the current state, in Pinocchio's velocity coordinates."""

@@ -21,12 +21,18 @@ Motors: the commanded torque is clamped at the URDF effort limit, and a joint at
 velocity limit gets no torque that would drive it faster (``rollwalk.sim.motor_torques``); the
 reported ``joint_torque`` is what was applied in the last step.
 
+Read paths: the base state, joint states and contact points of the current state are queried from
+PyBullet once and kept until the next ``step``/``reset`` (the state changes only there), so
+``read_sensors``, ``ground_truth``, ``contacts`` and ``wheel_contact_slip`` share them.
+
 The accelerometer is a finite difference of the pelvis-origin velocity over the last physics step
 (PyBullet has no accelerometer): ``R^T ((v_k - v_{k-1}) / dt - g)``; right after ``reset`` it
 reads the static value ``R^T (0, 0, 9.81)``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pybullet as p
@@ -46,6 +52,22 @@ from rollwalk.sim.terrain import Terrain
 GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])  # [m/s^2]
 SOLVER_ITERATIONS = 100
 MAX_JOINT_VELOCITY = 100.0  # [rad/s] PyBullet's own cap (its default is 100 as well)
+
+
+def _to_base(quat_xyzw: np.ndarray, vector_world) -> np.ndarray:
+    """``Rᵀ v`` (3,): a world vector in the base frame, ``R`` of the normalised xyzw quaternion."""
+    x, y, z, w = quat_xyzw.tolist()
+    s = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x * s, y * s, z * s, w * s
+    v0, v1, v2 = vector_world
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+    return np.array(
+        (
+            (1 - 2 * (yy + zz)) * v0 + 2 * (xy + wz) * v1 + 2 * (xz - wy) * v2,
+            2 * (xy - wz) * v0 + (1 - 2 * (xx + zz)) * v1 + 2 * (yz + wx) * v2,
+            2 * (xz + wy) * v0 + 2 * (yz - wx) * v1 + (1 - 2 * (xx + yy)) * v2,
+        )
+    )
 
 
 class PybulletBackend:
@@ -203,19 +225,50 @@ class PybulletBackend:
         info = p.getDynamicsInfo(rid, -1, physicsClientId=c)
         self._base_inertial_pos = np.array(info[3])  # CoM in the pelvis frame
         self._base_inertial_orn = np.array(info[4])  # xyzw
+        # pelvis origin in the CoM frame (constant)
+        self._com_to_origin = p.invertTransform(self._base_inertial_pos, self._base_inertial_orn)
+        self._invalidate_state()
+
+    # ------------------------------------------------------------------ per-state caches
+    def _invalidate_state(self) -> None:
+        """Forget the queried state: called whenever the simulation state changes."""
+        self._cached_base = None
+        self._cached_joints = None
+        self._cached_contacts = None
+
+    def _joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions and velocities (12,) of the current state (queried once per state)."""
+        if self._cached_joints is None:
+            states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
+            self._cached_joints = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+        return self._cached_joints
+
+    def _contact_points(self) -> tuple:
+        """``p.getContactPoints(bodyA=robot)`` of the current state (queried once per state)."""
+        if self._cached_contacts is None:
+            self._cached_contacts = p.getContactPoints(bodyA=self.robot_id, physicsClientId=self.client)
+        return self._cached_contacts
 
     # ------------------------------------------------------------------ base pose conversions
     def _base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Pelvis origin position, xyzw quaternion, origin linear velocity and ω, world frame."""
-        c, rid = self.client, self.robot_id
-        com_pos, com_orn = p.getBasePositionAndOrientation(rid, physicsClientId=c)
-        inv_pos, inv_orn = p.invertTransform(self._base_inertial_pos, self._base_inertial_orn)
-        pos, orn = p.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
-        lin, ang = p.getBaseVelocity(rid, physicsClientId=c)
-        pos, orn, lin, ang = np.array(pos), np.array(orn), np.array(lin), np.array(ang)
-        com_offset_world = np.array(com_pos) - pos
-        lin_origin = lin - np.cross(ang, com_offset_world)
-        return pos, orn, lin_origin, ang
+        """Pelvis origin position, xyzw quaternion, origin linear velocity and ω, world frame
+        (queried once per state; callers must not modify the arrays)."""
+        if self._cached_base is None:
+            c, rid = self.client, self.robot_id
+            com_pos, com_orn = p.getBasePositionAndOrientation(rid, physicsClientId=c)
+            inv_pos, inv_orn = self._com_to_origin
+            pos, orn = p.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
+            lin, ang = p.getBaseVelocity(rid, physicsClientId=c)
+            # v_origin = v_com − ω × (p_com − p_origin)
+            r0, r1, r2 = com_pos[0] - pos[0], com_pos[1] - pos[1], com_pos[2] - pos[2]
+            w0, w1, w2 = ang
+            lin_origin = (
+                lin[0] - (w1 * r2 - w2 * r1),
+                lin[1] - (w2 * r0 - w0 * r2),
+                lin[2] - (w0 * r1 - w1 * r0),
+            )
+            self._cached_base = (np.array(pos), np.array(orn), np.array(lin_origin), np.array(ang))
+        return self._cached_base
 
     # ------------------------------------------------------------------ protocol
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -243,6 +296,7 @@ class PybulletBackend:
         self._time = 0.0
         self._noise.reset()
         p.performCollisionDetection(physicsClientId=c)
+        self._invalidate_state()
         self._previous_velocity_world = rotation @ v[0:3]
         self._acc_world = np.zeros(3)
 
@@ -255,8 +309,7 @@ class PybulletBackend:
     def step(self, n: int = 1) -> None:
         c, rid, robot = self.client, self.robot_id, self.robot
         for _ in range(int(n)):
-            states = p.getJointStates(rid, self._joint_ids, physicsClientId=c)
-            joint_velocity = np.array([state[1] for state in states])
+            joint_velocity = self._joint_states()[1]
             self._tau = motor_torques(
                 self._tau_command, joint_velocity, robot.effort_limit, robot.velocity_limit
             )
@@ -266,6 +319,7 @@ class PybulletBackend:
             self._apply_push()
             v_before = self._previous_velocity_world
             p.stepSimulation(physicsClientId=c)
+            self._invalidate_state()
             self._time += self.physics_dt
             velocity = self._base_state()[2]
             self._acc_world = (velocity - v_before) / self.physics_dt
@@ -273,33 +327,32 @@ class PybulletBackend:
 
     def read_sensors(self) -> SensorReadings:
         _, orn, _, ang = self._base_state()
-        rotation = rotation_from_quat_xyzw(orn)
-        states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
+        joint_position, joint_velocity = self._joint_states()
+        acc_world = self._acc_world - GRAVITY_WORLD
         clean = SensorReadings(
             time_s=self._time,
-            imu_quaternion_xyzw=orn,
-            imu_gyro_base=rotation.T @ ang,
-            imu_accelerometer_base=rotation.T @ (self._acc_world - GRAVITY_WORLD),
-            joint_position=np.array([s[0] for s in states]),
-            joint_velocity=np.array([s[1] for s in states]),
+            imu_quaternion_xyzw=orn.copy(),
+            imu_gyro_base=_to_base(orn, ang),
+            imu_accelerometer_base=_to_base(orn, acc_world),
+            joint_position=joint_position.copy(),
+            joint_velocity=joint_velocity.copy(),
             joint_torque=self._tau.copy(),
         )
         return self._noise.apply(clean)
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         pos, orn, lin, ang = self._base_state()
-        rotation = rotation_from_quat_xyzw(orn)
-        states = p.getJointStates(self.robot_id, self._joint_ids, physicsClientId=self.client)
-        q = self._pack_configuration(pos, orn, np.array([s[0] for s in states]))
-        v = np.zeros(self.robot.nv)
-        v[0:3] = rotation.T @ lin
-        v[3:6] = rotation.T @ ang
-        v[self.robot.actuated_idx_v] = [s[1] for s in states]
+        joint_position, joint_velocity = self._joint_states()
+        q = self._pack_configuration(pos, orn, joint_position)
+        v = np.empty(self.robot.nv)
+        v[0:3] = _to_base(orn, lin)
+        v[3:6] = _to_base(orn, ang)
+        v[self.robot.actuated_idx_v] = joint_velocity
         return q, v
 
     def contacts(self) -> list[Contact]:
         out = []
-        for point in p.getContactPoints(bodyA=self.robot_id, physicsClientId=self.client):
+        for point in self._contact_points():
             other = self._world_label.get(point[2])
             if other is None:
                 continue  # robot-robot (self-collision is off anyway)
@@ -343,20 +396,28 @@ class PybulletBackend:
 
         Rows (left, right); averaged over contact points; NaN when a wheel is not in contact.
         """
-        slip: list[list[float]] = [[], []]
-        for k, link in enumerate(self._wheel_links):
-            points = p.getContactPoints(bodyA=self.robot_id, linkIndexA=link, physicsClientId=self.client)
-            if not points:
+        points_of: list[list] = [[], []]
+        wheel_links = self._wheel_links
+        for point in self._contact_points():
+            if point[3] in wheel_links and point[2] in self._world_label:
+                points_of[wheel_links.index(point[3])].append(point)
+        slip = [math.nan, math.nan]
+        for k, link in enumerate(wheel_links):
+            if not points_of[k]:
                 continue
             state = p.getLinkState(self.robot_id, link, computeLinkVelocity=1, physicsClientId=self.client)
-            com, lin, ang = np.array(state[0]), np.array(state[6]), np.array(state[7])
-            for point in points:
-                if point[2] not in self._world_label:
-                    continue
-                position, normal = np.array(point[5]), np.array(point[7])
-                velocity = lin + np.cross(ang, position - com)
-                slip[k].append(float(np.linalg.norm(velocity - normal * (normal @ velocity))))
-        return np.array([np.mean(s) if s else np.nan for s in slip])
+            (c0, c1, c2), (l0, l1, l2), (w0, w1, w2) = state[0], state[6], state[7]
+            total = 0.0
+            for point in points_of[k]:
+                p0, p1, p2 = point[5]
+                n0, n1, n2 = point[7]
+                r0, r1, r2 = p0 - c0, p1 - c1, p2 - c2
+                v0, v1, v2 = l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0
+                vn = n0 * v0 + n1 * v1 + n2 * v2
+                t0, t1, t2 = v0 - n0 * vn, v1 - n1 * vn, v2 - n2 * vn
+                total += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            slip[k] = total / len(points_of[k])
+        return np.array(slip)
 
     def ray_height(self, x: float, y: float, z_from: float = 5.0) -> float:
         """[m] height of the first world surface below (x, y, z_from); the robot is ignored."""
