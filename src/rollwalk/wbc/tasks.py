@@ -182,10 +182,12 @@ class WheelHeadingTask(MotionTask):
         return (y[2] * J[4] - y[1] * J[5])[None, :]
 
     def drift(self, config: Configuration) -> np.ndarray:
-        y = config.wheel_axis[self.wheel]
-        w = config.wheel_angular_velocity[self.wheel]
-        alpha = config.wheel_drift[self.wheel, 3:6]
-        return (np.cross(alpha, y) + np.cross(w, np.cross(w, y)))[0:1]
+        # (α × ŷ + ω × (ω × ŷ))_x in plain floats (three np.cross calls cost ~40 µs)
+        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        w0, w1, w2 = config.wheel_angular_velocity[self.wheel].tolist()
+        _, _, _, a0, a1, a2 = config.wheel_drift[self.wheel].tolist()
+        c1, c2 = w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # (ω × ŷ)_y, (ω × ŷ)_z
+        return np.array([(a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)])
 
     def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
         y = config.wheel_axis[self.wheel]
