@@ -85,7 +85,10 @@ def test_single_support_swing_wheel_has_no_force_and_tracks():
     refs.phase = ContactPhase.LS
     refs.mode = LocomotionMode.HYBRID
     refs.wheel_centre_acceleration_world[1] = [0.0, 0.0, 2.0]  # lift the right wheel
-    wbc = WholeBodyController(ROBOT, WBCConfig())
+    # weights that favour the swing wheel (the double-support ones): it is tracked
+    ds = WBCConfig()
+    swing_first = WBCConfig(single_support_levels=dict(ds.levels), single_support_weights=dict(ds.weights))
+    wbc = WholeBodyController(ROBOT, swing_first)
     tau = wbc.compute(state, refs)
     sol = wbc.last_solution
     assert sol.success
@@ -96,6 +99,21 @@ def test_single_support_swing_wheel_has_no_force_and_tracks():
     # level 1 shares it with the CoM, base, stance-wheel and (light) posture tasks
     np.testing.assert_allclose(a_swing, [0.0, 0.0, 2.0], atol=1e-2)
     _check_equation_of_motion(wbc, tau)
+    com_error_swing_first = _com_acceleration_error(wbc, refs)
+    # the default single-support weights put the CoM first (WBCConfig docstring)
+    wbc = WholeBodyController(ROBOT, WBCConfig())
+    tau = wbc.compute(state, refs)
+    assert wbc.last_solution.success
+    np.testing.assert_allclose(wbc.last_solution.forces_world[1], 0.0, atol=1e-9)
+    _check_equation_of_motion(wbc, tau)
+    assert _com_acceleration_error(wbc, refs) < 0.5 * com_error_swing_first
+
+
+def _com_acceleration_error(wbc, refs) -> float:
+    """‖c̈ − c̈_des‖ [m/s²] of the last solution (c̈_des of the CoM task, eq. 21)."""
+    c, sol = wbc.configuration, wbc.last_solution
+    achieved = c.com_jacobian @ sol.qdd + c.com_drift
+    return float(np.linalg.norm(achieved - wbc.com_task.desired_acceleration(c, refs)))
 
 
 def test_wheels_locked_hold_their_spin():

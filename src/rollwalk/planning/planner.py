@@ -94,7 +94,8 @@ class PlannerConfig:
     step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
     lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
     swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
-    touchdown_depth: float = 0.01  # swing target below the contact height [m]: lands before T_s ends
+    swing_retarget_cutoff: float = 0.2  # footholds frozen in the last share of a swing [-]
+    touchdown_depth: float = 0.0  # swing target below the contact height [m]: > 0 lands before T_s ends
     ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s] (slow: ZMP margin)
     # geometry and timing
     wheel_radius: float = 0.08  # [m]
@@ -403,6 +404,7 @@ class MotionPlanner:
             rise_fraction=rise,
             follow_x=not walking,
             x_follow_start=x_follow0,
+            retarget_cutoff=c.swing_retarget_cutoff,
         )
 
     def _update_ground(self, state: RobotState, phase: ContactPhase) -> None:

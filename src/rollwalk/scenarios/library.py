@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any
-
 from dataclasses import replace
+from typing import Any
 
 from rollwalk.errors import ScenarioError
 from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
@@ -78,8 +77,11 @@ def _rolling_terrain_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 
 # ------------------------------------------------------------------------------ stepping common
 def _stepping_planner(c: ScenarioConfig) -> None:
-    """Single support for the shipped robot (heavy lower legs): T_s = 0.4 s."""
-    c.planner = replace(c.planner, step_duration=0.4)
+    """Single support for the shipped robot (heavy lower legs): T_s = 0.4 s, and the swing
+    aims 1 cm below the contact height so that the wheel is down before the phase ends (the
+    swing-wheel tracking lags by a few mm; a wheel still in the air when the WBC starts to
+    count on it makes the robot hop)."""
+    c.planner = replace(c.planner, step_duration=0.4, touchdown_depth=0.01)
 
 
 # -------------------------------------------------------------------------------------- walking

@@ -116,7 +116,10 @@ class HybridConfig:
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
     lead_steps: int = 0  # single-support steps before the obstacle step
     trail_steps: int = 0  # after it
-    lateral_speed: float = 0.3  # [m/s] barrier: lateral CoM velocity command
+    # [m/s] barrier: lateral CoM velocity command; the in-place width d minus v·T_s must stay
+    # above d_min (0.22 − 0.2·0.4 = 0.14 > 0.12 m): faster, the periodic gait is out of bounds
+    lateral_speed: float = 0.2
+    sidestep_stop_steps: int = 2  # barrier: steps with lateral command 0 before rolling on
     sidestep_lead_s: float = 0.6  # [s] barrier: extra time before the wall
     robot_half_width: float = 0.15  # [m] half the pelvis width: what must clear the wall
     wall_margin: float = 0.1  # [m] barrier: lateral clearance to keep

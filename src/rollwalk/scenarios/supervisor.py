@@ -163,6 +163,7 @@ class SidestepPastWall(StepCommand):
         self.required_shift = required_shift  # signed [m] (negative: to the right)
         self.phase = "approach"
         self.y0 = math.nan
+        self._stop_after_step = 0
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         cmd = super().command(t, state, gait).copy()
@@ -186,10 +187,15 @@ class SidestepPastWall(StepCommand):
         if self.phase == "shift":
             remaining = self.required_shift - (y - self.y0)
             if remaining * math.copysign(1.0, self.required_shift) <= 0.0:
-                gait.process_event(GaitEvent.ROLL, t)
-                self.phase = "done"
+                # stop stepping sideways first (lateral command 0 for a few steps): rolling on
+                # with the sidestep's lateral velocity would leave it to the wheels
+                self.phase = "stop"
+                self._stop_after_step = gait.status().step_index + h.sidestep_stop_steps
             else:
                 cmd[1] = math.copysign(h.lateral_speed, self.required_shift)
+        if self.phase == "stop" and gait.status().step_index >= self._stop_after_step:
+            gait.process_event(GaitEvent.ROLL, t)
+            self.phase = "done"
         return cmd
 
 
