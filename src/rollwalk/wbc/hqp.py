@@ -141,51 +141,70 @@ def _row_weights(weights: tuple, sizes: tuple) -> np.ndarray:
     return column
 
 
+_EMPTY_ROWS: dict[int, tuple[Equality, Inequality]] = {}
+
+
+def _empty_rows(n: int) -> tuple[Equality, Inequality]:
+    """Shared, read-only empty equality and inequality blocks over ``n`` variables."""
+    empty = _EMPTY_ROWS.get(n)
+    if empty is None:
+        arrays = [np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros((0, n)), np.zeros(0)]
+        for a in arrays:
+            a.flags.writeable = False
+        empty = _EMPTY_ROWS[n] = (Equality(arrays[3], arrays[4]), Inequality(*arrays[:3]))
+    return empty
+
+
 def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Inequality]:
     """Weighted equality rows and (weighted) inequality rows of a level, stacked
     (``hard``: level 0, weights ignored).
 
     Equalities with scalar weights are concatenated first and scaled row-wise after (the same
     products as scaling each task, in fewer NumPy calls); an unweighted single task's arrays are
-    returned as they are.
+    returned as they are, and so are the shared empty blocks of a level without equalities or
+    inequalities (callers must not modify what they get).
     """
-    eq_A, eq_b, eq_w, in_tasks = [], [], [], []
-    scalar = True
+    eq_A: list[np.ndarray] = []
+    eq_b: list[np.ndarray] = []
+    eq_w: list = []
+    in_tasks: list[WeightedTask] = []
     for task in level.tasks:
         rows = task.rows
         if type(rows) is Equality:
-            eq_A.append(rows.A)
-            eq_b.append(rows.b)
-            w = task.weight
-            if type(w) not in (float, int):
-                scalar = False
-            eq_w.append(w)
+            eq_A.append(rows[0])
+            eq_b.append(rows[1])
+            eq_w.append(task.weight)
         else:
             in_tasks.append(task)
     cat = np.concatenate
     if not eq_A:
-        eq = Equality(np.zeros((0, n)), np.zeros(0))
-    elif hard or (scalar and all(w == 1 for w in eq_w)):
+        eq = _empty_rows(n)[0]
+    elif hard:
         eq = Equality(eq_A[0], eq_b[0]) if len(eq_A) == 1 else Equality(cat(eq_A), cat(eq_b))
-    elif not scalar:
+    elif not all(type(w) is float or type(w) is int for w in eq_w):
         parts = [_weighted(task) for task in level.tasks if type(task.rows) is Equality]
         eq = Equality(cat([p[0] for p in parts]), cat([p[1] for p in parts]))
+    elif eq_w.count(1) == len(eq_w):
+        eq = Equality(eq_A[0], eq_b[0]) if len(eq_A) == 1 else Equality(cat(eq_A), cat(eq_b))
     elif len(eq_A) == 1:
         w = eq_w[0]
         eq = Equality(w * eq_A[0], w * eq_b[0])
     else:
-        column = _row_weights(tuple(eq_w), tuple(len(b) for b in eq_b))
+        column = _row_weights(tuple(eq_w), tuple(map(len, eq_b)))
         A = cat(eq_A)
         A *= column
         b = cat(eq_b)
         b *= column[:, 0]
         eq = Equality(A, b)
     if not in_tasks:
-        ineq = Inequality(np.zeros((0, n)), np.zeros(0), np.zeros(0))
+        ineq = _empty_rows(n)[1]
     else:
         in_C, in_u, in_l = [], [], []
         for task in in_tasks:
-            C, u, lo = _weighted(task, hard)
+            if hard:
+                C, u, lo = task.rows
+            else:
+                C, u, lo = _weighted(task)
             in_C.append(C)
             in_u.append(u)
             in_l.append(_minus_inf(u.shape[0]) if lo is None else lo)
