@@ -111,7 +111,9 @@ class HybridConfig:
     max_swing_duration: float = 0.7  # [s] longest swing the supervisor times (slow speeds)
     schedule_lookahead_s: float = 0.05  # [s] the timetable is fixed this long before the switch
     gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
-    swing_rise_fraction: float = 0.3  # share of T_s rising (and descending) for obstacle steps
+    # share of T_s rising (and descending) for obstacle steps; 0.3 landed too hard in PyBullet
+    # at 4.5 m/s (the wheel stopped spinning on impact and the leg odometry lost the speed)
+    swing_rise_fraction: float = 0.35
     extra_margin: float = 0.03  # [m] added to the swing's x margin each side
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
     lead_steps: int = 0  # single-support steps before the obstacle step
@@ -143,6 +145,7 @@ class CriteriaConfig:
     min_speed: float = 0.0  # [m/s] hybrid-obstacle: minimum speed once reached
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
+    max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
 
 @dataclass
@@ -198,6 +201,7 @@ class ScenarioConfig:
         if self.trench.width <= 0 or self.trench.width > 1.0:
             raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")
         self.timing.ticks(self.planner.planner_dt)
+        self._validate_ranges()
         # Re-run the component configs' own checks (``--set`` assigns fields in place).
         for section in ("planner", "wbc", "estimator"):
             try:
@@ -206,6 +210,53 @@ class ScenarioConfig:
                 raise
             except (ValueError, TypeError) as exc:
                 raise ConfigError(f"{section}: {exc}") from None
+
+
+    def _validate_ranges(self) -> None:
+        """Bounds on every field whose type alone admits nonsense (each error names its key)."""
+
+        def need(ok: bool, key: str, value: object, allowed: str) -> None:
+            if not ok:
+                raise ConfigError(f"{key}={value!r} is out of range; allowed: {allowed}")
+
+        t = self.timing
+        need(1e-4 <= t.physics_dt <= 0.01, "timing.physics_dt", t.physics_dt, "1e-4 … 0.01 s")
+        need(t.control_dt <= 0.02, "timing.control_dt", t.control_dt, "≤ 0.02 s")
+        need(self.duration_s >= t.control_dt, "duration_s", self.duration_s, f"≥ timing.control_dt ({t.control_dt} s)")
+        need(t.control_dt <= self.referee_dt <= 0.1, "referee_dt", self.referee_dt, "control_dt … 0.1 s")
+        for name in ("gyro", "accelerometer", "orientation", "joint_position", "joint_velocity"):
+            value = getattr(self.noise, name)
+            need(0.0 <= value <= 10.0, f"noise.{name}", value, "0 … 10")
+        c = self.command
+        need(0.0 <= c.start_s <= 3600.0, "command.start_s", c.start_s, "0 … 3600 s")
+        need(0.0 <= c.ramp_acceleration <= 50.0, "command.ramp_acceleration", c.ramp_acceleration,
+             "0 (a step) … 50 m/s^2")
+        v = self.video
+        need(1 <= v.fps <= 240, "video.fps", v.fps, "1 … 240")
+        need(16 <= v.width <= 3840 and 16 <= v.height <= 2160, "video.width/height", (v.width, v.height),
+             "16 … 3840 × 16 … 2160 pixels")
+        f = self.fall
+        need(0.0 < f.max_tilt_rad <= 3.15, "fall.max_tilt_rad", f.max_tilt_rad, "0 … π rad")
+        need(0.0 <= f.min_base_height < 2.0, "fall.min_base_height", f.min_base_height, "0 … 2 m")
+        for name in ("rise_fraction", "max_rise_time_s", "max_speed_error", "min_mean_speed_fraction",
+                     "steady_after_s", "max_com_drift", "min_steps", "min_speed", "max_abs_yaw_rad",
+                     "max_wheel_rotation_rad", "max_qp_failure_fraction"):
+            value = getattr(self.criteria, name)
+            need(value >= 0, f"criteria.{name}", value, "≥ 0")
+        for name in ("lead_steps", "trail_steps"):
+            value = getattr(self.hybrid, name)
+            need(0 <= value <= 20, f"hybrid.{name}", value, "0 … 20")
+        for section, size in (("obstacle", (self.obstacle.size_x, self.obstacle.size_y, self.obstacle.height)),
+                              ("barrier", (self.barrier.thickness, self.barrier.width, self.barrier.height))):
+            need(all(0 < x <= 20 for x in size), f"{section} size", size, "(0, 20] m each")
+        need(0 < self.trench.depth <= 5, "trench.depth", self.trench.depth, "(0, 5] m")
+        need(self.planner.mpc_horizon <= 500 and self.planner.footstep_horizon <= 50, "planner horizons",
+             (self.planner.mpc_horizon, self.planner.footstep_horizon), "mpc_horizon ≤ 500, footstep_horizon ≤ 50")
+        w = self.wbc
+        need(all(x >= 0 for x in w.weights.values()), "wbc.weights", w.weights, "weights ≥ 0")
+        need(0 < w.torque_limit_fraction <= 1, "wbc.torque_limit_fraction", w.torque_limit_fraction, "(0, 1]")
+        need(0 <= w.min_normal_force < w.max_normal_force, "wbc.min/max_normal_force",
+             (w.min_normal_force, w.max_normal_force), "0 ≤ min < max")
 
 
 @dataclass

@@ -145,7 +145,10 @@ class WBCConfig:
     acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
     wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W
     swing_wheel_spin_gain: float = 20.0  # [1/s] hybrid swing: rim speed ẍ_C = −k ẋ_C
-    friction_coefficient: float = 0.7  # μ of the pyramid (below the simulator's μ)
+    # μ of the pyramid: PyBullet's wheels slip from f_t/f_n ≈ 0.5 (MuJoCo holds to 1.0); with 0.7
+    # the landing after a hybrid step at 4.5 m/s skidded both wheels ≈ 2 m/s and the leg
+    # odometry, which assumes rolling, lost 1 m/s of the speed
+    friction_coefficient: float = 0.45
     min_normal_force: float = 5.0  # [N] f_min of a stance wheel
     max_normal_force: float = 2000.0  # [N]
     torque_limit_fraction: float = 1.0  # of the URDF effort limits
