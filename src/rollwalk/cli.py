@@ -1,8 +1,9 @@
 """The ``rollwalk`` command line (DESIGN.md section 8).
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk bench [--json] [--quick]``.
-Bad input prints one line to stderr and exits with code 2; a run exits 0 only when the
-scenario passed, 1 when it ran but failed its criteria.
+Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
+stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
+130 interrupted (the partial results are saved first).
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ def _cmd_list() -> int:
 def resolve_config(args: argparse.Namespace):
     """Scenario defaults → TOML file → CLI flags → ``--set`` overrides; validated."""
     from rollwalk.config import apply_overrides, load_toml
+    from rollwalk.errors import ConfigError
     from rollwalk.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
@@ -87,7 +89,9 @@ def resolve_config(args: argparse.Namespace):
     if args.duration is not None:
         config.duration_s = args.duration
     apply_overrides(config, args.overrides)
-    config.scenario = scenario.name
+    if config.scenario != scenario.name:
+        raise ConfigError(f"scenario={config.scenario!r}: the scenario is chosen by the SCENARIO argument "
+                          f"({scenario.name!r}), not by --set or the config file")
     config.validate()
     return scenario, config
 
@@ -106,8 +110,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     m = result.metrics
     verdict = "PASSED" if m["success"] else "FAILED: " + "; ".join(m["failure_reasons"])
     print(f"{scenario.name} [{config.sim}] {verdict}")
-    print(f"  mean speed {m['mean_speed']:.3f} m/s, distance {m['distance_x']:.2f} m, "
-          f"real-time factor {m['real_time_factor']:.2f}, WBC tick {m['wbc_tick_us']['median']:.0f} µs (median)")
+    if "mean_speed" in m:
+        print(f"  mean speed {m['mean_speed']:.3f} m/s, distance {m['distance_x']:.2f} m, real-time factor "
+              f"{m['real_time_factor']:.2f}, WBC tick {m['wbc_tick_us']['median']:.0f} µs (median)")
     print(f"  outputs in {out}/")
     return 0 if m["success"] else 1
 
@@ -144,14 +149,16 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"rollwalk: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
-        sys.stderr.write("rollwalk: interrupted\n")
+        sys.stderr.write("rollwalk: interrupted (a run's partial results are saved in its output directory)\n")
         return 130
     except Exception as exc:  # noqa: BLE001 - a CLI user gets one line, the traceback goes to a file
         import tempfile
         import traceback
 
-        path = Path(tempfile.gettempdir()) / "rollwalk-error.log"
-        path.write_text(traceback.format_exc())
+        fd, name = tempfile.mkstemp(prefix="rollwalk-error-", suffix=".log")
+        path = Path(name)
+        with open(fd, "w") as f:
+            f.write(traceback.format_exc())
         sys.stderr.write(f"rollwalk: internal error: {type(exc).__name__}: {exc} (traceback in {path}; "
                          "please report it)\n")
         return 3

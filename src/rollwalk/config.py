@@ -70,6 +70,8 @@ def _parse(value: Any, annotation: Any, key: str) -> Any:
             return False
         raise ConfigError(f"{key}={value!r}: expected true or false")
     if annotation in (int, float):
+        if isinstance(value, bool):  # TOML true/false is not a number
+            raise ConfigError(f"{key}={value!r}: expected a{'n integer' if annotation is int else ' number'}")
         try:
             number = annotation(value) if not (annotation is int and isinstance(value, float)) else None
         except (TypeError, ValueError):
@@ -117,10 +119,18 @@ def set_value(obj: Any, key: str, value: Any) -> None:
     target = obj
     for depth, part in enumerate(parts):
         if isinstance(target, dict) and depth == len(parts) - 1:
-            if part not in target:
-                raise ConfigError(f"unknown config key {key!r}; choose from {', '.join(sorted(target))}")
-            current = target[part]
-            target[part] = _parse(value, type(current), key) if current is not None else value
+            # A dict field (e.g. wbc.levels): set an entry, add a new one, or remove it with "none";
+            # the owning config validates the names (``ScenarioConfig.validate``).
+            if isinstance(value, str) and value.strip().lower() in ("none", "null"):
+                target.pop(part, None)
+                return
+            current = target.get(part)
+            if current is None:
+                kinds = {type(v) for v in target.values()} or {float}
+                current_type = int if kinds == {int} else float
+            else:
+                current_type = type(current)
+            target[part] = _parse(value, current_type, key)
             return
         if not dataclasses.is_dataclass(target):
             raise ConfigError(f"unknown config key {key!r}")
@@ -147,13 +157,29 @@ def set_value(obj: Any, key: str, value: Any) -> None:
 
 
 def apply_mapping(obj: Any, mapping: Mapping[str, Any], prefix: str = "") -> None:
-    """Apply a nested mapping (e.g. a parsed TOML file) onto the dataclass ``obj``."""
+    """Apply a nested mapping (e.g. a parsed TOML file) onto the dataclass ``obj``.
+
+    ``prefix`` is the dotted path of ``obj`` inside the root config, used in error messages.
+    """
     for name, value in mapping.items():
         sub = getattr(obj, name, None) if dataclasses.is_dataclass(obj) else None
         if isinstance(value, Mapping) and dataclasses.is_dataclass(sub):
             apply_mapping(sub, value, prefix + name + ".")
+        elif isinstance(value, Mapping) and isinstance(sub, dict):
+            for sub_key, sub_value in value.items():
+                _set_with_prefix(sub, str(sub_key), sub_value, prefix + name + ".")
         else:
-            set_value(obj, name, value)
+            _set_with_prefix(obj, name, value, prefix)
+
+
+def _set_with_prefix(obj: Any, key: str, value: Any, prefix: str) -> None:
+    try:
+        set_value(obj, key, value)
+    except ConfigError as exc:
+        if not prefix:
+            raise
+        raise ConfigError(str(exc).replace(f"{key}=", f"{prefix}{key}=", 1).replace(
+            f"key {key!r}", f"key {prefix + key!r}", 1)) from None
 
 
 def parse_override(text: str) -> tuple[str, str]:
@@ -180,9 +206,11 @@ def load_toml(obj: Any, path: str | Path) -> None:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"malformed TOML in {path}: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
     apply_mapping(obj, data)
 
 

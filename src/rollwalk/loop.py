@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.config import to_dict
+from rollwalk.errors import ConfigError
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES, compute_metrics
 from rollwalk.robot import RobotModel
@@ -128,13 +129,17 @@ class ClosedLoop:
         self.fall_time_s = math.nan
         self.error = ""
         self._wall_start = time.perf_counter()
+        self.interrupted = False
         try:
             self._run_ticks(log, n_ticks, progress, frame_callback)
+        except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
+            self.interrupted = True
+            self.error = "interrupted by the user"
+            LOGGER.warning("run interrupted at t = %.3f s", log.size * cfg.timing.control_dt)
         except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
             t = log.size * cfg.timing.control_dt
             LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
             self.error = f"{type(exc).__name__}: {exc}"
-            self.fall_reason, self.fall_time_s = f"controller error ({self.error})", t
         if progress:
             sys.stderr.write("\n")
         self.wall_time_s = time.perf_counter() - self._wall_start
@@ -295,7 +300,7 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
     """Run ``scenario`` with ``config``; write metrics.json, log.npz, plots/ (and video.mp4) to ``out_dir``."""
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        _prepare_output_dir(out)
     loop = ClosedLoop(config)
     writer = None
     outputs: list[Path] = []
@@ -309,7 +314,7 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         log = loop.run(progress=progress, frame_callback=writer.add if writer else None)
         loop.derive_truth(log)
         snapshots = []
-        if out is not None and log.size:
+        if out is not None and log.size and not loop.interrupted:
             try:
                 snapshots = loop.snapshots(log)
             except Exception as exc:  # rendering is optional (no GL): the run's results stand
@@ -327,25 +332,53 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         outputs += [out / "log.npz", out / "metrics.json", out / "config.json"]
         from rollwalk.plots import plot_all
 
-        outputs += plot_all(log, out / "plots", title=f"{scenario.name} [{config.sim}]")
+        if log.size >= 2:
+            outputs += plot_all(log, out / "plots", title=f"{scenario.name} [{config.sim}]")
         if snapshots:
             from rollwalk.video import snapshot_strip
 
             outputs.append(snapshot_strip([f for _, f in snapshots], out / "plots" / "snapshots.png",
                                           [f"t = {t:.2f} s" for t, _ in snapshots]))
+    if loop.interrupted:
+        raise KeyboardInterrupt  # after saving: the CLI exits with 130, the results are on disk
     return RunResult(metrics=metrics, log=log, out_dir=out, outputs=outputs)
+
+
+OUTPUT_FILES = ("metrics.json", "log.npz", "config.json", "video.mp4")
+
+
+def _prepare_output_dir(out: Path) -> None:
+    """Create ``out`` and remove a previous run's outputs from it (so nothing stale is left
+    next to the new results); raises ConfigError when it cannot be written."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for name in OUTPUT_FILES:
+            (out / name).unlink(missing_ok=True)
+        for png in (out / "plots").glob("*.png"):
+            png.unlink()
+        probe = out / ".rollwalk-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"cannot write the outputs to {out}: {exc.strerror or exc}") from None
 
 
 def finalize_metrics(scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop) -> dict[str, Any]:
     """The metrics.json content: generic figures, the scenario's verdict and run facts."""
     steady = config.command.start_s + config.criteria.steady_after_s
-    m: dict[str, Any] = {"scenario": scenario.name, "sim": config.sim, "seed": config.seed}
+    m: dict[str, Any] = {"scenario": scenario.name, "sim": config.sim, "seed": config.seed,
+                         "error": loop.error or None, "interrupted": loop.interrupted}
+    if log.size < 2:  # stopped at once: no figures, a failed verdict that says why
+        reason = loop.error or loop.fall_reason or "the run stopped before its second tick"
+        m.update(success=False, fell=bool(loop.fall_reason), fall_reason=loop.fall_reason, duration_s=0.0,
+                 failure_reasons=[f"no result: {reason}"], wall_time_s=getattr(loop, "wall_time_s", 0.0))
+        return m
     m.update(compute_metrics(log, steady_start_s=steady, command_start_s=config.command.start_s))
     fell = bool(loop.fall_reason)
     com = log["com_position_true"]
     m.update(
         fell=fell, fall_reason=loop.fall_reason, fall_time_s=loop.fall_time_s if fell else None,
-        completed_duration=not fell, requested_duration_s=config.duration_s,
+        completed_duration=log.size == log.capacity, requested_duration_s=config.duration_s,
         com_drift=float(np.linalg.norm(com[:, :2] - com[0, :2], axis=1).max()),
         wall_time_s=loop.wall_time_s,
         real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),

@@ -46,6 +46,16 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "rolling", "--set", "timing.control_dt=0.0015"), "must be a positive integer"),
         (("run", "rolling", "--config", "/no/such/file.toml"), "not found"),
         (("run", "rolling", "--seed", "-3"), "seed"),
+        (("run", "rolling", "--set", "timing.physics_dt=1e-7"), "timing.physics_dt"),
+        (("run", "rolling", "--set", "noise.gyro=-1"), "noise.gyro"),
+        (("run", "rolling", "--set", "video.fps=0", "--video"), "video.fps"),
+        (("run", "rolling", "--duration", "0.0004"), "duration_s"),
+        (("run", "rolling", "--set", "planner.mpc_horizon=100000"), "mpc_horizon"),
+        (("run", "rolling", "--set", "wbc.max_normal_force=-1"), "max_normal_force"),
+        (("run", "rolling", "--set", "wbc.levels.bogus=1"), "unknown WBC tasks"),
+        (("run", "rolling", "--set", "wbc.weights.com=-1"), "wbc.weights"),
+        (("run", "rolling", "--set", "scenario=stand"), "chosen by the SCENARIO argument"),
+        (("run", "rolling", "--out", "/proc/rollwalk-cannot-write-here"), "cannot write the outputs"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
@@ -62,6 +72,33 @@ def test_malformed_toml_is_reported(tmp_path):
     bad.write_text("[terrain\nmax_height = 0.1\n")
     out = run("run", "rolling", "--config", str(bad))
     assert out.returncode == 2 and "malformed TOML" in out.stderr
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    assert run("run", "rolling", "--config", str(binary)).returncode == 2
+    typed = tmp_path / "typed.toml"
+    typed.write_text("seed = true\n[timing]\nphysics_dt = \"fast\"\n")
+    out = run("run", "rolling", "--config", str(typed))
+    assert out.returncode == 2 and "seed=True" in out.stderr
+    typed.write_text("[timing]\nphysics_dt = \"fast\"\n")
+    out = run("run", "rolling", "--config", str(typed))
+    assert out.returncode == 2 and "timing.physics_dt='fast'" in out.stderr  # the error names the section
+
+
+def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
+    import signal
+    import time
+
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    proc = subprocess.Popen([ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(8.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["interrupted"] and not metrics["success"] and 0 < metrics["duration_s"] < 60
+    with np.load(tmp_path / "log.npz") as log:
+        assert 0 < log["time"].shape[0] < 60_000
 
 
 def test_show_config_reaches_every_section(tmp_path):

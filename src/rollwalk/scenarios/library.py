@@ -18,6 +18,12 @@ def _no_fall(m: Metrics, c: ScenarioConfig) -> list[str]:
         reasons.append(f"fell at t = {m['fall_time_s']:.2f} s ({m['fall_reason']})")
     if m["non_wheel_contacts"]:
         reasons.append(f"{m['non_wheel_contacts']} non-wheel contact(s) with the ground")
+    ticks = max(1, round(m["duration_s"] / c.timing.control_dt))
+    if m["qp_failures"] > c.criteria.max_qp_failure_fraction * ticks:
+        reasons.append(f"the WBC fell back on {m['qp_failures']} of {ticks} ticks "
+                       f"(> {c.criteria.max_qp_failure_fraction:.0%})")
+    if m.get("error"):
+        reasons.append(f"the run stopped on an error: {m['error']}")
     return reasons
 
 
