@@ -22,7 +22,8 @@ def run(name: str, sim: str, *overrides: str, out_dir=None):
     config.sim = sim
     apply_overrides(config, overrides)
     result = run_scenario(scenario, config, out_dir=out_dir)
-    assert not config.use_ground_truth
+    assert result.metrics["used_ground_truth"] is False  # the controller ran on the estimator
+    assert result.metrics["qp_failures"] == 0
     return result.metrics, result.log
 
 
