@@ -37,6 +37,15 @@ from rollwalk.wbc.tasks import (
 
 logger = logging.getLogger(__name__)
 
+
+class _ZeroWheelRefs:
+    """Wheel-centre references that are all zero (the point-foot rows only damp velocity)."""
+
+    wheel_centre_position_world = wheel_centre_velocity_world = wheel_centre_acceleration_world = np.zeros((2, 3))
+
+
+_ZERO_REFS = _ZeroWheelRefs()
+
 TASK_NAMES = (
     "com",
     "base_orientation",
@@ -145,6 +154,7 @@ class WBCConfig:
     acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
     wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W
     swing_wheel_spin_gain: float = 20.0  # [1/s] hybrid swing: rim speed ẍ_C = −k ẋ_C
+    point_foot_gain: float = 50.0  # [1/s] walking: stance wheel centre ẍ_W = −k ẋ_W (hard)
     # μ of the pyramid: PyBullet's wheels slip from f_t/f_n ≈ 0.5 (MuJoCo holds to 1.0); with 0.7
     # the landing after a hybrid step at 4.5 m/s skidded both wheels ≈ 2 m/s and the leg
     # odometry, which assumes rolling, lost 1 m/s of the speed
@@ -246,6 +256,9 @@ class WholeBodyController:
             for i in range(NUM_WHEELS)
         ]
         self.spin_tasks = [WheelRimSpeedTask(i, c.swing_wheel_spin_gain) for i in range(NUM_WHEELS)]
+        # walking: a locked wheel still rolls on the ground when the shank pitches; holding the
+        # stance wheel centre's forward velocity at 0 (with no slip) makes the contact a point
+        self.point_foot = [WheelCentreTask(i, 0.0, c.point_foot_gain, num_axes=1) for i in range(NUM_WHEELS)]
         self.force_task = ForceRegularizationTask(robot.total_mass * 9.81)
         self.accel_task = AccelerationRegularizationTask(c.acceleration_damping)
         self.num_levels = 1 + max(max(c.levels.values()), max(c.single_support_levels.values(), default=1))
@@ -284,6 +297,8 @@ class WholeBodyController:
                 hard.append(WeightedTask(self.rolling[i].name, rows))
                 hard.append(WeightedTask(self.friction[i].name, self.friction[i].compute(config)))
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i].compute(config, refs))
+                if refs.wheels_locked:
+                    hard.append(WeightedTask(f"point_foot_{i}", self.point_foot[i].compute(config, _ZERO_REFS)))
             else:
                 hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
