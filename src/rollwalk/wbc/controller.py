@@ -41,7 +41,8 @@ logger = logging.getLogger(__name__)
 class _ZeroWheelRefs:
     """Wheel-centre references that are all zero (the point-foot rows only damp velocity)."""
 
-    wheel_centre_position_world = wheel_centre_velocity_world = wheel_centre_acceleration_world = np.zeros((2, 3))
+    wheel_centre_position_world = np.zeros((2, 3))
+    wheel_centre_velocity_world = wheel_centre_acceleration_world = wheel_centre_position_world
 
 
 _ZERO_REFS = _ZeroWheelRefs()
@@ -298,7 +299,8 @@ class WholeBodyController:
                 hard.append(WeightedTask(self.friction[i].name, self.friction[i].compute(config)))
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i].compute(config, refs))
                 if refs.wheels_locked:
-                    hard.append(WeightedTask(f"point_foot_{i}", self.point_foot[i].compute(config, _ZERO_REFS)))
+                    rows = self.point_foot[i].compute(config, _ZERO_REFS)
+                    hard.append(WeightedTask(f"point_foot_{i}", rows))
             else:
                 hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
