@@ -33,15 +33,23 @@ class FloatingBaseDynamics:
         return Equality(A, -config.h[:6])
 
 
-def torque_map(config: Configuration, actuated_idx_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` as a slice when it is a contiguous increasing range (basic indexing is cheaper)."""
+    idx = np.asarray(idx)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
+def torque_map(config: Configuration, actuated_idx_v: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
     """``(T, t₀)`` of eq. (15b): actuated torques ``τ = T ξ + t₀`` (12,) [N m]."""
     nv = config.nv
-    T = np.empty((len(actuated_idx_v), num_variables(nv)))
-    T[:, :nv] = config.M[actuated_idx_v]
+    rows = config.M[actuated_idx_v]
+    T = np.empty((rows.shape[0], num_variables(nv)))
+    T[:, :nv] = rows
     # force columns: −J_C,τᵀ of both wheels, (12, 3·NUM_WHEELS)
-    T[:, nv:] = config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, actuated_idx_v].T
-    np.negative(T[:, nv:], out=T[:, nv:])
-    return T, config.h[actuated_idx_v]
+    np.negative(config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, actuated_idx_v].T, out=T[:, nv:])
+    return T, config.h[actuated_idx_v].copy()
 
 
 class TorqueLimits:
@@ -51,11 +59,12 @@ class TorqueLimits:
 
     def __init__(self, actuated_idx_v: np.ndarray, effort_limit: np.ndarray) -> None:
         self.actuated_idx_v = np.asarray(actuated_idx_v)
+        self._actuated_index = _as_slice(self.actuated_idx_v)
         self.effort_limit = np.asarray(effort_limit, float)
         self._negative_limit = -self.effort_limit
 
     def compute(self, config: Configuration) -> Inequality:
-        T, t0 = torque_map(config, self.actuated_idx_v)
+        T, t0 = torque_map(config, self._actuated_index)
         self.torque_map = (T, t0)  # reused to recover τ from the solution
         return Inequality(T, self.effort_limit - t0, self._negative_limit - t0)
 
