@@ -78,7 +78,7 @@ class ClosedLoop:
         config.noise.seed = config.seed
         self.sim = make_backend(config.sim, self.robot, self.terrain,
                                 SimConfig(physics_dt=config.timing.physics_dt, friction=config.friction,
-                                          noise=config.noise))
+                                          noise=config.noise, render_size=(config.video.width, config.video.height)))
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)

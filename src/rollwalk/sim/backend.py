@@ -54,6 +54,9 @@ class SimConfig:
     physics_dt: float = 0.001  # [s]
     friction: float = 1.0  # ground friction coefficient μ
     noise: SensorNoise = field(default_factory=SensorNoise)
+    # Largest image render() will be asked for; MuJoCo sizes its offscreen buffer by it (a
+    # 1920 × 1080 buffer costs ≈ 100 MB more resident memory than 640 × 480 with Mesa/EGL).
+    render_size: tuple[int, int] = (640, 480)  # (width, height) [px]
 
 
 @runtime_checkable

@@ -104,8 +104,7 @@ class MujocoBackend:
         spec.option.impratio = IMPRATIO
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
         spec.option.gravity = [0.0, 0.0, -9.81]
-        spec.visual.global_.offwidth = 1920
-        spec.visual.global_.offheight = 1080
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = (int(v) for v in self.config.render_size)
 
         pelvis = spec.body(robot.base_frame_name)
         if pelvis is None:
