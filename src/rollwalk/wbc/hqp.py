@@ -253,9 +253,6 @@ def _rank(qr: np.ndarray, rank_tol: float) -> int:
     return sum(1 for d in diag if d > threshold)
 
 
-_QR_BUFFERS: dict[int, np.ndarray] = {}
-
-
 def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Complete pivoted QR ``Bt[:, p] = Q R`` of ``Bt`` (n, m) by LAPACK (dgeqp3 + dorgqr).
 
@@ -272,11 +269,9 @@ def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray
     else:
         # dorgqr builds the n columns of Q = H_1 … H_m from the first m columns of its input
         # (the reflectors, len(tau) = m); the other columns are output only
-        buf = _QR_BUFFERS.get(n)
-        if buf is None:
-            buf = _QR_BUFFERS[n] = np.empty((n, n), order="F")
+        buf = np.empty((n, n), order="F")
         buf[:, :m] = qr
-        Q, _, info = lapack.dorgqr(buf, tau)  # copies buf: Q is the caller's
+        Q, _, info = lapack.dorgqr(buf, tau, overwrite_a=1)
     return Q, qr[:k], jpvt - 1, rank  # R is the upper triangle of qr[:k] (dtrtrs reads only it)
 
 
