@@ -314,7 +314,9 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         log = loop.run(progress=progress, frame_callback=writer.add if writer else None)
         loop.derive_truth(log)
         snapshots = []
-        if out is not None and log.size and not loop.interrupted:
+        # the snapshot strip needs the offscreen renderer (≈ 170 MB resident with Mesa): with --video
+        # it is there anyway, otherwise only when asked for (video.snapshots)
+        if out is not None and log.size and not loop.interrupted and (video or config.video.snapshots):
             try:
                 snapshots = loop.snapshots(log)
             except Exception as exc:  # rendering is optional (no GL): the run's results stand

@@ -151,8 +151,9 @@ class CriteriaConfig:
 @dataclass
 class VideoConfig:
     fps: int = 30
-    width: int = 640
-    height: int = 480
+    width: int = 640  # [px]
+    height: int = 480  # [px]
+    snapshots: bool = False  # plots/snapshots.png without --video too (always made with --video)
 
 
 @dataclass
