@@ -41,8 +41,10 @@ def skew(x: np.ndarray) -> np.ndarray:
 class Configuration:
     """Everything the WBC needs about the robot at one instant, computed once per tick.
 
-    Attributes (refreshed by :meth:`update`; arrays are owned and overwritten in place where
-    Pinocchio allows, so copy them if you keep them across ticks):
+    Attributes (refreshed by :meth:`update`; arrays are owned and overwritten in place, so copy
+    them if you keep them across ticks; several are views of one packed buffer — the CoM rows,
+    the wheel placements and twists, the contact terms — so that a tick fills them with a few
+    NumPy calls instead of one per 3-vector):
 
     * ``q`` (nq,), ``v`` (nv,): the state, Pinocchio conventions.
     * ``M`` (nv, nv), ``h`` (nv,): eq. (13).
