@@ -1,6 +1,6 @@
 """Floating-base state estimator: IMU + leg/wheel kinematic odometry.
 
-What a real robot knows at each tick is :class:`~rollwalk.sim.backend.SensorReadings` (IMU
+What a real robot knows at each tick is :class:`~rollwalk.robot.sensors.SensorReadings` (IMU
 quaternion, gyro and accelerometer in the base frame, joint encoders) and which wheels the gait
 believes are on the ground. From these alone :class:`StateEstimator` builds a
 :class:`~rollwalk.robot.state.RobotState`:
@@ -54,7 +54,7 @@ from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
 
 if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
-    from rollwalk.sim.backend import SensorReadings
+    from rollwalk.robot.sensors import SensorReadings
 
 __all__ = ["EstimatorConfig", "StateEstimator"]
 
