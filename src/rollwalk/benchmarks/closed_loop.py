@@ -20,7 +20,7 @@ import numpy as np
 
 from rollwalk.benchmarks import script_main, stats_us
 from rollwalk.errors import ScenarioError
-from rollwalk.planning.references import TaskReferences
+from rollwalk.references import TaskReferences
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios.scenario import ScenarioConfig
 

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.benchmarks import script_main, stats_us
-from rollwalk.planning.references import ContactPhase, TaskReferences
+from rollwalk.references import ContactPhase, TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState, state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rollwalk.planning.references import TaskReferences
+from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
 from rollwalk.wbc.configuration import Configuration

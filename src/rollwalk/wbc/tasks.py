@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from rollwalk.planning.references import TaskReferences
+from rollwalk.references import TaskReferences
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.hqp import Equality
 
