@@ -38,9 +38,7 @@ def _command() -> list[str]:
 
 def _assert_stats(stats: dict, where: str) -> None:
     assert "error" not in stats, f"{where}: {stats.get('error')}"
-    if "skipped" in stats:
-        assert isinstance(stats["skipped"], str) and stats["skipped"], where
-        return
+    assert "skipped" not in stats, f"{where} was skipped: {stats.get('skipped')}"
     assert math.isfinite(stats["median"]) and math.isfinite(stats["p99"]), where
     assert stats["median"] > 0 and stats["p99"] >= stats["median"], where
     assert isinstance(stats["n"], int) and stats["n"] > 0, where
@@ -93,9 +91,7 @@ def test_quick_json_has_sim_steps_and_closed_loop_runs(report):
     loops = report["real_time_factor"]
     for name in LOOP_SCENARIOS:
         runs = loops[name]
-        if "skipped" in runs:
-            assert runs["skipped"]
-            continue
+        assert "skipped" not in runs, f"{name} was skipped: {runs.get('skipped')}"
         for sim in SIMULATORS:
             run = runs[sim]
             assert "error" not in run, run.get("error")

@@ -131,9 +131,12 @@ def test_periodic_targets_are_a_periodic_gait():
         step_in, step_out = -D + v * TS, D + v * TS
         y = np.linalg.solve(A @ A - np.eye(2), np.array([step_in + step_out, 0.0]) - B * step_out)
         y1 = A @ y + B * 0.0
-        y2 = A @ y1 + B * step_out
-        np.testing.assert_allclose(y2, y + [step_in + step_out, 0.0], atol=1e-12)
         assert y1[1] == pytest.approx(vel_in)
+        # from that periodic touchdown state (right support on the foothold at 0, a whole step
+        # to go), the MPC chooses the periodic gait's steps itself: left at step_out, then back
+        footholds = qp.solve(y, 0.0, TS, -1, v)
+        np.testing.assert_allclose(footholds[0], step_out, atol=1e-6)
+        np.testing.assert_allclose(footholds[1], step_out + step_in, atol=1e-6)
     # in-place walking: (d/2) ω tanh(ω Ts / 2), CoM moving left at the end of right stance
     w = lipm.omega
     assert qp.periodic_touchdown_velocity(D, 0.0) == pytest.approx(D / 2 * w * np.tanh(w * TS / 2))
