@@ -57,7 +57,8 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "foothold_y_ref": 1,
         "wheel_centre_true": (2, 3), "wheel_centre_ref": (2, 3), "wheel_speed": 2,
         "wheel_ground_contact": 2, "wheel_slip": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
-        "tau": robot.num_actuated, "contact_force": (2, 3), "nonholonomic_residual": 1, "qp_failure": 1,
+        "tau": robot.num_actuated, "qp_torque_ratio": 1, "contact_force": (2, 3), "nonholonomic_residual": 1,
+        "qp_failure": 1,
         "wbc_us": 1, "planner_us": 1, "estimator_us": 1, "sim_us": 1,
     }
 
@@ -214,6 +215,7 @@ class ClosedLoop:
             solution = self.wbc.last_solution
             ch["contact_force"][row] = solution.forces_world
             ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
+            ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
             ch["qp_failure"][row, 0] = solution.fallback
             ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
             ch["planner_us"][row, 0] = (t2 - t1) * 1e6
@@ -429,6 +431,7 @@ def scenario_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
         "max_stance_slip": float(stance_slip.max()) if stance_slip.size else 0.0,
         "mean_stance_slip": float(stance_slip.mean()) if stance_slip.size else 0.0,
         "max_nonholonomic_residual": float(np.nanmax(log["nonholonomic_residual"], initial=0.0)),
+        "max_qp_torque_ratio": float(np.nanmax(log["qp_torque_ratio"], initial=0.0)),
         "max_wheel_rotation_rad": float(wheel_rotation.max()) if wheel_rotation.size else 0.0,
         "trench_drops": trench_drops,
         "hybrid_time_s": float(np.count_nonzero(log["mode"].ravel() == MODE_CODES["HYBRID"]) * dt),

@@ -33,7 +33,7 @@ def test_stand_balances_on_the_wheels(sim):
     m, log = run("stand", sim, "duration_s=5")
     assert m["success"], m["failure_reasons"]
     assert m["com_drift"] < 0.05 and m["max_tilt_rad"] < 0.05
-    assert m["max_torque_ratio"] <= 1.0 + 1e-9  # torques within the URDF limits at every tick
+    assert m["max_qp_torque_ratio"] <= 1.0 + 1e-6  # the QP's torques (before the clip) within limits
     assert np.all(np.isfinite(log["tau"]))
 
 
@@ -43,7 +43,7 @@ def test_rolling_reaches_and_holds_one_metre_per_second(sim):
     m, log = run("rolling", sim, "duration_s=6")
     assert m["success"], m["failure_reasons"]
     assert m["rise_time_s"] <= 2.0 and m["speed_error"] <= 0.03
-    assert m["max_torque_ratio"] <= 1.0 + 1e-9
+    assert m["max_qp_torque_ratio"] <= 1.0 + 1e-6
     # nonholonomic constraint: the stance wheels roll without slipping (measured in the simulator)
     assert m["mean_stance_slip"] < 0.02
     # the estimator tracks the truth while rolling

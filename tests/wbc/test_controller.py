@@ -57,6 +57,7 @@ def test_static_stand_carries_the_weight(solver):
     sol = wbc.last_solution
     assert sol.success and wbc.qp_failures == 0
     assert np.all(np.abs(tau) <= ROBOT.effort_limit)
+    assert sol.torque_ratio <= 1.0 + 1e-6  # the QP itself (before the safety clip) kept eq. (15b)
     assert sol.forces_world[:, 2].sum() == pytest.approx(ROBOT.total_mass * G, rel=1e-5)
     np.testing.assert_allclose(sol.forces_world[0], sol.forces_world[1], atol=1e-6)  # symmetric
     assert sol.nonholonomic_residual < 1e-8
@@ -140,9 +141,13 @@ def test_torque_limits_hold_when_tight():
     state = state_from_qv(ROBOT, 0.0, ROBOT.nominal_configuration(), v)
     _, refs = _standing()
     refs.com_acceleration_world[:] = [3.0, 0.0, 0.0]
-    wbc = WholeBodyController(ROBOT, WBCConfig(torque_limit_fraction=0.2))
+    # at 20 % of the limits this tick needs ≈ 63 % of them; at 10 % the unconstrained optimum
+    # would exceed them, so eq. (15b) binds inside the QP
+    wbc = WholeBodyController(ROBOT, WBCConfig(torque_limit_fraction=0.1))
     tau = wbc.compute(state, refs)
-    assert np.all(np.abs(tau) <= 0.2 * ROBOT.effort_limit + 1e-9)
+    assert np.all(np.abs(tau) <= 0.1 * ROBOT.effort_limit + 1e-9)
+    # the limits bind (so this can fail) and the QP's own torques respect them, not only the clip
+    assert wbc.last_solution.success and 0.99 <= wbc.last_solution.torque_ratio <= 1.0 + 1e-6
 
 
 def test_failure_falls_back_to_decayed_torques_and_is_counted(caplog):

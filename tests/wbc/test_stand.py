@@ -64,6 +64,7 @@ def test_stand_10s(sim):
         tau = wbc.compute(state, refs)
         assert np.all(np.isfinite(tau))
         assert np.all(np.abs(tau) <= robot.effort_limit + 1e-9)
+        assert wbc.last_solution.torque_ratio <= 1.0 + 1e-6  # the QP's torques, before the clip
         backend.set_torques(tau)
         backend.step(1)
         if k > 100:  # after the initial contact settling

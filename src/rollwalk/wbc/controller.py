@@ -203,6 +203,7 @@ class WBCSolution:
     success: bool
     fallback: bool
     message: str = "ok"  # the HQP's note, e.g. a lower level skipped for numerical trouble
+    torque_ratio: float = 0.0  # max |τ_QP| / τ_max before the safety clip (≤ 1 when the QP kept 15b)
 
 
 class WholeBodyController:
@@ -382,11 +383,14 @@ class WholeBodyController:
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
             message = f"fallback: {error}"
+        # The QP's own torques against the limits, before the safety clip (tests check this one:
+        # the clip alone would make "within limits" true whatever the QP did). 1 + 1e-6 tolerance.
+        torque_ratio = float(np.max(np.abs(tau) / self.effort_limit))
         # = np.clip(tau, −τ_max, τ_max), without np.clip's ~10 µs of Python overhead
         np.minimum(np.maximum(tau, self._negative_effort_limit, out=tau), self.effort_limit, out=tau)
         self._previous_tau = tau
         self.last_solution = WBCSolution(
-            qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message
+            qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message, torque_ratio
         )
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
