@@ -15,7 +15,7 @@ from typing import Any, Literal
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.planner import PlannerConfig
-from rollwalk.sim.backend import SensorNoise
+from rollwalk.sim.backend import SensorNoise, checked_physics_dt
 from rollwalk.wbc import WBCConfig
 
 SIMULATORS = ("mujoco", "pybullet")
@@ -221,7 +221,7 @@ class ScenarioConfig:
                 raise ConfigError(f"{key}={value!r} is out of range; allowed: {allowed}")
 
         t = self.timing
-        need(1e-4 <= t.physics_dt <= 0.01, "timing.physics_dt", t.physics_dt, "1e-4 … 0.01 s")
+        checked_physics_dt(t.physics_dt, "timing.physics_dt")
         need(t.control_dt <= 0.02, "timing.control_dt", t.control_dt, "≤ 0.02 s")
         need(self.duration_s >= t.control_dt, "duration_s", self.duration_s, f"≥ timing.control_dt ({t.control_dt} s)")
         need(t.control_dt <= self.referee_dt <= 0.1, "referee_dt", self.referee_dt, "control_dt … 0.1 s")

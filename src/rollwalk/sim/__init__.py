@@ -13,7 +13,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollwalk.errors import ConfigError, DependencyError
-from rollwalk.sim.backend import Contact, SensorNoise, SensorReadings, SimBackend, SimConfig
+from rollwalk.sim.backend import (
+    MAX_PHYSICS_DT,
+    MIN_PHYSICS_DT,
+    Contact,
+    SensorNoise,
+    SensorReadings,
+    SimBackend,
+    SimConfig,
+)
 from rollwalk.sim.terrain import Box, Heightfield, Terrain, Trench, perlin_heightfield
 
 if TYPE_CHECKING:
@@ -25,7 +33,6 @@ if sys.platform.startswith("linux") and "mujoco" not in sys.modules:
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 BACKEND_NAMES = ("mujoco", "pybullet")
-MAX_PHYSICS_DT = 0.01  # [s] beyond this the wheel contact and 80 rad/s wheels are not resolved
 
 
 def make_backend(
@@ -197,6 +204,8 @@ class SensorNoiseModel:
 
 
 __all__ = [
+    "MAX_PHYSICS_DT",
+    "MIN_PHYSICS_DT",
     "BACKEND_NAMES",
     "Box",
     "Contact",

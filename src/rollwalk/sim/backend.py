@@ -38,6 +38,20 @@ class SensorNoise:
     seed: int = 0
 
 
+MIN_PHYSICS_DT = 1e-4  # [s] below this a run of seconds takes hours in Python
+MAX_PHYSICS_DT = 0.01  # [s] beyond this the wheel contact and 80 rad/s wheels are not resolved
+
+
+def checked_physics_dt(physics_dt: float, key: str = "physics_dt") -> float:
+    """``physics_dt`` [s] as a float, or ConfigError when outside [MIN_PHYSICS_DT, MAX_PHYSICS_DT]."""
+    from rollwalk.errors import ConfigError
+
+    value = float(physics_dt)
+    if not MIN_PHYSICS_DT <= value <= MAX_PHYSICS_DT:
+        raise ConfigError(f"{key}={physics_dt!r} is out of range; allowed: {MIN_PHYSICS_DT} … {MAX_PHYSICS_DT} s")
+    return value
+
+
 @dataclass
 class SimConfig:
     physics_dt: float = 0.001  # [s]

@@ -35,16 +35,15 @@ import math
 import mujoco  # rollwalk.sim, imported first as the parent package, defaults MUJOCO_GL to egl
 import numpy as np
 
-from rollwalk.errors import ConfigError, DependencyError
+from rollwalk.errors import DependencyError
 from rollwalk.robot.model import RobotModel
 from rollwalk.sim import (
-    MAX_PHYSICS_DT,
     ConfigurationPacker,
     SensorNoiseModel,
     motor_torques,
     rotation_from_quat_xyzw,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, checked_physics_dt
 from rollwalk.sim.terrain import Terrain
 
 #: Contact model (the world geoms' values win through ``priority``). Elliptic friction cones with
@@ -77,9 +76,7 @@ class MujocoBackend:
         self.robot = robot
         self.terrain = Terrain.flat() if terrain is None else terrain
         self.config = SimConfig() if config is None else config
-        self.physics_dt = float(self.config.physics_dt)
-        if not 0.0 < self.physics_dt <= MAX_PHYSICS_DT:
-            raise ConfigError(f"physics_dt must be in (0, {MAX_PHYSICS_DT}] s, got {self.config.physics_dt}")
+        self.physics_dt = checked_physics_dt(self.config.physics_dt)
         self._friction = self.terrain.ground_friction(self.config.friction)
         self.mj_model = self._build_model()
         self.mj_data = mujoco.MjData(self.mj_model)

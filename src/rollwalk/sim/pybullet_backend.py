@@ -37,16 +37,14 @@ import math
 import numpy as np
 import pybullet as p
 
-from rollwalk.errors import ConfigError
 from rollwalk.robot.model import RobotModel
 from rollwalk.sim import (
-    MAX_PHYSICS_DT,
     ConfigurationPacker,
     SensorNoiseModel,
     motor_torques,
     rotation_from_quat_xyzw,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, checked_physics_dt
 from rollwalk.sim.terrain import Terrain
 
 GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])  # [m/s^2]
@@ -83,9 +81,7 @@ class PybulletBackend:
         self.robot = robot
         self.terrain = Terrain.flat() if terrain is None else terrain
         self.config = SimConfig() if config is None else config
-        self.physics_dt = float(self.config.physics_dt)
-        if not 0.0 < self.physics_dt <= MAX_PHYSICS_DT:
-            raise ConfigError(f"physics_dt must be in (0, {MAX_PHYSICS_DT}] s, got {self.config.physics_dt}")
+        self.physics_dt = checked_physics_dt(self.config.physics_dt)
         self._friction = self.terrain.ground_friction(self.config.friction)
         self.client = p.connect(p.DIRECT)
         try:
