@@ -41,7 +41,10 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.add_parser("list", help="list the scenarios and what each shows")
 
-    run = sub.add_parser("run", help="run one closed-loop scenario and write metrics, log, plots (and video)")
+    run = sub.add_parser(
+        "run", help="run one closed-loop scenario and write metrics, log, plots (and video)",
+        epilog="exit codes: 0 passed, 1 failed its criteria, 2 bad input, 3 internal error, 130 interrupted "
+               "(partial results saved)")
     run.add_argument("scenario", help="scenario name (see 'rollwalk list')")
     run.add_argument("--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)")
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
