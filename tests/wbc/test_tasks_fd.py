@@ -17,7 +17,14 @@ from wbc_helpers import advance, random_state
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import NonholonomicConstraint
-from rollwalk.wbc.tasks import BaseOrientationTask, ComTask, PostureTask, WheelCentreTask, WheelHeadingTask
+from rollwalk.wbc.tasks import (
+    BaseOrientationTask,
+    ComTask,
+    PostureTask,
+    WheelCamberTask,
+    WheelCentreTask,
+    WheelHeadingTask,
+)
 
 ROBOT = RobotModel.default()
 H = 1e-5  # [s] finite-difference step
@@ -34,6 +41,8 @@ def _tasks():
         WheelCentreTask(0, 1.0, 1.0, num_axes=2),
         WheelHeadingTask(0, 1.0, 1.0),
         WheelHeadingTask(1, 1.0, 1.0),
+        WheelCamberTask(0, 1.0, 1.0),
+        WheelCamberTask(1, 1.0, 1.0),
         PostureTask(ROBOT, posture_joints, 1.0, 1.0),
         NonholonomicConstraint(0, "exact"),
         NonholonomicConstraint(1, "exact"),

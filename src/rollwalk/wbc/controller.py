@@ -30,6 +30,7 @@ from rollwalk.wbc.tasks import (
     ForceRegularizationTask,
     JointTorqueTask,
     PostureTask,
+    WheelCamberTask,
     WheelCentreTask,
     WheelHeadingTask,
     WheelRimSpeedTask,
@@ -52,6 +53,7 @@ TASK_NAMES = (
     "base_orientation",
     "base_yaw",
     "wheel_heading",
+    "wheel_camber",
     "swing_wheel",
     "stance_wheel",
     "posture",
@@ -77,8 +79,8 @@ def _default_levels() -> dict[str, int]:
 
 
 def _default_single_support_levels() -> dict[str, int]:
-    # as in double support, plus the swing wheel's spin and both wheels' headings (WBCConfig)
-    return {**_default_levels(), "swing_wheel_spin": 1, "wheel_heading": 1}
+    # as in double support, plus the swing wheel's spin and camber, both wheels' headings (WBCConfig)
+    return {**_default_levels(), "swing_wheel_spin": 1, "wheel_heading": 1, "wheel_camber": 1}
 
 
 def _default_single_support_weights() -> dict[str, float]:
@@ -88,6 +90,7 @@ def _default_single_support_weights() -> dict[str, float]:
         "swing_wheel": 1.0,
         "swing_wheel_spin": 1.0,
         "wheel_heading": 10.0,
+        "wheel_camber": 10.0,
     }
 
 
@@ -139,6 +142,11 @@ class WBCConfig:
     the rim-speed task (:class:`WheelRimSpeedTask`) at level 1 in hybrid mode: with only the
     paper's minimum torque, at a lower level, the spin is a free reaction wheel for the
     other tasks and reverses in the air (an unspun wheel landing at 4.5 m/s skids ≈ 1 m/s).
+    The swing wheel's camber (:class:`WheelCamberTask`, axle z-component → 0) is held at
+    level 1 too: nothing else fixes it (the ankle roll is the leg's redundant joint), and
+    without it the swing wheel tilted 0.3–0.47 in the air (walking, hybrid-barrier, and the
+    passing hybrid-obstacle), landed on its rim and drove the ±0.26 rad ankle rolls into their
+    limits. ``camber_stance_wheels`` adds the task on the stance wheel as well.
     """
 
     com_kp: tuple[float, float, float] = (60.0, 60.0, 200.0)  # [1/s²]
@@ -163,6 +171,7 @@ class WBCConfig:
     min_normal_force: float = 5.0  # [N] f_min of a stance wheel
     max_normal_force: float = 2000.0  # [N]
     torque_limit_fraction: float = 1.0  # of the URDF effort limits
+    camber_stance_wheels: bool = False  # wheel_camber also on wheels in contact (else swing only)
     nonholonomic_form: str = "exact"  # "exact" | "paper" (eq. 20 as written)
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
@@ -247,6 +256,7 @@ class WholeBodyController:
         self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
         self.yaw_task = BaseYawTask(c.base_kp, c.base_kd)
         self.heading_tasks = [WheelHeadingTask(i, c.base_kp[2], c.base_kd[2]) for i in range(NUM_WHEELS)]
+        self.camber_tasks = [WheelCamberTask(i, c.base_kp[0], c.base_kd[0]) for i in range(NUM_WHEELS)]
         self.swing_tasks = [WheelCentreTask(i, c.swing_wheel_kp, c.swing_wheel_kd) for i in range(NUM_WHEELS)]
         self.stance_tasks = [
             WheelCentreTask(i, c.stance_wheel_kp, c.stance_wheel_kd, num_axes=c.stance_wheel_axes)
@@ -319,6 +329,10 @@ class WholeBodyController:
         if "wheel_heading" in level_map:
             for task in self.heading_tasks:
                 put("wheel_heading", task.name, task.compute(config, refs))
+        if "wheel_camber" in level_map:
+            for i, task in enumerate(self.camber_tasks):
+                if not contact[i] or c.camber_stance_wheels:
+                    put("wheel_camber", task.name, task.compute(config, refs))
         if "base_yaw" in level_map:
             put("base_yaw", "base_yaw", self.yaw_task.compute(config, refs))
         put("posture", "posture", self.posture_task.compute(config, refs))

@@ -195,6 +195,43 @@ class WheelHeadingTask(MotionTask):
         return np.array([self.kp * (0.0 - y[0]) - self.kd * rate])
 
 
+class WheelCamberTask(MotionTask):
+    """Wheel camber: the world-z component of the wheel axle ``ŷ_W`` toward 0 (the wheel plane
+    vertical). ``d(ŷ_z)/dt = ω_x ŷ_y − ω_y ŷ_x``: Jacobian ``ŷ_y J_ω,x − ŷ_x J_ω,y`` (1, nv),
+    drift ``(α_drift × ŷ + ω × (ω × ŷ))_z``.
+
+    Nothing else fixes the camber in single support (the ankle roll is the leg's fifth joint
+    for four wheel-centre and heading rows): the swing wheels tilted 0.3–0.47 (axle z) in the
+    air and landed on their rims, and the ±0.26 rad ankle rolls ran into their limits.
+    """
+
+    def __init__(self, wheel: int, kp: float, kd: float) -> None:
+        self.wheel = wheel
+        self.kp = float(kp)
+        self.kd = float(kd)
+        self.name = f"wheel_camber_{'left' if wheel == 0 else 'right'}"
+
+    def position(self, config: Configuration) -> np.ndarray:
+        return config.wheel_axis[self.wheel, 2:3].copy()
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        y = config.wheel_axis[self.wheel]
+        J = config.wheel_jacobian[self.wheel]
+        return (y[1] * J[3] - y[0] * J[4])[None, :]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        w0, w1, w2 = config.wheel_angular_velocity[self.wheel].tolist()
+        _, _, _, a0, a1, a2 = config.wheel_drift[self.wheel].tolist()
+        c0, c1 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2  # (ω × ŷ)_x, (ω × ŷ)_y
+        return np.array([(a0 * y1 - a1 * y0) + (w0 * c1 - w1 * c0)])
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        y = config.wheel_axis[self.wheel]
+        rate = float((self.jacobian(config) @ config.v)[0])
+        return np.array([self.kp * (0.0 - y[2]) - self.kd * rate])
+
+
 class WheelRimSpeedTask(MotionTask):
     """Swing wheel spin matched to its travel: the forward velocity of the wheel-body point at
     the bottom of the rim (``C``, eq. 16) toward 0, ``ẍ_C = −k ẋ_C``. A wheel that lands with
