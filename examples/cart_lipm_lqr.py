@@ -18,5 +18,8 @@ dt = 0.001  # [s]
 for k in range(1501):
     u = lqr.input(state, velocity_ref=1.0)  # ẍ_p [m/s^2], eq. (6)
     if k % 100 == 0:
-        print(f"t = {k * dt:4.1f} s   ẋ_c = {state[1]:5.2f} m/s   x_p − x_c = {state[2] - state[0]:+.3f} m   u = {u:+6.2f}")
+        offset = state[2] - state[0]
+        print(
+            f"t = {k * dt:4.1f} s   ẋ_c = {state[1]:5.2f} m/s   x_p − x_c = {offset:+.3f} m   u = {u:+6.2f}"
+        )
     state = state + dt * (model.A @ state + model.B * u)  # eq. (4), explicit Euler

@@ -11,8 +11,16 @@ from rollwalk.planning import FootstepQP
 
 Ts, v_ref = 0.35, 0.2  # step duration [s], lateral velocity command [m/s]
 lipm = LIPM(com_height=0.54)
-qp = FootstepQP(com_height=0.54, step_duration=Ts, horizon=3, clearance=0.22, d_min=0.12, d_max=0.40,
-                weight_velocity=1.0, weight_step=1.0)
+qp = FootstepQP(
+    com_height=0.54,
+    step_duration=Ts,
+    horizon=3,
+    clearance=0.22,
+    d_min=0.12,
+    d_max=0.40,
+    weight_velocity=1.0,
+    weight_step=1.0,
+)
 support_y, side = 0.11, +1  # start in left support, half-way through the step, at the apex of the
 # periodic in-place gait (at rest, the CoM between the wheels would fall away: ×cosh(ω T_s))
 y = np.array([support_y - support_y / np.cosh(lipm.omega * Ts / 2), 0.0])  # [y_c, ẏ_c]
@@ -22,6 +30,8 @@ for step in range(12):
     A, B = lipm.transition(T0)
     T0 = Ts
     y = A @ y + B * support_y  # eq. (9): the CoM at touchdown
-    print(f"step {step:2d}  support {'L' if side > 0 else 'R'} at {support_y:+.3f} m   next foothold "
-          f"{footholds[0]:+.3f} m   ẏ_c at touchdown {y[1]:+.3f} m/s")
+    print(
+        f"step {step:2d}  support {'L' if side > 0 else 'R'} at {support_y:+.3f} m   next foothold "
+        f"{footholds[0]:+.3f} m   ẏ_c at touchdown {y[1]:+.3f} m/s"
+    )
     support_y, side = footholds[0], -side

@@ -42,19 +42,29 @@ def _build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the scenarios and what each shows")
 
     run = sub.add_parser(
-        "run", help="run one closed-loop scenario and write metrics, log, plots (and video)",
+        "run",
+        help="run one closed-loop scenario and write metrics, log, plots (and video)",
         epilog="exit codes: 0 passed, 1 failed its criteria, 2 bad input, 3 internal error, 130 interrupted "
-               "(partial results saved)")
+        "(partial results saved)",
+    )
     run.add_argument("scenario", help="scenario name (see 'rollwalk list')")
-    run.add_argument("--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)")
+    run.add_argument(
+        "--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)"
+    )
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
     run.add_argument("--out", type=Path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
     run.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                     help="override any config field by its dotted key, e.g. terrain.max_height=0.05")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config field by its dotted key, e.g. terrain.max_height=0.05",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress display")
     run.add_argument("--show-config", action="store_true", help="print the resolved config as JSON and exit")
 
@@ -93,8 +103,10 @@ def resolve_config(args: argparse.Namespace):
         config.duration_s = args.duration
     apply_overrides(config, args.overrides)
     if config.scenario != scenario.name:
-        raise ConfigError(f"scenario={config.scenario!r}: the scenario is chosen by the SCENARIO argument "
-                          f"({scenario.name!r}), not by --set or the config file")
+        raise ConfigError(
+            f"scenario={config.scenario!r}: the scenario is chosen by the SCENARIO argument "
+            f"({scenario.name!r}), not by --set or the config file"
+        )
     config.validate()
     return scenario, config
 
@@ -114,8 +126,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     verdict = "PASSED" if m["success"] else "FAILED: " + "; ".join(m["failure_reasons"])
     print(f"{scenario.name} [{config.sim}] {verdict}")
     if "mean_speed" in m:
-        print(f"  mean speed {m['mean_speed']:.3f} m/s, distance {m['distance_x']:.2f} m, real-time factor "
-              f"{m['real_time_factor']:.2f}, WBC tick {m['wbc_tick_us']['median']:.0f} µs (median)")
+        print(
+            f"  mean speed {m['mean_speed']:.3f} m/s, distance {m['distance_x']:.2f} m, real-time factor "
+            f"{m['real_time_factor']:.2f}, WBC tick {m['wbc_tick_us']['median']:.0f} µs (median)"
+        )
     print(f"  outputs in {out}/")
     return 0 if m["success"] else 1
 
@@ -152,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"rollwalk: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
-        sys.stderr.write("rollwalk: interrupted (a run's partial results are saved in its output directory)\n")
+        sys.stderr.write(
+            "rollwalk: interrupted (a run's partial results are saved in its output directory)\n"
+        )
         return 130
     except Exception as exc:  # noqa: BLE001 - a CLI user gets one line, the traceback goes to a file
         import tempfile
@@ -162,8 +178,9 @@ def main(argv: list[str] | None = None) -> int:
         path = Path(name)
         with open(fd, "w") as f:
             f.write(traceback.format_exc())
-        sys.stderr.write(f"rollwalk: internal error: {type(exc).__name__}: {exc} (traceback in {path}; "
-                         "please report it)\n")
+        sys.stderr.write(
+            f"rollwalk: internal error: {type(exc).__name__}: {exc} (traceback in {path}; please report it)\n"
+        )
         return 3
 
 

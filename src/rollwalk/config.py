@@ -139,11 +139,15 @@ def set_value(obj: Any, key: str, value: Any) -> None:
             here = ".".join(parts[:depth])
             choices = sorted(f.name for f in dataclasses.fields(target))
             where = f" in {here!r}" if here else ""
-            raise ConfigError(f"unknown config key {key!r}: no {part!r}{where}; choose from {', '.join(choices)}")
+            raise ConfigError(
+                f"unknown config key {key!r}: no {part!r}{where}; choose from {', '.join(choices)}"
+            )
         if depth == len(parts) - 1:
             current = getattr(target, part)
             if dataclasses.is_dataclass(current) and not isinstance(value, Mapping):
-                raise ConfigError(f"{key!r} is a section; set one of its fields, e.g. {key}.{field_paths(current)[0]}")
+                raise ConfigError(
+                    f"{key!r} is a section; set one of its fields, e.g. {key}.{field_paths(current)[0]}"
+                )
             if dataclasses.is_dataclass(current):
                 apply_mapping(current, value, prefix=key + ".")
             elif isinstance(current, dict) and isinstance(value, Mapping):
@@ -178,8 +182,11 @@ def _set_with_prefix(obj: Any, key: str, value: Any, prefix: str) -> None:
     except ConfigError as exc:
         if not prefix:
             raise
-        raise ConfigError(str(exc).replace(f"{key}=", f"{prefix}{key}=", 1).replace(
-            f"key {key!r}", f"key {prefix + key!r}", 1)) from None
+        raise ConfigError(
+            str(exc)
+            .replace(f"{key}=", f"{prefix}{key}=", 1)
+            .replace(f"key {key!r}", f"key {prefix + key!r}", 1)
+        ) from None
 
 
 def parse_override(text: str) -> tuple[str, str]:

@@ -49,17 +49,44 @@ class RunResult:
 def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
     """Every channel a run logs, with its per-tick shape."""
     return {
-        "time": 1, "command": 2, "phase": 1, "mode": 1,
-        "q_true": robot.nq, "v_true": robot.nv, "q_est": robot.nq, "v_est": robot.nv,
-        "base_position_true": 3, "base_rpy_true": 3, "base_velocity_true": 3, "base_velocity_est": 3,
-        "com_position_true": 3, "com_velocity_true": 3, "com_position_est": 3, "com_velocity_est": 3,
-        "com_position_ref": 3, "com_velocity_ref": 3, "com_acceleration_ref": 3, "zmp_ref": 3,
+        "time": 1,
+        "command": 2,
+        "phase": 1,
+        "mode": 1,
+        "q_true": robot.nq,
+        "v_true": robot.nv,
+        "q_est": robot.nq,
+        "v_est": robot.nv,
+        "base_position_true": 3,
+        "base_rpy_true": 3,
+        "base_velocity_true": 3,
+        "base_velocity_est": 3,
+        "com_position_true": 3,
+        "com_velocity_true": 3,
+        "com_position_est": 3,
+        "com_velocity_est": 3,
+        "com_position_ref": 3,
+        "com_velocity_ref": 3,
+        "com_acceleration_ref": 3,
+        "zmp_ref": 3,
         "foothold_y_ref": 1,
-        "wheel_centre_true": (2, 3), "wheel_centre_ref": (2, 3), "wheel_speed": 2,
-        "wheel_ground_contact": 2, "wheel_slip": 2, "ground_height": 1, "non_wheel_contact": 1, "obstacle_contact": 1,
-        "tau": robot.num_actuated, "qp_torque_ratio": 1, "contact_force": (2, 3), "nonholonomic_residual": 1,
+        "wheel_centre_true": (2, 3),
+        "wheel_centre_ref": (2, 3),
+        "wheel_speed": 2,
+        "wheel_ground_contact": 2,
+        "wheel_slip": 2,
+        "ground_height": 1,
+        "non_wheel_contact": 1,
+        "obstacle_contact": 1,
+        "tau": robot.num_actuated,
+        "qp_torque_ratio": 1,
+        "contact_force": (2, 3),
+        "nonholonomic_residual": 1,
         "qp_failure": 1,
-        "wbc_us": 1, "planner_us": 1, "estimator_us": 1, "sim_us": 1,
+        "wbc_us": 1,
+        "planner_us": 1,
+        "estimator_us": 1,
+        "sim_us": 1,
     }
 
 
@@ -77,9 +104,17 @@ class ClosedLoop:
         self.physics_per_control, self.control_per_planner = config.timing.ticks(config.planner.planner_dt)
         self.terrain = build_terrain(config)
         config.noise.seed = config.seed
-        self.sim = make_backend(config.sim, self.robot, self.terrain,
-                                SimConfig(physics_dt=config.timing.physics_dt, friction=config.friction,
-                                          noise=config.noise, render_size=(config.video.width, config.video.height)))
+        self.sim = make_backend(
+            config.sim,
+            self.robot,
+            self.terrain,
+            SimConfig(
+                physics_dt=config.timing.physics_dt,
+                friction=config.friction,
+                noise=config.noise,
+                render_size=(config.video.width, config.video.height),
+            ),
+        )
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)
@@ -118,9 +153,15 @@ class ClosedLoop:
         cfg, robot = self.config, self.robot
         n_ticks = int(round(cfg.duration_s / cfg.timing.control_dt))
         log = TickLog(n_ticks, log_channels(robot))
-        log.meta.update(effort_limit=robot.effort_limit, joint_names=np.array(robot.actuated_joint_names),
-                        control_dt=cfg.timing.control_dt, physics_dt=cfg.timing.physics_dt,
-                        planner_dt=cfg.planner.planner_dt, scenario=cfg.scenario, sim=cfg.sim)
+        log.meta.update(
+            effort_limit=robot.effort_limit,
+            joint_names=np.array(robot.actuated_joint_names),
+            control_dt=cfg.timing.control_dt,
+            physics_dt=cfg.timing.physics_dt,
+            planner_dt=cfg.planner.planner_dt,
+            scenario=cfg.scenario,
+            sim=cfg.sim,
+        )
         q0 = robot.nominal_configuration()
         self.sim.reset(q0, np.zeros(robot.nv))
         self.estimator.reset(q0)
@@ -233,8 +274,10 @@ class ClosedLoop:
             if progress and t >= next_progress:
                 next_progress += 2.0
                 elapsed = time.perf_counter() - self._wall_start
-                sys.stderr.write(f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {state.com_velocity_world[0]:5.2f} m/s"
-                                 f"   {t / max(elapsed, 1e-9):4.1f}× real time ")
+                sys.stderr.write(
+                    f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {state.com_velocity_world[0]:5.2f} m/s"
+                    f"   {t / max(elapsed, 1e-9):4.1f}× real time "
+                )
                 sys.stderr.flush()
 
     def derive_truth(self, log: TickLog) -> None:
@@ -243,8 +286,17 @@ class ClosedLoop:
         the run, so that the control loop does not pay for them."""
         robot, data = self.robot, self._truth_data
         q_all, v_all = log["q_true"], log["v_true"]
-        ch = {name: log.channel(name) for name in ("com_position_true", "com_velocity_true", "base_rpy_true",
-                                                      "base_velocity_true", "wheel_centre_true", "ground_height")}
+        ch = {
+            name: log.channel(name)
+            for name in (
+                "com_position_true",
+                "com_velocity_true",
+                "base_rpy_true",
+                "base_velocity_true",
+                "wheel_centre_true",
+                "ground_height",
+            )
+        }
         for row in range(log.size):
             truth = state_from_qv(robot, 0.0, q_all[row], v_all[row], data=data)
             ch["com_position_true"][row] = truth.com_position_world
@@ -253,8 +305,11 @@ class ClosedLoop:
             ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
             ch["base_rpy_true"][row] = pin.rpy.matrixToRpy(pin.Quaternion(q_all[row, 3:7]).toRotationMatrix())
         wheels = ch["wheel_centre_true"][: log.size]
-        ch["ground_height"][: log.size, 0] = 0.0 if self._flat_ground else np.mean(
-            self.terrain.height_at(wheels[:, :, 0], wheels[:, :, 1]), axis=1)
+        ch["ground_height"][: log.size, 0] = (
+            0.0
+            if self._flat_ground
+            else np.mean(self.terrain.height_at(wheels[:, :, 0], wheels[:, :, 1]), axis=1)
+        )
 
     def _fall_reason(self, q: np.ndarray, ground: float, non_wheel: bool) -> str:
         """Why the run counts as a fall ("" if it does not): base height above the ground under
@@ -297,9 +352,14 @@ class ClosedLoop:
         self.sim.close()
 
 
-def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path | None = None,
-                 video: bool = False, progress: bool = False) -> RunResult:
-    """Run ``scenario`` with ``config``; write metrics.json, log.npz, plots/ (and video.mp4) to ``out_dir``."""
+def run_scenario(
+    scenario: Scenario,
+    config: ScenarioConfig,
+    out_dir: str | Path | None = None,
+    video: bool = False,
+    progress: bool = False,
+) -> RunResult:
+    """Run ``scenario`` with ``config``; write its metrics, log, plots (and video) in ``out_dir``."""
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         _prepare_output_dir(out)
@@ -312,7 +372,9 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
 
             writer = VideoWriter(out / "video.mp4", fps=config.video.fps)
         if progress:
-            sys.stderr.write(f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n")
+            sys.stderr.write(
+                f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n"
+            )
         log = loop.run(progress=progress, frame_callback=writer.add if writer else None)
         loop.derive_truth(log)
         snapshots = []
@@ -341,8 +403,13 @@ def run_scenario(scenario: Scenario, config: ScenarioConfig, out_dir: str | Path
         if snapshots:
             from rollwalk.video import snapshot_strip
 
-            outputs.append(snapshot_strip([f for _, f in snapshots], out / "plots" / "snapshots.png",
-                                          [f"t = {t:.2f} s" for t, _ in snapshots]))
+            outputs.append(
+                snapshot_strip(
+                    [f for _, f in snapshots],
+                    out / "plots" / "snapshots.png",
+                    [f"t = {t:.2f} s" for t, _ in snapshots],
+                )
+            )
     if loop.interrupted:
         raise KeyboardInterrupt  # after saving: the CLI exits with 130, the results are on disk
     return RunResult(metrics=metrics, log=log, out_dir=out, outputs=outputs)
@@ -367,22 +434,38 @@ def _prepare_output_dir(out: Path) -> None:
         raise ConfigError(f"cannot write the outputs to {out}: {exc.strerror or exc}") from None
 
 
-def finalize_metrics(scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop) -> dict[str, Any]:
+def finalize_metrics(
+    scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop
+) -> dict[str, Any]:
     """The metrics.json content: generic figures, the scenario's verdict and run facts."""
     steady = config.command.start_s + config.criteria.steady_after_s
-    m: dict[str, Any] = {"scenario": scenario.name, "sim": config.sim, "seed": config.seed,
-                         "error": loop.error or None, "interrupted": loop.interrupted}
+    m: dict[str, Any] = {
+        "scenario": scenario.name,
+        "sim": config.sim,
+        "seed": config.seed,
+        "error": loop.error or None,
+        "interrupted": loop.interrupted,
+    }
     if log.size < 2:  # stopped at once: no figures, a failed verdict that says why
         reason = loop.error or loop.fall_reason or "the run stopped before its second tick"
-        m.update(success=False, fell=bool(loop.fall_reason), fall_reason=loop.fall_reason, duration_s=0.0,
-                 failure_reasons=[f"no result: {reason}"], wall_time_s=getattr(loop, "wall_time_s", 0.0))
+        m.update(
+            success=False,
+            fell=bool(loop.fall_reason),
+            fall_reason=loop.fall_reason,
+            duration_s=0.0,
+            failure_reasons=[f"no result: {reason}"],
+            wall_time_s=getattr(loop, "wall_time_s", 0.0),
+        )
         return m
     m.update(compute_metrics(log, steady_start_s=steady, command_start_s=config.command.start_s))
     fell = bool(loop.fall_reason)
     com = log["com_position_true"]
     m.update(
-        fell=fell, fall_reason=loop.fall_reason, fall_time_s=loop.fall_time_s if fell else None,
-        completed_duration=log.size == log.capacity, requested_duration_s=config.duration_s,
+        fell=fell,
+        fall_reason=loop.fall_reason,
+        fall_time_s=loop.fall_time_s if fell else None,
+        completed_duration=log.size == log.capacity,
+        requested_duration_s=config.duration_s,
         com_drift=float(np.linalg.norm(com[:, :2] - com[0, :2], axis=1).max()),
         wall_time_s=loop.wall_time_s,
         real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),
@@ -403,8 +486,10 @@ def scenario_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
     phase = log["phase"].ravel().astype(int)
     on_ground = log["wheel_ground_contact"] > 0.5
     # the speed kept from the moment v* is first reached (within 0.05 m/s) to the end
-    reached = np.flatnonzero(speed >= config.command.speed - 0.05) if config.command.speed > 0 else np.zeros(0, int)
-    min_after = float(speed[reached[0]:].min()) if reached.size else None
+    reached = (
+        np.flatnonzero(speed >= config.command.speed - 0.05) if config.command.speed > 0 else np.zeros(0, int)
+    )
+    min_after = float(speed[reached[0] :].min()) if reached.size else None
     # single support: the stance wheel must stay on the ground (a few referee ticks of grace)
     stance = np.where(phase == PHASE_CODES["LS"], 0, np.where(phase == PHASE_CODES["RS"], 1, -1))
     ss = stance >= 0

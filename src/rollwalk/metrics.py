@@ -28,7 +28,9 @@ def tilt_from_rpy(rpy: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
 
 
-def rise_time(time: np.ndarray, speed: np.ndarray, target: float, start_s: float, fraction: float = 0.9) -> float:
+def rise_time(
+    time: np.ndarray, speed: np.ndarray, target: float, start_s: float, fraction: float = 0.9
+) -> float:
     """Time [s] from ``start_s`` until ``speed`` first reaches ``fraction * target`` (NaN if never)."""
     if target == 0:
         return 0.0

@@ -25,7 +25,7 @@ def _shade_single_support(ax, t: np.ndarray, phase: np.ndarray) -> None:
     edges = np.flatnonzero(np.diff(phase) != 0) + 1
     starts = np.concatenate([[0], edges])
     ends = np.concatenate([edges, [phase.size - 1]])
-    for s, e in zip(starts, ends):
+    for s, e in zip(starts, ends, strict=True):
         if phase[s] in colours:
             ax.axvspan(t[s], t[e], color=colours[phase[s]][0], alpha=0.12, lw=0)
 
@@ -77,8 +77,13 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     com_x = log["com_position_true"][:, 0]
     wheels = log["wheel_centre_true"]
-    ax.plot(t, log["zmp_ref"][:, 0] - log["com_position_ref"][:, 0], color="tab:red", lw=0.8,
-            label="planned x_p − x_c (Cart-LIPM)")
+    ax.plot(
+        t,
+        log["zmp_ref"][:, 0] - log["com_position_ref"][:, 0],
+        color="tab:red",
+        lw=0.8,
+        label="planned x_p − x_c (Cart-LIPM)",
+    )
     ax.plot(t, wheels[:, 0, 0] - com_x, label="left wheel x − CoM x")
     ax.plot(t, wheels[:, 1, 0] - com_x, label="right wheel x − CoM x")
     ax.axhline(0.0, color="k", lw=0.5)
@@ -128,8 +133,13 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
         # the footstep MPC's first planned foothold y_p,1 (eq. 12), drawn at the CoM's x
         planned = log["foothold_y_ref"].ravel()
         ok = np.isfinite(planned)
-        axes[0].scatter(log["com_position_true"][ok, 0][::20], planned[ok][::20], s=4, c="tab:red",
-                        label="planned foothold y_p,1")
+        axes[0].scatter(
+            log["com_position_true"][ok, 0][::20],
+            planned[ok][::20],
+            s=4,
+            c="tab:red",
+            label="planned foothold y_p,1",
+        )
     axes[0].set_xlabel("x [m]")
     axes[0].set_ylabel("y [m]")
     axes[0].legend(fontsize=7)

@@ -22,8 +22,11 @@ class ContactPhase(enum.Enum):
     @property
     def wheel_contact(self) -> tuple[bool, bool]:
         """(left, right) wheel on the ground."""
-        return {ContactPhase.DS: (True, True), ContactPhase.LS: (True, False),
-                ContactPhase.RS: (False, True)}[self]
+        return {
+            ContactPhase.DS: (True, True),
+            ContactPhase.LS: (True, False),
+            ContactPhase.RS: (False, True),
+        }[self]
 
 
 class LocomotionMode(enum.Enum):

@@ -16,7 +16,9 @@ class VideoWriter:
         try:
             import imageio.v2 as imageio
         except ImportError as exc:  # pragma: no cover
-            raise DependencyError("video needs imageio and imageio-ffmpeg: pip install imageio imageio-ffmpeg") from exc
+            raise DependencyError(
+                "video needs imageio and imageio-ffmpeg: pip install imageio imageio-ffmpeg"
+            ) from exc
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps = fps

@@ -17,7 +17,9 @@ ROLLWALK = shutil.which("rollwalk") or str(Path(sys.executable).with_name("rollw
 
 def run(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.run([ROLLWALK, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
+    return subprocess.run(
+        [ROLLWALK, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env
+    )
 
 
 def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
@@ -27,8 +29,15 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
     listing = run("list", cwd=tmp_path)
     assert listing.returncode == 0
     names = [line.split()[0] for line in listing.stdout.splitlines() if line.strip()]
-    for name in ("stand", "rolling", "rolling-terrain", "walking", "hybrid-obstacle", "hybrid-barrier",
-                 "hybrid-trench"):
+    for name in (
+        "stand",
+        "rolling",
+        "rolling-terrain",
+        "walking",
+        "hybrid-obstacle",
+        "hybrid-barrier",
+        "hybrid-trench",
+    ):
         assert name in names
 
 
@@ -76,10 +85,10 @@ def test_malformed_toml_is_reported(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00garbage")
     assert run("run", "rolling", "--config", str(binary)).returncode == 2
     typed = tmp_path / "typed.toml"
-    typed.write_text("seed = true\n[timing]\nphysics_dt = \"fast\"\n")
+    typed.write_text('seed = true\n[timing]\nphysics_dt = "fast"\n')
     out = run("run", "rolling", "--config", str(typed))
     assert out.returncode == 2 and "seed=True" in out.stderr
-    typed.write_text("[timing]\nphysics_dt = \"fast\"\n")
+    typed.write_text('[timing]\nphysics_dt = "fast"\n')
     out = run("run", "rolling", "--config", str(typed))
     assert out.returncode == 2 and "timing.physics_dt='fast'" in out.stderr  # the error names the section
 
@@ -89,8 +98,13 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
     import time
 
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    proc = subprocess.Popen([ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     time.sleep(8.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
@@ -104,14 +118,37 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
 def test_show_config_reaches_every_section(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[terrain]\nmax_height = 0.05\n")
-    out = run("run", "rolling-terrain", "--show-config", "--config", str(cfg), "--set", "terrain.seed=7",
-              "--set", "planner.step_duration=0.35", "--set", "wbc.weights.com=2", "--speed", "0.8")
+    out = run(
+        "run",
+        "rolling-terrain",
+        "--show-config",
+        "--config",
+        str(cfg),
+        "--set",
+        "terrain.seed=7",
+        "--set",
+        "planner.step_duration=0.35",
+        "--set",
+        "wbc.weights.com=2",
+        "--speed",
+        "0.8",
+    )
     assert out.returncode == 0, out.stderr
     config = json.loads(out.stdout)
     assert config["terrain"]["max_height"] == 0.05 and config["terrain"]["seed"] == 7
     assert config["planner"]["step_duration"] == 0.35 and config["wbc"]["weights"]["com"] == 2.0
     assert config["command"]["speed"] == 0.8
-    for section in ("timing", "noise", "estimator", "fall", "criteria", "obstacle", "barrier", "trench", "hybrid"):
+    for section in (
+        "timing",
+        "noise",
+        "estimator",
+        "fall",
+        "criteria",
+        "obstacle",
+        "barrier",
+        "trench",
+        "hybrid",
+    ):
         assert section in config
 
 
@@ -120,17 +157,42 @@ def test_run_writes_every_output_and_the_exit_code_follows_success(tmp_path):
     out = run("run", "stand", "--duration", "1.0", "--out", str(out_dir), "--video", "--seed", "3")
     metrics = json.loads((out_dir / "metrics.json").read_text())
     assert out.returncode == (0 if metrics["success"] else 1), out.stderr
-    for key in ("scenario", "sim", "seed", "success", "fell", "duration_s", "mean_speed", "speed_error",
-                "rise_time_s", "max_tilt_rad", "min_base_height", "distance_x", "lateral_shift", "steps",
-                "non_wheel_contacts", "obstacle_contacts", "qp_failures", "wall_time_s", "real_time_factor",
-                "wbc_tick_us", "planner_us"):
+    for key in (
+        "scenario",
+        "sim",
+        "seed",
+        "success",
+        "fell",
+        "duration_s",
+        "mean_speed",
+        "speed_error",
+        "rise_time_s",
+        "max_tilt_rad",
+        "min_base_height",
+        "distance_x",
+        "lateral_shift",
+        "steps",
+        "non_wheel_contacts",
+        "obstacle_contacts",
+        "qp_failures",
+        "wall_time_s",
+        "real_time_factor",
+        "wbc_tick_us",
+        "planner_us",
+    ):
         assert key in metrics, key
     assert metrics["seed"] == 3 and metrics["scenario"] == "stand" and metrics["sim"] == "mujoco"
     assert set(metrics["wbc_tick_us"]) == {"median", "p99"}
     with np.load(out_dir / "log.npz") as log:
         assert log["time"].shape[0] == 1000
     plots = {p.name for p in (out_dir / "plots").glob("*.png")}
-    assert {"com_velocity.png", "torques.png", "contact_forces.png", "footholds.png", "snapshots.png"} <= plots
+    assert {
+        "com_velocity.png",
+        "torques.png",
+        "contact_forces.png",
+        "footholds.png",
+        "snapshots.png",
+    } <= plots
     import imageio.v2 as imageio
 
     frames = imageio.mimread(out_dir / "video.mp4", memtest=False)

@@ -29,13 +29,30 @@ class Outer:
 
 def test_every_field_is_reachable_by_dotted_key():
     assert set(field_paths(Outer())) == {
-        "name", "inner.gain", "inner.steps", "inner.side", "inner.enabled", "inner.weights", "maybe"}
+        "name",
+        "inner.gain",
+        "inner.steps",
+        "inner.side",
+        "inner.enabled",
+        "inner.weights",
+        "maybe",
+    }
 
 
 def test_overrides_are_parsed_by_type():
     cfg = Outer()
-    apply_overrides(cfg, ["inner.gain=2.5", "inner.steps=7", "inner.side=right", "inner.enabled=true",
-                          "inner.weights=3,4", "maybe=0.5", "name=y"])
+    apply_overrides(
+        cfg,
+        [
+            "inner.gain=2.5",
+            "inner.steps=7",
+            "inner.side=right",
+            "inner.enabled=true",
+            "inner.weights=3,4",
+            "maybe=0.5",
+            "name=y",
+        ],
+    )
     assert cfg.inner.gain == 2.5 and isinstance(cfg.inner.gain, float)
     assert cfg.inner.steps == 7 and cfg.inner.side == "right" and cfg.inner.enabled is True
     assert cfg.inner.weights == (3.0, 4.0) and cfg.maybe == 0.5 and cfg.name == "y"

@@ -11,10 +11,25 @@ from rollwalk.metrics import compute_metrics, count_events, count_steps, rise_ti
 
 def _synthetic_log(n=3000, dt=0.001, v_star=1.0, tau_s=0.3):
     channels = {
-        "time": 1, "com_velocity_true": 3, "com_velocity_est": 3, "com_position_true": 3, "com_position_est": 3,
-        "base_velocity_true": 3, "base_velocity_est": 3, "base_position_true": 3, "base_rpy_true": 3,
-        "command": 2, "phase": 1, "non_wheel_contact": 1, "obstacle_contact": 1, "qp_failure": 1, "tau": 12,
-        "wbc_us": 1, "planner_us": 1, "estimator_us": 1, "sim_us": 1,
+        "time": 1,
+        "com_velocity_true": 3,
+        "com_velocity_est": 3,
+        "com_position_true": 3,
+        "com_position_est": 3,
+        "base_velocity_true": 3,
+        "base_velocity_est": 3,
+        "base_position_true": 3,
+        "base_rpy_true": 3,
+        "command": 2,
+        "phase": 1,
+        "non_wheel_contact": 1,
+        "obstacle_contact": 1,
+        "qp_failure": 1,
+        "tau": 12,
+        "wbc_us": 1,
+        "planner_us": 1,
+        "estimator_us": 1,
+        "sim_us": 1,
     }
     log = TickLog(n, channels)
     for name in log.names:

@@ -27,8 +27,14 @@ LEGS = ("left", "right")
 LEG_JOINTS = ("hip_roll", "hip_pitch", "hip_yaw", "knee", "ankle_roll", "wheel")
 
 #: Nominal "rolling" posture per leg [rad]: knees bent so the legs act as suspension.
-NOMINAL_LEG_POSTURE = {"hip_roll": 0.0, "hip_pitch": -0.65, "hip_yaw": 0.0, "knee": 0.9,
-                       "ankle_roll": 0.0, "wheel": 0.0}
+NOMINAL_LEG_POSTURE = {
+    "hip_roll": 0.0,
+    "hip_pitch": -0.65,
+    "hip_yaw": 0.0,
+    "knee": 0.9,
+    "ankle_roll": 0.0,
+    "wheel": 0.0,
+}
 
 
 @dataclass(frozen=True)
@@ -156,7 +162,7 @@ class RobotModel:
         q = np.empty(self.nq)
         q[0:3] = base_position_world
         q[3:7] = np.asarray(base_quaternion_xyzw) / np.linalg.norm(base_quaternion_xyzw)
-        for j, angle in zip(self.joints, joint_positions):
+        for j, angle in zip(self.joints, joint_positions, strict=True):
             if j.nq == 2:
                 q[j.idx_q] = np.cos(angle)
                 q[j.idx_q + 1] = np.sin(angle)

@@ -35,9 +35,14 @@ class RobotState:
         return self.q[3:7]
 
 
-def state_from_qv(robot, time_s: float, q: np.ndarray, v: np.ndarray,
-                  wheel_contact: tuple[bool, bool] | np.ndarray = (True, True),
-                  data=None) -> RobotState:
+def state_from_qv(
+    robot,
+    time_s: float,
+    q: np.ndarray,
+    v: np.ndarray,
+    wheel_contact: tuple[bool, bool] | np.ndarray = (True, True),
+    data=None,
+) -> RobotState:
     """A :class:`RobotState` with the world-frame fields derived from ``(q, v)`` by Pinocchio.
 
     Used for ground-truth states (``use_ground_truth``) and by the estimator once its base

@@ -17,20 +17,36 @@ def build_terrain(config: ScenarioConfig) -> Terrain:
     if config.terrain.kind == "perlin":
         t = config.terrain
         heightfield = perlin_heightfield(
-            t.max_height, config.seed if t.seed < 0 else t.seed, size_x=t.size_x, size_y=t.size_y,
-            resolution=t.resolution, centre_xy=(0.5 * t.size_x - 2.0, 0.0), flat_start_radius=t.flat_start_radius)
+            t.max_height,
+            config.seed if t.seed < 0 else t.seed,
+            size_x=t.size_x,
+            size_y=t.size_y,
+            resolution=t.resolution,
+            centre_xy=(0.5 * t.size_x - 2.0, 0.0),
+            flat_start_radius=t.flat_start_radius,
+        )
     boxes = []
     if config.obstacle.enabled:
         o = config.obstacle
         y0, y1 = _span(o.side, o.inner_edge_y, o.inner_edge_y + o.size_y)
-        boxes.append(Box("obstacle", (o.distance + 0.5 * o.size_x, 0.5 * (y0 + y1), 0.5 * o.height),
-                         (o.size_x, o.size_y, o.height)))
+        boxes.append(
+            Box(
+                "obstacle",
+                (o.distance + 0.5 * o.size_x, 0.5 * (y0 + y1), 0.5 * o.height),
+                (o.size_x, o.size_y, o.height),
+            )
+        )
     if config.barrier.enabled:
         b = config.barrier
         # The wall reaches ``overlap`` past the centre line from ``side``: the robot must step away.
         y0, y1 = _span(b.side, -b.overlap, b.width - b.overlap)
-        boxes.append(Box("barrier", (b.distance + 0.5 * b.thickness, 0.5 * (y0 + y1), 0.5 * b.height),
-                         (b.thickness, y1 - y0, b.height)))
+        boxes.append(
+            Box(
+                "barrier",
+                (b.distance + 0.5 * b.thickness, 0.5 * (y0 + y1), 0.5 * b.height),
+                (b.thickness, y1 - y0, b.height),
+            )
+        )
     trench = None
     if config.trench.enabled:
         tr = config.trench

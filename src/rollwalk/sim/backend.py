@@ -48,7 +48,9 @@ def checked_physics_dt(physics_dt: float, key: str = "physics_dt") -> float:
 
     value = float(physics_dt)
     if not MIN_PHYSICS_DT <= value <= MAX_PHYSICS_DT:
-        raise ConfigError(f"{key}={physics_dt!r} is out of range; allowed: {MIN_PHYSICS_DT} … {MAX_PHYSICS_DT} s")
+        raise ConfigError(
+            f"{key}={physics_dt!r} is out of range; allowed: {MIN_PHYSICS_DT} … {MAX_PHYSICS_DT} s"
+        )
     return value
 
 

@@ -101,7 +101,9 @@ class MujocoBackend:
         spec.option.impratio = IMPRATIO
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
         spec.option.gravity = [0.0, 0.0, -9.81]
-        spec.visual.global_.offwidth, spec.visual.global_.offheight = (int(v) for v in self.config.render_size)
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = (
+            int(v) for v in self.config.render_size
+        )
 
         pelvis = spec.body(robot.base_frame_name)
         if pelvis is None:
