@@ -32,6 +32,13 @@ class FloatingBaseDynamics:
         np.negative(config.contact_jacobian[:, :, :6].reshape(3 * NUM_WHEELS, 6).T, out=A[:, nv:])
         return Equality(A, -config.h[:6])
 
+    def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
+        """:meth:`compute` into the (6, n) and (6,) views ``A``, ``b`` of a preallocated level."""
+        nv = config.nv
+        A[:, :nv] = config.M[:6]
+        np.negative(config.contact_jacobian[:, :, :6].reshape(3 * NUM_WHEELS, 6).T, out=A[:, nv:])
+        np.negative(config.h[:6], out=b)
+
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """``idx`` as a slice when it is a contiguous increasing range (basic indexing is cheaper)."""
@@ -67,6 +74,18 @@ class TorqueLimits:
         T, t0 = torque_map(config, self._actuated_index)
         self.torque_map = (T, t0)  # reused to recover τ from the solution
         return Inequality(T, self.effort_limit - t0, self._negative_limit - t0)
+
+    def fill(self, config: Configuration, C: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> None:
+        """:meth:`compute` into views (12, n), (12,), (12,) of a preallocated level;
+        ``torque_map`` is then ``(C, t₀)`` (``C`` is overwritten by the next fill)."""
+        nv = config.nv
+        idx = self._actuated_index
+        C[:, :nv] = config.M[idx]
+        np.negative(config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, idx].T, out=C[:, nv:])
+        t0 = config.h[idx].copy()
+        np.subtract(self.effort_limit, t0, out=upper)
+        np.subtract(self._negative_limit, t0, out=lower)
+        self.torque_map = (C, t0)
 
 
 class FrictionPyramid:
@@ -117,6 +136,12 @@ class ZeroForce:
             A[:, force_slice(config.nv, self.wheel)] = np.eye(3)
             self._rows = Equality(A, np.zeros(3))
         return self._rows
+
+    constant_matrix = True
+    constant_rows = True
+
+    def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
+        b.fill(0.0)  # constant rows: A was set once by the caller
 
 
 class NonholonomicConstraint:
@@ -175,6 +200,14 @@ class NonholonomicConstraint:
             b -= self.velocity_gain * (J @ config.v)
         return Equality(A, b)
 
+    def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
+        """:meth:`compute` into the (3, n), (3,) views ``A``, ``b`` (force columns already 0)."""
+        J = self.jacobian(config)
+        A[:, : config.nv] = J
+        np.negative(self.drift(config), out=b)
+        if self.velocity_gain:
+            b -= self.velocity_gain * (J @ config.v)
+
 
 class WheelLock:
     """Walking mode: the wheel must not spin, ``q̈_W = −k q̇_W`` [rad/s²]."""
@@ -191,3 +224,8 @@ class WheelLock:
             self._A = np.zeros((1, num_variables(config.nv)))
             self._A[0, self.idx_v] = 1.0
         return Equality(self._A, np.array([-self.gain * config.v[self.idx_v]]))
+
+    constant_matrix = True
+
+    def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
+        b[0] = -self.gain * config.v[self.idx_v]

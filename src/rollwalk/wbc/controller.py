@@ -20,7 +20,15 @@ from rollwalk.wbc.constraints import (
     WheelLock,
     ZeroForce,
 )
-from rollwalk.wbc.hqp import CascadeSolver, DaqpHierarchicalSolver, HQPError, Level, WeightedTask
+from rollwalk.wbc.hqp import (
+    CascadeSolver,
+    DaqpHierarchicalSolver,
+    Equality,
+    HQPError,
+    Inequality,
+    Level,
+    WeightedTask,
+)
 from rollwalk.wbc.tasks import (
     NUM_WHEELS,
     AccelerationRegularizationTask,
@@ -283,10 +291,75 @@ class WholeBodyController:
         self.last_levels: list[Level] | None = None
         self._previous_tau = np.zeros(robot.num_actuated)
         self._rolling_rows: list = []
+        self._plans: dict[tuple, _LevelPlan] = {}
 
     # ------------------------------------------------------------------ problem assembly
     def build_levels(self, refs: TaskReferences) -> list[Level]:
-        """The prioritized problem at the current configuration (eq. 14)."""
+        """The prioritized problem at the current configuration (eq. 14), in preallocated
+        matrices: each contact pattern (contact flags, wheels locked) has a fixed row layout
+        (:class:`_LevelPlan`, built on its first tick), which the tasks' ``fill`` methods
+        overwrite in place. The same rows, in the same order, as :meth:`build_levels_reference`;
+        the returned levels (one stacked, pre-weighted task per level, plus level 0's
+        inequalities) are overwritten by the next tick of that pattern."""
+        key = (tuple(bool(x) for x in refs.wheel_contact), bool(refs.wheels_locked))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = _LevelPlan(self, refs)
+        self._rolling_rows = plan.rolling_rows
+        return plan.fill(self.configuration, refs)
+
+    def _entries(self, refs: TaskReferences):
+        """The problem's rows in :meth:`build_levels_reference` order, as
+        ``(hard_equalities, soft)``: ``(name, object, refs_mode)`` and
+        ``(level, name, object, refs_mode, weight)``; ``refs_mode`` 0: a constraint
+        (``fill(config, A, b)``), 1: a task with ``refs``, 2: a task with zero wheel refs."""
+        c = self.config
+        contact = refs.wheel_contact
+        single = sum(bool(x) for x in contact) == 1
+        level_map = c.single_support_levels if single else c.levels
+        weight_map = c.single_support_weights if single else c.weights
+        hard = [("floating_base_dynamics", self.dynamics, 0)]
+        soft = []
+
+        def put(task_name: str, name: str, task, mode: int = 1) -> None:
+            level = level_map.get(task_name)
+            if level is not None:
+                soft.append((level, name, task, mode, weight_map.get(task_name, 1.0)))
+
+        for i in range(NUM_WHEELS):
+            if contact[i]:
+                hard.append((self.rolling[i].name, self.rolling[i], 0))
+                put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i])
+                if refs.wheels_locked:
+                    hard.append((f"point_foot_{i}", self.point_foot[i], 2))
+            else:
+                hard.append((self.zero_force[i].name, self.zero_force[i], 0))
+                put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i])
+                if not refs.wheels_locked:
+                    put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i])
+                    put("swing_wheel_spin", self.spin_tasks[i].name, self.spin_tasks[i])
+            if refs.wheels_locked:
+                hard.append((self.wheel_lock[i].name, self.wheel_lock[i], 0))
+        put("com", "com", self.com_task)
+        put("base_orientation", "base_orientation", self.base_task)
+        if "wheel_heading" in level_map:
+            for task in self.heading_tasks:
+                put("wheel_heading", task.name, task)
+        if "wheel_camber" in level_map:
+            for i, task in enumerate(self.camber_tasks):
+                if not contact[i] or c.camber_stance_wheels:
+                    put("wheel_camber", task.name, task)
+        if "base_yaw" in level_map:
+            put("base_yaw", "base_yaw", self.yaw_task)
+        put("posture", "posture", self.posture_task)
+        put("force_regularization", "force_regularization", self.force_task)
+        put("acceleration_regularization", "acceleration_regularization", self.accel_task)
+        return hard, soft
+
+    def build_levels_reference(self, refs: TaskReferences) -> list[Level]:
+        """The prioritized problem at the current configuration (eq. 14), one
+        :class:`WeightedTask` per task from its ``compute`` (allocating; the reference for
+        :meth:`build_levels`)."""
         config, c = self.configuration, self.config
         contact = refs.wheel_contact
         self._rolling_rows = rolling_rows = []
@@ -409,3 +482,100 @@ class WholeBodyController:
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau
+
+
+class _LevelPlan:
+    """Preallocated level matrices of one contact pattern and the fills that refresh them.
+
+    Level 0: the hard equalities ``A₀ ξ = b₀`` (unweighted) and inequalities (torque limits,
+    then the stance wheels' constant friction rows). Levels ≥ 1: the tasks' unweighted rows
+    ``U``, ``u`` and their row-weighted copies ``A = w U``, ``b = w u`` (one multiplication
+    each, the same products as weighting task by task). Constant matrices (posture, force and
+    acceleration regularisation, zero force, wheel lock) are written once, at construction.
+    """
+
+    def __init__(self, wbc: WholeBodyController, refs: TaskReferences) -> None:
+        config = wbc.configuration
+        n = wbc.nv + 3 * NUM_WHEELS
+        hard, soft = wbc._entries(refs)
+
+        def rows_of(obj, mode):
+            if mode == 0:
+                return obj.compute(config)
+            return obj.compute(config, refs if mode == 1 else _ZERO_REFS)
+
+        def allocate(entries):
+            """(U, u, [(obj, mode, A view, b view)]) with the constant matrices written."""
+            sizes = [rows_of(obj, mode).b.shape[0] for obj, mode in entries]
+            U = np.zeros((sum(sizes), n))
+            u = np.zeros(sum(sizes))
+            fills, start = [], 0
+            for (obj, mode), k in zip(entries, sizes, strict=True):
+                A, b = U[start : start + k], u[start : start + k]
+                if getattr(obj, "constant_rows", False):  # A and b fixed for this pattern
+                    A[:], b[:] = rows_of(obj, mode)
+                    start += k
+                    continue
+                if getattr(obj, "constant_matrix", False):
+                    A[:] = rows_of(obj, mode).A
+                fills.append((obj.fill, mode, A, b))
+                start += k
+            return U, u, fills, sizes
+
+        U0, u0, fills, _ = allocate([(obj, mode) for _, obj, mode in hard])
+        self.rolling_rows = [Equality(A, b) for fill, _, A, b in fills if fill.__self__ in wbc.rolling]
+        # level 0 inequalities: torque limits (filled) + constant friction rows
+        contact = refs.wheel_contact
+        friction = [wbc.friction[i].compute(config) for i in range(NUM_WHEELS) if contact[i]]
+        m_tau = len(wbc.effort_limit)
+        mi = m_tau + sum(f.C.shape[0] for f in friction)
+        self.C0 = np.zeros((mi, n))
+        self.upper0 = np.zeros(mi)
+        self.lower0 = np.zeros(mi)
+        start = m_tau
+        for f in friction:
+            k = f.C.shape[0]
+            self.C0[start : start + k] = f.C
+            self.upper0[start : start + k] = f.upper
+            self.lower0[start : start + k] = -1e30 if f.lower is None else f.lower
+            start += k
+        self._torque = (wbc.torque_limits.fill, self.C0[:m_tau], self.upper0[:m_tau], self.lower0[:m_tau])
+        level0 = Level(
+            [
+                WeightedTask("hard_equalities", Equality(U0, u0)),
+                WeightedTask("hard_inequalities", Inequality(self.C0, self.upper0, self.lower0)),
+            ]
+        )
+        self.fills = fills
+        self.weighting: list[tuple] = []  # (U, u, column (m, 1), A, b) of weighted levels
+        self.levels = [level0]
+        for level in range(1, wbc.num_levels):
+            entries = [(obj, mode, w) for lv, _, obj, mode, w in soft if lv == level]
+            if not entries:
+                continue
+            U, u, level_fills, sizes = allocate([(obj, mode) for obj, mode, _ in entries])
+            self.fills += level_fills
+            pairs = zip(entries, sizes, strict=True)
+            weights = [np.broadcast_to(np.asarray(w, float), (k,)) for (_, _, w), k in pairs]
+            column = np.concatenate(weights)
+            if np.all(column == 1.0):
+                A, b = U, u
+            else:
+                A, b = np.zeros_like(U), np.zeros_like(u)
+                self.weighting.append((U, u, column[:, None].copy(), column.copy(), A, b))
+            self.levels.append(Level([WeightedTask(f"level_{level}", Equality(A, b))]))
+
+    def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
+        fill, C, upper, lower = self._torque
+        fill(config, C, upper, lower)
+        for fill, mode, A, b in self.fills:
+            if mode == 1:
+                fill(config, refs, A, b)
+            elif mode == 0:
+                fill(config, A, b)
+            else:
+                fill(config, _ZERO_REFS, A, b)
+        for U, u, column, row_weights, A, b in self.weighting:
+            np.multiply(U, column, out=A)
+            np.multiply(u, row_weights, out=b)
+        return self.levels

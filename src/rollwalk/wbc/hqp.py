@@ -164,6 +164,17 @@ def stack_level(level: Level, n: int, hard: bool = False) -> tuple[Equality, Ine
     returned as they are, and so are the shared empty blocks of a level without equalities or
     inequalities (callers must not modify what they get).
     """
+    tasks = level.tasks
+    # pre-stacked levels (the controller's fixed layouts): returned as they are
+    if len(tasks) == 1:
+        task = tasks[0]
+        w = task.weight
+        if type(task.rows) is Equality and (hard or (type(w) in (float, int) and w == 1)):
+            return task.rows, _empty_rows(n)[1]
+    elif hard and len(tasks) == 2:
+        eq, ineq = tasks[0].rows, tasks[1].rows
+        if type(eq) is Equality and type(ineq) is Inequality and ineq.lower is not None:
+            return eq, ineq
     eq_A: list[np.ndarray] = []
     eq_b: list[np.ndarray] = []
     eq_w: list = []
@@ -425,8 +436,8 @@ class CascadeSolver:
             x = np.zeros(n)
             N = np.eye(n)
         hard_C, hard_u, hard_l = ineq0.C, ineq0.upper, ineq0.lower
-        # the hard inequalities as one-sided rows G ξ ≤ g (lower bounds negated), with the
-        # acceptance tolerance of the least-squares fast path folded into g
+        # the hard inequalities' bounds G ≥ C ξ ≥ g with the acceptance tolerance of the
+        # least-squares fast path folded in
         G = g = None
         messages: list[str] = []
         if timer is not None:
@@ -458,9 +469,10 @@ class CascadeSolver:
                     x_next = x + N @ z
                     if hard_C.shape[0]:
                         if G is None:
-                            G = np.concatenate((hard_C, -hard_C))
-                            g = np.concatenate((hard_u + 1e-9, 1e-9 - hard_l))
-                        if not (G @ x_next <= g).all():
+                            G = hard_u + 1e-9
+                            g = hard_l - 1e-9
+                        y = hard_C @ x_next
+                        if not ((y <= G).all() and (y >= g).all()):
                             z = x_next = None
             if z is None:
                 z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)

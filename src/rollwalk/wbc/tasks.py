@@ -62,6 +62,12 @@ class MotionTask:
         A = np.concatenate((J, zeros), axis=1)
         return Equality(A, self.desired_acceleration(config, refs) - self.drift(config))
 
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        """:meth:`compute` in place: ``A[:, :nv]`` (k, n) and ``b`` (k,) views of a preallocated
+        level; the force columns of ``A`` must already be zero (they are never written)."""
+        A[:, : config.nv] = self.jacobian(config)
+        np.subtract(self.desired_acceleration(config, refs), self.drift(config), out=b)
+
 
 class ComTask(MotionTask):
     """CoM tracking (eq. 21–22 with J_T = J_com): gains ``kp`` [1/s²], ``kd`` [1/s] per axis."""
@@ -87,6 +93,15 @@ class ComTask(MotionTask):
             + self.kd * (refs.com_velocity_world - config.com_velocity)
             + refs.com_acceleration_world
         )
+
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        A[:, : config.nv] = config.com_jacobian
+        kp, kd = self.kp.tolist(), self.kd.tolist()
+        p, v, d = config._com_buffer.tolist()  # position, velocity, drift
+        pr = np.asarray(refs.com_position_world, float).tolist()
+        vr = np.asarray(refs.com_velocity_world, float).tolist()
+        ar = np.asarray(refs.com_acceleration_world, float).tolist()
+        b[:] = [(kp[j] * (pr[j] - p[j]) + kd[j] * (vr[j] - v[j]) + ar[j]) - d[j] for j in range(3)]
 
 
 class BaseOrientationTask(MotionTask):
@@ -157,6 +172,19 @@ class WheelCentreTask(MotionTask):
             + refs.wheel_centre_acceleration_world[i, ax]
         )
 
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        i, ax = self.wheel, self.axes
+        A[:, : config.nv] = config.wheel_jacobian[i, ax]
+        kp, kd, k = self.kp, self.kd, ax.stop
+        p = config.wheel_position[i].tolist()
+        v = config.wheel_velocity[i].tolist()
+        d = config.wheel_drift[i].tolist()
+        pr = refs.wheel_centre_position_world[i].tolist()
+        vr = refs.wheel_centre_velocity_world[i].tolist()
+        ar = refs.wheel_centre_acceleration_world[i].tolist()
+        # the same float operations as desired_acceleration − drift, on Python floats
+        b[:] = [(kp * (pr[j] - p[j]) + kd * (vr[j] - v[j]) + ar[j]) - d[j] for j in range(k)]
+
 
 class WheelHeadingTask(MotionTask):
     """Wheel heading: the world-x component of the wheel axle ``ŷ_W`` toward 0 (the wheel
@@ -194,6 +222,15 @@ class WheelHeadingTask(MotionTask):
         rate = float((self.jacobian(config) @ config.v)[0])
         return np.array([self.kp * (0.0 - y[0]) - self.kd * rate])
 
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        J = config.wheel_jacobian[self.wheel]
+        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        row = A[0, : config.nv]
+        np.multiply(J[4], y2, out=row)
+        row -= y1 * J[5]
+        rate = float(row @ config.v)
+        b[0] = (self.kp * (0.0 - y0) - self.kd * rate) - float(self.drift(config)[0])
+
 
 class WheelCamberTask(MotionTask):
     """Wheel camber: the world-z component of the wheel axle ``ŷ_W`` toward 0 (the wheel plane
@@ -230,6 +267,15 @@ class WheelCamberTask(MotionTask):
         y = config.wheel_axis[self.wheel]
         rate = float((self.jacobian(config) @ config.v)[0])
         return np.array([self.kp * (0.0 - y[2]) - self.kd * rate])
+
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        J = config.wheel_jacobian[self.wheel]
+        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        row = A[0, : config.nv]
+        np.multiply(J[3], y1, out=row)
+        row -= y0 * J[4]
+        rate = float(row @ config.v)
+        b[0] = (self.kp * (0.0 - y2) - self.kd * rate) - float(self.drift(config)[0])
 
 
 class WheelRimSpeedTask(MotionTask):
@@ -291,6 +337,11 @@ class PostureTask(MotionTask):
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         return Equality(self._A, self.desired_acceleration(config, refs))  # constant A, no drift
 
+    constant_matrix = True  # fill() writes only b: the caller sets A once (from compute)
+
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        b[:] = self.desired_acceleration(config, refs)
+
 
 class JointTorqueTask:
     """Minimum torque on the joints ``joint_indices`` (e.g. the swing wheel's spin), through
@@ -309,6 +360,12 @@ class JointTorqueTask:
         for i in range(NUM_WHEELS):
             A[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, self.idx_v].T
         return Equality(A, -config.h[self.idx_v])
+
+    def fill(self, config: Configuration, refs: TaskReferences | None, A: np.ndarray, b: np.ndarray) -> None:
+        nv = config.nv
+        A[:, :nv] = config.M[self.idx_v]
+        np.negative(config.contact_jacobian[:, :, self.idx_v].reshape(3 * NUM_WHEELS, -1).T, out=A[:, nv:])
+        np.negative(config.h[self.idx_v], out=b)
 
 
 class ForceRegularizationTask:
@@ -334,6 +391,12 @@ class ForceRegularizationTask:
                 b[3 * i + 2] = self.total_weight_n / n_contact
         return Equality(A, b)
 
+    constant_matrix = True
+    constant_rows = True  # A and b fixed for a contact pattern: the caller writes them once
+
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        b[:] = self.compute(config, refs).b
+
 
 class AccelerationRegularizationTask:
     """``q̈ = −k_d q̇`` on all joints (small weight): makes the last level strictly convex and
@@ -354,3 +417,15 @@ class AccelerationRegularizationTask:
         if self.kd == 0.0:
             return self._rows
         return Equality(self._rows.A, -self.kd * config.v)
+
+    constant_matrix = True
+
+    @property
+    def constant_rows(self) -> bool:
+        return self.kd == 0.0
+
+    def fill(self, config: Configuration, refs: TaskReferences | None, A: np.ndarray, b: np.ndarray) -> None:
+        if self.kd == 0.0:
+            b.fill(0.0)
+        else:
+            np.multiply(config.v, -self.kd, out=b)
