@@ -25,6 +25,7 @@ ROBOT = RobotModel.default()
         {"camber_stance_wheels": True},
         {"nonholonomic_form": "paper", "rolling_velocity_gain": 5.0, "acceleration_damping": 2.0},
         {"stance_wheel_axes": 1, "weights": {"com": 1.0}},
+        {"single_support_levels": {"com": 1, "base_yaw": 1, "base_orientation": 2, "posture": 2}},
     ],
 )
 def test_preallocated_levels_equal_the_per_task_assembly(settings):

@@ -36,7 +36,9 @@ class FloatingBaseDynamics:
         """:meth:`compute` into the (6, n) and (6,) views ``A``, ``b`` of a preallocated level."""
         nv = config.nv
         A[:, :nv] = config.M[:6]
-        np.negative(config.contact_jacobian[:, :, :6].reshape(3 * NUM_WHEELS, 6).T, out=A[:, nv:])
+        # force columns −J_C,λᵀ: A[r, nv + 3 i + c] = −J_C[i, c, r], written without a copy
+        forces = A[:, nv:].reshape(6, NUM_WHEELS, 3)
+        np.negative(config.contact_jacobian[:, :, :6].transpose(2, 0, 1), out=forces)
         np.negative(config.h[:6], out=b)
 
 
@@ -81,7 +83,8 @@ class TorqueLimits:
         nv = config.nv
         idx = self._actuated_index
         C[:, :nv] = config.M[idx]
-        np.negative(config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, idx].T, out=C[:, nv:])
+        forces = C[:, nv:].reshape(C.shape[0], NUM_WHEELS, 3)
+        np.negative(config.contact_jacobian[:, :, idx].transpose(2, 0, 1), out=forces)
         t0 = config.h[idx].copy()
         np.subtract(self.effort_limit, t0, out=upper)
         np.subtract(self._negative_limit, t0, out=lower)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -301,7 +302,7 @@ class WholeBodyController:
         overwrite in place. The same rows, in the same order, as :meth:`build_levels_reference`;
         the returned levels (one stacked, pre-weighted task per level, plus level 0's
         inequalities) are overwritten by the next tick of that pattern."""
-        key = (tuple(bool(x) for x in refs.wheel_contact), bool(refs.wheels_locked))
+        key = (refs.phase, refs.wheels_locked)  # the phase fixes the contact flags
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = _LevelPlan(self, refs)
@@ -547,6 +548,8 @@ class _LevelPlan:
             ]
         )
         self.fills = fills
+        self._static_calls: list | None = None
+        self._config = None
         self.weighting: list[tuple] = []  # (U, u, column (m, 1), A, b) of weighted levels
         self.levels = [level0]
         for level in range(1, wbc.num_levels):
@@ -566,16 +569,25 @@ class _LevelPlan:
             self.levels.append(Level([WeightedTask(f"level_{level}", Equality(A, b))]))
 
     def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
-        fill, C, upper, lower = self._torque
-        fill(config, C, upper, lower)
-        for fill, mode, A, b in self.fills:
-            if mode == 1:
-                fill(config, refs, A, b)
-            elif mode == 0:
-                fill(config, A, b)
-            else:
-                fill(config, _ZERO_REFS, A, b)
+        if self._static_calls is None or self._config is not config:
+            self._bind(config)
+        for call in self._static_calls:  # the fills that do not read refs, arguments bound
+            call()
+        for fill, A, b in self._ref_fills:
+            fill(config, refs, A, b)
         for U, u, column, row_weights, A, b in self.weighting:
             np.multiply(U, column, out=A)
             np.multiply(u, row_weights, out=b)
         return self.levels
+
+    def _bind(self, config: Configuration) -> None:
+        fill, C, upper, lower = self._torque
+        self._static_calls = [partial(fill, config, C, upper, lower)]
+        self._ref_fills = []
+        for fill, mode, A, b in self.fills:
+            if mode == 1:
+                self._ref_fills.append((fill, A, b))
+            else:
+                args = (config, A, b) if mode == 0 else (config, _ZERO_REFS, A, b)
+                self._static_calls.append(partial(fill, *args))
+        self._config = config

@@ -126,6 +126,15 @@ class BaseOrientationTask(MotionTask):
         error = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
         return self.kp * error + self.kd * (refs.base_angular_velocity_world - config.base_angular_velocity)
 
+    def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
+        A[:, : config.nv] = config.base_angular_jacobian
+        e = pin.log3(refs.base_rotation_world @ config.base_rotation.T).tolist()
+        kp, kd = self.kp.tolist(), self.kd.tolist()
+        wr = np.asarray(refs.base_angular_velocity_world, float).tolist()
+        w = config.base_angular_velocity.tolist()
+        d = config.base_angular_drift.tolist()
+        b[:] = [(kp[j] * e[j] + kd[j] * (wr[j] - w[j])) - d[j] for j in range(3)]
+
 
 class BaseYawTask(BaseOrientationTask):
     """The world-z row of :class:`BaseOrientationTask` (heading): a rolling stance wheel turns
@@ -142,6 +151,8 @@ class BaseYawTask(BaseOrientationTask):
 
     def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
         return super().desired_acceleration(config, refs)[2:3]
+
+    fill = MotionTask.fill  # one row: not BaseOrientationTask's three
 
 
 class WheelCentreTask(MotionTask):
@@ -223,13 +234,19 @@ class WheelHeadingTask(MotionTask):
         return np.array([self.kp * (0.0 - y[0]) - self.kd * rate])
 
     def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
-        J = config.wheel_jacobian[self.wheel]
-        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        i = self.wheel
+        J = config.wheel_jacobian[i]
+        y0, y1, y2 = config.wheel_axis[i].tolist()
         row = A[0, : config.nv]
         np.multiply(J[4], y2, out=row)
         row -= y1 * J[5]
         rate = float(row @ config.v)
-        b[0] = (self.kp * (0.0 - y0) - self.kd * rate) - float(self.drift(config)[0])
+        # drift() inlined
+        w0, w1, w2 = config.wheel_angular_velocity[i].tolist()
+        _, _, _, a0, a1, a2 = config.wheel_drift[i].tolist()
+        c1, c2 = w2 * y0 - w0 * y2, w0 * y1 - w1 * y0
+        drift = (a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)
+        b[0] = (self.kp * (0.0 - y0) - self.kd * rate) - drift
 
 
 class WheelCamberTask(MotionTask):
@@ -269,13 +286,19 @@ class WheelCamberTask(MotionTask):
         return np.array([self.kp * (0.0 - y[2]) - self.kd * rate])
 
     def fill(self, config: Configuration, refs: TaskReferences, A: np.ndarray, b: np.ndarray) -> None:
-        J = config.wheel_jacobian[self.wheel]
-        y0, y1, y2 = config.wheel_axis[self.wheel].tolist()
+        i = self.wheel
+        J = config.wheel_jacobian[i]
+        y0, y1, y2 = config.wheel_axis[i].tolist()
         row = A[0, : config.nv]
         np.multiply(J[3], y1, out=row)
         row -= y0 * J[4]
         rate = float(row @ config.v)
-        b[0] = (self.kp * (0.0 - y2) - self.kd * rate) - float(self.drift(config)[0])
+        # drift() inlined
+        w0, w1, w2 = config.wheel_angular_velocity[i].tolist()
+        _, _, _, a0, a1, a2 = config.wheel_drift[i].tolist()
+        c0, c1 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2
+        drift = (a0 * y1 - a1 * y0) + (w0 * c1 - w1 * c0)
+        b[0] = (self.kp * (0.0 - y2) - self.kd * rate) - drift
 
 
 class WheelRimSpeedTask(MotionTask):
