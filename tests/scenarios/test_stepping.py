@@ -79,3 +79,21 @@ def test_hybrid_trench_passes(sim):
     over = _swing_over(log, 0, config.trench.distance, config.trench.distance + config.trench.width)
     phase = log["phase"].ravel().astype(int)
     assert over.any() and np.all(phase[over] == PHASE_CODES["RS"])  # left wheel in the air over it
+
+
+@pytest.mark.parametrize("sim", SIMS)
+def test_hybrid_barrier_passes(sim):
+    """Sidestep past the wall by single hybrid steps separated by rolling DS, no steering."""
+    result, config = _run("hybrid-barrier", sim)
+    m = result.metrics
+    assert m["success"], _summary(m)
+    log = result.log
+    phase = log["phase"].ravel().astype(int)
+    # one wheel at a time in the air, every episode a single step back to rolling DS
+    starts = np.flatnonzero((phase[1:] != PHASE_CODES["DS"]) & (phase[:-1] == PHASE_CODES["DS"]))
+    ends = np.flatnonzero((phase[1:] == PHASE_CODES["DS"]) & (phase[:-1] != PHASE_CODES["DS"]))
+    assert len(starts) == m["steps"] >= 2 and len(ends) == len(starts)
+    # no stepping while passing the wall: the whole robot is already clear of it
+    x = log["com_position_true"][:, 0]
+    stepping = phase != PHASE_CODES["DS"]
+    assert x[stepping].max() < config.barrier.distance - 0.5

@@ -9,6 +9,7 @@ from rollwalk.planning.gait import (
     PhaseInterval,
     Side,
     plan_hybrid_window,
+    plan_sidestep_episode,
 )
 from rollwalk.planning.planner import MotionPlanner, PlannerConfig, VelocityCommand
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
@@ -46,4 +47,5 @@ __all__ = [
     "WalkingParams",
     "WalkingPlanner3D",
     "plan_hybrid_window",
+    "plan_sidestep_episode",
 ]

@@ -206,22 +206,26 @@ class _CaptureSettle:
     lateral velocity within ``T``.
     """
 
-    __slots__ = ("w", "y0", "yd0", "p", "q")
+    __slots__ = ("w", "p", "a", "b", "q")
 
     def __init__(
         self, w: float, y0: float, yd0: float, lo: float, hi: float, target: float, T: float
     ) -> None:
-        self.w, self.y0, self.yd0 = w, y0, yd0
+        self.w = w
         xi = y0 + yd0 / w
         self.p = min(max(xi, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+        # y − p = a e^{ωτ} + b e^{−ωτ}; a = (ξ − p)/2 is exactly 0 when ξ is not clamped (the
+        # cosh/sinh form cancels catastrophically after a few seconds: e^{ωτ} ~ 1e14 at 8 s)
+        self.a = 0.5 * (xi - self.p)
+        self.b = (y0 - self.p) - self.a
         self.q = Quintic(T, 0.0, 0.0, 0.0, target - self.p)
 
     def __call__(self, tau: float) -> tuple[float, float, float]:
         w, p = self.w, self.p
-        c, s = math.cosh(w * tau), math.sinh(w * tau)
-        e = self.y0 - p
-        pos = p + e * c + self.yd0 / w * s
-        vel = e * w * s + self.yd0 * c
+        ga = self.a * math.exp(w * tau) if self.a else 0.0
+        gb = self.b * math.exp(-w * tau)
+        pos = p + ga + gb
+        vel = w * (ga - gb)
         qp, qv, qa = self.q(tau)
         return pos + qp, vel + qv, w * w * (pos - p) + qa
 
@@ -267,6 +271,11 @@ class MotionPlanner:
         self._next_plan_s = -math.inf
         self._ds_quintic: tuple[Quintic | _CaptureSettle, Quintic | _CaptureSettle] | None = None  # (x, y)
         self._ds_t0 = 0.0
+        # rolling DS: the wheels' midpoint y moves (no lateral wheel authority); the lateral CoM
+        # reference follows it (measured at each re-plan) so that it stays between the wheels
+        self._ds_mid_y0 = 0.0
+        self._ds_y_drift = 0.0
+        self._ds_row = -1  # weight shift: the first stance wheel's row
         self._ds_hold = np.zeros(2)  # (x, y) CoM hold in DS when no quintic
         self._wheel_hold = np.zeros((2, 3))  # wheel centres at the phase start
         self._wheel_x_offset = np.zeros(2)  # wheel x − x_p at the DS start
@@ -275,6 +284,7 @@ class MotionPlanner:
         self._footholds_y = np.zeros(0)
         self._footholds_x = np.zeros(0)
         self._swing: SwingTrajectory | None = None
+        self._landing_y: float | None = None  # explicit landing y (sidestep episodes) [m]
         self._command = VelocityCommand()
         self._omega2 = self.lipm.omega**2
         self._ground_z = 0.0  # filtered ground height under the stance wheels [m]
@@ -354,7 +364,16 @@ class MotionPlanner:
                 # at rest there, the LIPM reaches the centre line when the first step ends
                 first_step = c.step_duration if nxt is None else nxt.duration_s
                 gain = 1.0 / math.cosh(self.lipm.omega * first_step)
-                target_y = wheels[s_row, 1] + (mid[1] - wheels[s_row, 1]) * gain
+                centre_y = float(mid[1])
+                if nxt is not None and nxt.swing_y_shift is not None:
+                    # sidestep episode landing closer to the stance wheel (inward step): the
+                    # old centre is too close to the landing wheel (the CoM would arrive with
+                    # its capture point beyond it); aim halfway to the new centre
+                    y_land = self._sidestep_landing_y(wheels, s_row, nxt.swing_y_shift)
+                    new_centre = 0.5 * (wheels[s_row, 1] + y_land)
+                    if abs(new_centre - wheels[s_row, 1]) < abs(centre_y - wheels[s_row, 1]):
+                        centre_y = 0.5 * (centre_y + new_centre)
+                target_y = wheels[s_row, 1] + (centre_y - wheels[s_row, 1]) * gain
                 target_x = mid[0]
                 T = max(cur.duration_s, 1e-3)
             else:
@@ -378,6 +397,9 @@ class MotionPlanner:
             else:
                 self._ds_quintic = None
             self._ds_t0 = t
+            self._ds_row = s_row if cur.weight_shift else -1
+            self._ds_mid_y0 = float(mid[1]) if not cur.weight_shift else float(wheels[s_row, 1])
+            self._ds_y_drift = 0.0
             self._ds_hold = np.array((target_x, target_y))
             self._footholds_y = np.zeros(0)
             self._footholds_x = np.zeros(0)
@@ -389,6 +411,10 @@ class MotionPlanner:
         # provisional target (nominal step); the re-plan that follows at once retargets it
         walking = cur.mode is LocomotionMode.WALK
         nominal_y = self._foothold[1] - gait.support_side * c.clearance
+        self._landing_y = None
+        if cur.swing_y_shift is not None and not walking:
+            # sidestep episode: the landing y is given (not the footstep MPC's)
+            self._landing_y = nominal_y = self._sidestep_landing_y(wheels, self._stance, cur.swing_y_shift)
         x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
         self._update_ground(state, cur.phase)
         target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius - c.touchdown_depth))
@@ -406,6 +432,16 @@ class MotionPlanner:
             x_follow_start=x_follow0,
             retarget_cutoff=c.swing_retarget_cutoff,
         )
+
+    def _sidestep_landing_y(self, wheels: np.ndarray, stance_row: int, y_shift: float) -> float:
+        """Landing y of a sidestep episode: the swing wheel's y plus ``y_shift``, the wheel
+        distance kept in [d_min, d_max]."""
+        c = self.config
+        y_st = float(wheels[stance_row, 1])
+        y = float(wheels[1 - stance_row, 1]) + float(y_shift)
+        side = 1.0 if stance_row == 0 else -1.0  # left stance: the swing wheel is to the right
+        dist = min(max((y_st - y) * side, c.d_min), c.d_max)
+        return y_st - side * dist
 
     def _update_ground(self, state: RobotState, phase: ContactPhase) -> None:
         """Low-pass the ground height under the stance wheel(s); keep the measured wheel heights."""
@@ -464,8 +500,17 @@ class MotionPlanner:
                 x_p = wheels[self._stance, 0]
             self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
         if cur.phase is ContactPhase.DS:
+            if mode is not LocomotionMode.WALK and self._ds_quintic is not None:
+                if cur.weight_shift:  # the CoM goes toward the first stance wheel: follow it
+                    self._ds_y_drift = float(wheels[self._ds_row, 1]) - self._ds_mid_y0
+                else:
+                    self._ds_y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - self._ds_mid_y0
             return
         T0 = max(cur.end_s - t, 0.0)
+        if self._landing_y is not None:
+            # sidestep episode: the rolling stance wheel drifts sideways (no lateral authority
+            # in the WBC); the LIPM pivots on where it is, not where it was at lift-off
+            self._foothold[1] = float(wheels[self._stance, 1])
         fy = self._solve_footsteps_y(state, T0, gait.support_side)
         self._lat_y.reset(t, com[1], vcom[1], self._foothold[1])
         if mode is LocomotionMode.WALK:
@@ -473,7 +518,8 @@ class MotionPlanner:
             self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
             target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
         else:
-            target = (0.0, fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
+            y_land = fy[0] if self._landing_y is None else self._landing_y
+            target = (0.0, y_land, self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
         if self._swing is not None:
             self._swing.retarget(t, target)
 
@@ -502,6 +548,8 @@ class MotionPlanner:
                 cy, cvy, cay = self._ds_hold[1], 0.0, 0.0
                 if walking:
                     cx, cvx, cax = self._ds_hold[0], 0.0, 0.0
+            if not walking:
+                cy += self._ds_y_drift
             # the LIPM-consistent ZMP of the DS CoM reference (must lie between the wheels)
             zmp_y = cy - cay / self._omega2
             if walking:

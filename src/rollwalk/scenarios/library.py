@@ -149,12 +149,17 @@ def _hybrid_obstacle_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 
 # -------------------------------------------------------------------------------- hybrid-barrier
 def _hybrid_barrier_defaults() -> ScenarioConfig:
-    c = ScenarioConfig(scenario="hybrid-barrier", duration_s=10.0, supervisor="barrier")
+    """Sidestep by single hybrid steps separated by rolling DS (``SidestepPastWall``): about
+    0.03 m/s sideways, so the 0.5 m shift (overlap + half width + margin) takes ≈ 18 s at
+    1 m/s. The paper gives no wall distance; ours (22 m) is chosen so that the sequence fits
+    before the wall, not from the paper. Continuous hybrid stepping with a lateral command
+    (a faster shift) falls after a few steps in this WBC (docs/architecture.md, "Known limits")."""
+    c = ScenarioConfig(scenario="hybrid-barrier", duration_s=26.0, supervisor="barrier")
     _stepping_planner(c)
     c.command.speed = 1.0
     c.command.ramp_acceleration = 2.0  # as in rolling
     c.barrier.enabled = True
-    c.barrier.distance = 6.0
+    c.barrier.distance = 22.0
     c.criteria.max_abs_yaw_rad = 0.3
     return c
 

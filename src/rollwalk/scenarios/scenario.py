@@ -118,11 +118,11 @@ class HybridConfig:
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
     lead_steps: int = 0  # single-support steps before the obstacle step
     trail_steps: int = 0  # after it
-    # [m/s] barrier: lateral CoM velocity command; the in-place width d minus v·T_s must stay
-    # above d_min (0.22 − 0.2·0.4 = 0.14 > 0.12 m): faster, the periodic gait is out of bounds
-    lateral_speed: float = 0.2
-    sidestep_stop_steps: int = 2  # barrier: steps with lateral command 0 before rolling on
-    sidestep_lead_s: float = 0.6  # [s] barrier: extra time before the wall
+    # barrier: sidestep by single-step episodes (SidestepPastWall): one wheel steps out by up to
+    # sidestep_step, rolling DS, the other steps in by as much, rolling DS; net shift per pair
+    sidestep_step: float = 0.12  # [m] lateral landing offset per episode (d + it ≤ d_max)
+    sidestep_rest_s: float = 1.2  # [s] rolling DS after each episode (the CoM recentres)
+    sidestep_lead_s: float = 2.0  # [s] barrier: extra time planned before the wall
     robot_half_width: float = 0.15  # [m] half the pelvis width: what must clear the wall
     wall_margin: float = 0.1  # [m] barrier: lateral clearance to keep
 
@@ -244,6 +244,9 @@ class ScenarioConfig:
                      "max_wheel_rotation_rad", "max_qp_failure_fraction"):
             value = getattr(self.criteria, name)
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
+        h = self.hybrid
+        need(0.0 < h.sidestep_step <= 0.5, "hybrid.sidestep_step", h.sidestep_step, "(0, 0.5] m")
+        need(0.0 <= h.sidestep_rest_s <= 10.0, "hybrid.sidestep_rest_s", h.sidestep_rest_s, "0 … 10 s")
         for name in ("lead_steps", "trail_steps"):
             value = getattr(self.hybrid, name)
             need(0 <= value <= 20, f"hybrid.{name}", value, "0 … 20")

@@ -16,7 +16,13 @@ from typing import Protocol
 import numpy as np
 
 from rollwalk.errors import InfeasibleProblemError
-from rollwalk.planning.gait import GaitEvent, GaitStateMachine, Side, plan_hybrid_window
+from rollwalk.planning.gait import (
+    GaitEvent,
+    GaitStateMachine,
+    Side,
+    plan_hybrid_window,
+    plan_sidestep_episode,
+)
 from rollwalk.planning.references import ContactPhase, LocomotionMode
 from rollwalk.planning.swing import obstacle_margin
 from rollwalk.robot.state import RobotState
@@ -153,49 +159,85 @@ class SwingOverInterval(StepCommand):
 
 
 class SidestepPastWall(StepCommand):
-    """Roll forward; when the wall is close enough, step sideways while rolling (hybrid mode
-    with a lateral velocity command into the footstep MPC) until the CoM has shifted clear of
-    the wall, then roll on. No steering: yaw is held at zero by the WBC."""
+    """Roll forward and, early enough before the wall, shift sideways by a sequence of single
+    hybrid steps separated by rolling double support, without steering (yaw held at zero by
+    the WBC); then roll on past the wall.
+
+    Continuous hybrid stepping with a lateral velocity command is not stable in this WBC
+    (docs/architecture.md, "Known limits"); a single step from rolling DS is. So each episode
+    (:func:`plan_sidestep_episode`) is DS weight shift → one single support → rolling DS for
+    ``hybrid.sidestep_rest_s`` (the planner recentres the CoM between the wheels). The wheel
+    on the side of the shift steps outward by up to ``hybrid.sidestep_step`` (the stance
+    widens), then the other wheel steps inward by the same amount (back to the initial width):
+    net shift per pair = the step. Pairs repeat until the wheel midpoint has moved by
+    ``required_shift``. Rate ≈ step / (2 · (weight shift + T_s + rest)) ≈ 0.03 m/s, so the
+    sequence starts far before the wall (at the commanded speed, the time it needs plus
+    ``hybrid.sidestep_lead_s``).
+    """
 
     def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
         super().__init__(config)
         self.wall_x = wall_x
         self.required_shift = required_shift  # signed [m] (negative: to the right)
         self.phase = "approach"
-        self.y0 = math.nan
-        self._stop_after_step = 0
+        self.mid0 = math.nan  # wheel-midpoint y at the start [m]
+        self.width0 = math.nan  # wheel distance at the start [m]
+        self._next_episode_s = -math.inf
+        self.episodes: list = []  # the scheduled HybridWindows
+
+    def _episode_period(self) -> float:
+        h = self.config.hybrid
+        return h.weight_shift_duration + self.config.planner.step_duration + h.sidestep_rest_s
+
+    def time_needed(self) -> float:
+        """[s] the whole sidestep sequence, plus the lead."""
+        h = self.config.hybrid
+        pairs = math.ceil(abs(self.required_shift) / h.sidestep_step - 1e-9)
+        return 2 * pairs * self._episode_period() + h.sidestep_lead_s
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
-        cmd = super().command(t, state, gait).copy()
+        cmd = super().command(t, state, gait)
         if t < self.config.command.start_s:
             return cmd
         h = self.config.hybrid
-        y = float(state.com_position_world[1])
+        wy = state.wheel_centre_position_world[:, 1]
+        yl, yr = float(wy[0]), float(wy[1])
+        if math.isnan(self.mid0):
+            self.mid0, self.width0 = 0.5 * (yl + yr), yl - yr
         x = float(state.com_position_world[0])
-        # time to the wall at the commanded speed: the estimate swings while the LQR accelerates
-        # (with it the sidestep started 5.8 m early); the robot tracks the command when it matters
+        # time to the wall at the commanded speed (the estimate swings while the LQR accelerates)
         v = max(float(cmd[0]), 0.1)
-        if self.phase == "approach":
-            if math.isnan(self.y0):
-                self.y0 = y
-            # time to shift at the lateral speed, plus the weight shift and settling, must fit
-            needed = abs(self.required_shift) / h.lateral_speed + h.weight_shift_duration + h.sidestep_lead_s
-            if (self.wall_x - x) / v <= needed:
-                gait.process_event(GaitEvent.HYBRID, t)
-                self.phase = "shift"
-                LOGGER.info("sidestep starts at t = %.3f s, %.2f m before the wall", t, self.wall_x - x)
-        if self.phase == "shift":
-            remaining = self.required_shift - (y - self.y0)
-            if remaining * math.copysign(1.0, self.required_shift) <= 0.0:
-                # stop stepping sideways first (lateral command 0 for a few steps): rolling on
-                # with the sidestep's lateral velocity would leave it to the wheels
-                self.phase = "stop"
-                self._stop_after_step = gait.status().step_index + h.sidestep_stop_steps
-            else:
-                cmd[1] = math.copysign(h.lateral_speed, self.required_shift)
-        if self.phase == "stop" and gait.status().step_index >= self._stop_after_step:
-            gait.process_event(GaitEvent.ROLL, t)
+        if self.phase == "approach" and (self.wall_x - x) / v <= self.time_needed():
+            self.phase = "shift"
+            LOGGER.info("sidestep sequence starts at t = %.3f s, %.2f m before the wall", t, self.wall_x - x)
+        if self.phase != "shift" or t < self._next_episode_s:
+            return cmd
+        cur = gait.current
+        if cur.mode is not LocomotionMode.ROLL or cur.phase is not ContactPhase.DS:
+            return cmd
+        sign = math.copysign(1.0, self.required_shift)
+        lead = Side.RIGHT if sign < 0 else Side.LEFT  # the wheel on the side of the shift
+        widened = (yl - yr) - self.width0
+        remaining = abs(self.required_shift) - sign * (0.5 * (yl + yr) - self.mid0)
+        tol = 0.01
+        if widened > tol:  # the other wheel steps inward: back to the initial width
+            side, y_shift = lead.other, sign * widened
+        elif remaining > tol:  # the leading wheel steps outward (and restores a narrowed stance)
+            step = min(h.sidestep_step, remaining) - widened
+            step = min(step, self.config.planner.d_max - 0.02 - (yl - yr))
+            side, y_shift = lead, sign * step
+        else:
             self.phase = "done"
+            LOGGER.info("sidestep done at t = %.3f s after %d episodes, %.2f m before the wall",
+                        t, len(self.episodes), self.wall_x - x)
+            return cmd
+        window = plan_sidestep_episode(t, side, self.config.planner.step_duration, y_shift,
+                                       weight_shift_duration=h.weight_shift_duration)
+        gait.schedule(window, t)
+        self.episodes.append(window)
+        self._next_episode_s = window.end_s + h.sidestep_rest_s
+        LOGGER.info("sidestep episode %d at t = %.3f s: %s wheel lands %+.3f m sideways",
+                    len(self.episodes), t, side.value, y_shift)
         return cmd
 
 
