@@ -99,13 +99,17 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
 
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     proc = subprocess.Popen(
-        [ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path), "--quiet"],
+        [ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env=env,
     )
-    time.sleep(8.0)
+    # wait until the loop runs (this line is printed once the simulator is built), then a bit more
+    for line in proc.stderr:
+        if "running rolling" in line:
+            break
+    time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
