@@ -29,8 +29,16 @@ def _run(name: str, sim: str, **changes):
 
 
 def _summary(metrics) -> str:
-    keys = ("failure_reasons", "steps", "min_speed_after_reaching", "obstacle_contacts", "trench_drops",
-            "max_abs_yaw_rad", "lateral_shift", "final_x")
+    keys = (
+        "failure_reasons",
+        "steps",
+        "min_speed_after_reaching",
+        "obstacle_contacts",
+        "trench_drops",
+        "max_abs_yaw_rad",
+        "lateral_shift",
+        "final_x",
+    )
     return ", ".join(f"{k}={metrics.get(k)}" for k in keys)
 
 

@@ -393,7 +393,15 @@ def plan_sidestep_episode(
     t_ss = t_now + weight_shift_duration
     phases = (
         PhaseInterval(LocomotionMode.HYBRID, ContactPhase.DS, t_now, t_ss, True),
-        PhaseInterval(LocomotionMode.HYBRID, side.stance_phase_when_swinging, t_ss, t_ss + Ts, False,
-                      lift_height, rise_fraction, float(y_shift)),
+        PhaseInterval(
+            LocomotionMode.HYBRID,
+            side.stance_phase_when_swinging,
+            t_ss,
+            t_ss + Ts,
+            False,
+            lift_height,
+            rise_fraction,
+            float(y_shift),
+        ),
     )
     return HybridWindow(side, t_now, t_ss, t_ss + Ts, (math.nan, math.nan), phases)

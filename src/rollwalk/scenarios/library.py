@@ -20,8 +20,10 @@ def _no_fall(m: Metrics, c: ScenarioConfig) -> list[str]:
         reasons.append(f"{m['non_wheel_contacts']} non-wheel contact(s) with the ground")
     ticks = max(1, round(m["duration_s"] / c.timing.control_dt))
     if m["qp_failures"] > c.criteria.max_qp_failure_fraction * ticks:
-        reasons.append(f"the WBC fell back on {m['qp_failures']} of {ticks} ticks "
-                       f"(> {c.criteria.max_qp_failure_fraction:.0%})")
+        reasons.append(
+            f"the WBC fell back on {m['qp_failures']} of {ticks} ticks "
+            f"(> {c.criteria.max_qp_failure_fraction:.0%})"
+        )
     if m.get("error"):
         reasons.append(f"the run stopped on an error: {m['error']}")
     return reasons
@@ -55,10 +57,14 @@ def _rolling_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
     reasons = _no_fall(m, c)
     rise = m["rise_time_s"]
     if not math.isfinite(rise) or rise > c.criteria.max_rise_time_s:
-        reasons.append(f"rise time to {c.criteria.rise_fraction:.0%} of v* = {rise:.2f} s > "
-                       f"{c.criteria.max_rise_time_s} s")
+        reasons.append(
+            f"rise time to {c.criteria.rise_fraction:.0%} of v* = {rise:.2f} s > "
+            f"{c.criteria.max_rise_time_s} s"
+        )
     if m["speed_error"] > c.criteria.max_speed_error:
-        reasons.append(f"steady-state mean |speed error| {m['speed_error']:.3f} m/s > {c.criteria.max_speed_error} m/s")
+        reasons.append(
+            f"steady-state mean |speed error| {m['speed_error']:.3f} m/s > {c.criteria.max_speed_error} m/s"
+        )
     return reasons
 
 
@@ -108,8 +114,10 @@ def _walking_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
     if m["com_drift"] > c.criteria.max_com_drift:
         reasons.append(f"CoM drifted {m['com_drift']:.3f} m > {c.criteria.max_com_drift} m")
     if m["max_wheel_rotation_rad"] > c.criteria.max_wheel_rotation_rad:
-        reasons.append(f"a wheel turned {m['max_wheel_rotation_rad']:.2f} rad > "
-                       f"{c.criteria.max_wheel_rotation_rad} rad (wheels must stay locked)")
+        reasons.append(
+            f"a wheel turned {m['max_wheel_rotation_rad']:.2f} rad > "
+            f"{c.criteria.max_wheel_rotation_rad} rad (wheels must stay locked)"
+        )
     return reasons
 
 
@@ -127,8 +135,11 @@ def _hybrid_obstacle_defaults() -> ScenarioConfig:
 
 
 def _past(m: Metrics, x_end: float, what: str) -> list[str]:
-    return [] if m["final_x"] > x_end else [f"the robot ended at x = {m['final_x']:.2f} m, not past the {what} "
-                                            f"(x > {x_end:.2f} m)"]
+    return (
+        []
+        if m["final_x"] > x_end
+        else [f"the robot ended at x = {m['final_x']:.2f} m, not past the {what} (x > {x_end:.2f} m)"]
+    )
 
 
 def _hybrid_obstacle_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
@@ -201,20 +212,48 @@ def _hybrid_trench_judge(m: Metrics, c: ScenarioConfig) -> list[str]:
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
-        Scenario("stand", "balance on both wheels with zero command (WBC, estimated state)",
-                 _stand_defaults, _stand_judge),
-        Scenario("rolling", "roll from rest to 1.0 m/s on flat ground, paper weights (Fig. 6 top, Fig. 7)",
-                 _rolling_defaults, _rolling_judge),
-        Scenario("rolling-terrain", "roll at 1.0 m/s over blind Perlin terrain up to 0.08 m (Fig. 6 bottom)",
-                 _rolling_terrain_defaults, _rolling_terrain_judge),
-        Scenario("walking", "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)",
-                 _walking_defaults, _walking_judge),
-        Scenario("hybrid-obstacle", "roll at 4.5 m/s, step one wheel over a 0.5×0.5×0.08 m box (Fig. 8)",
-                 _hybrid_obstacle_defaults, _hybrid_obstacle_judge),
-        Scenario("hybrid-barrier", "step sideways past a high wall while rolling, no steering (Fig. 9)",
-                 _hybrid_barrier_defaults, _hybrid_barrier_judge),
-        Scenario("hybrid-trench", "one wheel steps over a trench while the other rolls on",
-                 _hybrid_trench_defaults, _hybrid_trench_judge),
+        Scenario(
+            "stand",
+            "balance on both wheels with zero command (WBC, estimated state)",
+            _stand_defaults,
+            _stand_judge,
+        ),
+        Scenario(
+            "rolling",
+            "roll from rest to 1.0 m/s on flat ground, paper weights (Fig. 6 top, Fig. 7)",
+            _rolling_defaults,
+            _rolling_judge,
+        ),
+        Scenario(
+            "rolling-terrain",
+            "roll at 1.0 m/s over blind Perlin terrain up to 0.08 m (Fig. 6 bottom)",
+            _rolling_terrain_defaults,
+            _rolling_terrain_judge,
+        ),
+        Scenario(
+            "walking",
+            "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)",
+            _walking_defaults,
+            _walking_judge,
+        ),
+        Scenario(
+            "hybrid-obstacle",
+            "roll at 4.5 m/s, step one wheel over a 0.5×0.5×0.08 m box (Fig. 8)",
+            _hybrid_obstacle_defaults,
+            _hybrid_obstacle_judge,
+        ),
+        Scenario(
+            "hybrid-barrier",
+            "step sideways past a high wall while rolling, no steering (Fig. 9)",
+            _hybrid_barrier_defaults,
+            _hybrid_barrier_judge,
+        ),
+        Scenario(
+            "hybrid-trench",
+            "one wheel steps over a trench while the other rolls on",
+            _hybrid_trench_defaults,
+            _hybrid_trench_judge,
+        ),
     )
 }
 

@@ -26,6 +26,8 @@ def _robot():
     from rollwalk.robot import RobotModel
 
     return RobotModel.default()
+
+
 MAX_SPEED = 6.0  # [m/s] |command| allowed: the wheels' velocity limit is 80 rad/s (6.4 m/s)
 
 
@@ -38,8 +40,11 @@ class TimingConfig:
 
     def ticks(self, planner_dt: float) -> tuple[int, int]:
         """(physics steps per control tick, control ticks per planner tick); checks divisibility."""
-        for name, value in (("timing.physics_dt", self.physics_dt), ("timing.control_dt", self.control_dt),
-                            ("planner.planner_dt", planner_dt)):
+        for name, value in (
+            ("timing.physics_dt", self.physics_dt),
+            ("timing.control_dt", self.control_dt),
+            ("planner.planner_dt", planner_dt),
+        ):
             if not value > 0:
                 raise ConfigError(f"{name} must be > 0, got {value}")
         per_control = self.control_dt / self.physics_dt
@@ -175,8 +180,11 @@ class ScenarioConfig:
     trench: TrenchConfig = field(default_factory=TrenchConfig)
     hybrid: HybridConfig = field(default_factory=HybridConfig)
     supervisor: Literal["command", "walk", "obstacle", "barrier", "trench"] = "command"
-    noise: SensorNoise = field(default_factory=lambda: SensorNoise(
-        gyro=0.002, accelerometer=0.02, orientation=0.001, joint_position=1e-4, joint_velocity=0.005))
+    noise: SensorNoise = field(
+        default_factory=lambda: SensorNoise(
+            gyro=0.002, accelerometer=0.02, orientation=0.001, joint_position=1e-4, joint_velocity=0.005
+        )
+    )
     fall: FallConfig = field(default_factory=FallConfig)
     criteria: CriteriaConfig = field(default_factory=CriteriaConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -190,7 +198,10 @@ class ScenarioConfig:
             raise ConfigError(f"unknown simulator {self.sim!r}; choose one of {', '.join(SIMULATORS)}")
         if not 0 < self.duration_s <= 3600:
             raise ConfigError(f"duration must be in (0, 3600] s, got {self.duration_s}")
-        for name, value in (("command.speed", self.command.speed), ("command.lateral_speed", self.command.lateral_speed)):
+        for name, value in (
+            ("command.speed", self.command.speed),
+            ("command.lateral_speed", self.command.lateral_speed),
+        ):
             if abs(value) > MAX_SPEED:
                 raise ConfigError(f"{name}={value} m/s is out of range; allowed |v| ≤ {MAX_SPEED} m/s")
         if self.seed < 0:
@@ -212,7 +223,6 @@ class ScenarioConfig:
             except (ValueError, TypeError) as exc:
                 raise ConfigError(f"{section}: {exc}") from None
 
-
     def _validate_ranges(self) -> None:
         """Bounds on every field whose type alone admits nonsense (each error names its key)."""
 
@@ -223,25 +233,48 @@ class ScenarioConfig:
         t = self.timing
         checked_physics_dt(t.physics_dt, "timing.physics_dt")
         need(t.control_dt <= 0.02, "timing.control_dt", t.control_dt, "≤ 0.02 s")
-        need(self.duration_s >= t.control_dt, "duration_s", self.duration_s, f"≥ timing.control_dt ({t.control_dt} s)")
+        need(
+            self.duration_s >= t.control_dt,
+            "duration_s",
+            self.duration_s,
+            f"≥ timing.control_dt ({t.control_dt} s)",
+        )
         need(t.control_dt <= self.referee_dt <= 0.1, "referee_dt", self.referee_dt, "control_dt … 0.1 s")
         for name in ("gyro", "accelerometer", "orientation", "joint_position", "joint_velocity"):
             value = getattr(self.noise, name)
             need(0.0 <= value <= 10.0, f"noise.{name}", value, "0 … 10")
         c = self.command
         need(0.0 <= c.start_s <= 3600.0, "command.start_s", c.start_s, "0 … 3600 s")
-        need(0.0 <= c.ramp_acceleration <= 50.0, "command.ramp_acceleration", c.ramp_acceleration,
-             "0 (a step) … 50 m/s^2")
+        need(
+            0.0 <= c.ramp_acceleration <= 50.0,
+            "command.ramp_acceleration",
+            c.ramp_acceleration,
+            "0 (a step) … 50 m/s^2",
+        )
         v = self.video
         need(1 <= v.fps <= 240, "video.fps", v.fps, "1 … 240")
-        need(16 <= v.width <= 3840 and 16 <= v.height <= 2160, "video.width/height", (v.width, v.height),
-             "16 … 3840 × 16 … 2160 pixels")
+        need(
+            16 <= v.width <= 3840 and 16 <= v.height <= 2160,
+            "video.width/height",
+            (v.width, v.height),
+            "16 … 3840 × 16 … 2160 pixels",
+        )
         f = self.fall
         need(0.0 < f.max_tilt_rad <= 3.15, "fall.max_tilt_rad", f.max_tilt_rad, "0 … π rad")
         need(0.0 <= f.min_base_height < 2.0, "fall.min_base_height", f.min_base_height, "0 … 2 m")
-        for name in ("rise_fraction", "max_rise_time_s", "max_speed_error", "min_mean_speed_fraction",
-                     "steady_after_s", "max_com_drift", "min_steps", "min_speed", "max_abs_yaw_rad",
-                     "max_wheel_rotation_rad", "max_qp_failure_fraction"):
+        for name in (
+            "rise_fraction",
+            "max_rise_time_s",
+            "max_speed_error",
+            "min_mean_speed_fraction",
+            "steady_after_s",
+            "max_com_drift",
+            "min_steps",
+            "min_speed",
+            "max_abs_yaw_rad",
+            "max_wheel_rotation_rad",
+            "max_qp_failure_fraction",
+        ):
             value = getattr(self.criteria, name)
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
         h = self.hybrid
@@ -250,17 +283,27 @@ class ScenarioConfig:
         for name in ("lead_steps", "trail_steps"):
             value = getattr(self.hybrid, name)
             need(0 <= value <= 20, f"hybrid.{name}", value, "0 … 20")
-        for section, size in (("obstacle", (self.obstacle.size_x, self.obstacle.size_y, self.obstacle.height)),
-                              ("barrier", (self.barrier.thickness, self.barrier.width, self.barrier.height))):
+        for section, size in (
+            ("obstacle", (self.obstacle.size_x, self.obstacle.size_y, self.obstacle.height)),
+            ("barrier", (self.barrier.thickness, self.barrier.width, self.barrier.height)),
+        ):
             need(all(0 < x <= 20 for x in size), f"{section} size", size, "(0, 20] m each")
         need(0 < self.trench.depth <= 5, "trench.depth", self.trench.depth, "(0, 5] m")
-        need(self.planner.mpc_horizon <= 500 and self.planner.footstep_horizon <= 50, "planner horizons",
-             (self.planner.mpc_horizon, self.planner.footstep_horizon), "mpc_horizon ≤ 500, footstep_horizon ≤ 50")
+        need(
+            self.planner.mpc_horizon <= 500 and self.planner.footstep_horizon <= 50,
+            "planner horizons",
+            (self.planner.mpc_horizon, self.planner.footstep_horizon),
+            "mpc_horizon ≤ 500, footstep_horizon ≤ 50",
+        )
         w = self.wbc
         need(all(x >= 0 for x in w.weights.values()), "wbc.weights", w.weights, "weights ≥ 0")
         need(0 < w.torque_limit_fraction <= 1, "wbc.torque_limit_fraction", w.torque_limit_fraction, "(0, 1]")
-        need(0 <= w.min_normal_force < w.max_normal_force, "wbc.min/max_normal_force",
-             (w.min_normal_force, w.max_normal_force), "0 ≤ min < max")
+        need(
+            0 <= w.min_normal_force < w.max_normal_force,
+            "wbc.min/max_normal_force",
+            (w.min_normal_force, w.max_normal_force),
+            "0 ≤ min < max",
+        )
 
 
 @dataclass

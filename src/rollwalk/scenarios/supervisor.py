@@ -83,8 +83,16 @@ class SwingOverInterval(StepCommand):
     ``hybrid.schedule_lookahead_s`` ahead.
     """
 
-    def __init__(self, config: ScenarioConfig, x_start: float, x_end: float, side: str,
-                 obstacle_height: float, min_speed_fraction: float = 0.8, gap: bool = False) -> None:
+    def __init__(
+        self,
+        config: ScenarioConfig,
+        x_start: float,
+        x_end: float,
+        side: str,
+        obstacle_height: float,
+        min_speed_fraction: float = 0.8,
+        gap: bool = False,
+    ) -> None:
         super().__init__(config)
         self.x_start, self.x_end = x_start, x_end
         self.side = Side.LEFT if side == "left" else Side.RIGHT
@@ -123,8 +131,12 @@ class SwingOverInterval(StepCommand):
         if window.switch_time_s <= t + max(h.schedule_lookahead_s, self.config.timing.control_dt):
             gait.schedule(window, t)
             self.scheduled, self.window = True, window
-            LOGGER.info("hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
-                        t, self.side.value, *window.swing_x_interval)
+            LOGGER.info(
+                "hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
+                t,
+                self.side.value,
+                *window.swing_x_interval,
+            )
         return cmd
 
     def _plan(self, t: float, x_wheel: float, v: float):
@@ -137,16 +149,35 @@ class SwingOverInterval(StepCommand):
         while True:
             try:
                 if self.gap:
-                    margin = obstacle_margin(v, Ts, self.lift_height, self.rise_fraction, 0.0, 0.0,
-                                             clearance=h.gap_clearance)
+                    margin = obstacle_margin(
+                        v, Ts, self.lift_height, self.rise_fraction, 0.0, 0.0, clearance=h.gap_clearance
+                    )
                 else:
-                    margin = obstacle_margin(v, Ts, self.lift_height, self.rise_fraction,
-                                             self.obstacle_height, p.wheel_radius, clearance=h.lift_clearance)
+                    margin = obstacle_margin(
+                        v,
+                        Ts,
+                        self.lift_height,
+                        self.rise_fraction,
+                        self.obstacle_height,
+                        p.wheel_radius,
+                        clearance=h.lift_clearance,
+                    )
                 return plan_hybrid_window(
-                    x_wheel, v, self.x_start, self.x_end, self.side, Ts, margin + h.extra_margin,
-                    t_now=t, weight_shift_duration=h.weight_shift_duration, lead_steps=h.lead_steps,
-                    trail_steps=h.trail_steps, first_step_fraction=p.first_step_fraction,
-                    lift_height=self.lift_height, rise_fraction=self.rise_fraction)
+                    x_wheel,
+                    v,
+                    self.x_start,
+                    self.x_end,
+                    self.side,
+                    Ts,
+                    margin + h.extra_margin,
+                    t_now=t,
+                    weight_shift_duration=h.weight_shift_duration,
+                    lead_steps=h.lead_steps,
+                    trail_steps=h.trail_steps,
+                    first_step_fraction=p.first_step_fraction,
+                    lift_height=self.lift_height,
+                    rise_fraction=self.rise_fraction,
+                )
             except InfeasibleProblemError as exc:
                 if "too late" in str(exc):
                     if not self.failure:
@@ -228,16 +259,26 @@ class SidestepPastWall(StepCommand):
             side, y_shift = lead, sign * step
         else:
             self.phase = "done"
-            LOGGER.info("sidestep done at t = %.3f s after %d episodes, %.2f m before the wall",
-                        t, len(self.episodes), self.wall_x - x)
+            LOGGER.info(
+                "sidestep done at t = %.3f s after %d episodes, %.2f m before the wall",
+                t,
+                len(self.episodes),
+                self.wall_x - x,
+            )
             return cmd
-        window = plan_sidestep_episode(t, side, self.config.planner.step_duration, y_shift,
-                                       weight_shift_duration=h.weight_shift_duration)
+        window = plan_sidestep_episode(
+            t, side, self.config.planner.step_duration, y_shift, weight_shift_duration=h.weight_shift_duration
+        )
         gait.schedule(window, t)
         self.episodes.append(window)
         self._next_episode_s = window.end_s + h.sidestep_rest_s
-        LOGGER.info("sidestep episode %d at t = %.3f s: %s wheel lands %+.3f m sideways",
-                    len(self.episodes), t, side.value, y_shift)
+        LOGGER.info(
+            "sidestep episode %d at t = %.3f s: %s wheel lands %+.3f m sideways",
+            len(self.episodes),
+            t,
+            side.value,
+            y_shift,
+        )
         return cmd
 
 
