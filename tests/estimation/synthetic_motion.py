@@ -22,23 +22,10 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.robot.model import RobotModel
+from rollwalk.robot.sensors import SensorReadings  # the real type: the robot layer, no simulator
 
 GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])
 DT = 0.001  # [s]
-
-
-@dataclass
-class SensorReadings:
-    """Same fields as ``rollwalk.sim.backend.SensorReadings`` (kept local so that these tests do
-    not import the simulator package; ``test_readings_match_backend`` checks the fields agree)."""
-
-    time_s: float
-    imu_quaternion_xyzw: np.ndarray
-    imu_gyro_base: np.ndarray
-    imu_accelerometer_base: np.ndarray
-    joint_position: np.ndarray
-    joint_velocity: np.ndarray
-    joint_torque: np.ndarray
 
 
 @dataclass

@@ -79,10 +79,9 @@ def test_synthetic_trajectories_roll_without_slipping(name: str, request: pytest
     assert np.abs(traj.base_velocity_world).max() > 0.1  # it moved
 
 
-def test_readings_match_backend() -> None:
+def test_backends_use_the_robot_layer_readings() -> None:
     backend = pytest.importorskip("rollwalk.sim.backend")
-    fields = {f.name for f in dataclasses.fields(backend.SensorReadings)}
-    assert fields == {f.name for f in dataclasses.fields(SensorReadings)}
+    assert backend.SensorReadings is SensorReadings  # one type, defined below both sides
 
 
 # ---------------------------------------------------------------------- tracking
