@@ -8,8 +8,6 @@ without slipping (contact-point velocity of the wheel body, from the simulator s
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -29,12 +27,9 @@ def _backend(name: str, robot: RobotModel):
         from rollwalk.sim.mujoco_backend import MujocoBackend
 
         return MujocoBackend(robot)
-    if importlib.util.find_spec("pybullet") is None:
-        pytest.skip("pybullet not installed")
-    try:
-        from rollwalk.sim.pybullet_backend import PybulletBackend
-    except ImportError as error:  # the backend is being written
-        pytest.skip(f"PyBullet backend unavailable: {error}")
+    # pybullet is a required dependency: a missing backend is a failure, not a skip
+    from rollwalk.sim.pybullet_backend import PybulletBackend
+
     return PybulletBackend(robot)
 
 
