@@ -54,6 +54,16 @@ def checked_physics_dt(physics_dt: float, key: str = "physics_dt") -> float:
     return value
 
 
+def resolve_setup(terrain, config) -> tuple:  # noqa: ANN001 - Terrain | None, SimConfig | None
+    """The backends' shared set-up: ``(terrain, config, physics_dt [s], ground friction μ)``
+    with the defaults filled in and ``physics_dt`` checked."""
+    from rollwalk.sim.terrain import Terrain
+
+    terrain = Terrain.flat() if terrain is None else terrain
+    config = SimConfig() if config is None else config
+    return terrain, config, checked_physics_dt(config.physics_dt), terrain.ground_friction(config.friction)
+
+
 @dataclass
 class SimConfig:
     physics_dt: float = 0.001  # [s]

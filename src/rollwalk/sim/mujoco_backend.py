@@ -43,7 +43,7 @@ from rollwalk.sim import (
     motor_torques,
     rotation_from_quat_xyzw,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, checked_physics_dt
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
 from rollwalk.sim.terrain import Terrain
 
 #: Contact model (the world geoms' values win through ``priority``). Elliptic friction cones with
@@ -74,10 +74,7 @@ class MujocoBackend:
         self, robot: RobotModel, terrain: Terrain | None = None, config: SimConfig | None = None
     ) -> None:
         self.robot = robot
-        self.terrain = Terrain.flat() if terrain is None else terrain
-        self.config = SimConfig() if config is None else config
-        self.physics_dt = checked_physics_dt(self.config.physics_dt)
-        self._friction = self.terrain.ground_friction(self.config.friction)
+        self.terrain, self.config, self.physics_dt, self._friction = resolve_setup(terrain, config)
         self.mj_model = self._build_model()
         self.mj_data = mujoco.MjData(self.mj_model)
         self._index_model()

@@ -44,7 +44,7 @@ from rollwalk.sim import (
     motor_torques,
     rotation_from_quat_xyzw,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, checked_physics_dt
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
 from rollwalk.sim.terrain import Terrain
 
 GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])  # [m/s^2]
@@ -79,10 +79,7 @@ class PybulletBackend:
         self, robot: RobotModel, terrain: Terrain | None = None, config: SimConfig | None = None
     ) -> None:
         self.robot = robot
-        self.terrain = Terrain.flat() if terrain is None else terrain
-        self.config = SimConfig() if config is None else config
-        self.physics_dt = checked_physics_dt(self.config.physics_dt)
-        self._friction = self.terrain.ground_friction(self.config.friction)
+        self.terrain, self.config, self.physics_dt, self._friction = resolve_setup(terrain, config)
         self.client = p.connect(p.DIRECT)
         try:
             c = self.client
