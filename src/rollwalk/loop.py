@@ -172,6 +172,7 @@ class ClosedLoop:
         self.error = ""
         self._wall_start = time.perf_counter()
         self.interrupted = False
+        self._rows_done = 0  # rows whose every channel was written
         try:
             self._run_ticks(log, n_ticks, progress, frame_callback)
         except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
@@ -182,6 +183,7 @@ class ClosedLoop:
             t = log.size * cfg.timing.control_dt
             LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
             self.error = f"{type(exc).__name__}: {exc}"
+        log.size = min(log.size, self._rows_done)  # an interrupted tick leaves a partial row: drop it
         if progress:
             sys.stderr.write("\n")
         self.wall_time_s = time.perf_counter() - self._wall_start
@@ -262,6 +264,7 @@ class ClosedLoop:
             ch["planner_us"][row, 0] = (t2 - t1) * 1e6
             ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
             ch["sim_us"][row, 0] = (t4 - t3) * 1e6
+            self._rows_done = row + 1
             # --- video frames
             if frame_every is not None and k % frame_every == 0:
                 frame_callback(self.sim.render(cfg.video.width, cfg.video.height))

@@ -58,3 +58,28 @@ def test_rolling_over_blind_perlin_terrain(sim, seed):
     assert m["mean_speed"] >= 0.9
     # the terrain really is rough under the robot's path (so the test can fail)
     assert np.ptp(log["ground_height"]) > 0.03
+
+
+def test_an_interrupted_tick_leaves_no_partial_row():
+    from rollwalk.loop import ClosedLoop, finalize_metrics
+
+    scenario = get_scenario("rolling")
+    config = scenario.defaults()
+    config.duration_s = 0.2
+    loop = ClosedLoop(config)
+    classify, calls = loop._classify_contacts, [0]
+
+    def interrupted_classify():  # Ctrl-C arrives while the 51st tick's row is being written
+        calls[0] += 1
+        if calls[0] == 26:  # the referee runs every 2nd tick: ticks 0, 2, ..., 50
+            raise KeyboardInterrupt
+        return classify()
+
+    loop._classify_contacts = interrupted_classify
+    log = loop.run()
+    loop.derive_truth(log)
+    assert loop.interrupted and log.size == 50
+    assert np.all(np.isfinite(log["time"])) and np.all(np.isfinite(log["tau"]))
+    m = finalize_metrics(scenario, config, log, loop)  # used to fail on the NaN of a half-written row
+    assert not m["success"] and m["duration_s"] > 0
+    loop.close()
