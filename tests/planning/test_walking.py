@@ -40,3 +40,55 @@ def test_walking_in_place_recovers_from_a_sagittal_push(push_x):
     np.testing.assert_allclose(np.abs(steps_y[-6:]), 0.22, atol=0.01)
     assert np.all(np.abs(np.diff(np.r_[0.0, feet[:, 0]])) <= 0.2 + 1e-9)  # x step bound
     assert abs(ys[-1, 0] - ys[-3, 0]) < 0.01  # no lateral drift in steady state
+
+
+class _Gait:
+    def process_event(self, event, t):
+        pass
+
+
+class _State:
+    def __init__(self):
+        self.com_position_world = np.zeros(3)
+
+
+def walk_with_landing_errors(hold_gain, steps=40, landing_sigma=0.005, seed=0):
+    """Walk in place on the LIPM; every touchdown lands off the planned foothold by N(0, σ²)
+    per axis (the swing tracking error of a real robot); the command is the walking
+    supervisor's (``WalkInPlace``), with or without its position hold. Returns CoM xy (steps, 2)."""
+    from rollwalk.scenarios.scenario import ScenarioConfig
+    from rollwalk.scenarios.supervisor import WalkInPlace
+
+    config = ScenarioConfig(scenario="walking", supervisor="walk")
+    config.command.start_s = 0.0
+    config.command.hold_position_gain = hold_gain
+    supervisor, gait, state = WalkInPlace(config), _Gait(), _State()
+    planner = WalkingPlanner3D(WalkingParams(step_duration=0.4))
+    lipm, Ts = planner.lipm, planner.params.step_duration
+    rng = np.random.default_rng(seed)
+    com_x = np.array([0.0, 0.0])
+    com_y = np.array([0.11 - 0.11 / np.cosh(lipm.omega * Ts / 2), 0.0])
+    s, foot, remaining = 1, np.array([0.0, 0.11]), Ts / 2
+    com_xy = []
+    for _ in range(steps):
+        state.com_position_world[:2] = com_x[0], com_y[0]
+        v_ref = supervisor.command(0.0, state, gait)
+        plan = planner.solve(com_x, com_y, tuple(foot), remaining, s, tuple(v_ref))
+        com_x = np.array(lipm.propagate(com_x[0], com_x[1], foot[0], remaining)[:2])
+        com_y = np.array(lipm.propagate(com_y[0], com_y[1], foot[1], remaining)[:2])
+        foot = np.array([plan.x[0], plan.y[0]]) + rng.normal(0.0, landing_sigma, 2)
+        s, remaining = -s, Ts
+        com_xy.append((com_x[0], com_y[0]))
+    return np.array(com_xy)
+
+
+def test_position_hold_keeps_a_walk_in_place_in_place():
+    drift = {k: [] for k in (0.0, 0.5)}
+    # 5 mm landing errors; with 10 mm the footstep QP itself turns infeasible within 40 steps
+    # for some seeds, hold or not (T_s = 0.4 s: a foothold error grows ×sinh(ωT_s) ≈ 2.6 per step)
+    for seed in range(6):
+        for k in drift:
+            xy = walk_with_landing_errors(k, seed=seed)
+            drift[k].append(np.abs(xy).max())
+    assert max(drift[0.5]) < 0.2  # the walking scenario's CoM-drift criterion
+    assert np.mean(drift[0.5]) < 0.75 * np.mean(drift[0.0])

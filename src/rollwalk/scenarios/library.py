@@ -102,6 +102,7 @@ def _walking_defaults() -> ScenarioConfig:
     _stepping_planner(c)
     c.planner = replace(c.planner, lift_height=0.04)
     c.command.start_s = 0.5
+    c.command.hold_position_gain = 0.5
     c.criteria.min_steps = 20
     c.criteria.max_com_drift = 0.2
     return c

@@ -61,6 +61,10 @@ class CommandConfig:
     lateral_speed: float = 0.0  # lateral CoM velocity command v_y* [m/s]
     start_s: float = 0.5  # time of the step in the command [s]
     ramp_acceleration: float = 0.0  # [m/s^2] forward command ramp rate; 0: a step (the paper's Fig. 7)
+    # walking in place: v* − k·(c_xy − c_xy at the walk start), clipped to ±hold_max_speed (the
+    # footstep MPC of eq. 12 regulates velocity only, so the position otherwise random-walks)
+    hold_position_gain: float = 0.0  # k [1/s]; 0: no position hold
+    hold_max_speed: float = 0.1  # [m/s]
 
 
 @dataclass
@@ -251,6 +255,13 @@ class ScenarioConfig:
             c.ramp_acceleration,
             "0 (a step) … 50 m/s^2",
         )
+        need(
+            0.0 <= c.hold_position_gain <= 10.0,
+            "command.hold_position_gain",
+            c.hold_position_gain,
+            "0 … 10 1/s",
+        )
+        need(0.0 <= c.hold_max_speed <= 1.0, "command.hold_max_speed", c.hold_max_speed, "0 … 1 m/s")
         v = self.video
         need(1 <= v.fps <= 240, "video.fps", v.fps, "1 … 240")
         need(

@@ -61,17 +61,33 @@ class StepCommand:
 
 
 class WalkInPlace(StepCommand):
-    """Switch to walking (wheels locked) at ``command.start_s``; the command stays as configured."""
+    """Switch to walking (wheels locked) at ``command.start_s``. With
+    ``command.hold_position_gain`` k > 0 the velocity command also pulls the CoM back to where
+    the walk started: ``v* − k (c_xy − c_xy,0)``, each axis clipped to ``±command.hold_max_speed``.
+    The footstep MPC (eq. 12) regulates velocity only; without this outer loop the position of a
+    walk in place random-walks with every foothold error (tests/planning/test_walking.py)."""
 
     def __init__(self, config: ScenarioConfig) -> None:
         super().__init__(config)
         self._started = False
+        self._origin_xy = np.zeros(2)
+        self._hold = np.zeros(2)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
-        if not self._started and t >= self.config.command.start_s:
+        c = self.config.command
+        if not self._started and t >= c.start_s:
             gait.process_event(GaitEvent.WALK, t)
             self._started = True
-        return super().command(t, state, gait)
+            self._origin_xy[:] = state.com_position_world[:2]
+        base = super().command(t, state, gait)
+        if not self._started or c.hold_position_gain <= 0.0:
+            return base
+        hold = self._hold
+        np.subtract(state.com_position_world[:2], self._origin_xy, out=hold)
+        hold *= -c.hold_position_gain
+        np.clip(hold, -c.hold_max_speed, c.hold_max_speed, out=hold)
+        hold += base
+        return hold
 
 
 class SwingOverInterval(StepCommand):
