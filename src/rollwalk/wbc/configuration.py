@@ -100,13 +100,32 @@ class Configuration:
             self._contact_buffer
         )
         self.contact_jacobian = np.zeros((2, 3, nv))
-        self._skew_offset = np.zeros((2, 3, 3))  # [r_WC]ₓ per wheel
-        self._skew_flat = self._skew_offset.reshape(18)
-        self._skew_product = np.zeros((2, 3, nv))
+        # J_C of both wheels in one product: contact_jacobian (6, nv) = S (6, 12) · wheel_jacobian
+        # (12, nv), S = blockdiag([I, −[r_WC]ₓ] per wheel); the −[r]ₓ entries are set each tick
+        self._contact_jacobian_2d = self.contact_jacobian.reshape(6, nv)
+        self._wheel_jacobian_2d = self.wheel_jacobian.reshape(12, nv)
+        self._contact_map = np.zeros((6, 12))
+        self._contact_map[0:3, 0:3] = self._contact_map[3:6, 6:9] = np.eye(3)
+        self._contact_map_flat = self._contact_map.reshape(72)
+        self._skew_index = np.array(
+            [12 * (3 * i + row) + 6 * i + 3 + col for i in (0, 1) for row in range(3) for col in range(3)]
+        )
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
         self._normal_tuple = tuple(float(c) for c in self.ground_normal)
+        self._vertical_normal = self._normal_tuple == (0.0, 0.0, 1.0)
+        # the base frame on the free-flyer root joint, same axes: its LWA angular Jacobian is
+        # [0, R, 0] (ω_world = R ω_base) and its angular drift is zero, exactly as Pinocchio's
+        # (getFrameJacobian, getFrameClassicalAcceleration) — no calls needed for them
+        frame = self.model.frames[self._base_frame_id]
+        root = self.model.joints[frame.parentJoint]
+        self._base_on_root = (
+            frame.parentJoint == 1
+            and root.shortname() == "JointModelFreeFlyer"
+            and root.idx_v == 0
+            and np.array_equal(frame.placement.rotation, np.eye(3))
+        )
         self._symmetrize = True
         probe = pin.neutral(self.model)
         pin.computeAllTerms(self.model, self.data, probe, np.ones(nv))
@@ -133,17 +152,25 @@ class Configuration:
         np.copyto(self.h, data.nle)
         pin.updateFramePlacements(model, data)
         np.copyto(self.com_jacobian, data.Jcom)
-        # CoM drift J̇_com q̇: the CoM acceleration of a forward pass with q̈ = 0. It recomputes
-        # data.a with the same values (a = 0), so the frame drifts below stay valid.
-        pin.centerOfMass(model, data, self.q, self.v, self._zero_v, False)
-        self._com_buffer[:] = (data.com[0], data.vcom[0], data.acom[0])
+        # CoM drift J̇_com q̇: the CoM acceleration from data.a, which computeAllTerms left at the
+        # drift accelerations (q̈ = 0); the same values as a forward pass with q̈ = 0, without it
+        pin.centerOfMass(model, data, pin.ACCELERATION, False)
+        com = self._com_buffer
+        com[0] = data.com[0]
+        com[1] = data.vcom[0]
+        com[2] = data.acom[0]
 
         oMf = data.oMf
         base = self._base_frame_id
-        self.base_rotation[:] = oMf[base].rotation
-        np.copyto(self.base_angular_jacobian, pin.getFrameJacobian(model, data, base, _LWA)[3:6])
-        self.base_angular_drift[:] = pin.getFrameClassicalAcceleration(model, data, base, _LWA).angular
-        np.matmul(self.base_angular_jacobian, self.v, out=self.base_angular_velocity)
+        rotation = self.base_rotation
+        rotation[:] = oMf[base].rotation
+        if self._base_on_root:  # [0, R, 0] and zero drift (set at construction): no Pinocchio calls
+            self.base_angular_jacobian[:, 3:6] = rotation
+            np.matmul(rotation, self.v[3:6], out=self.base_angular_velocity)
+        else:
+            np.copyto(self.base_angular_jacobian, pin.getFrameJacobian(model, data, base, _LWA)[3:6])
+            self.base_angular_drift[:] = pin.getFrameClassicalAcceleration(model, data, base, _LWA).angular
+            np.matmul(self.base_angular_jacobian, self.v, out=self.base_angular_velocity)
 
         left, right = self.wheel_frame_ids
         pose, jac, drift = self._wheel_pose, self.wheel_jacobian, self.wheel_drift
@@ -171,6 +198,7 @@ class Configuration:
         # plain-float 3-vector algebra, both wheels, results written by one assignment each:
         # ~20 numpy calls on 3-vectors per wheel would cost more than the tick's kinematics
         n0, n1, n2 = self._normal_tuple
+        vertical = self._vertical_normal
         r = self.wheel_radius
         axes = self.wheel_axis.tolist()
         positions = self.wheel_position.tolist()
@@ -180,13 +208,17 @@ class Configuration:
         for i in (0, 1):
             y0, y1, y2 = axes[i]
             w0, w1, w2 = omegas[i]
-            yn = y0 * n0 + y1 * n1 + y2 * n2
-            u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
+            yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
+            if vertical:  # n = ẑ: the general expressions below with the zero terms left out (same values)
+                u0, u1, u2 = y0 * y2, y1 * y2, y2 * y2 - 1.0
+                ud0, ud1, ud2 = yd0 * y2 + y0 * yd2, yd1 * y2 + y1 * yd2, yd2 * y2 + y2 * yd2
+            else:
+                yn = y0 * n0 + y1 * n1 + y2 * n2
+                u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
+                ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
+                ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
             norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
             h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
-            yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
-            ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
-            ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
             hu = h0 * ud0 + h1 * ud1 + h2 * ud2
             k = r / norm_u
             rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
@@ -201,12 +233,11 @@ class Configuration:
                 a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0,
             )
             point += (p0 + r0, p1 + r1, p2 + r2)
-            skew_r += (0.0, -r2, r1, r2, 0.0, -r0, -r1, r0, 0.0)
+            skew_r += (-0.0, r2, -r1, -r2, -0.0, r0, r1, -r0, -0.0)  # −[r_WC]ₓ
         self._contact_flat[:] = offset + rate + acc + point
-        self._skew_flat[:] = skew_r
-        jac = self.wheel_jacobian
-        np.matmul(self._skew_offset, jac[:, 3:6], out=self._skew_product)
-        np.subtract(jac[:, 0:3], self._skew_product, out=self.contact_jacobian)
+        # J_C = J_W,lin − [r_WC]ₓ J_W,ang for both wheels: one (6, 12) · (12, nv) product
+        self._contact_map_flat[self._skew_index] = skew_r
+        np.dot(self._contact_map, self._wheel_jacobian_2d, out=self._contact_jacobian_2d)
 
     @property
     def contact_point_velocity(self) -> np.ndarray:
