@@ -257,11 +257,13 @@ def _stacked_cost(eq: Equality, ineq: Inequality, x: np.ndarray) -> float:
 def _rank(qr: np.ndarray, rank_tol: float) -> int:
     """Numerical rank from the diagonal of a column-pivoted QR: the ``|R_ii|`` above
     ``rank_tol · max(|R_00|, 1e-300)`` (they decrease, thanks to the pivoting)."""
-    diag = np.abs(qr.diagonal()).tolist()
+    diag = qr.diagonal().tolist()
     if not diag:
         return 0
-    threshold = rank_tol * max(diag[0], 1e-300)
-    return sum(1 for d in diag if d > threshold)
+    threshold = rank_tol * max(abs(diag[0]), 1e-300)
+    if min(map(abs, diag)) > threshold:  # the common case, full rank
+        return len(diag)
+    return len([d for d in diag if abs(d) > threshold])
 
 
 def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -347,7 +349,12 @@ class CascadeSolver:
         m, nz = AN.shape
         if m == 0:
             return np.zeros(nz), qr
-        if qr is None and m >= nz:
+        if qr is None and nz == 1:  # one free direction (common at the last level): plain floats
+            a = AN[:, 0]
+            h = float(a @ a)
+            if h > 0.0:  # the 1 × 1 Cholesky factor exists; its rank test always passes
+                return np.array([float(a @ r) / h]), "full_column_rank"
+        elif qr is None and m >= nz:
             ANt = AN.T
             c, z, info = lapack.dposv(ANt @ AN, ANt @ r)
             if info == 0:
