@@ -160,6 +160,28 @@ class SensorNoiseModel:
 
     def apply(self, clean: SensorReadings) -> SensorReadings:
         """The readings with noise added (the input is not modified)."""
+        return self.readings(
+            clean.time_s,
+            clean.imu_quaternion_xyzw.tolist(),
+            clean.imu_gyro_base,
+            clean.imu_accelerometer_base,
+            clean.joint_position,
+            clean.joint_velocity,
+            clean.joint_torque,
+        )
+
+    def readings(
+        self,
+        time_s: float,
+        quaternion_xyzw,  # noqa: ANN001 - a sequence of 4 floats
+        gyro_base: np.ndarray,
+        accelerometer_base: np.ndarray,
+        joint_position: np.ndarray,
+        joint_velocity: np.ndarray,
+        joint_torque: np.ndarray,
+    ) -> SensorReadings:
+        """:meth:`apply` from the clean values themselves (not modified; every field of the
+        result is a new array), without building the clean readings first."""
         n = self.noise
         key = (
             n.orientation,
@@ -167,7 +189,7 @@ class SensorNoiseModel:
             n.accelerometer,
             n.joint_position,
             n.joint_velocity,
-            clean.joint_position.shape[0],
+            joint_position.shape[0],
         )
         if key != self._key:
             self._layout(key)
@@ -175,13 +197,13 @@ class SensorNoiseModel:
         scales = self._scales
         draws = self.rng.standard_normal(scales.size) * scales if scales.size else None
         if orientation is None:
-            quat = clean.imu_quaternion_xyzw.copy()
+            quat = np.array(quaternion_xyzw, dtype=float)
         else:  # quat ⊗ exp(δ/2), δ [rad] a small rotation in the base frame (plain floats)
             d0, d1, d2 = draws[orientation].tolist()
             angle = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             k = math.sin(0.5 * angle) / angle if angle > 0 else 0.0
             bx, by, bz, bw = d0 * k, d1 * k, d2 * k, math.cos(0.5 * angle)
-            ax, ay, az, aw = clean.imu_quaternion_xyzw.tolist()
+            ax, ay, az, aw = quaternion_xyzw
             x = aw * bx + ax * bw + ay * bz - az * by
             y = aw * by - ax * bz + ay * bw + az * bx
             z = aw * bz + ax * by - ay * bx + az * bw
@@ -193,13 +215,13 @@ class SensorNoiseModel:
             return x + draws[where] if where is not None else x.copy()
 
         return SensorReadings(
-            time_s=clean.time_s,
+            time_s=time_s,
             imu_quaternion_xyzw=quat,
-            imu_gyro_base=noisy(clean.imu_gyro_base, gyro),
-            imu_accelerometer_base=noisy(clean.imu_accelerometer_base, acc),
-            joint_position=noisy(clean.joint_position, position),
-            joint_velocity=noisy(clean.joint_velocity, velocity),
-            joint_torque=clean.joint_torque.copy(),
+            imu_gyro_base=noisy(gyro_base, gyro),
+            imu_accelerometer_base=noisy(accelerometer_base, acc),
+            joint_position=noisy(joint_position, position),
+            joint_velocity=noisy(joint_velocity, velocity),
+            joint_torque=joint_torque.copy(),
         )
 
 

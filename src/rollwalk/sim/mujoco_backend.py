@@ -260,6 +260,8 @@ class MujocoBackend:
         wheel_of_body = {bid: k for k, bid in enumerate(self._wheel_body_ids)}
         self._wheel_of_geom = [wheel_of_body.get(int(b), -1) for b in m.geom_bodyid]
         self._twist = np.zeros(6)
+        self._negative_effort_limit = -robot.effort_limit
+        self._geom_body = [int(b) for b in m.geom_bodyid]  # plain ints for contacts()
 
     # ------------------------------------------------------------------ conversions
     def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
@@ -311,17 +313,23 @@ class MujocoBackend:
 
     def set_torques(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, float)
-        if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (self.robot.num_actuated,) or not np.isfinite(tau).all():
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
-        self._tau_command = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
+        # = np.clip(tau, −τ_max, τ_max) for finite values, without np.clip's Python overhead
+        self._tau_command = np.minimum(np.maximum(tau, self._negative_effort_limit), self.robot.effort_limit)
 
     def step(self, n: int = 1) -> None:
         m, d = self.mj_model, self.mj_data
         robot = self.robot
+        velocity_limit = robot.velocity_limit
         for _ in range(int(n)):
-            self._tau = motor_torques(
-                self._tau_command, d.qvel[self._vadr], robot.effort_limit, robot.velocity_limit
-            )
+            joint_velocity = d.qvel[self._vadr]
+            if (np.abs(joint_velocity) >= velocity_limit).any():
+                self._tau = motor_torques(
+                    self._tau_command, joint_velocity, robot.effort_limit, velocity_limit
+                )
+            else:  # no joint at its speed limit: motor_torques is the (already clamped) command
+                self._tau = self._tau_command
             d.ctrl[:] = self._tau
             self._apply_push()
             mujoco.mj_step2(m, d)
@@ -332,16 +340,16 @@ class MujocoBackend:
         sensordata = d.sensordata
         qa, ga, aa = self._quat_adr, self._gyro_adr, self._acc_adr
         w, x, y, z = sensordata[qa : qa + 4].tolist()
-        clean = SensorReadings(
-            time_s=float(d.time),
-            imu_quaternion_xyzw=np.array((x, y, z, w)),
-            imu_gyro_base=sensordata[ga : ga + 3].copy(),
-            imu_accelerometer_base=sensordata[aa : aa + 3].copy(),
-            joint_position=d.qpos[self._qadr],  # fancy indexing: copies
-            joint_velocity=d.qvel[self._vadr],
-            joint_torque=self._tau.copy(),
+        # views and fresh gathers: the noise model returns new arrays for every field
+        return self._noise.readings(
+            float(d.time),
+            (x, y, z, w),
+            sensordata[ga : ga + 3],
+            sensordata[aa : aa + 3],
+            d.qpos[self._qadr],  # fancy indexing: copies
+            d.qvel[self._vadr],
+            self._tau,
         )
-        return self._noise.apply(clean)
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.mj_data
@@ -369,30 +377,31 @@ class MujocoBackend:
         return q, v
 
     def contacts(self) -> list[Contact]:
-        m, d = self.mj_model, self.mj_data
+        d = self.mj_data
         ncon = d.ncon
         if ncon == 0:
             return []
         self._update_constraint_forces()
         contact = d.contact
         geom1, geom2 = contact.geom1.tolist(), contact.geom2.tolist()  # (ncon,)
-        body = m.geom_bodyid
+        body = self._geom_body
         # with elliptic cones the first constraint row of a contact is its normal force
         address = contact.efc_address.tolist()
         efc_force = d.efc_force
-        positions = contact.pos
+        positions = contact.pos.copy()  # one copy; each Contact gets its own row
         names, labels = self._body_names, self._world_label
         out: list[Contact] = []
         for i in range(ncon):
-            b1, b2 = body[geom1[i]], body[geom2[i]]
+            g1, g2 = geom1[i], geom2[i]
+            b1, b2 = body[g1], body[g2]
             if (b1 == 0) == (b2 == 0):
                 continue  # robot-world pairs only
             a = address[i]
             normal = float(efc_force[a]) if a >= 0 else 0.0
             if b1 == 0:
-                out.append(Contact(names[b2], labels[geom1[i]], positions[i].copy(), normal))
+                out.append(Contact(names[b2], labels[g1], positions[i], normal))
             else:
-                out.append(Contact(names[b1], labels[geom2[i]], positions[i].copy(), normal))
+                out.append(Contact(names[b1], labels[g2], positions[i], normal))
         return out
 
     def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:

@@ -295,17 +295,23 @@ class PybulletBackend:
 
     def set_torques(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, float)
-        if tau.shape != (self.robot.num_actuated,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (self.robot.num_actuated,) or not np.isfinite(tau).all():
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
-        self._tau_command = np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit)
+        # = np.clip(tau, −τ_max, τ_max) for finite values, without np.clip's Python overhead
+        limit = self.robot.effort_limit
+        self._tau_command = np.minimum(np.maximum(tau, -limit), limit)
 
     def step(self, n: int = 1) -> None:
         c, rid, robot = self.client, self.robot_id, self.robot
+        velocity_limit = robot.velocity_limit
         for _ in range(int(n)):
             joint_velocity = self._joint_states()[1]
-            self._tau = motor_torques(
-                self._tau_command, joint_velocity, robot.effort_limit, robot.velocity_limit
-            )
+            if (np.abs(joint_velocity) >= velocity_limit).any():
+                self._tau = motor_torques(
+                    self._tau_command, joint_velocity, robot.effort_limit, velocity_limit
+                )
+            else:  # no joint at its speed limit: motor_torques is the (already clamped) command
+                self._tau = self._tau_command
             p.setJointMotorControlArray(
                 rid, self._joint_ids, p.TORQUE_CONTROL, forces=self._tau.tolist(), physicsClientId=c
             )
@@ -322,16 +328,16 @@ class PybulletBackend:
         _, orn, _, ang = self._base_state()
         joint_position, joint_velocity = self._joint_states()
         acc_world = self._acc_world - GRAVITY_WORLD
-        clean = SensorReadings(
-            time_s=self._time,
-            imu_quaternion_xyzw=orn.copy(),
-            imu_gyro_base=_to_base(orn, ang),
-            imu_accelerometer_base=_to_base(orn, acc_world),
-            joint_position=joint_position.copy(),
-            joint_velocity=joint_velocity.copy(),
-            joint_torque=self._tau.copy(),
+        # the noise model returns new arrays for every field: the cached ones are not copied
+        return self._noise.readings(
+            self._time,
+            orn.tolist(),
+            _to_base(orn, ang),
+            _to_base(orn, acc_world),
+            joint_position,
+            joint_velocity,
+            self._tau,
         )
-        return self._noise.apply(clean)
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         pos, orn, lin, ang = self._base_state()
