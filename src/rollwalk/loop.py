@@ -318,7 +318,7 @@ class ClosedLoop:
         """Why the run counts as a fall ("" if it does not): base height above the ground under
         it, tilt of the base z axis from the vertical, or a non-wheel body on the ground."""
         f = self.config.fall
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             return "simulation state is not finite"
         if q[2] - ground < f.min_base_height:
             return f"base height {q[2] - ground:.3f} m < {f.min_base_height} m"
