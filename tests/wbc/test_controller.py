@@ -37,7 +37,7 @@ def _rotation(q):
 
 
 def _check_equation_of_motion(wbc: WholeBodyController, tau: np.ndarray) -> None:
-    """M q̈ + h = Sᵀ τ + Σ J_Cᵀ λ on all nv rows (DAQP's hierarchical mode softens level 0
+    """M q̈ + h = Sᵀ τ + Σ (J_Cᵀ λ + J_μᵀ μ) on all nv rows (DAQP's hierarchical mode softens level 0
     too, with rho_soft: its residuals scale with the lower levels' costs, ~1e-5 relative)."""
     rtol = 1e-9 if wbc.config.solver == "cascade" else 1e-4
     c = wbc.configuration
@@ -46,6 +46,7 @@ def _check_equation_of_motion(wbc: WholeBodyController, tau: np.ndarray) -> None
     generalized[ROBOT.actuated_idx_v] = tau
     for i in range(2):
         generalized += c.contact_jacobian[i].T @ sol.forces_world[i]
+        generalized += c.moment_jacobian[i].T @ sol.moments[i]
     np.testing.assert_allclose(c.M @ sol.qdd + c.h, generalized, rtol=rtol, atol=1e-6)
 
 

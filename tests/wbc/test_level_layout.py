@@ -14,6 +14,7 @@ from rollwalk.references import ContactPhase
 from rollwalk.robot import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.hqp import stack_level
+from rollwalk.wbc.tasks import num_variables
 
 ROBOT = RobotModel.default()
 
@@ -30,7 +31,7 @@ ROBOT = RobotModel.default()
 )
 def test_preallocated_levels_equal_the_per_task_assembly(settings):
     wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
-    n = ROBOT.nv + 6
+    n = num_variables(ROBOT.nv)
     phases = [ContactPhase.DS, ContactPhase.LS, ContactPhase.RS]
     for k, (state, refs) in enumerate(default_states(ROBOT, 24, seed=7)):
         refs = dataclasses.replace(refs, phase=phases[k % 3], wheels_locked=bool((k // 3) % 2))

@@ -110,6 +110,15 @@ class Configuration:
         self._skew_index = np.array(
             [12 * (3 * i + row) + 6 * i + 3 + col for i in (0, 1) for row in range(3) for col in range(3)]
         )
+        # moment Jacobians of a line contact (wheel-body angular Jacobian projected on the wheel's
+        # heading ĥ = ŷ × n / |ŷ × n| and on the ground normal n): moment_jacobian[i] (2, nv),
+        # rows (roll about ĥ, yaw about n); one (4, 12) · (12, nv) product, ĥ set each tick
+        self.moment_jacobian = np.zeros((2, 2, nv))
+        self._moment_jacobian_2d = self.moment_jacobian.reshape(4, nv)
+        self._moment_map = np.zeros((4, 12))
+        for i in (0, 1):
+            self._moment_map[2 * i + 1, 6 * i + 3 : 6 * i + 6] = self.ground_normal
+        self._heading_index = np.array([12 * (2 * i) + 6 * i + 3 + k for i in (0, 1) for k in range(3)])
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
@@ -204,7 +213,7 @@ class Configuration:
         positions = self.wheel_position.tolist()
         omegas = self.wheel_angular_velocity.tolist()
         drifts = self.wheel_drift.tolist()
-        offset, rate, acc, point, skew_r = [], [], [], [], []
+        offset, rate, acc, point, skew_r, heading = [], [], [], [], [], []
         for i in (0, 1):
             y0, y1, y2 = axes[i]
             w0, w1, w2 = omegas[i]
@@ -234,10 +243,15 @@ class Configuration:
             )
             point += (p0 + r0, p1 + r1, p2 + r2)
             skew_r += (-0.0, r2, -r1, -r2, -0.0, r0, r1, -r0, -0.0)  # −[r_WC]ₓ
+            c0, c1, c2 = y1 * n2 - y2 * n1, y2 * n0 - y0 * n2, y0 * n1 - y1 * n0  # ŷ × n
+            norm_c = (c0 * c0 + c1 * c1 + c2 * c2) ** 0.5
+            heading += (c0 / norm_c, c1 / norm_c, c2 / norm_c)
         self._contact_flat[:] = offset + rate + acc + point
         # J_C = J_W,lin − [r_WC]ₓ J_W,ang for both wheels: one (6, 12) · (12, nv) product
         self._contact_map_flat[self._skew_index] = skew_r
         np.dot(self._contact_map, self._wheel_jacobian_2d, out=self._contact_jacobian_2d)
+        self._moment_map.reshape(48)[self._heading_index] = heading
+        np.dot(self._moment_map, self._wheel_jacobian_2d, out=self._moment_jacobian_2d)
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

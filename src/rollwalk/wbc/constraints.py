@@ -1,11 +1,16 @@
 """Hard (level-0) constraints of the whole-body QP, each returning its matrices over
-``ξ = [q̈, λ_left, λ_right]`` (see :mod:`rollwalk.wbc.tasks`).
+``ξ = [q̈, λ_left, λ_right, μ_left, μ_right]`` (see :mod:`rollwalk.wbc.tasks`).
 
-Equation of motion (13), ``M q̈ + h = Sᵀ τ + J_Cᵀ λ``, with ``J_C`` the Jacobians of the wheel
-contact points ``C`` (forces act on the wheel body at ``C``, world-aligned):
+Equation of motion (13), ``M q̈ + h = Sᵀ τ + J_Cᵀ λ + J_μᵀ μ``, with ``J_C`` the Jacobians of
+the wheel contact points ``C`` (forces act on the wheel body at ``C``, world-aligned) and
+``J_μ`` the wheel-body angular Jacobians projected on the moment axes (heading ĥ, normal n):
 
-* floating-base rows (15a): ``[M_λ, −J_C,λᵀ] ξ = −h_λ`` (6 rows);
-* torques (15b): ``τ = M_τ q̈ + h_τ − J_C,τᵀ λ = T ξ + t₀``, bounded by ``±τ_max``.
+* floating-base rows (15a): ``[M_λ, −J_C,λᵀ, −J_μ,λᵀ] ξ = −h_λ`` (6 rows);
+* torques (15b): ``τ = M_τ q̈ + h_τ − J_C,τᵀ λ − J_μ,τᵀ μ = T ξ + t₀``, bounded by ``±τ_max``.
+
+The paper's contact is a point (``μ = 0``, :class:`ZeroMoment`); :class:`LineContact` is the
+contact of a cylindrical tyre of width ``w`` standing on flat ground, which both simulators
+model as two contact points at the tyre's edges.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import numpy as np
 
 from rollwalk.wbc.configuration import Configuration, cross, skew
 from rollwalk.wbc.hqp import Equality, Inequality
-from rollwalk.wbc.tasks import NUM_WHEELS, force_slice, num_variables
+from rollwalk.wbc.tasks import NUM_FORCES, NUM_MOMENTS, NUM_WHEELS, force_slice, moment_slice, num_variables
 
 NONHOLONOMIC_FORMS = ("exact", "paper")
 
@@ -28,8 +33,11 @@ class FloatingBaseDynamics:
         nv = config.nv
         A = np.empty((6, num_variables(nv)))
         A[:, :nv] = config.M[:6]
-        # force columns: −J_C,λᵀ of both wheels, (6, 3·NUM_WHEELS)
-        np.negative(config.contact_jacobian[:, :, :6].reshape(3 * NUM_WHEELS, 6).T, out=A[:, nv:])
+        # force columns: −J_C,λᵀ of both wheels, (6, 3·NUM_WHEELS); moment columns −J_μ,λᵀ
+        np.negative(
+            config.contact_jacobian[:, :, :6].reshape(NUM_FORCES, 6).T, out=A[:, nv : nv + NUM_FORCES]
+        )
+        np.negative(config.moment_jacobian[:, :, :6].reshape(NUM_MOMENTS, 6).T, out=A[:, nv + NUM_FORCES :])
         return Equality(A, -config.h[:6])
 
     def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
@@ -37,8 +45,10 @@ class FloatingBaseDynamics:
         nv = config.nv
         A[:, :nv] = config.M[:6]
         # force columns −J_C,λᵀ: A[r, nv + 3 i + c] = −J_C[i, c, r], written without a copy
-        forces = A[:, nv:].reshape(6, NUM_WHEELS, 3)
+        forces = A[:, nv : nv + NUM_FORCES].reshape(6, NUM_WHEELS, 3)
         np.negative(config.contact_jacobian[:, :, :6].transpose(2, 0, 1), out=forces)
+        moments = A[:, nv + NUM_FORCES :].reshape(6, NUM_WHEELS, 2)
+        np.negative(config.moment_jacobian[:, :, :6].transpose(2, 0, 1), out=moments)
         np.negative(config.h[:6], out=b)
 
 
@@ -56,8 +66,13 @@ def torque_map(config: Configuration, actuated_idx_v: np.ndarray | slice) -> tup
     rows = config.M[actuated_idx_v]
     T = np.empty((rows.shape[0], num_variables(nv)))
     T[:, :nv] = rows
-    # force columns: −J_C,τᵀ of both wheels, (12, 3·NUM_WHEELS)
-    np.negative(config.contact_jacobian.reshape(3 * NUM_WHEELS, nv)[:, actuated_idx_v].T, out=T[:, nv:])
+    # force columns: −J_C,τᵀ of both wheels, (12, 3·NUM_WHEELS); moment columns −J_μ,τᵀ
+    np.negative(
+        config.contact_jacobian.reshape(NUM_FORCES, nv)[:, actuated_idx_v].T, out=T[:, nv : nv + NUM_FORCES]
+    )
+    np.negative(
+        config.moment_jacobian.reshape(NUM_MOMENTS, nv)[:, actuated_idx_v].T, out=T[:, nv + NUM_FORCES :]
+    )
     return T, config.h[actuated_idx_v].copy()
 
 
@@ -83,8 +98,10 @@ class TorqueLimits:
         nv = config.nv
         idx = self._actuated_index
         C[:, :nv] = config.M[idx]
-        forces = C[:, nv:].reshape(C.shape[0], NUM_WHEELS, 3)
+        forces = C[:, nv : nv + NUM_FORCES].reshape(C.shape[0], NUM_WHEELS, 3)
         np.negative(config.contact_jacobian[:, :, idx].transpose(2, 0, 1), out=forces)
+        moments = C[:, nv + NUM_FORCES :].reshape(C.shape[0], NUM_WHEELS, 2)
+        np.negative(config.moment_jacobian[:, :, idx].transpose(2, 0, 1), out=moments)
         t0 = config.h[idx].copy()
         np.subtract(self.effort_limit, t0, out=upper)
         np.subtract(self._negative_limit, t0, out=lower)
@@ -145,6 +162,60 @@ class ZeroForce:
 
     def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
         b.fill(0.0)  # constant rows: A was set once by the caller
+
+
+class ZeroMoment:
+    """No contact moment at a wheel: ``μ_i = 0`` (a point contact, the paper's model, or a
+    wheel in the air)."""
+
+    def __init__(self, wheel: int) -> None:
+        self.wheel = wheel
+        self.name = f"zero_moment_{'left' if wheel == 0 else 'right'}"
+        self._rows: Equality | None = None
+
+    def compute(self, config: Configuration) -> Equality:
+        if self._rows is None:  # constant
+            A = np.zeros((2, num_variables(config.nv)))
+            A[:, moment_slice(config.nv, self.wheel)] = np.eye(2)
+            self._rows = Equality(A, np.zeros(2))
+        return self._rows
+
+    constant_matrix = True
+    constant_rows = True
+
+    def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
+        b.fill(0.0)
+
+
+class LineContact:
+    """Moments a tyre of width ``w`` can carry on flat ground, as a share of its normal force:
+    about the wheel heading ``|μ_ĥ| ≤ c·(w/2)·f_z`` (centre of pressure within the central
+    fraction ``c`` of the width) and about the normal ``|μ_n| ≤ μ_t·(w/2)·f_z`` (two edge points
+    with friction ``μ f_z/2`` each can resist ``μ f_z w/2``; ``μ_t`` < μ keeps friction for the
+    forces). Constant rows."""
+
+    def __init__(self, wheel: int, width: float, cop_fraction: float, torsion_coefficient: float) -> None:
+        if not (width > 0.0 and 0.0 <= cop_fraction <= 1.0 and torsion_coefficient >= 0.0):
+            raise ValueError("line contact: width > 0, cop_fraction in [0, 1], torsion_coefficient ≥ 0")
+        self.wheel = wheel
+        self.roll_arm = cop_fraction * 0.5 * width  # [m]
+        self.yaw_arm = torsion_coefficient * 0.5 * width  # [m]
+        self.name = f"line_contact_{'left' if wheel == 0 else 'right'}"
+        self._rows: Inequality | None = None
+
+    def compute(self, config: Configuration) -> Inequality:
+        if self._rows is None:
+            nv = config.nv
+            C = np.zeros((4, num_variables(nv)))
+            fz = force_slice(nv, self.wheel).start + 2
+            m = moment_slice(nv, self.wheel).start
+            # ±μ_ĥ − a_roll f_z ≤ 0, ±μ_n − a_yaw f_z ≤ 0
+            C[0, m], C[0, fz] = 1.0, -self.roll_arm
+            C[1, m], C[1, fz] = -1.0, -self.roll_arm
+            C[2, m + 1], C[2, fz] = 1.0, -self.yaw_arm
+            C[3, m + 1], C[3, fz] = -1.0, -self.yaw_arm
+            self._rows = Inequality(C, np.zeros(4), np.full(4, -1e30))
+        return self._rows
 
 
 class NonholonomicConstraint:

@@ -16,10 +16,12 @@ from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import (
     FloatingBaseDynamics,
     FrictionPyramid,
+    LineContact,
     NonholonomicConstraint,
     TorqueLimits,
     WheelLock,
     ZeroForce,
+    ZeroMoment,
 )
 from rollwalk.wbc.hqp import (
     CascadeSolver,
@@ -43,6 +45,7 @@ from rollwalk.wbc.tasks import (
     WheelCentreTask,
     WheelHeadingTask,
     WheelRimSpeedTask,
+    num_variables,
 )
 
 logger = logging.getLogger(__name__)
@@ -182,6 +185,12 @@ class WBCConfig:
     torque_limit_fraction: float = 1.0  # of the URDF effort limits
     camber_stance_wheels: bool = False  # wheel_camber also on wheels in contact (else swing only)
     nonholonomic_form: str = "exact"  # "exact" | "paper" (eq. 20 as written)
+    # contact model: "point" everywhere (the paper), or a line contact across the tyre (moments
+    # about the wheel heading and the normal, LineContact) for locked wheels ("walking") or always
+    contact_model: str = "walking"  # "point" | "walking" | "always"
+    tyre_width: float = 0.04  # [m] the collision cylinder's length (both simulators: edge contacts)
+    cop_fraction: float = 0.8  # [-] share of the half width the centre of pressure may use
+    torsion_coefficient: float = 0.3  # [-] μ_t of the pivot moment bound μ_t (w/2) f_z
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
     fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
@@ -199,6 +208,10 @@ class WBCConfig:
                 raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
+        if self.contact_model not in ("point", "walking", "always"):
+            raise ValueError(
+                f"contact_model must be 'point', 'walking' or 'always', got {self.contact_model!r}"
+            )
         if self.nonholonomic_form not in ("exact", "paper"):
             raise ValueError(f"nonholonomic_form must be 'exact' or 'paper', got {self.nonholonomic_form!r}")
         if self.stance_wheel_axes not in (1, 2):
@@ -222,6 +235,7 @@ class WBCSolution:
     fallback: bool
     message: str = "ok"  # the HQP's note, e.g. a lower level skipped for numerical trouble
     torque_ratio: float = 0.0  # max |τ_QP| / τ_max before the safety clip (≤ 1 when the QP kept 15b)
+    moments: np.ndarray | None = None  # (2, 2) [N m] contact moments (about ĥ, about n) per wheel
 
 
 class WholeBodyController:
@@ -258,6 +272,10 @@ class WholeBodyController:
             NonholonomicConstraint(i, c.nonholonomic_form, c.rolling_velocity_gain) for i in range(NUM_WHEELS)
         ]
         self.zero_force = [ZeroForce(i) for i in range(NUM_WHEELS)]
+        self.zero_moment = [ZeroMoment(i) for i in range(NUM_WHEELS)]
+        self.line_contact = [
+            LineContact(i, c.tyre_width, c.cop_fraction, c.torsion_coefficient) for i in range(NUM_WHEELS)
+        ]
         self.wheel_lock = [
             WheelLock(i, robot.actuated_idx_v[wheel_idx[i]], c.wheel_lock_gain) for i in range(NUM_WHEELS)
         ]
@@ -295,6 +313,11 @@ class WholeBodyController:
         self._plans: dict[tuple, _LevelPlan] = {}
 
     # ------------------------------------------------------------------ problem assembly
+    def uses_line_contact(self, refs: TaskReferences) -> bool:
+        """Whether the stance wheels carry contact moments (:class:`LineContact`) in this pattern."""
+        model = self.config.contact_model
+        return model == "always" or (model == "walking" and refs.wheels_locked)
+
     def build_levels(self, refs: TaskReferences) -> list[Level]:
         """The prioritized problem at the current configuration (eq. 14), in preallocated
         matrices: each contact pattern (contact flags, wheels locked) has a fixed row layout
@@ -327,14 +350,18 @@ class WholeBodyController:
             if level is not None:
                 soft.append((level, name, task, mode, weight_map.get(task_name, 1.0)))
 
+        line = self.uses_line_contact(refs)
         for i in range(NUM_WHEELS):
             if contact[i]:
                 hard.append((self.rolling[i].name, self.rolling[i], 0))
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i])
                 if refs.wheels_locked:
                     hard.append((f"point_foot_{i}", self.point_foot[i], 2))
+                if not line:
+                    hard.append((self.zero_moment[i].name, self.zero_moment[i], 0))
             else:
                 hard.append((self.zero_force[i].name, self.zero_force[i], 0))
+                hard.append((self.zero_moment[i].name, self.zero_moment[i], 0))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i])
                 if not refs.wheels_locked:
                     put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i])
@@ -370,6 +397,7 @@ class WholeBodyController:
         single = sum(bool(x) for x in contact) == 1
         level_map = c.single_support_levels if single else c.levels
         weight_map = c.single_support_weights if single else c.weights
+        line = self.uses_line_contact(refs)
 
         def put(task_name: str, name: str, rows) -> None:
             level = level_map.get(task_name)
@@ -386,8 +414,13 @@ class WholeBodyController:
                 if refs.wheels_locked:
                     rows = self.point_foot[i].compute(config, _ZERO_REFS)
                     hard.append(WeightedTask(f"point_foot_{i}", rows))
+                if line:
+                    hard.append(WeightedTask(self.line_contact[i].name, self.line_contact[i].compute(config)))
+                else:
+                    hard.append(WeightedTask(self.zero_moment[i].name, self.zero_moment[i].compute(config)))
             else:
                 hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
+                hard.append(WeightedTask(self.zero_moment[i].name, self.zero_moment[i].compute(config)))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
                 if not refs.wheels_locked:
                     put(
@@ -439,14 +472,15 @@ class WholeBodyController:
             levels = self.build_levels(refs)
             self.last_levels = levels
             lap("assembly")
-            solution = self.solver.solve(levels, nv + 3 * NUM_WHEELS, timer=lap)
+            solution = self.solver.solve(levels, num_variables(nv), timer=lap)
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
             if not np.isfinite(tau).all():
                 raise HQPError("non-finite torques")
             qdd = x[:nv]
-            forces = x[nv:].reshape(NUM_WHEELS, 3)
+            forces = x[nv : nv + 3 * NUM_WHEELS].reshape(NUM_WHEELS, 3)
+            moments = x[nv + 3 * NUM_WHEELS :].reshape(NUM_WHEELS, 2)
             residual = 0.0
             for rows in self._rolling_rows:  # the stance wheels' eq. (20) rows of this tick
                 r = rows.A @ x - rows.b
@@ -468,6 +502,7 @@ class WholeBodyController:
             tau = self.config.fallback_decay * self._previous_tau
             qdd = np.full(nv, np.nan)
             forces = np.full((NUM_WHEELS, 3), np.nan)
+            moments = np.full((NUM_WHEELS, 2), np.nan)
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
             message = f"fallback: {error}"
@@ -478,7 +513,16 @@ class WholeBodyController:
         np.minimum(np.maximum(tau, self._negative_effort_limit, out=tau), self.effort_limit, out=tau)
         self._previous_tau = tau
         self.last_solution = WBCSolution(
-            qdd, forces, tau.copy(), costs, residual, not fallback, fallback, message, torque_ratio
+            qdd,
+            forces,
+            tau.copy(),
+            costs,
+            residual,
+            not fallback,
+            fallback,
+            message,
+            torque_ratio,
+            moments.copy(),
         )
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
@@ -497,7 +541,7 @@ class _LevelPlan:
 
     def __init__(self, wbc: WholeBodyController, refs: TaskReferences) -> None:
         config = wbc.configuration
-        n = wbc.nv + 3 * NUM_WHEELS
+        n = num_variables(wbc.nv)
         hard, soft = wbc._entries(refs)
 
         def rows_of(obj, mode):
@@ -527,7 +571,13 @@ class _LevelPlan:
         self.rolling_rows = [Equality(A, b) for fill, _, A, b in fills if fill.__self__ in wbc.rolling]
         # level 0 inequalities: torque limits (filled) + constant friction rows
         contact = refs.wheel_contact
-        friction = [wbc.friction[i].compute(config) for i in range(NUM_WHEELS) if contact[i]]
+        line = wbc.uses_line_contact(refs)
+        friction = []  # per stance wheel: its pyramid, then its line-contact rows (reference order)
+        for i in range(NUM_WHEELS):
+            if contact[i]:
+                friction.append(wbc.friction[i].compute(config))
+                if line:
+                    friction.append(wbc.line_contact[i].compute(config))
         m_tau = len(wbc.effort_limit)
         mi = m_tau + sum(f.C.shape[0] for f in friction)
         self.C0 = np.zeros((mi, n))

@@ -1,8 +1,10 @@
 """Whole-body control tasks (eq. 21–22): each one only returns its matrices.
 
-Decision vector ``ξ = [q̈ (nv), λ_left (3), λ_right (3)]`` (see :func:`num_variables`); the
-force block of a wheel not in contact is pinned to zero by a level-0 constraint, so the layout
-never changes.
+Decision vector ``ξ = [q̈ (nv), λ_left (3), λ_right (3), μ_left (2), μ_right (2)]`` (see
+:func:`num_variables`): a 3-D force at each wheel's contact point and the two moments a line
+contact across the tyre can carry (about the wheel heading and about the ground normal,
+:class:`rollwalk.wbc.constraints.LineContact`). Blocks that do not apply (a wheel in the air, or
+the point-contact model) are pinned to zero by level-0 constraints, so the layout never changes.
 
 A motion task ``T`` has a Jacobian ``J_T`` (k, nv) and a drift ``J̇_T q̇`` (k,) (eq. 22); the
 commanded task acceleration (eq. 21) is ``ẍ_c = K_P E(x*, x) + K_D (ẋ* − ẋ) + ẍ*``, and the
@@ -20,16 +22,23 @@ from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.hqp import Equality
 
 NUM_WHEELS = 2
+NUM_FORCES = 3 * NUM_WHEELS  # force entries of ξ
+NUM_MOMENTS = 2 * NUM_WHEELS  # moment entries of ξ (roll about ĥ, yaw about n, per wheel)
 
 
 def num_variables(nv: int) -> int:
-    """Size of ξ: joint accelerations and one 3-D force per wheel."""
-    return nv + 3 * NUM_WHEELS
+    """Size of ξ: joint accelerations, one 3-D force and two moments per wheel."""
+    return nv + NUM_FORCES + NUM_MOMENTS
 
 
 def force_slice(nv: int, wheel: int) -> slice:
     """Where the force (3,) [N] of ``wheel`` (0 left, 1 right) sits in ξ."""
     return slice(nv + 3 * wheel, nv + 3 * wheel + 3)
+
+
+def moment_slice(nv: int, wheel: int) -> slice:
+    """Where the moments (2,) [N m] of ``wheel`` sit in ξ: about its heading ĥ, about the normal."""
+    return slice(nv + NUM_FORCES + 2 * wheel, nv + NUM_FORCES + 2 * wheel + 2)
 
 
 class MotionTask:
@@ -51,14 +60,14 @@ class MotionTask:
         """Task velocity ``J_T q̇`` (k,)."""
         return self.jacobian(config) @ config.v
 
-    _force_zeros: dict[int, np.ndarray] = {}  # (k, 6) zero blocks, shared and never written
+    _force_zeros: dict[int, np.ndarray] = {}  # (k, 10) zero blocks, shared and never written
 
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         J = self.jacobian(config)
         k = J.shape[0]
         zeros = MotionTask._force_zeros.get(k)
         if zeros is None:
-            zeros = MotionTask._force_zeros[k] = np.zeros((k, 3 * NUM_WHEELS))
+            zeros = MotionTask._force_zeros[k] = np.zeros((k, NUM_FORCES + NUM_MOMENTS))
         A = np.concatenate((J, zeros), axis=1)
         return Equality(A, self.desired_acceleration(config, refs) - self.drift(config))
 
@@ -382,17 +391,23 @@ class JointTorqueTask:
         A[:, :nv] = config.M[self.idx_v]
         for i in range(NUM_WHEELS):
             A[:, force_slice(nv, i)] = -config.contact_jacobian[i][:, self.idx_v].T
+            A[:, moment_slice(nv, i)] = -config.moment_jacobian[i][:, self.idx_v].T
         return Equality(A, -config.h[self.idx_v])
 
     def fill(self, config: Configuration, refs: TaskReferences | None, A: np.ndarray, b: np.ndarray) -> None:
         nv = config.nv
-        A[:, :nv] = config.M[self.idx_v]
-        np.negative(config.contact_jacobian[:, :, self.idx_v].reshape(3 * NUM_WHEELS, -1).T, out=A[:, nv:])
-        np.negative(config.h[self.idx_v], out=b)
+        idx = self.idx_v
+        A[:, :nv] = config.M[idx]
+        np.negative(
+            config.contact_jacobian[:, :, idx].reshape(NUM_FORCES, -1).T, out=A[:, nv : nv + NUM_FORCES]
+        )
+        np.negative(config.moment_jacobian[:, :, idx].reshape(NUM_MOMENTS, -1).T, out=A[:, nv + NUM_FORCES :])
+        np.negative(config.h[idx], out=b)
 
 
 class ForceRegularizationTask:
-    """Contact forces toward an even share of the weight on the stance wheels (small weight)."""
+    """Contact forces toward an even share of the weight on the stance wheels, contact moments
+    toward zero (small weight)."""
 
     name = "force_regularization"
 
@@ -403,10 +418,10 @@ class ForceRegularizationTask:
     def compute(self, config: Configuration, refs: TaskReferences) -> Equality:
         nv = config.nv
         if self._A is None:  # constant
-            self._A = np.zeros((3 * NUM_WHEELS, num_variables(nv)))
-            self._A[:, nv:] = np.eye(3 * NUM_WHEELS)
+            self._A = np.zeros((NUM_FORCES + NUM_MOMENTS, num_variables(nv)))
+            self._A[:, nv:] = np.eye(NUM_FORCES + NUM_MOMENTS)
         A = self._A
-        b = np.zeros(3 * NUM_WHEELS)
+        b = np.zeros(NUM_FORCES + NUM_MOMENTS)
         contact = refs.wheel_contact
         n_contact = max(sum(contact), 1)
         for i in range(NUM_WHEELS):
