@@ -1,6 +1,7 @@
 """The ``rollwalk`` command line (DESIGN.md section 8).
 
-``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk bench [--json] [--quick]``.
+``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
+``rollwalk bench [--json] [--quick]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
 130 interrupted (the partial results are saved first).
@@ -68,6 +69,21 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress display")
     run.add_argument("--show-config", action="store_true", help="print the resolved config as JSON and exit")
 
+    diag = sub.add_parser(
+        "diagnose",
+        help="run a scenario to one tick and show each WBC task's request and residual there",
+    )
+    diag.add_argument("scenario", help="scenario name (see 'rollwalk list')")
+    diag.add_argument("--time", type=_finite_float, required=True, help="tick to diagnose [s]")
+    diag.add_argument(
+        "--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)"
+    )
+    diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
+    diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
+    diag.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    diag.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    diag.add_argument("--json", action="store_true", help="print JSON")
+
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
     bench.add_argument("--quick", action="store_true", help="few repetitions (CI smoke test)")
@@ -134,6 +150,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if m["success"] else 1
 
 
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    from rollwalk.diagnose import diagnose
+
+    args.duration = None
+    _, config = resolve_config(args)
+    report = diagnose(config, args.time)
+    if args.json:
+        print(json.dumps({k: v for k, v in report.items() if k != "table"}, indent=2))
+        return 0
+    ended = report["fall_reason"] or report["error"]
+    ended = f" (the run ended first: {ended})" if ended else ""
+    where = f"t = {report['time_s']:.3f} s, {report['mode']} {report['phase']}"
+    print(f"{report['scenario']} [{report['sim']}] WBC at {where}{ended}")
+    print(report["table"])
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from rollwalk.bench import run_benchmarks
 
@@ -157,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "diagnose":
+            return _cmd_diagnose(args)
         parser.print_help()
         return 0
     except RollwalkError as exc:

@@ -202,3 +202,19 @@ def test_run_writes_every_output_and_the_exit_code_follows_success(tmp_path):
     frames = imageio.mimread(out_dir / "video.mp4", memtest=False)
     assert 29 <= len(frames) <= 31  # 1 s at 30 fps (a frame every round(1/(fps·dt)) ticks)
     assert frames[0].std() > 5.0  # an image of the scene, not a blank frame
+
+
+def test_diagnose_reports_every_task_of_the_tick(tmp_path):
+    out = run("diagnose", "walking", "--time", "1.25", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["mode"] == "WALK" and report["phase"] in ("LS", "RS")
+    names = {r["name"]: r for r in report["residuals"]}
+    assert names["floating_base_dynamics"]["residual"] < 1e-8  # level 0 holds (eq. 15a)
+    assert {"com", "base_orientation", "posture"} <= set(names)
+    assert any(n.startswith("wheel_centre_") for n in names)  # the swing wheel's task
+    assert all(r["level"] >= 1 for r in report["residuals"] if r["name"] == "com")
+    table = run("diagnose", "stand", "--time", "0.02", cwd=tmp_path)
+    assert table.returncode == 0 and "floating_base_dynamics" in table.stdout and "holds" in table.stdout
+    bad = run("diagnose", "stand", "--time", "-1", cwd=tmp_path)
+    assert bad.returncode == 2 and "out of range" in bad.stderr and "Traceback" not in bad.stderr

@@ -1,0 +1,53 @@
+"""``rollwalk diagnose``: run a scenario up to one tick and report the whole-body controller
+task by task there (:mod:`rollwalk.wbc.diagnosis`): what each task asked for, what it got, which
+hard inequalities were active. The run is the same closed loop as ``rollwalk run``
+(deterministic for a seed), stopped at the requested time."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rollwalk.errors import ConfigError
+from rollwalk.scenarios.scenario import ScenarioConfig
+from rollwalk.wbc.diagnosis import format_residuals, task_residuals
+
+
+def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
+    """Run ``config`` to ``time_s`` [s] and diagnose the WBC's tick there (the last tick before
+    a fall, if the robot fell first). Returns a JSON-ready dict with ``residuals``."""
+    from rollwalk.loop import ClosedLoop
+
+    dt = config.timing.control_dt
+    if not (0.0 <= time_s <= 3600.0):
+        raise ConfigError(f"--time={time_s} is out of range; allowed: 0 … 3600 s")
+    config.duration_s = time_s + dt
+    loop = ClosedLoop(config)
+    wbc = loop.wbc
+    compute = wbc.compute
+    captured: dict[str, Any] = {}
+
+    def capturing(state, refs):
+        tau = compute(state, refs)
+        captured["state"], captured["refs"] = state, refs
+        return tau
+
+    wbc.compute = capturing
+    try:
+        loop.run()
+    finally:
+        loop.close()
+    if "refs" not in captured:
+        raise ConfigError("the run ended before its first control tick")
+    refs = captured["refs"]
+    residuals = task_residuals(wbc, refs)
+    return {
+        "scenario": config.scenario,
+        "sim": config.sim,
+        "time_s": float(captured["state"].time_s),
+        "mode": refs.mode.name,
+        "phase": refs.phase.name,
+        "fall_reason": loop.fall_reason,
+        "error": loop.error,
+        "residuals": [r._asdict() for r in residuals],
+        "table": format_residuals(residuals),
+    }
