@@ -31,11 +31,12 @@ ROBOT = RobotModel.default()
 )
 def test_preallocated_levels_equal_the_per_task_assembly(settings):
     wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
-    n = num_variables(ROBOT.nv)
     phases = [ContactPhase.DS, ContactPhase.LS, ContactPhase.RS]
     for k, (state, refs) in enumerate(default_states(ROBOT, 24, seed=7)):
         refs = dataclasses.replace(refs, phase=phases[k % 3], wheels_locked=bool((k // 3) % 2))
         wbc.configuration.update(state.q, state.v)
+        n = wbc.num_variables(refs)  # the moment block exists only in line-contact patterns
+        assert n == (num_variables(ROBOT.nv) if refs.wheels_locked else ROBOT.nv + 6)
         reference = wbc.build_levels_reference(refs)
         T_ref, t0_ref = (np.array(a) for a in wbc.torque_limits.torque_map)
         rolling_ref = [np.array(r.A) for r in wbc._rolling_rows]
@@ -49,8 +50,8 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
             np.testing.assert_array_equal(ia.upper, ib.upper)
             np.testing.assert_array_equal(ia.lower, ib.lower)
         T, t0 = wbc.torque_limits.torque_map
-        np.testing.assert_array_equal(T, T_ref)
+        np.testing.assert_array_equal(T, T_ref[:, :n])  # the reference keeps the moment columns
         np.testing.assert_array_equal(t0, t0_ref)
         assert len(wbc._rolling_rows) == len(rolling_ref)
         for rows, A in zip(wbc._rolling_rows, rolling_ref, strict=True):
-            np.testing.assert_array_equal(rows.A, A)
+            np.testing.assert_array_equal(rows.A, A[:, :n])

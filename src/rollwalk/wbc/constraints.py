@@ -47,8 +47,9 @@ class FloatingBaseDynamics:
         # force columns −J_C,λᵀ: A[r, nv + 3 i + c] = −J_C[i, c, r], written without a copy
         forces = A[:, nv : nv + NUM_FORCES].reshape(6, NUM_WHEELS, 3)
         np.negative(config.contact_jacobian[:, :, :6].transpose(2, 0, 1), out=forces)
-        moments = A[:, nv + NUM_FORCES :].reshape(6, NUM_WHEELS, 2)
-        np.negative(config.moment_jacobian[:, :, :6].transpose(2, 0, 1), out=moments)
+        if A.shape[1] > nv + NUM_FORCES:  # the moment block (line-contact patterns only)
+            moments = A[:, nv + NUM_FORCES :].reshape(6, NUM_WHEELS, 2)
+            np.negative(config.moment_jacobian[:, :, :6].transpose(2, 0, 1), out=moments)
         np.negative(config.h[:6], out=b)
 
 
@@ -100,8 +101,9 @@ class TorqueLimits:
         C[:, :nv] = config.M[idx]
         forces = C[:, nv : nv + NUM_FORCES].reshape(C.shape[0], NUM_WHEELS, 3)
         np.negative(config.contact_jacobian[:, :, idx].transpose(2, 0, 1), out=forces)
-        moments = C[:, nv + NUM_FORCES :].reshape(C.shape[0], NUM_WHEELS, 2)
-        np.negative(config.moment_jacobian[:, :, idx].transpose(2, 0, 1), out=moments)
+        if C.shape[1] > nv + NUM_FORCES:  # the moment block (line-contact patterns only)
+            moments = C[:, nv + NUM_FORCES :].reshape(C.shape[0], NUM_WHEELS, 2)
+            np.negative(config.moment_jacobian[:, :, idx].transpose(2, 0, 1), out=moments)
         t0 = config.h[idx].copy()
         np.subtract(self.effort_limit, t0, out=upper)
         np.subtract(self._negative_limit, t0, out=lower)

@@ -318,6 +318,11 @@ class WholeBodyController:
         model = self.config.contact_model
         return model == "always" or (model == "walking" and refs.wheels_locked)
 
+    def num_variables(self, refs: TaskReferences) -> int:
+        """Size of ξ in this contact pattern: the moment block exists only with line contacts
+        (point-contact patterns solve the smaller problem)."""
+        return num_variables(self.nv) if self.uses_line_contact(refs) else self.nv + 3 * NUM_WHEELS
+
     def build_levels(self, refs: TaskReferences) -> list[Level]:
         """The prioritized problem at the current configuration (eq. 14), in preallocated
         matrices: each contact pattern (contact flags, wheels locked) has a fixed row layout
@@ -330,6 +335,7 @@ class WholeBodyController:
         if plan is None:
             plan = self._plans[key] = _LevelPlan(self, refs)
         self._rolling_rows = plan.rolling_rows
+        self._num_variables = plan.n
         return plan.fill(self.configuration, refs)
 
     def _entries(self, refs: TaskReferences):
@@ -357,11 +363,10 @@ class WholeBodyController:
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i])
                 if refs.wheels_locked:
                     hard.append((f"point_foot_{i}", self.point_foot[i], 2))
-                if not line:
-                    hard.append((self.zero_moment[i].name, self.zero_moment[i], 0))
             else:
                 hard.append((self.zero_force[i].name, self.zero_force[i], 0))
-                hard.append((self.zero_moment[i].name, self.zero_moment[i], 0))
+                if line:  # moment variables exist only in line-contact patterns
+                    hard.append((self.zero_moment[i].name, self.zero_moment[i], 0))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i])
                 if not refs.wheels_locked:
                     put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i])
@@ -416,11 +421,10 @@ class WholeBodyController:
                     hard.append(WeightedTask(f"point_foot_{i}", rows))
                 if line:
                     hard.append(WeightedTask(self.line_contact[i].name, self.line_contact[i].compute(config)))
-                else:
-                    hard.append(WeightedTask(self.zero_moment[i].name, self.zero_moment[i].compute(config)))
             else:
                 hard.append(WeightedTask(self.zero_force[i].name, self.zero_force[i].compute(config)))
-                hard.append(WeightedTask(self.zero_moment[i].name, self.zero_moment[i].compute(config)))
+                if line:
+                    hard.append(WeightedTask(self.zero_moment[i].name, self.zero_moment[i].compute(config)))
                 put("swing_wheel", self.swing_tasks[i].name, self.swing_tasks[i].compute(config, refs))
                 if not refs.wheels_locked:
                     put(
@@ -446,7 +450,8 @@ class WholeBodyController:
         put("force_regularization", "force_regularization", self.force_task.compute(config, refs))
         put("acceleration_regularization", "acceleration_regularization", self.accel_task.compute(config))
         levels[0] = hard
-        return [Level(tasks) for tasks in levels if tasks]
+        n = self.num_variables(refs)
+        return [Level([_narrowed(task, n) for task in tasks]) for tasks in levels if tasks]
 
     # ------------------------------------------------------------------ one tick
     def compute(self, state: RobotState, refs: TaskReferences) -> np.ndarray:
@@ -472,7 +477,7 @@ class WholeBodyController:
             levels = self.build_levels(refs)
             self.last_levels = levels
             lap("assembly")
-            solution = self.solver.solve(levels, num_variables(nv), timer=lap)
+            solution = self.solver.solve(levels, self._num_variables, timer=lap)
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
@@ -480,7 +485,7 @@ class WholeBodyController:
                 raise HQPError("non-finite torques")
             qdd = x[:nv]
             forces = x[nv : nv + 3 * NUM_WHEELS].reshape(NUM_WHEELS, 3)
-            moments = x[nv + 3 * NUM_WHEELS :].reshape(NUM_WHEELS, 2)
+            moments = x[nv + 3 * NUM_WHEELS :].reshape(NUM_WHEELS, 2) if x.size > nv + 6 else _NO_MOMENTS
             residual = 0.0
             for rows in self._rolling_rows:  # the stance wheels' eq. (20) rows of this tick
                 r = rows.A @ x - rows.b
@@ -529,6 +534,22 @@ class WholeBodyController:
         return tau
 
 
+_NO_MOMENTS = np.zeros((NUM_WHEELS, 2))
+_NO_MOMENTS.flags.writeable = False
+
+
+def _narrowed(task: WeightedTask, n: int) -> WeightedTask:
+    """``task`` over the first ``n`` entries of ξ (point-contact patterns have no moment block;
+    the columns dropped are zero in every row there)."""
+    rows = task.rows
+    width = rows.A.shape[1] if isinstance(rows, Equality) else rows.C.shape[1]
+    if width == n:
+        return task
+    if isinstance(rows, Equality):
+        return task._replace(rows=Equality(rows.A[:, :n], rows.b))
+    return task._replace(rows=Inequality(rows.C[:, :n], rows.upper, rows.lower))
+
+
 class _LevelPlan:
     """Preallocated level matrices of one contact pattern and the fills that refresh them.
 
@@ -541,7 +562,7 @@ class _LevelPlan:
 
     def __init__(self, wbc: WholeBodyController, refs: TaskReferences) -> None:
         config = wbc.configuration
-        n = num_variables(wbc.nv)
+        self.n = n = wbc.num_variables(refs)
         hard, soft = wbc._entries(refs)
 
         def rows_of(obj, mode):
@@ -558,11 +579,12 @@ class _LevelPlan:
             for (obj, mode), k in zip(entries, sizes, strict=True):
                 A, b = U[start : start + k], u[start : start + k]
                 if getattr(obj, "constant_rows", False):  # A and b fixed for this pattern
-                    A[:], b[:] = rows_of(obj, mode)
+                    rows = rows_of(obj, mode)
+                    A[:], b[:] = rows.A[:, :n], rows.b
                     start += k
                     continue
                 if getattr(obj, "constant_matrix", False):
-                    A[:] = rows_of(obj, mode).A
+                    A[:] = rows_of(obj, mode).A[:, :n]
                 fills.append((obj.fill, mode, A, b))
                 start += k
             return U, u, fills, sizes
@@ -586,7 +608,7 @@ class _LevelPlan:
         start = m_tau
         for f in friction:
             k = f.C.shape[0]
-            self.C0[start : start + k] = f.C
+            self.C0[start : start + k] = f.C[:, :n]
             self.upper0[start : start + k] = f.upper
             self.lower0[start : start + k] = -1e30 if f.lower is None else f.lower
             start += k

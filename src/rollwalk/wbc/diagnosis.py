@@ -45,9 +45,10 @@ def task_residuals(wbc, refs: TaskReferences, active_tol: float = 1e-6) -> list[
     for level, tasks in enumerate(wbc.build_levels_reference(refs)):
         for task in tasks.tasks:
             rows = task.rows
+            xr = x[: (rows.A if isinstance(rows, Equality) else rows.C).shape[1]]  # ξ of this pattern
             weight = float(np.max(task.weight)) if level else 1.0
             if isinstance(rows, Equality):
-                r = rows.A @ x - rows.b
+                r = rows.A @ xr - rows.b
                 out.append(
                     TaskResidual(
                         level,
@@ -61,7 +62,7 @@ def task_residuals(wbc, refs: TaskReferences, active_tol: float = 1e-6) -> list[
                     )
                 )
                 continue
-            value = rows.C @ x
+            value = rows.C @ xr
             upper_gap = value - rows.upper
             lower = np.full_like(rows.upper, -np.inf) if rows.lower is None else rows.lower
             lower_gap = lower - value

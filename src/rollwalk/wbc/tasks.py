@@ -3,8 +3,9 @@
 Decision vector ``ξ = [q̈ (nv), λ_left (3), λ_right (3), μ_left (2), μ_right (2)]`` (see
 :func:`num_variables`): a 3-D force at each wheel's contact point and the two moments a line
 contact across the tyre can carry (about the wheel heading and about the ground normal,
-:class:`rollwalk.wbc.constraints.LineContact`). Blocks that do not apply (a wheel in the air, or
-the point-contact model) are pinned to zero by level-0 constraints, so the layout never changes.
+:class:`rollwalk.wbc.constraints.LineContact`). Point-contact patterns use only the first
+``nv + 6`` entries (the rows here are built full width; the controller narrows them); a wheel in
+the air has its force (and moments) pinned to zero by level-0 constraints.
 
 A motion task ``T`` has a Jacobian ``J_T`` (k, nv) and a drift ``J̇_T q̇`` (k,) (eq. 22); the
 commanded task acceleration (eq. 21) is ``ẍ_c = K_P E(x*, x) + K_D (ẋ* − ẋ) + ẍ*``, and the
@@ -401,7 +402,10 @@ class JointTorqueTask:
         np.negative(
             config.contact_jacobian[:, :, idx].reshape(NUM_FORCES, -1).T, out=A[:, nv : nv + NUM_FORCES]
         )
-        np.negative(config.moment_jacobian[:, :, idx].reshape(NUM_MOMENTS, -1).T, out=A[:, nv + NUM_FORCES :])
+        if A.shape[1] > nv + NUM_FORCES:  # the moment block (line-contact patterns only)
+            np.negative(
+                config.moment_jacobian[:, :, idx].reshape(NUM_MOMENTS, -1).T, out=A[:, nv + NUM_FORCES :]
+            )
         np.negative(config.h[idx], out=b)
 
 
