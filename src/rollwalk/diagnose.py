@@ -39,7 +39,9 @@ def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
     if "refs" not in captured:
         raise ConfigError("the run ended before its first control tick")
     refs = captured["refs"]
-    residuals = task_residuals(wbc, refs)
+    sol = wbc.last_solution
+    residuals = [] if sol.fallback else task_residuals(wbc, refs)
+    table = format_residuals(residuals) if residuals else f"no solution at this tick: {sol.message}"
     return {
         "scenario": config.scenario,
         "sim": config.sim,
@@ -48,6 +50,8 @@ def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
         "phase": refs.phase.name,
         "fall_reason": loop.fall_reason,
         "error": loop.error,
+        "qp_fallback": bool(sol.fallback),
+        "message": sol.message,
         "residuals": [r._asdict() for r in residuals],
-        "table": format_residuals(residuals),
+        "table": table,
     }

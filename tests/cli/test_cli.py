@@ -208,7 +208,7 @@ def test_diagnose_reports_every_task_of_the_tick(tmp_path):
     out = run("diagnose", "walking", "--time", "1.25", "--json", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
-    assert report["mode"] == "WALK" and report["phase"] in ("LS", "RS")
+    assert report["mode"] == "WALK" and report["phase"] in ("LS", "RS") and report["qp_fallback"] is False
     names = {r["name"]: r for r in report["residuals"]}
     assert names["floating_base_dynamics"]["residual"] < 1e-8  # level 0 holds (eq. 15a)
     assert {"com", "base_orientation", "posture"} <= set(names)
