@@ -81,6 +81,7 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "tau": robot.num_actuated,
         "qp_torque_ratio": 1,
         "contact_force": (2, 3),
+        "contact_moment": (2, 2),  # [N m] WBC line-contact moments (about ĥ, about n); 0 for points
         "nonholonomic_residual": 1,
         "qp_failure": 1,
         "wbc_us": 1,
@@ -257,6 +258,7 @@ class ClosedLoop:
             ch["tau"][row] = tau
             solution = self.wbc.last_solution
             ch["contact_force"][row] = solution.forces_world
+            ch["contact_moment"][row] = solution.moments
             ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
             ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
             ch["qp_failure"][row, 0] = solution.fallback
