@@ -14,11 +14,13 @@ import math
 import numpy as np
 import scipy.linalg
 
+from rollwalk.models.pendulum import InvertedPendulum
+
 STATE_DIM = 4
 INPUT_DIM = 1
 
 
-class CartLIPM:
+class CartLIPM(InvertedPendulum):
     """Cart-LIPM of eq. (4) with constant CoM height ``com_height`` [m].
 
     Attributes:
@@ -27,22 +29,12 @@ class CartLIPM:
     """
 
     def __init__(self, com_height: float, gravity: float = 9.81) -> None:
-        if not (math.isfinite(com_height) and com_height > 0.0):
-            raise ValueError(f"com_height must be finite and > 0 [m], got {com_height!r}")
-        if not (math.isfinite(gravity) and gravity > 0.0):
-            raise ValueError(f"gravity must be finite and > 0 [m/s^2], got {gravity!r}")
-        self.com_height = float(com_height)  # z_c [m]
-        self.gravity = float(gravity)  # g [m/s^2]
+        super().__init__(com_height, gravity)
         w2 = self.omega**2
         self.A = np.array(
             [[0.0, 1.0, 0.0, 0.0], [w2, 0.0, -w2, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]]
         )
         self.B = np.array([0.0, 0.0, 0.0, 1.0])
-
-    @property
-    def omega(self) -> float:
-        """Pendulum frequency ω = sqrt(g / z_c) [1/s]."""
-        return math.sqrt(self.gravity / self.com_height)
 
     def lqr_gain(self, Q: np.ndarray, R: float | np.ndarray) -> np.ndarray:
         """Gain ``K`` (4,) of the infinite-horizon continuous LQR of eq. (5); ``u = −K (x − x*)``.

@@ -13,22 +13,11 @@ import math
 
 import numpy as np
 
+from rollwalk.models.pendulum import InvertedPendulum
 
-class LIPM:
+
+class LIPM(InvertedPendulum):
     """Point-foot LIPM with constant CoM height ``com_height`` [m]."""
-
-    def __init__(self, com_height: float, gravity: float = 9.81) -> None:
-        if not (math.isfinite(com_height) and com_height > 0.0):
-            raise ValueError(f"com_height must be finite and > 0 [m], got {com_height!r}")
-        if not (math.isfinite(gravity) and gravity > 0.0):
-            raise ValueError(f"gravity must be finite and > 0 [m/s^2], got {gravity!r}")
-        self.com_height = float(com_height)  # z_c [m]
-        self.gravity = float(gravity)  # g [m/s^2]
-
-    @property
-    def omega(self) -> float:
-        """Pendulum frequency ω = sqrt(g / z_c) [1/s]."""
-        return math.sqrt(self.gravity / self.com_height)
 
     def transition(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(A_y(t) (2, 2), B_y(t) (2,))`` of eq. (8) for a step of duration ``t`` [s]."""
