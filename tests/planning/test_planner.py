@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from rollwalk.benchmarks.planning import R_WHEEL, IdealRobot
 from rollwalk.errors import ConfigError
 from rollwalk.planning import (
     ContactPhase,
@@ -14,45 +15,6 @@ from rollwalk.planning import (
     MotionPlanner,
     PlannerConfig,
 )
-from rollwalk.robot.state import RobotState
-
-R_WHEEL = 0.08
-
-
-class IdealRobot:
-    """A fake robot whose CoM and wheel centres follow the references' accelerations exactly."""
-
-    def __init__(self, com=(0.0, 0.0, 0.54)):
-        self.t = 0.0
-        self.com = np.array(com, dtype=float)
-        self.vcom = np.zeros(3)
-        self.wheels = np.array([[0.0, 0.11, R_WHEEL], [0.0, -0.11, R_WHEEL]])
-
-    def state(self):
-        contact = self.wheels[:, 2] < R_WHEEL + 1e-3
-        return RobotState(
-            self.t,
-            np.zeros(21),
-            np.zeros(18),
-            self.com.copy(),
-            self.vcom.copy(),
-            self.vcom.copy(),
-            np.zeros(3),
-            self.wheels.copy(),
-            contact,
-        )
-
-    def track(self, refs, dt):
-        self.com = (
-            refs.com_position_world + refs.com_velocity_world * dt + 0.5 * refs.com_acceleration_world * dt**2
-        )
-        self.vcom = refs.com_velocity_world + refs.com_acceleration_world * dt
-        self.wheels = (
-            refs.wheel_centre_position_world
-            + refs.wheel_centre_velocity_world * dt
-            + 0.5 * refs.wheel_centre_acceleration_world * dt**2
-        )
-        self.t += dt
 
 
 def run(planner, gait, robot, command, duration, dt=0.002, events=(), log=None):

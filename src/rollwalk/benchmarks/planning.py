@@ -90,27 +90,36 @@ def bench_mpc(n: int) -> dict:
     return _stats(times)
 
 
-class _IdealRobot:
-    def __init__(self) -> None:
+R_WHEEL = 0.08  # [m] wheel radius of the shipped robot
+
+
+class IdealRobot:
+    """A fake robot whose CoM and wheel centres follow the references' accelerations exactly
+    (planner benchmarks and tests without a simulator); a wheel is in contact when its centre is
+    within 1 mm of the wheel radius."""
+
+    def __init__(self, com=(0.0, 0.0, 0.54)) -> None:
         self.t = 0.0
-        self.com = np.array([0.0, 0.0, 0.54])
+        self.com = np.array(com, dtype=float)
         self.vcom = np.zeros(3)
-        self.wheels = np.array([[0.0, 0.11, 0.08], [0.0, -0.11, 0.08]])
+        self.wheels = np.array([[0.0, 0.11, R_WHEEL], [0.0, -0.11, R_WHEEL]])
 
     def state(self) -> RobotState:
+        contact = self.wheels[:, 2] < R_WHEEL + 1e-3
         return RobotState(
             self.t,
             np.zeros(21),
             np.zeros(18),
-            self.com,
-            self.vcom,
-            self.vcom,
+            self.com.copy(),
+            self.vcom.copy(),
+            self.vcom.copy(),
             np.zeros(3),
-            self.wheels,
-            np.array([True, True]),
+            self.wheels.copy(),
+            contact,
         )
 
     def track(self, refs, dt: float) -> None:
+        """Advance ``dt`` [s] at the references' accelerations."""
         self.com = (
             refs.com_position_world + refs.com_velocity_world * dt + 0.5 * refs.com_acceleration_world * dt**2
         )
@@ -129,7 +138,7 @@ def bench_planner(
     cfg = PlannerConfig(use_mpc=use_mpc, planner_dt=planner_dt)
     planner = MotionPlanner(cfg)
     gait = GaitStateMachine(cfg.step_duration, cfg.weight_shift_duration)
-    robot = _IdealRobot()
+    robot = IdealRobot()
     replan = {"roll": [], "hybrid_ds": [], "hybrid_ss": []}
     sample = []
     n = int(round(duration / control_dt))
