@@ -15,6 +15,8 @@ import pytest
 from rollwalk.bench import TARGETS, evaluate_targets, format_table
 from rollwalk.benchmarks import stats_us
 
+# the contract, written out here on purpose (not imported from rollwalk.bench): a key
+# dropped from the implementation must fail this test
 TIMING_KEYS = (
     "wbc_tick_us",
     "footstep_qp_us",

@@ -38,6 +38,16 @@ SIMULATORS = ("mujoco", "pybullet")
 SIM_STEP_SCENARIO = "rolling"
 
 # key → (limits, human-readable target); limits: "median"/"p99" upper bounds [µs], "min" lower bound
+#: the single-number timing figures of ``rollwalk bench`` (each ``{median, p99, n}`` [µs])
+TIMING_KEYS = (
+    "wbc_tick_us",
+    "footstep_qp_us",
+    "lqr_step_us",
+    "rolling_mpc_us",
+    "planner_tick_us",
+    "estimator_tick_us",
+)
+
 TARGETS: dict[str, tuple[dict[str, float], str]] = {
     "wbc_tick_us": ({"median": 150.0, "p99": 400.0}, "median ≤ 150 µs, p99 ≤ 400 µs"),
     "footstep_qp_us": ({"median": 20.0}, "median ≤ 20 µs"),
@@ -315,14 +325,7 @@ def format_table(results: dict[str, Any]) -> str:
     ]
     targets = results.get("targets", {})
     rows: list[tuple[str, Any, str, str]] = []  # (label, stats or message, target, met)
-    for key in (
-        "wbc_tick_us",
-        "footstep_qp_us",
-        "lqr_step_us",
-        "rolling_mpc_us",
-        "planner_tick_us",
-        "estimator_tick_us",
-    ):
+    for key in TIMING_KEYS:
         t = targets.get(key, {})
         rows.append((key, results.get(key, {}), t.get("target", ""), _met(t.get("met")) if t else ""))
     for name, stats in results.get("wbc_tick_by_scenario_us", {}).items():
