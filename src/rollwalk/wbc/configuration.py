@@ -147,9 +147,10 @@ class Configuration:
         config.update(q, v)
         return config
 
-    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+    def update(self, q: np.ndarray, v: np.ndarray, moments: bool = True) -> None:
         """Recompute every quantity at ``(q, v)``: one kinematics/dynamics pass, no allocation
-        of task matrices."""
+        of task matrices. ``moments=False`` leaves ``moment_jacobian`` stale (a point-contact
+        tick, whose problem has no moment columns, does not read it)."""
         model, data = self.model, self.data
         self.q[:] = q
         self.v[:] = v
@@ -190,10 +191,10 @@ class Configuration:
         drift[0] = pin.getFrameClassicalAcceleration(model, data, left, _LWA).vector
         drift[1] = pin.getFrameClassicalAcceleration(model, data, right, _LWA).vector
         np.matmul(jac, self.v, out=self._wheel_twist)
-        self._update_contacts()
+        self._update_contacts(moments)
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
-    def _update_contacts(self) -> None:
+    def _update_contacts(self, moments: bool = True) -> None:
         """Contact geometry of both wheels and their rolling-constraint terms.
 
         ``r̂ = u/|u|`` with ``u = ŷ × (ŷ × n) = ŷ (ŷ·n) − n``; ``ŷ̇ = ω × ŷ`` gives
@@ -250,8 +251,9 @@ class Configuration:
         # J_C = J_W,lin − [r_WC]ₓ J_W,ang for both wheels: one (6, 12) · (12, nv) product
         self._contact_map_flat[self._skew_index] = skew_r
         np.dot(self._contact_map, self._wheel_jacobian_2d, out=self._contact_jacobian_2d)
-        self._moment_map.reshape(48)[self._heading_index] = heading
-        np.dot(self._moment_map, self._wheel_jacobian_2d, out=self._moment_jacobian_2d)
+        if moments:
+            self._moment_map.reshape(48)[self._heading_index] = heading
+            np.dot(self._moment_map, self._wheel_jacobian_2d, out=self._moment_jacobian_2d)
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

@@ -470,7 +470,7 @@ class WholeBodyController:
         nv = self.nv
         fallback = False
         try:
-            config.update(state.q, state.v)
+            config.update(state.q, state.v, moments=self.uses_line_contact(refs))
             if not np.isfinite(config.h).all():  # h depends on q and v: catches NaN/inf input
                 raise HQPError("non-finite state")
             lap("configuration")
