@@ -9,7 +9,7 @@ from typing import Any
 
 from rollwalk.errors import ConfigError
 from rollwalk.scenarios.scenario import ScenarioConfig
-from rollwalk.wbc.diagnosis import format_residuals, task_residuals
+from rollwalk.wbc.diagnosis import format_infeasibility, format_residuals, hard_infeasibility, task_residuals
 
 
 def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
@@ -40,8 +40,13 @@ def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
         raise ConfigError("the run ended before its first control tick")
     refs = captured["refs"]
     sol = wbc.last_solution
-    residuals = [] if sol.fallback else task_residuals(wbc, refs)
-    table = format_residuals(residuals) if residuals else f"no solution at this tick: {sol.message}"
+    residuals, infeasibility = [], None
+    if sol.fallback:  # no solution: which hard constraints conflict
+        infeasibility = hard_infeasibility(wbc, refs)
+        table = f"no solution at this tick ({sol.message})\n{format_infeasibility(infeasibility)}"
+    else:
+        residuals = task_residuals(wbc, refs)
+        table = format_residuals(residuals)
     return {
         "scenario": config.scenario,
         "sim": config.sim,
@@ -53,5 +58,11 @@ def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
         "qp_fallback": bool(sol.fallback),
         "message": sol.message,
         "residuals": [r._asdict() for r in residuals],
+        "infeasibility": None
+        if infeasibility is None
+        else {
+            "violation": infeasibility.violation,
+            "constraints": [c._asdict() for c in infeasibility.constraints],
+        },
         "table": table,
     }

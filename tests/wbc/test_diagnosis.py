@@ -8,7 +8,12 @@ from test_controller import _standing
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
-from rollwalk.wbc.diagnosis import format_residuals, task_residuals
+from rollwalk.wbc.diagnosis import (
+    format_infeasibility,
+    format_residuals,
+    hard_infeasibility,
+    task_residuals,
+)
 
 ROBOT = RobotModel.default()
 
@@ -34,3 +39,32 @@ def test_residuals_of_a_standing_tick():
     assert com.residual == pytest.approx(np.linalg.norm(achieved - c.com_drift - b), abs=1e-9)
     table = format_residuals(list(residuals.values()))
     assert "floating_base_dynamics" in table and "holds" in table
+
+
+def test_infeasible_tick_names_the_conflicting_constraints():
+    """Standing with the wheels locked (walking) while the left wheel spins at 40 rad/s: the
+    lock asks q̈_W = −k q̇_W = −2000 rad/s², which needs far more than the wheel's 60 N m. The
+    tick falls back; the least-violation LP finds the torque limits and the left lock in
+    conflict (dropping either makes the rest feasible), not the right wheel's lock."""
+    state, refs = _standing()
+    refs.wheels_locked = True
+    wheel_v = ROBOT.actuated_idx_v[list(ROBOT.wheel_joint_indices)]
+    state.v[wheel_v[0]] = 40.0
+    wbc = WholeBodyController(ROBOT, WBCConfig())
+    wbc.compute(state, refs)
+    assert wbc.last_solution.fallback
+    report = hard_infeasibility(wbc, refs)
+    by_name = {c.name: c for c in report.constraints}
+    assert report.violation > 1.0
+    lock = by_name["wheel_lock_left"]
+    assert lock.kind == "equality" and lock.requested == pytest.approx(40.0 * wbc.config.wheel_lock_gain)
+    assert lock.without <= 1e-9 and by_name["torque_limits"].without <= 1e-9
+    assert by_name["wheel_lock_right"].without > 1.0
+    assert by_name["torque_limits"].violation == pytest.approx(report.violation, rel=1e-6)
+    table = format_infeasibility(report)
+    assert "infeasible" in table and "wheel_lock_left" in table and "feasible" in table
+    # the same tick with the wheel at rest is feasible, and the LP agrees
+    state.v[wheel_v[0]] = 0.0
+    wbc.compute(state, refs)
+    assert not wbc.last_solution.fallback
+    assert hard_infeasibility(wbc, refs).violation <= 1e-9

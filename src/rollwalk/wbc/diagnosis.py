@@ -6,16 +6,24 @@ tick of a controller, :func:`task_residuals` re-assembles every task's rows
 (:meth:`WholeBodyController.build_levels_reference`) and evaluates them at the solution ``ξ``:
 the requested task acceleration ``‖b‖`` against the residual ``‖A ξ − b‖`` (unweighted, in the
 task's own units, m/s² or rad/s²). Level-0 inequalities report how many rows are active.
+
+When a tick has *no* solution (the hard constraints are infeasible and the controller fell back),
+:func:`hard_infeasibility` says which of them conflict: a linear programme (SciPy's HiGHS) finds
+the ``ξ`` that keeps every hard equality and violates the hard inequalities by the least
+largest amount, then repeats that with each constraint left out in turn. A constraint whose
+removal makes the rest feasible is one side of the conflict.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.optimize import linprog
 
 from rollwalk.references import TaskReferences
-from rollwalk.wbc.hqp import Equality
+from rollwalk.wbc.hqp import Equality, WeightedTask
 
 
 class TaskResidual(NamedTuple):
@@ -97,4 +105,106 @@ def format_residuals(residuals: list[TaskResidual]) -> str:
             f"{r.level:>3}  {r.name:<28} {weight:>8} {r.rows:>4} "
             f"{r.requested:>10.3g} {r.residual:>10.3g}  {note}"
         )
+    return "\n".join(lines)
+
+
+class HardConstraint(NamedTuple):
+    name: str
+    kind: str  # "equality" | "inequality"
+    rows: int
+    requested: float  # ‖b‖ of an equality (its demanded acceleration); nan for an inequality
+    violation: float  # its largest violation at the least-violating ξ of all constraints (≥ 0)
+    without: float  # least largest violation of the others when this one is left out (inf: none)
+
+
+class Infeasibility(NamedTuple):
+    violation: float  # least achievable largest violation of the hard inequalities (0: feasible; inf:
+    # the equalities alone are inconsistent)
+    constraints: list[HardConstraint]
+
+
+def _least_violation(tasks: list[WeightedTask], n: int) -> tuple[float, np.ndarray | None]:
+    """``min t`` s.t. every equality holds and ``C ξ − u ≤ t``, ``l − C ξ ≤ t``, ``t ≥ 0``
+    (mixed units: N, N m and m/s² rows share one ``t``; a diagnostic, not a controller)."""
+    eq_A, eq_b, ub_A, ub_b = [np.zeros((0, n))], [np.zeros(0)], [np.zeros((0, n))], [np.zeros(0)]
+    for task in tasks:
+        rows = task.rows
+        if isinstance(rows, Equality):
+            eq_A.append(rows.A[:, :n])
+            eq_b.append(rows.b)
+            continue
+        ub_A.append(rows.C[:, :n])
+        ub_b.append(rows.upper)
+        if rows.lower is not None:
+            finite = np.isfinite(rows.lower)
+            ub_A.append(-rows.C[finite, :n])
+            ub_b.append(-rows.lower[finite])
+    A_eq, b_eq, A_ub, b_ub = np.vstack(eq_A), np.concatenate(eq_b), np.vstack(ub_A), np.concatenate(ub_b)
+    cost = np.zeros(n + 1)
+    cost[-1] = 1.0
+    result = linprog(
+        cost,
+        A_ub=np.hstack([A_ub, -np.ones((len(b_ub), 1))]),
+        b_ub=b_ub,
+        A_eq=np.hstack([A_eq, np.zeros((len(b_eq), 1))]) if len(b_eq) else None,
+        b_eq=b_eq if len(b_eq) else None,
+        bounds=[(None, None)] * n + [(0.0, None)],
+        method="highs",
+    )
+    if result.status != 0:
+        return math.inf, None
+    return float(result.x[-1]), result.x[:n]
+
+
+def hard_infeasibility(wbc, refs: TaskReferences) -> Infeasibility:
+    """Which hard constraints (level 0) of ``wbc``'s last tick conflict, for references ``refs``.
+
+    The rows are rebuilt at ``wbc.configuration``, which still holds that tick's state. The
+    floating-base dynamics (15a) are never left out: without them nothing is physical.
+    """
+    hard = wbc.build_levels_reference(refs)[0].tasks
+    n = max((t.rows.A if isinstance(t.rows, Equality) else t.rows.C).shape[1] for t in hard)
+    violation, x = _least_violation(hard, n)
+    out = []
+    for i, task in enumerate(hard):
+        rows = task.rows
+        if isinstance(rows, Equality):
+            kind, m, requested, own = "equality", len(rows.b), float(np.linalg.norm(rows.b)), 0.0
+        else:
+            kind, m, requested = "inequality", len(rows.upper), math.nan
+            own = 0.0
+            if x is not None:
+                value = rows.C[:, :n] @ x
+                gaps = value - rows.upper
+                if rows.lower is not None:
+                    gaps = np.maximum(gaps, rows.lower - value)
+                own = max(0.0, float(np.max(gaps)))
+        if task.name == "floating_base_dynamics":
+            without = violation
+        else:
+            without, _ = _least_violation(hard[:i] + hard[i + 1 :], n)
+        out.append(HardConstraint(task.name, kind, m, requested, own, without))
+    return Infeasibility(violation, out)
+
+
+def format_infeasibility(report: Infeasibility) -> str:
+    """A table of the hard constraints: rows, equality request, violation, and the least largest
+    violation left when each is dropped (``feasible`` when that makes the rest feasible)."""
+    if math.isinf(report.violation):
+        head = "the hard equalities alone are inconsistent"
+    elif report.violation <= 1e-9:
+        head = "the hard constraints are feasible here (the solver failed numerically)"
+    else:
+        head = f"the hard constraints are infeasible: least largest violation {report.violation:.3g}"
+    columns = f"{'constraint':<28} {'kind':<10} {'rows':>4} {'requested':>10} {'violation':>10}"
+    lines = [head, f"{columns}  without it"]
+    for c in report.constraints:
+        req = "" if math.isnan(c.requested) else f"{c.requested:.3g}"
+        if c.name == "floating_base_dynamics":
+            note = "(always kept)"
+        elif c.without <= 1e-9:
+            note = "feasible"
+        else:
+            note = f"{c.without:.3g}"
+        lines.append(f"{c.name:<28} {c.kind:<10} {c.rows:>4} {req:>10} {c.violation:>10.3g}  {note}")
     return "\n".join(lines)
