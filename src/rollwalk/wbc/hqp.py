@@ -24,7 +24,9 @@ Two solvers implement the same cascade:
   Hessian is often singular); the level's optimal equality-task values are then eliminated too
   (pivoted QR of ``(A N)ᵀ``, rank-revealing, so redundant tasks are harmless). Only
   inequalities remain as constraints. If a level ≥ 2 still fails numerically (seen on
-  degenerate, thin feasible sets) the higher levels' solution is kept and reported.
+  degenerate, thin feasible sets) the higher levels' solution is kept and reported. The dense
+  steps of a level (QR, products, the acceptance test) run as one compiled numba call each
+  (:mod:`rollwalk.wbc.hqp_kernels`): as ~20 NumPy/LAPACK calls from Python they cost 2–3× more.
 * :class:`DaqpHierarchicalSolver`: one call to DAQP's hierarchical mode (``break_points``).
   DAQP normalises constraint rows, so weights cannot be expressed by scaling rows; each weighted
   task of levels ``1..K−1`` gets auxiliary variables ``t = W(Aξ − b)`` (hard) and the level is
@@ -42,7 +44,6 @@ from typing import NamedTuple
 
 import daqp
 import numpy as np
-from scipy.linalg import lapack
 
 logger = logging.getLogger(__name__)
 
@@ -254,52 +255,6 @@ def _stacked_cost(eq: Equality, ineq: Inequality, x: np.ndarray) -> float:
     return cost
 
 
-def _rank(qr: np.ndarray, rank_tol: float) -> int:
-    """Numerical rank from the diagonal of a column-pivoted QR: the ``|R_ii|`` above
-    ``rank_tol · max(|R_00|, 1e-300)`` (they decrease, thanks to the pivoting)."""
-    diag = qr.diagonal().tolist()
-    if not diag:
-        return 0
-    threshold = rank_tol * max(abs(diag[0]), 1e-300)
-    if min(map(abs, diag)) > threshold:  # the common case, full rank
-        return len(diag)
-    return len([d for d in diag if abs(d) > threshold])
-
-
-def _pivoted_qr(Bt: np.ndarray, rank_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Complete pivoted QR ``Bt[:, p] = Q R`` of ``Bt`` (n, m) by LAPACK (dgeqp3 + dorgqr).
-
-    Returns ``(Q (n, n), R (min(n, m), m) — upper triangle valid, p (m,), rank)``;
-    ``Q[:, rank:]`` spans the nullspace of ``Btᵀ``. Faster than an SVD and rank-revealing
-    thanks to the column pivoting. ``Q`` is a fresh array.
-    """
-    n, m = Bt.shape
-    qr, jpvt, tau, _, info = lapack.dgeqp3(Bt)
-    k = min(n, m)
-    rank = _rank(qr, rank_tol) if k else 0
-    if m >= n:
-        Q, _, info = lapack.dorgqr(qr[:, :n], tau[:n])
-    else:
-        # dorgqr builds the n columns of Q = H_1 … H_m from the first m columns of its input
-        # (the reflectors, len(tau) = m); the other columns are output only
-        buf = np.empty((n, n), order="F")
-        buf[:, :m] = qr
-        Q, _, info = lapack.dorgqr(buf, tau, overwrite_a=1)
-    return Q, qr[:k], jpvt - 1, rank  # R is the upper triangle of qr[:k] (dtrtrs reads only it)
-
-
-_UPPER_MASKS: dict[tuple[int, int], np.ndarray] = {}
-
-
-def _upper(R: np.ndarray) -> np.ndarray:
-    """The upper triangle (zeros below the diagonal) of ``R`` (k, m), as a new array."""
-    mask = _UPPER_MASKS.get(R.shape)
-    if mask is None:
-        mask = _UPPER_MASKS[R.shape] = np.triu(np.ones(R.shape))
-        mask.flags.writeable = False
-    return R * mask
-
-
 def _daqp(H, f, C, upper, lower, sense, **settings):
     x, _, exitflag, info = daqp.solve(H, f, C, upper, lower, sense, **settings)
     return x, exitflag
@@ -337,44 +292,6 @@ class CascadeSolver:
         else:
             sense.fill(0)  # DAQP may write the active set into it
         return sense
-
-    def _least_squares(self, AN: np.ndarray, r: np.ndarray, qr) -> tuple[np.ndarray | None, object]:
-        """A minimiser of ``‖AN z − r‖²`` and the pivoted QR of ``ANᵀ`` if it was needed.
-
-        Full column rank: normal equations (Cholesky), no QR. Otherwise, from
-        ``ANᵀ[:, p] = Q R`` with rank ``ρ``: ``z = Q₁ y``, ``AN[p] z = R₁ᵀ y`` with ``R₁ = R[:ρ]``
-        (ρ, m) of full row rank, so ``y = R₁⁻ᵀ r[p]`` when ``ρ = m`` (all rows achievable) and
-        ``(R₁ R₁ᵀ) y = R₁ r[p]`` otherwise. Returns ``(None, qr)`` only on numerical failure.
-        """
-        m, nz = AN.shape
-        if m == 0:
-            return np.zeros(nz), qr
-        if qr is None and nz == 1:  # one free direction (common at the last level): plain floats
-            a = AN[:, 0]
-            h = float(a @ a)
-            if h > 0.0:  # the 1 × 1 Cholesky factor exists; its rank test always passes
-                return np.array([float(a @ r) / h]), "full_column_rank"
-        elif qr is None and m >= nz:
-            ANt = AN.T
-            c, z, info = lapack.dposv(ANt @ AN, ANt @ r)
-            if info == 0:
-                d = c.diagonal().tolist()  # Cholesky factor of ANᵀAN ~ |R_ii| of AN: a rank test
-                if min(d) > 1e-6 * max(d):
-                    return z, "full_column_rank"
-        if qr is None:
-            qr = _pivoted_qr(AN.T, self.rank_tol)
-        Q, R, perm, rank = qr
-        if rank == 0:
-            return np.zeros(nz), qr
-        rp = r[perm]
-        if rank == m:
-            y, info = lapack.dtrtrs(R[:m, :m], rp, trans=1)
-        else:
-            R1 = _upper(R[:rank])  # below the diagonal: Householder vectors
-            _, y, info = lapack.dposv(R1 @ R1.T, R1 @ rp)
-        if info != 0:
-            return None, qr
-        return Q[:, :rank] @ y, qr
 
     def _solve_qp(self, AN, r, N, x, ineq, hard_C, hard_u, hard_l) -> tuple[np.ndarray, int]:
         """The level as a DAQP QP in ``[z, w]`` (w: slacks of this level's inequality tasks)."""
@@ -419,33 +336,30 @@ class CascadeSolver:
         return z, exitflag
 
     def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
-        """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible."""
+        """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible.
+
+        The numerical steps of a level (factorisations, products, the acceptance test) are one
+        compiled call each (:mod:`rollwalk.wbc.hqp_kernels`): as NumPy/LAPACK calls from Python
+        their overhead was most of the solve's time. DAQP solves the levels that need a QP."""
+        kernels = _kernels()
         eq0, ineq0 = stack_level(levels[0], n, hard=True)
         costs = [0.0] * len(levels)
         # ---- level 0 equalities: ξ = ξ₀ + N z via a pivoted QR of A₀ᵀ
         A0, b0 = eq0
         m0 = A0.shape[0]
         if m0:
-            # A₀ᵀ[:, p] = Q R  ⇒  ξ₀ = Q₁ R₁⁻ᵀ b₀[p] (least norm), N = Q₂ spans null(A₀)
-            Q, R, perm, rank = _pivoted_qr(A0.T, self.rank_tol)
-            y, info = lapack.dtrtrs(R[:rank, :rank], b0[perm[:rank]], trans=1)
-            x = Q[:, :rank] @ y
-            N = Q[:, rank:]
+            x, N, rank, residual2 = kernels.equality_nullspace(_c(A0), _c(b0), self.rank_tol)
             if rank < m0:  # redundant rows: they must be consistent (full row rank always is)
-                res = A0 @ x - b0
-                costs[0] = float(res @ res)
-                if np.sqrt(costs[0]) > self.eq_tol * (1.0 + np.abs(b0).max()):
+                costs[0] = residual2
+                if np.sqrt(residual2) > self.eq_tol * (1.0 + np.abs(b0).max()):
                     raise HQPError(
-                        f"level 0 equalities are inconsistent (residual {np.sqrt(costs[0]):.3g})",
+                        f"level 0 equalities are inconsistent (residual {np.sqrt(residual2):.3g})",
                         _snapshot(levels),
                     )
         else:
             x = np.zeros(n)
             N = np.eye(n)
-        hard_C, hard_u, hard_l = ineq0.C, ineq0.upper, ineq0.lower
-        # the hard inequalities' bounds G ≥ C ξ ≥ g with the acceptance tolerance of the
-        # least-squares fast path folded in
-        G = g = None
+        hard_C, hard_u, hard_l = _c(ineq0.C), ineq0.upper, ineq0.lower
         messages: list[str] = []
         if timer is not None:
             timer("level_0")
@@ -458,43 +372,35 @@ class CascadeSolver:
                 if timer is not None:
                     timer(f"level_{k}")
                 continue
-            A, b = eq
-            AN = A @ N  # (m, nz)
-            r = b - A @ x
-            m = AN.shape[0]
+            A, b = _c(eq.A), _c(eq.b)
             mi = ineq.C.shape[0]
             last = k + 1 == num_levels
-            qr = None
-            z = None
-            x_next = None
             if not mi:
                 # Fast path: the unconstrained least-squares optimum, kept if it satisfies the
-                # hard inequalities (then it is a minimiser of the constrained level too).
-                # Levels that pass a nullspace on need the QR anyway: factorise once.
-                z, qr = self._least_squares(AN, r, None if last else _pivoted_qr(AN.T, self.rank_tol))
-                if z is not None:
-                    x_next = x + N @ z
-                    if hard_C.shape[0]:
-                        if G is None:
-                            G = hard_u + 1e-9
-                            g = hard_l - 1e-9
-                        y = hard_C @ x_next
-                        if not ((y <= G).all() and (y >= g).all()):
-                            z = x_next = None
-            if z is None:
-                z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)
-                if exitflag not in _DAQP_OK:
-                    if k == 1:
-                        raise HQPError(
-                            f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)",
-                            _snapshot(levels),
-                        )
-                    messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
-                    logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
-                    costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
-                    break
-                x_next = x + N @ z[:nz]
-            x = x_next
+                # hard inequalities to 1e-9 (then it is a minimiser of the constrained level too).
+                status, x_next, N_next, cost, AN, r = kernels.least_squares_level(
+                    A, b, x, N, last, self.rank_tol, hard_C, hard_u, hard_l, 1e-9
+                )
+                if status == kernels.ACCEPTED:
+                    x, N, costs[k] = x_next, N_next, cost
+                    if timer is not None:
+                        timer(f"level_{k}")
+                    continue
+            else:
+                AN = A @ N  # (m, nz)
+                r = b - A @ x
+            z, exitflag = self._solve_qp(AN, r, N, x, ineq, hard_C, hard_u, hard_l)
+            if exitflag not in _DAQP_OK:
+                if k == 1:
+                    raise HQPError(
+                        f"level 1: DAQP exitflag {exitflag} (hard constraints infeasible?)",
+                        _snapshot(levels),
+                    )
+                messages.append(f"level {k} skipped (DAQP exitflag {exitflag})")
+                logger.debug("HQP level %d skipped: DAQP exitflag %d", k, exitflag)
+                costs[k:] = [level_cost(lv, x) for lv in levels[k:]]
+                break
+            x = x + N @ z[:nz]
             e = A @ x
             e -= b
             if mi:
@@ -503,22 +409,25 @@ class CascadeSolver:
                 hard_C = np.vstack([hard_C, ineq.C])
                 hard_u = np.concatenate([hard_u, ineq.upper + w + slack_margin])
                 hard_l = np.concatenate([hard_l, ineq.lower + w - slack_margin])
-                G = g = None
                 costs[k] = float(e @ e + w @ w)
             else:
                 costs[k] = float(e @ e)
-            if not last and m:
+            if not last and AN.shape[0]:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
-                if qr == "full_column_rank":
-                    N = N[:, :0]
-                else:
-                    if qr is None:
-                        qr = _pivoted_qr(AN.T, self.rank_tol)
-                    Q, _, _, rank = qr
-                    N = N @ Q[:, rank:]
+                N = kernels.eliminate(AN, N, self.rank_tol)
             if timer is not None:
                 timer(f"level_{k}")
         return HQPSolution(x, np.array(costs), True, "; ".join(messages) or "ok")
+
+
+_c = np.ascontiguousarray  # the compiled kernels take C-ordered arrays (one compilation each)
+
+
+def _kernels():
+    """:mod:`rollwalk.wbc.hqp_kernels`, imported on first use (it pulls in numba)."""
+    from rollwalk.wbc import hqp_kernels
+
+    return hqp_kernels
 
 
 def _snapshot(levels: list[Level]) -> list[Level]:

@@ -1,0 +1,89 @@
+"""The compiled cascade steps (rollwalk.wbc.hqp_kernels) against LAPACK/SciPy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from rollwalk.wbc import hqp_kernels as K
+
+
+def _q(V, tau, n):
+    """The full ``Q`` of a :func:`pivoted_qr` result, column by column."""
+    return np.column_stack([K._apply_q(V, tau, e.copy()) for e in np.eye(n)])
+
+
+@pytest.mark.parametrize("shape", [(12, 24), (22, 12), (5, 5), (1, 7), (9, 1)])
+@pytest.mark.parametrize("deficiency", [0, 1, 3])
+def test_pivoted_qr_factorises_and_reveals_the_rank(shape, deficiency):
+    rng = np.random.default_rng(sum(shape) + deficiency)
+    m, n = shape
+    rank = max(min(m, n) - deficiency, 0)
+    B = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))  # (m, n) of rank `rank`
+    R, V, tau, perm, got_rank = K.pivoted_qr(B, 1e-9)
+    Q = _q(V, tau, n)
+    np.testing.assert_allclose(Q.T @ Q, np.eye(n), atol=1e-12)
+    np.testing.assert_allclose(Q[:, : R.shape[0]] @ R, B.T[:, perm], atol=1e-10)
+    np.testing.assert_array_equal(R, np.triu(R))
+    assert got_rank == np.linalg.matrix_rank(B) == rank
+    assert sorted(perm) == list(range(m))
+    diag = np.abs(np.diag(R))
+    assert np.all(diag[:-1] >= diag[1:] * (1 - 1e-12))  # pivoting: |R_jj| non-increasing
+    # the nullspace basis, as the solver builds it
+    N = K._trailing_q(V, tau, n, got_rank)
+    np.testing.assert_allclose(N, Q[:, got_rank:], atol=1e-12)
+    np.testing.assert_allclose(B @ N, 0.0, atol=1e-10)
+
+
+def test_equality_nullspace_is_the_least_norm_solution_and_the_nullspace():
+    rng = np.random.default_rng(1)
+    A0 = rng.normal(size=(6, 15))
+    A0 = np.vstack([A0, A0[:2] + A0[2:4]])  # two redundant, consistent rows
+    b0 = A0 @ rng.normal(size=15)
+    x, N, rank, residual2 = K.equality_nullspace(A0, b0, 1e-9)
+    assert rank == 6 and N.shape == (15, 9)
+    np.testing.assert_allclose(x, np.linalg.pinv(A0) @ b0, atol=1e-10)
+    assert residual2 < 1e-20
+    np.testing.assert_allclose(N.T @ N, np.eye(9), atol=1e-12)
+    np.testing.assert_allclose(A0 @ N, 0.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("last", [False, True])
+@pytest.mark.parametrize("rows", [3, 8, 20])
+def test_least_squares_level_is_the_least_norm_minimiser(last, rows):
+    rng = np.random.default_rng(rows + 10 * last)
+    n, nz = 14, 8
+    N = scipy.linalg.orth(rng.normal(size=(n, nz)))
+    x = rng.normal(size=n)
+    A = rng.normal(size=(rows, 5)) @ rng.normal(size=(5, n))  # rank 5: not full rank when rows > 5
+    b = rng.normal(size=rows)
+    no_hard = np.zeros((0, n))
+    status, x_next, N_next, cost, AN, r = K.least_squares_level(
+        A, b, x, N, last, 1e-9, no_hard, np.zeros(0), np.zeros(0), 1e-9
+    )
+    assert status == K.ACCEPTED
+    z_ref = np.linalg.lstsq(A @ N, b - A @ x, rcond=None)[0]
+    np.testing.assert_allclose(A @ x_next, A @ (x + N @ z_ref), atol=1e-9)
+    assert cost == pytest.approx(float(np.sum((A @ x_next - b) ** 2)), rel=1e-12, abs=1e-12)
+    if not last:  # the freedom passed on: orthonormal, inside N, and A-invariant
+        assert N_next.shape == (n, nz - min(rows, 5))
+        np.testing.assert_allclose(N_next.T @ N_next, np.eye(N_next.shape[1]), atol=1e-12)
+        np.testing.assert_allclose(A @ N_next, 0.0, atol=1e-9)
+        np.testing.assert_allclose(N @ (N.T @ N_next), N_next, atol=1e-12)
+    # a hard inequality that the optimum violates sends the level to the QP
+    C = (A @ N @ N.T)[:1]
+    status, x_same, *_ = K.least_squares_level(
+        A, b, x, N, last, 1e-9, C, C @ x_next - 1e-3, np.full(1, -1e30), 1e-9
+    )
+    assert status == K.NEEDS_QP and x_same is x
+
+
+def test_eliminate_keeps_the_level_and_spans_the_rest():
+    rng = np.random.default_rng(3)
+    N = scipy.linalg.orth(rng.normal(size=(10, 6)))
+    AN = rng.normal(size=(2, 6))
+    N_next = K.eliminate(AN, N, 1e-9)
+    assert N_next.shape == (10, 4)
+    np.testing.assert_allclose(AN @ (N.T @ N_next), 0.0, atol=1e-12)
+    np.testing.assert_allclose(N_next.T @ N_next, np.eye(4), atol=1e-12)
