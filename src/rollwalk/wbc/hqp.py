@@ -284,6 +284,8 @@ class CascadeSolver:
         self.retry_regularization = 1e-4
         self.eq_tol = eq_tol
         self._senses: dict[int, np.ndarray] = {}
+        # compile or load the kernels now, not inside the first control tick
+        _kernels().warm_up()
 
     def _sense(self, m: int) -> np.ndarray:
         sense = self._senses.get(m)

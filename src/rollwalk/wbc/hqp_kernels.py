@@ -9,7 +9,8 @@ rounding differs (a Householder QR written out instead of LAPACK's ``dgeqp3``), 
 relative on the controller's problems.
 
 Functions are compiled on first use and cached on disk (``cache=True``); importing this module
-is what pulls in numba, so :mod:`rollwalk.wbc.hqp` imports it lazily.
+is what pulls in numba, so :mod:`rollwalk.wbc.hqp` imports it lazily, when a
+:class:`~rollwalk.wbc.hqp.CascadeSolver` is made (which calls :func:`warm_up`).
 
 Notation as in :mod:`rollwalk.wbc.hqp`: ``ξ = x + N z`` with ``N`` (n, nz) an orthonormal basis
 of the freedom the higher levels leave; a level is ``min ‖A ξ − b‖²`` over ``z``.
@@ -310,3 +311,15 @@ def eliminate(AN, N, rank_tol):
     pivoted QR of ``ANᵀ``), after a level solved as a QP."""
     _, V, tau, _, rank = pivoted_qr(AN, rank_tol)
     return N @ _trailing_q(V, tau, AN.shape[1], rank)
+
+
+def warm_up() -> None:
+    """Compile the kernels, or load them from numba's disk cache, for the array types the
+    cascade passes (float64, C order), so that the first control tick does not pay for it
+    (~0.5 s from the cache, ~10 s for a first compilation)."""
+    A = np.eye(2, 3)
+    b = np.zeros(2)
+    x, N, _, _ = equality_nullspace(A, b, 1e-9)
+    for last in (False, True):
+        least_squares_level(A, b, x, N, last, 1e-9, A, b, b, 1e-9)
+    eliminate(A @ N, N, 1e-9)
