@@ -95,35 +95,17 @@ class Configuration:
         self.wheel_joint_velocity = np.zeros(2)
         # contact offset, offset rate, drift, position (each (2, 3)): one buffer, one assignment
         self._contact_buffer = np.zeros((4, 2, 3))
-        self._contact_flat = self._contact_buffer.reshape(24)
         self.contact_offset, self.contact_offset_rate, self.contact_drift, self.contact_position = (
             self._contact_buffer
         )
         self.contact_jacobian = np.zeros((2, 3, nv))
-        # J_C of both wheels in one product: contact_jacobian (6, nv) = S (6, 12) · wheel_jacobian
-        # (12, nv), S = blockdiag([I, −[r_WC]ₓ] per wheel); the −[r]ₓ entries are set each tick
-        self._contact_jacobian_2d = self.contact_jacobian.reshape(6, nv)
-        self._wheel_jacobian_2d = self.wheel_jacobian.reshape(12, nv)
-        self._contact_map = np.zeros((6, 12))
-        self._contact_map[0:3, 0:3] = self._contact_map[3:6, 6:9] = np.eye(3)
-        self._contact_map_flat = self._contact_map.reshape(72)
-        self._skew_index = np.array(
-            [12 * (3 * i + row) + 6 * i + 3 + col for i in (0, 1) for row in range(3) for col in range(3)]
-        )
         # moment Jacobians of a line contact (wheel-body angular Jacobian projected on the wheel's
         # heading ĥ = ŷ × n / |ŷ × n| and on the ground normal n): moment_jacobian[i] (2, nv),
-        # rows (roll about ĥ, yaw about n); one (4, 12) · (12, nv) product, ĥ set each tick
+        # rows (roll about ĥ, yaw about n)
         self.moment_jacobian = np.zeros((2, 2, nv))
-        self._moment_jacobian_2d = self.moment_jacobian.reshape(4, nv)
-        self._moment_map = np.zeros((4, 12))
-        for i in (0, 1):
-            self._moment_map[2 * i + 1, 6 * i + 3 : 6 * i + 6] = self.ground_normal
-        self._heading_index = np.array([12 * (2 * i) + 6 * i + 3 + k for i in (0, 1) for k in range(3)])
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
-        self._normal_tuple = tuple(float(c) for c in self.ground_normal)
-        self._vertical_normal = self._normal_tuple == (0.0, 0.0, 1.0)
         # the base frame on the free-flyer root joint, same axes: its LWA angular Jacobian is
         # [0, R, 0] (ω_world = R ω_base) and its angular drift is zero, exactly as Pinocchio's
         # (getFrameJacobian, getFrameClassicalAcceleration) — no calls needed for them
@@ -139,6 +121,14 @@ class Configuration:
         probe = pin.neutral(self.model)
         pin.computeAllTerms(self.model, self.data, probe, np.ones(nv))
         self._symmetrize = not np.array_equal(self.data.M, self.data.M.T)
+        if not self._symmetrize:
+            # M, h and J_com are what computeAllTerms writes: views of pin.Data (eigenpy shares
+            # the memory, which each pass overwrites in place) instead of copies made every tick
+            self.M, self.h, self.com_jacobian = self.data.M, self.data.nle, self.data.Jcom
+        from rollwalk.wbc.configuration_kernels import contact_terms  # compiles or loads numba code
+
+        self._contact_terms = contact_terms
+        self._update_contacts(False)  # compile (or load from the cache) now, not in the first tick
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:
@@ -156,12 +146,12 @@ class Configuration:
         self.v[:] = v
         # M, h, joint Jacobians, com, vcom, Jcom, and data.a = drift accelerations (q̈ = 0).
         pin.computeAllTerms(model, data, self.q, self.v)
-        np.copyto(self.M, data.M)
-        if self._symmetrize:  # Pinocchio versions that fill only the upper triangle
+        if self._symmetrize:  # Pinocchio versions that fill only the upper triangle: own copies
+            np.copyto(self.M, data.M)
             self.M[self._lower] = self.M.T[self._lower]
-        np.copyto(self.h, data.nle)
+            np.copyto(self.h, data.nle)
+            np.copyto(self.com_jacobian, data.Jcom)
         pin.updateFramePlacements(model, data)
-        np.copyto(self.com_jacobian, data.Jcom)
         # CoM drift J̇_com q̇: the CoM acceleration from data.a, which computeAllTerms left at the
         # drift accelerations (q̈ = 0); the same values as a forward pass with q̈ = 0, without it
         pin.centerOfMass(model, data, pin.ACCELERATION, False)
@@ -190,7 +180,6 @@ class Configuration:
         jac[1] = pin.getFrameJacobian(model, data, right, _LWA)
         drift[0] = pin.getFrameClassicalAcceleration(model, data, left, _LWA).vector
         drift[1] = pin.getFrameClassicalAcceleration(model, data, right, _LWA).vector
-        np.matmul(jac, self.v, out=self._wheel_twist)
         self._update_contacts(moments)
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
@@ -205,55 +194,21 @@ class Configuration:
         terms. This is the exact acceleration-level rolling constraint; see
         ``constraints.NonholonomicConstraint`` for the paper's eq. (20) and how they differ.
         """
-        # plain-float 3-vector algebra, both wheels, results written by one assignment each:
-        # ~20 numpy calls on 3-vectors per wheel would cost more than the tick's kinematics
-        n0, n1, n2 = self._normal_tuple
-        vertical = self._vertical_normal
-        r = self.wheel_radius
-        axes = self.wheel_axis.tolist()
-        positions = self.wheel_position.tolist()
-        omegas = self.wheel_angular_velocity.tolist()
-        drifts = self.wheel_drift.tolist()
-        offset, rate, acc, point, skew_r, heading = [], [], [], [], [], []
-        for i in (0, 1):
-            y0, y1, y2 = axes[i]
-            w0, w1, w2 = omegas[i]
-            yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
-            if vertical:  # n = ẑ: the general expressions below with the zero terms left out (same values)
-                u0, u1, u2 = y0 * y2, y1 * y2, y2 * y2 - 1.0
-                ud0, ud1, ud2 = yd0 * y2 + y0 * yd2, yd1 * y2 + y1 * yd2, yd2 * y2 + y2 * yd2
-            else:
-                yn = y0 * n0 + y1 * n1 + y2 * n2
-                u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2
-                ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
-                ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
-            norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
-            h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
-            hu = h0 * ud0 + h1 * ud1 + h2 * ud2
-            k = r / norm_u
-            rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
-            r0, r1, r2 = r * h0, r * h1, r * h2  # r_WC
-            a0, a1, a2, al0, al1, al2 = drifts[i]
-            p0, p1, p2 = positions[i]
-            offset += (r0, r1, r2)
-            rate += (rd0, rd1, rd2)
-            acc += (  # a_W + α × r_WC + ω × ṙ_WC
-                a0 + al1 * r2 - al2 * r1 + w1 * rd2 - w2 * rd1,
-                a1 + al2 * r0 - al0 * r2 + w2 * rd0 - w0 * rd2,
-                a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0,
-            )
-            point += (p0 + r0, p1 + r1, p2 + r2)
-            skew_r += (-0.0, r2, -r1, -r2, -0.0, r0, r1, -r0, -0.0)  # −[r_WC]ₓ
-            c0, c1, c2 = y1 * n2 - y2 * n1, y2 * n0 - y0 * n2, y0 * n1 - y1 * n0  # ŷ × n
-            norm_c = (c0 * c0 + c1 * c1 + c2 * c2) ** 0.5
-            heading += (c0 / norm_c, c1 / norm_c, c2 / norm_c)
-        self._contact_flat[:] = offset + rate + acc + point
-        # J_C = J_W,lin − [r_WC]ₓ J_W,ang for both wheels: one (6, 12) · (12, nv) product
-        self._contact_map_flat[self._skew_index] = skew_r
-        np.dot(self._contact_map, self._wheel_jacobian_2d, out=self._contact_jacobian_2d)
-        if moments:
-            self._moment_map.reshape(48)[self._heading_index] = heading
-            np.dot(self._moment_map, self._wheel_jacobian_2d, out=self._moment_jacobian_2d)
+        # one compiled call (rollwalk.wbc.configuration_kernels) for the wheel twists J v and all
+        # of the above, both wheels: as Python floats and NumPy calls it cost ~8 µs a tick
+        self._contact_terms(
+            self._wheel_pose,
+            self.wheel_jacobian,
+            self.wheel_drift,
+            self.v,
+            self.ground_normal,
+            self.wheel_radius,
+            moments,
+            self._wheel_twist,
+            self._contact_buffer,
+            self.contact_jacobian,
+            self.moment_jacobian,
+        )
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

@@ -1,0 +1,74 @@
+"""Compiled (numba) wheel-contact terms of :class:`rollwalk.wbc.configuration.Configuration`.
+
+Why this module exists: the contact geometry of both wheels is ~100 scalar operations on
+3-vectors plus two small matrix products; as Python floats and NumPy calls it cost ~8 µs a
+tick, as one compiled call about 1 µs. The formulas are those of
+:meth:`Configuration._update_contacts`, whose docstring derives them. Compiled on first use
+and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration` imports this module when
+a ``Configuration`` is made.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True)
+def contact_terms(
+    pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian
+):
+    """Write the contact terms of both wheels (rows left, right) into the preallocated outputs.
+
+    Inputs: ``pose`` (2, 4, 4) wheel placements (world), ``jacobian`` (2, 6, nv) [lin; ang]
+    (LOCAL_WORLD_ALIGNED), ``drift`` (2, 6) classical drift accelerations, ``v`` (nv,), the ground
+    ``normal`` (3,), the wheel ``radius`` [m]; ``moments``: also fill ``moment_jacobian``.
+
+    Outputs: ``twist`` (2, 6) = J v; ``contact`` (4, 2, 3): offset r_WC, its rate ṙ_WC, the
+    drift a_W + α × r_WC + ω × ṙ_WC and the contact point W + r_WC; ``contact_jacobian`` (2, 3, nv)
+    J_C = J_lin − [r_WC]ₓ J_ang; ``moment_jacobian`` (2, 2, nv), rows (ĥ · J_ang, n · J_ang) with
+    the heading ĥ = ŷ × n / |ŷ × n|.
+    """
+    nv = v.shape[0]
+    n0, n1, n2 = normal[0], normal[1], normal[2]
+    for i in range(2):
+        for row in range(6):
+            s = 0.0
+            for c in range(nv):
+                s += jacobian[i, row, c] * v[c]
+            twist[i, row] = s
+        y0, y1, y2 = pose[i, 0, 1], pose[i, 1, 1], pose[i, 2, 1]  # wheel axis ŷ_W
+        w0, w1, w2 = twist[i, 3], twist[i, 4], twist[i, 5]
+        yd0, yd1, yd2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0  # ŷ̇ = ω × ŷ
+        yn = y0 * n0 + y1 * n1 + y2 * n2
+        u0, u1, u2 = y0 * yn - n0, y1 * yn - n1, y2 * yn - n2  # u = ŷ × (ŷ × n)
+        ydn = yd0 * n0 + yd1 * n1 + yd2 * n2
+        ud0, ud1, ud2 = yd0 * yn + y0 * ydn, yd1 * yn + y1 * ydn, yd2 * yn + y2 * ydn
+        norm_u = (u0 * u0 + u1 * u1 + u2 * u2) ** 0.5
+        h0, h1, h2 = u0 / norm_u, u1 / norm_u, u2 / norm_u  # r̂_WC
+        hu = h0 * ud0 + h1 * ud1 + h2 * ud2
+        k = radius / norm_u
+        rd0, rd1, rd2 = k * (ud0 - h0 * hu), k * (ud1 - h1 * hu), k * (ud2 - h2 * hu)  # ṙ_WC
+        r0, r1, r2 = radius * h0, radius * h1, radius * h2  # r_WC
+        a0, a1, a2 = drift[i, 0], drift[i, 1], drift[i, 2]  # a_W at q̈ = 0
+        al0, al1, al2 = drift[i, 3], drift[i, 4], drift[i, 5]  # α at q̈ = 0
+        contact[0, i, 0], contact[0, i, 1], contact[0, i, 2] = r0, r1, r2
+        contact[1, i, 0], contact[1, i, 1], contact[1, i, 2] = rd0, rd1, rd2
+        contact[2, i, 0] = a0 + al1 * r2 - al2 * r1 + w1 * rd2 - w2 * rd1
+        contact[2, i, 1] = a1 + al2 * r0 - al0 * r2 + w2 * rd0 - w0 * rd2
+        contact[2, i, 2] = a2 + al0 * r1 - al1 * r0 + w0 * rd1 - w1 * rd0
+        contact[3, i, 0] = pose[i, 0, 3] + r0
+        contact[3, i, 1] = pose[i, 1, 3] + r1
+        contact[3, i, 2] = pose[i, 2, 3] + r2
+        for c in range(nv):  # J_C = J_lin − r × J_ang (column by column)
+            j0, j1, j2 = jacobian[i, 3, c], jacobian[i, 4, c], jacobian[i, 5, c]
+            contact_jacobian[i, 0, c] = jacobian[i, 0, c] + (r2 * j1 - r1 * j2)
+            contact_jacobian[i, 1, c] = jacobian[i, 1, c] + (r0 * j2 - r2 * j0)
+            contact_jacobian[i, 2, c] = jacobian[i, 2, c] + (r1 * j0 - r0 * j1)
+        if moments:
+            c0, c1, c2 = y1 * n2 - y2 * n1, y2 * n0 - y0 * n2, y0 * n1 - y1 * n0  # ŷ × n
+            norm_c = (c0 * c0 + c1 * c1 + c2 * c2) ** 0.5
+            c0, c1, c2 = c0 / norm_c, c1 / norm_c, c2 / norm_c
+            for c in range(nv):
+                j0, j1, j2 = jacobian[i, 3, c], jacobian[i, 4, c], jacobian[i, 5, c]
+                moment_jacobian[i, 0, c] = c0 * j0 + c1 * j1 + c2 * j2
+                moment_jacobian[i, 1, c] = n0 * j0 + n1 * j1 + n2 * j2
