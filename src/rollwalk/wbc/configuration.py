@@ -125,10 +125,12 @@ class Configuration:
             # M, h and J_com are what computeAllTerms writes: views of pin.Data (eigenpy shares
             # the memory, which each pass overwrites in place) instead of copies made every tick
             self.M, self.h, self.com_jacobian = self.data.M, self.data.nle, self.data.Jcom
-        from rollwalk.wbc.configuration_kernels import contact_terms  # compiles or loads numba code
+        from rollwalk.wbc import configuration_kernels  # numba code, compiled or loaded here
 
-        self._contact_terms = contact_terms
+        self._contact_terms = configuration_kernels.contact_terms
         self._update_contacts(False)  # compile (or load from the cache) now, not in the first tick
+        # and the rows the constraints build from these arrays
+        configuration_kernels.warm_up(self.M, self.h, self.contact_jacobian, self.moment_jacobian)
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:

@@ -1,15 +1,21 @@
-"""Compiled (numba) wheel-contact terms of :class:`rollwalk.wbc.configuration.Configuration`.
+"""Compiled (numba) per-tick terms built from a :class:`rollwalk.wbc.configuration.Configuration`.
 
-Why this module exists: the contact geometry of both wheels is ~100 scalar operations on
-3-vectors plus two small matrix products; as Python floats and NumPy calls it cost ~8 µs a
-tick, as one compiled call about 1 µs. The formulas are those of
-:meth:`Configuration._update_contacts`, whose docstring derives them. Compiled on first use
-and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration` imports this module when
-a ``Configuration`` is made.
+Why this module exists: these are many scalar operations and small copies, which as Python
+floats and NumPy calls cost several times their arithmetic in call overhead:
+
+* :func:`contact_terms` — the wheel-contact geometry of both wheels (~100 operations on 3-vectors
+  and two small products: ~8 µs a tick before, ~1 µs as one call); the formulas are those of
+  :meth:`Configuration._update_contacts`, whose docstring derives them;
+* :func:`equation_of_motion_rows`, :func:`torque_rows` — rows of eq. (13) over ξ for the
+  floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`).
+
+Compiled on first use and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration`
+imports this module, and compiles it, when a ``Configuration`` is made.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 
@@ -72,3 +78,45 @@ def contact_terms(
                 j0, j1, j2 = jacobian[i, 3, c], jacobian[i, 4, c], jacobian[i, 5, c]
                 moment_jacobian[i, 0, c] = c0 * j0 + c1 * j1 + c2 * j2
                 moment_jacobian[i, 1, c] = n0 * j0 + n1 * j1 + n2 * j2
+
+
+@njit(cache=True)
+def equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, h_sign, A, h_rows):
+    """Rows ``rows`` of eq. (13) over ξ: ``A[:, :nv] = M[rows]``, the force columns
+    ``−J_C[:, :, rows]ᵀ`` (3 per wheel), the moment columns ``−J_μ[:, :, rows]ᵀ`` when ``A`` has
+    them (line-contact patterns), and ``h_rows = h_sign · h[rows]``."""
+    nv = M.shape[1]
+    moments = A.shape[1] > nv + 6
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        for c in range(nv):
+            A[k, c] = M[r, c]
+        for i in range(2):
+            for c in range(3):
+                A[k, nv + 3 * i + c] = -contact_jacobian[i, c, r]
+            if moments:
+                for c in range(2):
+                    A[k, nv + 6 + 2 * i + c] = -moment_jacobian[i, c, r]
+        h_rows[k] = h_sign * h[r]
+
+
+@njit(cache=True)
+def torque_rows(M, h, contact_jacobian, moment_jacobian, rows, effort_limit, C, t0, upper, lower):
+    """Eq. (15b) ``τ = C ξ + t₀`` on the actuated rows ``rows`` and its bounds
+    ``−τ_max − t₀ ≤ C ξ ≤ τ_max − t₀``, into the preallocated ``C``, ``t0``, ``upper``, ``lower``."""
+    equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, 1.0, C, t0)
+    for k in range(rows.shape[0]):
+        upper[k] = effort_limit[k] - t0[k]
+        lower[k] = -effort_limit[k] - t0[k]
+
+
+def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
+    """Compile the row kernels, or load them from the cache, for these arrays of a
+    ``Configuration`` (their memory layouts decide the compiled variant: M is Fortran-ordered
+    when it is a view of ``pin.Data``)."""
+    nv = M.shape[1]
+    rows = np.arange(1)
+    out = np.zeros(1)
+    equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, -1.0, np.zeros((1, nv + 10)), out)
+    C = np.zeros((1, nv + 6))
+    torque_rows(M, h, contact_jacobian, moment_jacobian, rows, out, C, out, out.copy(), out.copy())

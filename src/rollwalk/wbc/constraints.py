@@ -19,7 +19,7 @@ import numpy as np
 
 from rollwalk.wbc.configuration import Configuration, cross, skew
 from rollwalk.wbc.hqp import Equality, Inequality
-from rollwalk.wbc.tasks import NUM_FORCES, NUM_MOMENTS, NUM_WHEELS, force_slice, moment_slice, num_variables
+from rollwalk.wbc.tasks import NUM_FORCES, NUM_MOMENTS, force_slice, moment_slice, num_variables
 
 NONHOLONOMIC_FORMS = ("exact", "paper")
 
@@ -40,17 +40,19 @@ class FloatingBaseDynamics:
         np.negative(config.moment_jacobian[:, :, :6].reshape(NUM_MOMENTS, 6).T, out=A[:, nv + NUM_FORCES :])
         return Equality(A, -config.h[:6])
 
+    _rows = np.arange(6)
+
+    def __init__(self) -> None:
+        from rollwalk.wbc.configuration_kernels import equation_of_motion_rows  # numba: imported late
+
+        self._kernel = equation_of_motion_rows
+
     def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
-        """:meth:`compute` into the (6, n) and (6,) views ``A``, ``b`` of a preallocated level."""
-        nv = config.nv
-        A[:, :nv] = config.M[:6]
-        # force columns −J_C,λᵀ: A[r, nv + 3 i + c] = −J_C[i, c, r], written without a copy
-        forces = A[:, nv : nv + NUM_FORCES].reshape(6, NUM_WHEELS, 3)
-        np.negative(config.contact_jacobian[:, :, :6].transpose(2, 0, 1), out=forces)
-        if A.shape[1] > nv + NUM_FORCES:  # the moment block (line-contact patterns only)
-            moments = A[:, nv + NUM_FORCES :].reshape(6, NUM_WHEELS, 2)
-            np.negative(config.moment_jacobian[:, :, :6].transpose(2, 0, 1), out=moments)
-        np.negative(config.h[:6], out=b)
+        """:meth:`compute` into the (6, n) and (6,) views ``A``, ``b`` of a preallocated level
+        (one compiled call: as NumPy copies of the M, J_C and J_μ blocks it cost ~3× more)."""
+        self._kernel(
+            config.M, config.h, config.contact_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
+        )
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
@@ -87,6 +89,11 @@ class TorqueLimits:
         self._actuated_index = _as_slice(self.actuated_idx_v)
         self.effort_limit = np.asarray(effort_limit, float)
         self._negative_limit = -self.effort_limit
+        self._t0 = np.zeros(self.effort_limit.shape[0])  # [N m] t₀ of the last fill
+        self._rows = self.actuated_idx_v.astype(np.int64)
+        from rollwalk.wbc.configuration_kernels import torque_rows  # numba: imported late
+
+        self._kernel = torque_rows
 
     def compute(self, config: Configuration) -> Inequality:
         T, t0 = torque_map(config, self._actuated_index)
@@ -94,19 +101,22 @@ class TorqueLimits:
         return Inequality(T, self.effort_limit - t0, self._negative_limit - t0)
 
     def fill(self, config: Configuration, C: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> None:
-        """:meth:`compute` into views (12, n), (12,), (12,) of a preallocated level;
-        ``torque_map`` is then ``(C, t₀)`` (``C`` is overwritten by the next fill)."""
-        nv = config.nv
-        idx = self._actuated_index
-        C[:, :nv] = config.M[idx]
-        forces = C[:, nv : nv + NUM_FORCES].reshape(C.shape[0], NUM_WHEELS, 3)
-        np.negative(config.contact_jacobian[:, :, idx].transpose(2, 0, 1), out=forces)
-        if C.shape[1] > nv + NUM_FORCES:  # the moment block (line-contact patterns only)
-            moments = C[:, nv + NUM_FORCES :].reshape(C.shape[0], NUM_WHEELS, 2)
-            np.negative(config.moment_jacobian[:, :, idx].transpose(2, 0, 1), out=moments)
-        t0 = config.h[idx].copy()
-        np.subtract(self.effort_limit, t0, out=upper)
-        np.subtract(self._negative_limit, t0, out=lower)
+        """:meth:`compute` into views (12, n), (12,), (12,) of a preallocated level (one
+        compiled call: as NumPy copies and subtractions it cost ~3× more); ``torque_map`` is then
+        ``(C, t₀)``, both overwritten by the next fill."""
+        t0 = self._t0
+        self._kernel(
+            config.M,
+            config.h,
+            config.contact_jacobian,
+            config.moment_jacobian,
+            self._rows,
+            self.effort_limit,
+            C,
+            t0,
+            upper,
+            lower,
+        )
         self.torque_map = (C, t0)
 
 

@@ -285,7 +285,8 @@ class CascadeSolver:
         self.eq_tol = eq_tol
         self._senses: dict[int, np.ndarray] = {}
         # compile or load the kernels now, not inside the first control tick
-        _kernels().warm_up()
+        self._kernels = _kernels()
+        self._kernels.warm_up()
 
     def _sense(self, m: int) -> np.ndarray:
         sense = self._senses.get(m)
@@ -343,7 +344,7 @@ class CascadeSolver:
         The numerical steps of a level (factorisations, products, the acceptance test) are one
         compiled call each (:mod:`rollwalk.wbc.hqp_kernels`): as NumPy/LAPACK calls from Python
         their overhead was most of the solve's time. DAQP solves the levels that need a QP."""
-        kernels = _kernels()
+        kernels = self._kernels
         eq0, ineq0 = stack_level(levels[0], n, hard=True)
         costs = [0.0] * len(levels)
         # ---- level 0 equalities: ξ = ξ₀ + N z via a pivoted QR of A₀ᵀ
