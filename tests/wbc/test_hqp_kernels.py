@@ -87,3 +87,47 @@ def test_eliminate_keeps_the_level_and_spans_the_rest():
     assert N_next.shape == (10, 4)
     np.testing.assert_allclose(AN @ (N.T @ N_next), 0.0, atol=1e-12)
     np.testing.assert_allclose(N_next.T @ N_next, np.eye(4), atol=1e-12)
+
+
+def test_a_ctrl_c_inside_a_kernel_is_a_keyboard_interrupt():
+    """SIGINT while a compiled kernel runs surfaces from numba as a SystemError caused by the
+    KeyboardInterrupt; the callers re-raise the interrupt (a closed loop then saves the run)."""
+    import os
+    import signal
+    import threading
+
+    from rollwalk.wbc.compiled import reraise_interrupt
+    from rollwalk.wbc.hqp import CascadeSolver, Equality, Inequality, Level, WeightedTask
+
+    hidden = SystemError("CPUDispatcher(...) returned a result with an exception set")
+    hidden.__cause__ = KeyboardInterrupt()
+    with pytest.raises(KeyboardInterrupt):
+        reraise_interrupt(hidden)
+    deeper = SystemError("CPUDispatcher(...) returned a result with an exception set")
+    deeper.__cause__ = SystemError("_numba_unpickle returned a result with an exception set")
+    deeper.__cause__.__cause__ = KeyboardInterrupt()
+    with pytest.raises(KeyboardInterrupt):
+        reraise_interrupt(deeper)
+    with pytest.raises(SystemError):
+        reraise_interrupt(SystemError("something else"))
+
+    rng = np.random.default_rng(4)
+    n = 24
+    A0, C0 = rng.normal(size=(12, n)), rng.normal(size=(22, n))
+    levels = [
+        Level(
+            [
+                WeightedTask("eq", Equality(A0, rng.normal(size=12))),
+                WeightedTask("ineq", Inequality(C0, np.full(22, 1e6), np.full(22, -1e6))),
+            ]
+        ),
+        Level([WeightedTask("l1", Equality(rng.normal(size=(22, n)), rng.normal(size=22)))]),
+        Level([WeightedTask("l2", Equality(rng.normal(size=(28, n)), rng.normal(size=28)))]),
+    ]
+    solver = CascadeSolver()
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        while True:  # until the signal lands, most likely inside a kernel
+            solver.solve(levels, n)
+    timer.join()

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.robot.model import RobotModel
+from rollwalk.wbc.compiled import reraise_interrupt
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
@@ -198,19 +199,22 @@ class Configuration:
         """
         # one compiled call (rollwalk.wbc.configuration_kernels) for the wheel twists J v and all
         # of the above, both wheels: as Python floats and NumPy calls it cost ~8 µs a tick
-        self._contact_terms(
-            self._wheel_pose,
-            self.wheel_jacobian,
-            self.wheel_drift,
-            self.v,
-            self.ground_normal,
-            self.wheel_radius,
-            moments,
-            self._wheel_twist,
-            self._contact_buffer,
-            self.contact_jacobian,
-            self.moment_jacobian,
-        )
+        try:
+            self._contact_terms(
+                self._wheel_pose,
+                self.wheel_jacobian,
+                self.wheel_drift,
+                self.v,
+                self.ground_normal,
+                self.wheel_radius,
+                moments,
+                self._wheel_twist,
+                self._contact_buffer,
+                self.contact_jacobian,
+                self.moment_jacobian,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rollwalk.wbc.compiled import reraise_interrupt
 from rollwalk.wbc.configuration import Configuration, cross, skew
 from rollwalk.wbc.hqp import Equality, Inequality
 from rollwalk.wbc.tasks import NUM_FORCES, NUM_MOMENTS, force_slice, moment_slice, num_variables
@@ -50,9 +51,12 @@ class FloatingBaseDynamics:
     def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
         """:meth:`compute` into the (6, n) and (6,) views ``A``, ``b`` of a preallocated level
         (one compiled call: as NumPy copies of the M, J_C and J_μ blocks it cost ~3× more)."""
-        self._kernel(
-            config.M, config.h, config.contact_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
-        )
+        try:
+            self._kernel(
+                config.M, config.h, config.contact_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
@@ -105,18 +109,21 @@ class TorqueLimits:
         compiled call: as NumPy copies and subtractions it cost ~3× more); ``torque_map`` is then
         ``(C, t₀)``, both overwritten by the next fill."""
         t0 = self._t0
-        self._kernel(
-            config.M,
-            config.h,
-            config.contact_jacobian,
-            config.moment_jacobian,
-            self._rows,
-            self.effort_limit,
-            C,
-            t0,
-            upper,
-            lower,
-        )
+        try:
+            self._kernel(
+                config.M,
+                config.h,
+                config.contact_jacobian,
+                config.moment_jacobian,
+                self._rows,
+                self.effort_limit,
+                C,
+                t0,
+                upper,
+                lower,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
         self.torque_map = (C, t0)
 
 

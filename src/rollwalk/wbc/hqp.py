@@ -45,6 +45,8 @@ from typing import NamedTuple
 import daqp
 import numpy as np
 
+from rollwalk.wbc.compiled import reraise_interrupt
+
 logger = logging.getLogger(__name__)
 
 _DAQP_OK = (1, 2)  # optimal, soft-optimal
@@ -344,6 +346,12 @@ class CascadeSolver:
         The numerical steps of a level (factorisations, products, the acceptance test) are one
         compiled call each (:mod:`rollwalk.wbc.hqp_kernels`): as NumPy/LAPACK calls from Python
         their overhead was most of the solve's time. DAQP solves the levels that need a QP."""
+        try:
+            return self._solve(levels, n, timer)
+        except SystemError as error:  # a Ctrl-C inside a kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
+
+    def _solve(self, levels: list[Level], n: int, timer) -> HQPSolution:
         kernels = self._kernels
         eq0, ineq0 = stack_level(levels[0], n, hard=True)
         costs = [0.0] * len(levels)
