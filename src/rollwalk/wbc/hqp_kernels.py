@@ -56,7 +56,7 @@ def pivoted_qr(B, rank_tol):
             s += W[c, i] * W[c, i]
         norms[c] = np.sqrt(s)
     exact = norms.copy()
-    tol = np.sqrt(np.finfo(np.float64).eps)
+    tol = np.sqrt(np.finfo(np.float64).eps / 2.0)  # LAPACK: sqrt(dlamch("Epsilon")), eps/2
     for j in range(k):
         best = j
         for c in range(j + 1, m):
