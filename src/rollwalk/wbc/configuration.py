@@ -45,7 +45,9 @@ class Configuration:
     Attributes (refreshed by :meth:`update`; arrays are owned and overwritten in place, so copy
     them if you keep them across ticks; several are views of one packed buffer — the CoM rows,
     the wheel placements and twists, the contact terms — so that a tick fills them with a few
-    NumPy calls instead of one per 3-vector):
+    NumPy calls instead of one per 3-vector; ``M``, ``h`` and ``com_jacobian`` are views of
+    ``data`` (the ``pin.Data`` this object owns), so a Pinocchio algorithm run on ``data``
+    overwrites them too):
 
     * ``q`` (nq,), ``v`` (nv,): the state, Pinocchio conventions.
     * ``M`` (nv, nv), ``h`` (nv,): eq. (13).
