@@ -46,8 +46,8 @@ class Configuration:
     them if you keep them across ticks; several are views of one packed buffer — the CoM rows,
     the wheel placements and twists, the contact terms — so that a tick fills them with a few
     NumPy calls instead of one per 3-vector; ``M``, ``h`` and ``com_jacobian`` are views of
-    ``data`` (the ``pin.Data`` this object owns), so a Pinocchio algorithm run on ``data``
-    overwrites them too):
+    ``data`` (the ``pin.Data`` this object owns; copies with Pinocchio versions that fill only
+    M's upper triangle), so a Pinocchio algorithm run on ``data`` overwrites them too):
 
     * ``q`` (nq,), ``v`` (nv,): the state, Pinocchio conventions.
     * ``M`` (nv, nv), ``h`` (nv,): eq. (13).
