@@ -118,15 +118,49 @@ def _com_acceleration_error(wbc, refs) -> float:
     return float(np.linalg.norm(achieved - wbc.com_task.desired_acceleration(c, refs)))
 
 
+def _hard_lock_config() -> WBCConfig:
+    """The wheel lock and point-foot rows as hard constraints (left out of the task levels).
+    Without the joint-limit rows: in this random standing state the hard lock, the point feet
+    and the ankle rolls' bounds (±50 rad/s² at rest with a 0.1 s horizon) leave no solution
+    within the torque limits (`hard_infeasibility` says so), which is why the lock is soft by
+    default."""
+    config = WBCConfig(joint_limits=False)
+    for levels in (config.levels, config.single_support_levels):
+        del levels["wheel_lock"], levels["point_foot"]
+    return config
+
+
 def test_wheels_locked_hold_their_spin():
     rng = np.random.default_rng(1)
     state, refs = _standing(rng, speed=0.1)
     refs.wheels_locked = True
-    config = WBCConfig()
-    wbc = WholeBodyController(ROBOT, config)
-    wbc.compute(state, refs)
     idx = ROBOT.actuated_idx_v[list(ROBOT.wheel_joint_indices)]
-    np.testing.assert_allclose(wbc.last_solution.qdd[idx], -config.wheel_lock_gain * state.v[idx], atol=1e-8)
+    hard = _hard_lock_config()
+    wbc = WholeBodyController(ROBOT, hard)
+    wbc.compute(state, refs)
+    demand = -hard.wheel_lock_gain * state.v[idx]  # the angle is latched on this first tick
+    np.testing.assert_allclose(wbc.last_solution.qdd[idx], demand, atol=1e-8)
+    # by default the lock is a level-1 task of weight 10: nearly met, never infeasible
+    soft = WholeBodyController(ROBOT, WBCConfig())
+    soft.compute(state, refs)
+    assert not soft.last_solution.fallback
+    np.testing.assert_allclose(soft.last_solution.qdd[idx], demand, rtol=0.15)
+
+
+def test_wheel_lock_returns_to_the_latched_angle():
+    """After walking begins the lock pulls a wheel back to the angle it had then:
+    q̈_W = −k q̇_W − k_p (q_W − q_W,hold), the angle error wrapped to (−π, π]."""
+    state, refs = _standing()
+    refs.wheels_locked = True
+    config = _hard_lock_config()
+    wbc = WholeBodyController(ROBOT, config)
+    wbc.compute(state, refs)  # latches the wheel angles
+    model = ROBOT.pin_model
+    j = model.joints[model.getJointId(ROBOT.wheel_joint_names[0])]
+    angle = np.arctan2(state.q[j.idx_q + 1], state.q[j.idx_q]) + 0.1  # rolled 0.1 rad since
+    state.q[j.idx_q], state.q[j.idx_q + 1] = np.cos(angle), np.sin(angle)
+    wbc.compute(state, refs)
+    assert wbc.last_solution.qdd[j.idx_v] == pytest.approx(-config.wheel_lock_position_gain * 0.1, rel=1e-6)
 
 
 def test_paper_nonholonomic_form_runs():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_controller import _standing
+from test_controller import _hard_lock_config, _standing
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
@@ -42,15 +42,16 @@ def test_residuals_of_a_standing_tick():
 
 
 def test_infeasible_tick_names_the_conflicting_constraints():
-    """Standing with the wheels locked (walking) while the left wheel spins at 40 rad/s: the
-    lock asks q̈_W = −k q̇_W = −2000 rad/s², which needs far more than the wheel's 60 N m. The
+    """Standing with the wheels locked (walking, the lock as a hard constraint) while the left
+    wheel spins at 40 rad/s: the lock asks q̈_W = −k q̇_W = −2000 rad/s², which needs far more
+    than the wheel's 60 N m. The
     tick falls back; the least-violation LP finds the torque limits and the left lock in
     conflict (dropping either makes the rest feasible), not the right wheel's lock."""
     state, refs = _standing()
     refs.wheels_locked = True
     wheel_v = ROBOT.actuated_idx_v[list(ROBOT.wheel_joint_indices)]
     state.v[wheel_v[0]] = 40.0
-    wbc = WholeBodyController(ROBOT, WBCConfig())
+    wbc = WholeBodyController(ROBOT, _hard_lock_config())
     wbc.compute(state, refs)
     assert wbc.last_solution.fallback
     report = hard_infeasibility(wbc, refs)

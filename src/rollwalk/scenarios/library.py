@@ -98,11 +98,39 @@ def _stepping_planner(c: ScenarioConfig) -> None:
 
 # -------------------------------------------------------------------------------------- walking
 def _walking_defaults() -> ScenarioConfig:
+    """Walking in place on point feet. Its gains and single-support weights were found by a
+    random search over 16 planner and WBC settings, scored on 3 noise seeds in MuJoCo
+    (docs/architecture.md, "Walking"); what they say: steps of 0.36 s, a soft base-orientation
+    task (weight 0.29 against the CoM's 7.8: the base absorbs the heavy swing leg's reaction
+    instead of dragging the swing wheel) and low CoM-feedback gains (24 1/s², 3.4 1/s: a
+    point foot corrects the CoM only through foot placement)."""
     c = ScenarioConfig(scenario="walking", duration_s=9.0, supervisor="walk")
-    _stepping_planner(c)
-    c.planner = replace(c.planner, lift_height=0.04)
+    c.planner = replace(
+        c.planner,
+        step_duration=0.36,
+        lift_height=0.04,
+        clearance=0.24,
+        d_min=0.08,
+        touchdown_depth=0.007,
+        swing_retarget_cutoff=0.26,
+        swing_rise_fraction=0.42,
+    )
+    c.wbc = replace(
+        c.wbc,
+        com_kp=(24.0, 24.0, 200.0),
+        com_kd=(3.4, 3.4, 28.0),
+        swing_wheel_kp=530.0,
+        swing_wheel_kd=46.0,
+        base_kp=(113.0, 113.0, 100.0),
+        base_kd=(21.0, 21.0, 20.0),
+        joint_limit_horizon=0.09,
+        joint_limit_max_recovery=90.0,
+    )
+    c.wbc.single_support_weights.update(
+        com=7.8, swing_wheel=1.9, base_orientation=0.29, wheel_heading=0.5, posture=0.1
+    )
     c.command.start_s = 0.5
-    c.command.hold_position_gain = 0.5
+    c.command.hold_position_gain = 0.6
     c.criteria.min_steps = 20
     c.criteria.max_com_drift = 0.2
     return c

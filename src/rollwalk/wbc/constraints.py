@@ -15,6 +15,8 @@ model as two contact points at the tyre's edges.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from rollwalk.wbc.compiled import reraise_interrupt
@@ -303,22 +305,56 @@ class NonholonomicConstraint:
 
 
 class WheelLock:
-    """Walking mode: the wheel must not spin, ``q̈_W = −k q̇_W`` [rad/s²]."""
+    """Walking mode: the wheel must not spin, ``q̈_W = −k q̇_W − k_p (q_W − q_W,hold)`` [rad/s²].
 
-    def __init__(self, wheel: int, wheel_idx_v: int, gain: float) -> None:
+    The position term (``position_gain`` > 0) holds the angle the wheel had when walking began
+    (:meth:`hold`): with velocity damping alone every touchdown's small roll adds up (0.8 rad in
+    23 steps of ``walking``, MuJoCo), with it the wheel returns (≈ 0.1 rad). ``q`` holds a
+    continuous joint as ``(cos, sin)`` at ``wheel_idx_q``.
+    """
+
+    def __init__(
+        self,
+        wheel: int,
+        wheel_idx_v: int,
+        gain: float,
+        wheel_idx_q: int | None = None,
+        position_gain: float = 0.0,
+    ) -> None:
+        if position_gain and wheel_idx_q is None:
+            raise ValueError("a position-holding wheel lock needs the wheel's index in q")
         self.wheel = wheel
         self.idx_v = int(wheel_idx_v)
+        self.idx_q = None if wheel_idx_q is None else int(wheel_idx_q)
         self.gain = gain
+        self.position_gain = float(position_gain)
+        self.hold_angle: float | None = None  # [rad]
         self.name = f"wheel_lock_{'left' if wheel == 0 else 'right'}"
         self._A: np.ndarray | None = None
+
+    def angle(self, config: Configuration) -> float:
+        """The wheel's joint angle [rad] in (−π, π]."""
+        return math.atan2(config.q[self.idx_q + 1], config.q[self.idx_q])
+
+    def hold(self, config: Configuration) -> None:
+        """Hold the wheel's current angle from now on."""
+        if self.idx_q is not None:
+            self.hold_angle = self.angle(config)
+
+    def _target(self, config: Configuration) -> float:
+        b = -self.gain * config.v[self.idx_v]
+        if self.position_gain and self.hold_angle is not None:
+            error = (self.angle(config) - self.hold_angle + math.pi) % (2.0 * math.pi) - math.pi
+            b -= self.position_gain * error
+        return b
 
     def compute(self, config: Configuration) -> Equality:
         if self._A is None:
             self._A = np.zeros((1, num_variables(config.nv)))
             self._A[0, self.idx_v] = 1.0
-        return Equality(self._A, np.array([-self.gain * config.v[self.idx_v]]))
+        return Equality(self._A, np.array([self._target(config)]))
 
     constant_matrix = True
 
     def fill(self, config: Configuration, A: np.ndarray, b: np.ndarray) -> None:
-        b[0] = -self.gain * config.v[self.idx_v]
+        b[0] = self._target(config)

@@ -32,6 +32,7 @@ from rollwalk.wbc.hqp import (
     Level,
     WeightedTask,
 )
+from rollwalk.wbc.joint_limits import JointPositionLimits
 from rollwalk.wbc.tasks import (
     NUM_WHEELS,
     AccelerationRegularizationTask,
@@ -61,6 +62,8 @@ class _ZeroWheelRefs:
 _ZERO_REFS = _ZeroWheelRefs()
 
 TASK_NAMES = (
+    "wheel_lock",
+    "point_foot",
     "com",
     "base_orientation",
     "base_yaw",
@@ -78,6 +81,8 @@ TASK_NAMES = (
 
 def _default_levels() -> dict[str, int]:
     return {
+        "wheel_lock": 1,
+        "point_foot": 1,
         "com": 1,
         "base_orientation": 1,
         "swing_wheel": 1,
@@ -108,6 +113,8 @@ def _default_single_support_weights() -> dict[str, float]:
 
 def _default_weights() -> dict[str, float]:
     return {
+        "wheel_lock": 10.0,
+        "point_foot": 10.0,
         "com": 1.0,
         "base_orientation": 1.0,
         "swing_wheel": 10.0,
@@ -125,9 +132,17 @@ class WBCConfig:
     """Whole-body controller settings. Gains are per axis (world x, y, z) where a triple.
 
     ``levels`` maps each task of :data:`TASK_NAMES` to its priority level (≥ 1; level 0 holds
-    the hard constraints: dynamics 15a, torque limits 15b, friction, rolling 20, wheel lock); a
-    task left out is disabled. ``weights`` are the diagonal weights ``W`` of eq. (14) inside a
+    the hard constraints: dynamics 15a, torque limits 15b, joint position limits, friction,
+    rolling 20); a task left out is disabled, except ``wheel_lock`` and ``point_foot``, which
+    then become hard constraints. ``weights`` are the diagonal weights ``W`` of eq. (14) inside a
     level (1.0 when left out).
+
+    Walking (wheels locked): the wheel lock (:class:`WheelLock`, velocity damping plus a hold
+    of the angle latched when walking began) and the point-foot rows are level-1 tasks of
+    weight 10, not hard constraints. As hard rows they made the QP infeasible whenever a wheel
+    touched down rolling: in PyBullet the landing wheel spins up to 4 rad/s, the lock then asks
+    200–280 rad/s², and the tick fell back (57–250 fallbacks per `walking` run, falls after 1–6
+    steps); as tasks, 0 fallbacks and 23 steps in both simulators.
 
     The stance wheel-centre task shares level 1 with the CoM, as in the paper (Section IV): the
     planner's Cart-LIPM gives the wheel acceleration that balances the CoM. With a *fixed* CoM
@@ -173,7 +188,8 @@ class WBCConfig:
     posture_kp: float = 40.0  # [1/s²]
     posture_kd: float = 12.0  # [1/s]
     acceleration_damping: float = 0.0  # [1/s] in the q̈-regularisation task q̈ = −k q̇
-    wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W
+    wheel_lock_gain: float = 50.0  # [1/s] walking: q̈_W = −k q̇_W − k_p (q_W − q_W,hold)
+    wheel_lock_position_gain: float = 190.0  # [1/s²] k_p: the angle held since walking began
     swing_wheel_spin_gain: float = 20.0  # [1/s] hybrid swing: rim speed ẍ_C = −k ẋ_C
     point_foot_gain: float = 50.0  # [1/s] walking: stance wheel centre ẍ_W = −k ẋ_W (hard)
     # μ of the pyramid: PyBullet's wheels slip from f_t/f_n ≈ 0.5 (MuJoCo holds to 1.0); with 0.7
@@ -193,6 +209,12 @@ class WBCConfig:
     torsion_coefficient: float = 0.3  # [-] μ_t of the pivot moment bound μ_t (w/2) f_z
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
+    # joint position limits as hard q̈ bounds (rollwalk.wbc.joint_limits): stop at the limit
+    # within the horizon, recovery demand clipped
+    joint_limits: bool = True
+    joint_limit_horizon: float = 0.1  # [s]
+    joint_limit_max_recovery: float = 100.0  # [rad/s²]
+    joint_limit_margin: float = 0.01  # [rad] inside the URDF limits
     fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
     levels: dict[str, int] = field(default_factory=_default_levels)
     weights: dict[str, float] = field(default_factory=_default_weights)
@@ -216,6 +238,12 @@ class WBCConfig:
             raise ValueError(f"nonholonomic_form must be 'exact' or 'paper', got {self.nonholonomic_form!r}")
         if self.stance_wheel_axes not in (1, 2):
             raise ValueError(f"stance_wheel_axes must be 1 or 2, got {self.stance_wheel_axes!r}")
+        if not (self.joint_limit_horizon > 0.0 and self.joint_limit_max_recovery > 0.0):
+            raise ValueError("joint_limit_horizon and joint_limit_max_recovery must be > 0")
+        if not self.wheel_lock_position_gain >= 0.0:
+            raise ValueError(f"wheel_lock_position_gain must be ≥ 0, got {self.wheel_lock_position_gain!r}")
+        if not self.joint_limit_margin >= 0.0:
+            raise ValueError(f"joint_limit_margin must be ≥ 0, got {self.joint_limit_margin!r}")
         if not 0.0 <= self.fallback_decay <= 1.0:
             raise ValueError(f"fallback_decay must be in [0, 1], got {self.fallback_decay!r}")
         if self.min_normal_force < 0.0 or self.friction_coefficient <= 0.0:
@@ -264,6 +292,13 @@ class WholeBodyController:
         posture_joints = np.array([k for k in range(robot.num_actuated) if k not in wheel_idx])
         self.dynamics = FloatingBaseDynamics()
         self.torque_limits = TorqueLimits(self.actuated_idx_v, self.effort_limit)
+        self.joint_limits = (
+            JointPositionLimits(
+                robot, c.joint_limit_horizon, c.joint_limit_max_recovery, c.joint_limit_margin
+            )
+            if c.joint_limits
+            else None
+        )
         self.friction = [
             FrictionPyramid(i, c.friction_coefficient, c.min_normal_force, c.max_normal_force)
             for i in range(NUM_WHEELS)
@@ -276,9 +311,18 @@ class WholeBodyController:
         self.line_contact = [
             LineContact(i, c.tyre_width, c.cop_fraction, c.torsion_coefficient) for i in range(NUM_WHEELS)
         ]
+        wheel_idx_q = [robot.pin_model.idx_qs[robot.pin_model.getJointId(n)] for n in robot.wheel_joint_names]
         self.wheel_lock = [
-            WheelLock(i, robot.actuated_idx_v[wheel_idx[i]], c.wheel_lock_gain) for i in range(NUM_WHEELS)
+            WheelLock(
+                i,
+                robot.actuated_idx_v[wheel_idx[i]],
+                c.wheel_lock_gain,
+                wheel_idx_q[i],
+                c.wheel_lock_position_gain,
+            )
+            for i in range(NUM_WHEELS)
         ]
+        self._wheels_locked = False  # last tick's refs.wheels_locked (the lock latches its angle)
         self.com_task = ComTask(c.com_kp, c.com_kd)
         self.base_task = BaseOrientationTask(c.base_kp, c.base_kd)
         self.yaw_task = BaseYawTask(c.base_kp, c.base_kd)
@@ -362,7 +406,10 @@ class WholeBodyController:
                 hard.append((self.rolling[i].name, self.rolling[i], 0))
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i])
                 if refs.wheels_locked:
-                    hard.append((f"point_foot_{i}", self.point_foot[i], 2))
+                    if "point_foot" in level_map:
+                        put("point_foot", f"point_foot_{i}", self.point_foot[i], 2)
+                    else:
+                        hard.append((f"point_foot_{i}", self.point_foot[i], 2))
             else:
                 hard.append((self.zero_force[i].name, self.zero_force[i], 0))
                 if line:  # moment variables exist only in line-contact patterns
@@ -372,7 +419,10 @@ class WholeBodyController:
                     put("swing_wheel_torque", self.swing_torque_tasks[i].name, self.swing_torque_tasks[i])
                     put("swing_wheel_spin", self.spin_tasks[i].name, self.spin_tasks[i])
             if refs.wheels_locked:
-                hard.append((self.wheel_lock[i].name, self.wheel_lock[i], 0))
+                if "wheel_lock" in level_map:
+                    put("wheel_lock", self.wheel_lock[i].name, self.wheel_lock[i], 0)
+                else:
+                    hard.append((self.wheel_lock[i].name, self.wheel_lock[i], 0))
         put("com", "com", self.com_task)
         put("base_orientation", "base_orientation", self.base_task)
         if "wheel_heading" in level_map:
@@ -398,6 +448,8 @@ class WholeBodyController:
         self._rolling_rows = rolling_rows = []
         hard: list[WeightedTask] = [WeightedTask("floating_base_dynamics", self.dynamics.compute(config))]
         hard.append(WeightedTask("torque_limits", self.torque_limits.compute(config)))
+        if self.joint_limits is not None:
+            hard.append(WeightedTask(self.joint_limits.name, self.joint_limits.compute(config)))
         levels: list[list[WeightedTask]] = [[] for _ in range(self.num_levels)]
         single = sum(bool(x) for x in contact) == 1
         level_map = c.single_support_levels if single else c.levels
@@ -418,7 +470,10 @@ class WholeBodyController:
                 put("stance_wheel", self.stance_tasks[i].name, self.stance_tasks[i].compute(config, refs))
                 if refs.wheels_locked:
                     rows = self.point_foot[i].compute(config, _ZERO_REFS)
-                    hard.append(WeightedTask(f"point_foot_{i}", rows))
+                    if "point_foot" in level_map:
+                        put("point_foot", f"point_foot_{i}", rows)
+                    else:
+                        hard.append(WeightedTask(f"point_foot_{i}", rows))
                 if line:
                     hard.append(WeightedTask(self.line_contact[i].name, self.line_contact[i].compute(config)))
             else:
@@ -434,7 +489,11 @@ class WholeBodyController:
                     )
                     put("swing_wheel_spin", self.spin_tasks[i].name, self.spin_tasks[i].compute(config, refs))
             if refs.wheels_locked:
-                hard.append(WeightedTask(self.wheel_lock[i].name, self.wheel_lock[i].compute(config)))
+                rows = self.wheel_lock[i].compute(config)
+                if "wheel_lock" in level_map:
+                    put("wheel_lock", self.wheel_lock[i].name, rows)
+                else:
+                    hard.append(WeightedTask(self.wheel_lock[i].name, rows))
         put("com", "com", self.com_task.compute(config, refs))
         put("base_orientation", "base_orientation", self.base_task.compute(config, refs))
         if "wheel_heading" in level_map:
@@ -471,6 +530,10 @@ class WholeBodyController:
         fallback = False
         try:
             config.update(state.q, state.v, moments=self.uses_line_contact(refs))
+            if refs.wheels_locked and not self._wheels_locked:  # walking begins: hold these angles
+                for lock in self.wheel_lock:
+                    lock.hold(config)
+            self._wheels_locked = refs.wheels_locked
             if not np.isfinite(config.h).all():  # h depends on q and v: catches NaN/inf input
                 raise HQPError("non-finite state")
             lap("configuration")
@@ -554,7 +617,8 @@ class _LevelPlan:
     """Preallocated level matrices of one contact pattern and the fills that refresh them.
 
     Level 0: the hard equalities ``A₀ ξ = b₀`` (unweighted) and inequalities (torque limits,
-    then the stance wheels' constant friction rows). Levels ≥ 1: the tasks' unweighted rows
+    joint position limits, then the stance wheels' constant friction rows). Levels ≥ 1: the
+    tasks' unweighted rows
     ``U``, ``u`` and their row-weighted copies ``A = w U``, ``b = w u`` (one multiplication
     each, the same products as weighting task by task). Constant matrices (posture, force and
     acceleration regularisation, zero force, wheel lock) are written once, at construction.
@@ -601,11 +665,18 @@ class _LevelPlan:
                 if line:
                     friction.append(wbc.line_contact[i].compute(config))
         m_tau = len(wbc.effort_limit)
-        mi = m_tau + sum(f.C.shape[0] for f in friction)
+        limits = wbc.joint_limits
+        m_lim = 0 if limits is None else limits.rows
+        mi = m_tau + m_lim + sum(f.C.shape[0] for f in friction)
         self.C0 = np.zeros((mi, n))
         self.upper0 = np.zeros(mi)
         self.lower0 = np.zeros(mi)
-        start = m_tau
+        self._limits = None
+        if limits is not None:  # constant rows, bounds filled per tick
+            rows = slice(m_tau, m_tau + m_lim)
+            self.C0[rows] = limits.matrix(wbc.nv)[:, :n]
+            self._limits = (limits.fill, self.C0[rows], self.upper0[rows], self.lower0[rows])
+        start = m_tau + m_lim
         for f in friction:
             k = f.C.shape[0]
             self.C0[start : start + k] = f.C[:, :n]
@@ -655,6 +726,9 @@ class _LevelPlan:
     def _bind(self, config: Configuration) -> None:
         fill, C, upper, lower = self._torque
         self._static_calls = [partial(fill, config, C, upper, lower)]
+        if self._limits is not None:
+            fill, C, upper, lower = self._limits
+            self._static_calls.append(partial(fill, config, C, upper, lower))
         self._ref_fills = []
         for fill, mode, A, b in self.fills:
             if mode == 1:

@@ -1,0 +1,97 @@
+"""Joint position limits as hard acceleration bounds of the whole-body QP.
+
+The paper's WBC bounds torques (15b) but not joint positions; the simulators do enforce the
+URDF's limits. The ankle rolls (±0.26 rad) are the tightest: in single support on a point
+foot the WBC otherwise plans stance-ankle and hip-yaw motions past them, the simulator's
+limit then pushes back with a torque the controller never planned, and the base drifts off
+(measured in ``walking``, MuJoCo: both ankle rolls beyond their limits 18–20 % of the time,
+up to 0.49 rad, from the fourth step on, when the base roll and pitch began to drift).
+
+Per joint, the acceleration that stops the joint at its limit within the look-ahead ``h``
+(constant acceleration from ``q, q̇``) bounds ``q̈``:
+
+    2 (q_min − q − q̇ h) / h²  ≤  q̈  ≤  2 (q_max − q − q̇ h) / h².
+
+A joint already beyond a limit (an impact, or the simulator's own compliance) would need an
+arbitrarily large recovery; the bounds are clipped at ``max_recovery`` [rad/s²] so that the
+rows never demand more than that and stay compatible with the torque limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rollwalk.robot.model import RobotModel
+from rollwalk.wbc.configuration import Configuration
+from rollwalk.wbc.hqp import Inequality
+from rollwalk.wbc.tasks import num_variables
+
+
+class JointPositionLimits:
+    """``q̈`` bounds that keep the limited joints inside ``[q_min + margin, q_max − margin]``."""
+
+    name = "joint_limits"
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        horizon_s: float = 0.1,
+        max_recovery: float = 100.0,
+        margin: float = 0.01,
+    ) -> None:
+        if not horizon_s > 0.0:
+            raise ValueError(f"joint-limit horizon must be > 0 [s], got {horizon_s!r}")
+        if not max_recovery > 0.0:
+            raise ValueError(f"joint-limit max_recovery must be > 0 [rad/s²], got {max_recovery!r}")
+        if not margin >= 0.0:
+            raise ValueError(f"joint-limit margin must be >= 0 [rad], got {margin!r}")
+        model = robot.pin_model
+        idx_q, idx_v, lower, upper = [], [], [], []
+        for name in robot.actuated_joint_names:
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1:  # continuous joints (the wheels) are stored as (cos, sin): no limit
+                continue
+            lo = model.lowerPositionLimit[joint.idx_q]
+            hi = model.upperPositionLimit[joint.idx_q]
+            if not (np.isfinite(lo) and np.isfinite(hi)):
+                continue
+            idx_q.append(joint.idx_q)
+            idx_v.append(joint.idx_v)
+            lower.append(lo + margin)
+            upper.append(hi - margin)
+        self.idx_q = np.array(idx_q, dtype=np.int64)
+        self.idx_v = np.array(idx_v, dtype=np.int64)
+        self.lower_position = np.array(lower)  # [rad] with the margin
+        self.upper_position = np.array(upper)
+        self.horizon_s = float(horizon_s)
+        self.max_recovery = float(max_recovery)
+        self._gain = 2.0 / self.horizon_s**2
+
+    @property
+    def rows(self) -> int:
+        return len(self.idx_v)
+
+    def matrix(self, nv: int) -> np.ndarray:
+        """The constant rows ``C`` (selection of the limited joints' ``q̈``), (k, n(ξ))."""
+        C = np.zeros((self.rows, num_variables(nv)))
+        C[np.arange(self.rows), self.idx_v] = 1.0
+        return C
+
+    def bounds(self, config: Configuration, upper: np.ndarray, lower: np.ndarray) -> None:
+        """The tick's ``q̈`` bounds [rad/s²] into ``upper``, ``lower`` (k,)."""
+        q = config.q[self.idx_q]
+        drift = q + config.v[self.idx_v] * self.horizon_s
+        np.multiply(self.upper_position - drift, self._gain, out=upper)
+        np.multiply(self.lower_position - drift, self._gain, out=lower)
+        np.maximum(upper, -self.max_recovery, out=upper)
+        np.minimum(lower, self.max_recovery, out=lower)
+        np.minimum(lower, upper, out=lower)  # a joint beyond both? keep the box non-empty
+
+    def compute(self, config: Configuration) -> Inequality:
+        upper, lower = np.empty(self.rows), np.empty(self.rows)
+        self.bounds(config, upper, lower)
+        return Inequality(self.matrix(config.nv), upper, lower)
+
+    def fill(self, config: Configuration, C: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> None:
+        """:meth:`compute` into preallocated views; ``C`` is constant and written at allocation."""
+        self.bounds(config, upper, lower)
