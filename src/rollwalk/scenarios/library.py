@@ -98,39 +98,48 @@ def _stepping_planner(c: ScenarioConfig) -> None:
 
 # -------------------------------------------------------------------------------------- walking
 def _walking_defaults() -> ScenarioConfig:
-    """Walking in place on point feet. Its gains and single-support weights were found by a
-    random search over 16 planner and WBC settings, scored on 3 noise seeds in MuJoCo
-    (docs/architecture.md, "Walking"); what they say: steps of 0.36 s, a soft base-orientation
-    task (weight 0.29 against the CoM's 7.8: the base absorbs the heavy swing leg's reaction
-    instead of dragging the swing wheel) and low CoM-feedback gains (24 1/s², 3.4 1/s: a
+    """Walking in place on point feet. Its gains and weights were found by a random search
+    over 21 planner and WBC settings, scored on noise seeds in both simulators
+    (docs/architecture.md, "Walking"); what they say: steps of 0.365 s, a soft base-orientation
+    task (weight 0.3 against the CoM's 7.8: the base absorbs the heavy swing leg's reaction
+    instead of dragging the swing wheel) and low CoM-feedback gains (26 1/s², 3.35 1/s: a
     point foot corrects the CoM only through foot placement)."""
     c = ScenarioConfig(scenario="walking", duration_s=9.0, supervisor="walk")
     c.planner = replace(
         c.planner,
-        step_duration=0.36,
-        lift_height=0.04,
-        clearance=0.24,
+        step_duration=0.365,
+        lift_height=0.044,
+        clearance=0.245,
         d_min=0.08,
         touchdown_depth=0.007,
-        swing_retarget_cutoff=0.26,
-        swing_rise_fraction=0.42,
+        swing_retarget_cutoff=0.265,
+        swing_rise_fraction=0.395,
     )
     c.wbc = replace(
         c.wbc,
-        com_kp=(24.0, 24.0, 200.0),
-        com_kd=(3.4, 3.4, 28.0),
+        com_kp=(26.0, 26.0, 200.0),
+        com_kd=(3.35, 3.35, 28.0),
         swing_wheel_kp=530.0,
         swing_wheel_kd=46.0,
-        base_kp=(113.0, 113.0, 100.0),
-        base_kd=(21.0, 21.0, 20.0),
-        joint_limit_horizon=0.09,
-        joint_limit_max_recovery=90.0,
+        base_kp=(112.0, 112.0, 100.0),
+        base_kd=(21.2, 21.2, 20.0),
+        cop_fraction=0.66,
+        wheel_lock_position_gain=150.0,
+        joint_limit_horizon=0.096,
+        joint_limit_max_recovery=80.0,
     )
+    c.wbc.weights.update(wheel_lock=11.3, point_foot=11.3)
     c.wbc.single_support_weights.update(
-        com=7.8, swing_wheel=1.9, base_orientation=0.29, wheel_heading=0.5, posture=0.1
+        com=7.8,
+        swing_wheel=2.1,
+        base_orientation=0.3,
+        wheel_heading=0.75,
+        posture=0.1,
+        wheel_lock=11.3,
+        point_foot=11.3,
     )
     c.command.start_s = 0.5
-    c.command.hold_position_gain = 0.6
+    c.command.hold_position_gain = 0.68
     c.criteria.min_steps = 20
     c.criteria.max_com_drift = 0.2
     return c
