@@ -105,3 +105,21 @@ def test_hybrid_barrier_passes(sim):
     x = log["com_position_true"][:, 0]
     stepping = phase != PHASE_CODES["DS"]
     assert x[stepping].max() < config.barrier.distance - 0.5
+
+
+@pytest.mark.parametrize("sim", SIMS)
+def test_walking_passes(sim):
+    """Walking in place on locked wheels (point feet) for the scenario's 9 s: ≥ 20 steps, no
+    fall, CoM within 0.2 m, wheels turned < 0.5 rad; once stepping starts, single support
+    only, alternating sides (the paper's walking, Fig. 3 and 10)."""
+    result, _ = _run("walking", sim)
+    m = result.metrics
+    assert m["success"], _summary(m) + f", com_drift={m['com_drift']}, wheel={m['max_wheel_rotation_rad']}"
+    assert m["steps"] >= 20 and m["qp_failures"] == 0
+    log = result.log
+    phase = log["phase"].ravel().astype(int)
+    stepping = np.flatnonzero(phase != PHASE_CODES["DS"])
+    after = phase[stepping[0] :]
+    assert np.all(after != PHASE_CODES["DS"])  # no double support between the steps
+    changes = after[np.flatnonzero(np.diff(after)) + 1]
+    assert np.all(changes[1:] != changes[:-1])  # LS, RS, LS, ...

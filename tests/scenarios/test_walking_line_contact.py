@@ -11,7 +11,7 @@ from rollwalk.scenarios import get_scenario
 
 def test_walking_log_shows_line_contact_moments_within_their_bounds():
     config = get_scenario("walking").defaults()
-    config.duration_s = 1.3  # the weight shift and the first steps (walking still falls later)
+    config.duration_s = 1.3  # the weight shift and the first steps (whole run: test_stepping.py)
     loop = ClosedLoop(config)
     log = loop.run()
     n = log.size
