@@ -534,7 +534,7 @@ class WholeBodyController:
                 for lock in self.wheel_lock:
                     lock.hold(config)
             self._wheels_locked = refs.wheels_locked
-            if not np.isfinite(config.h).all():  # h depends on q and v: catches NaN/inf input
+            if not _all(_isfinite(config.h)):  # h depends on q and v: catches NaN/inf input
                 raise HQPError("non-finite state")
             lap("configuration")
             levels = self.build_levels(refs)
@@ -544,15 +544,16 @@ class WholeBodyController:
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
-            if not np.isfinite(tau).all():
+            if not _all(_isfinite(tau)):
                 raise HQPError("non-finite torques")
             qdd = x[:nv]
             forces = x[nv : nv + 3 * NUM_WHEELS].reshape(NUM_WHEELS, 3)
             moments = x[nv + 3 * NUM_WHEELS :].reshape(NUM_WHEELS, 2) if x.size > nv + 6 else _NO_MOMENTS
             residual = 0.0
             for rows in self._rolling_rows:  # the stance wheels' eq. (20) rows of this tick
-                r = rows.A @ x - rows.b
-                residual = max(residual, float(abs(r).max()))
+                r = rows.A @ x
+                r -= rows.b
+                residual = max(residual, float(_max(np.abs(r, out=r))))
             costs = solution.level_costs
             message = solution.message
             if message != "ok":
@@ -576,7 +577,7 @@ class WholeBodyController:
             message = f"fallback: {error}"
         # The QP's own torques against the limits, before the safety clip (tests check this one:
         # the clip alone would make "within limits" true whatever the QP did). 1 + 1e-6 tolerance.
-        torque_ratio = float(np.max(np.abs(tau) / self.effort_limit))
+        torque_ratio = float(_max(np.abs(tau) / self.effort_limit))
         # = np.clip(tau, −τ_max, τ_max), without np.clip's ~10 µs of Python overhead
         np.minimum(np.maximum(tau, self._negative_effort_limit, out=tau), self.effort_limit, out=tau)
         self._previous_tau = tau
@@ -596,6 +597,12 @@ class WholeBodyController:
         self.last_timing_us = timing
         return tau
 
+
+# the ufunc reductions themselves: ndarray.all() and np.max() add ~1 µs of Python wrapper each,
+# a few of which run every tick
+_all = np.logical_and.reduce
+_max = np.maximum.reduce
+_isfinite = np.isfinite
 
 _NO_MOMENTS = np.zeros((NUM_WHEELS, 2))
 _NO_MOMENTS.flags.writeable = False
