@@ -1,7 +1,7 @@
 """The ``rollwalk`` command line (DESIGN.md section 8).
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
-``rollwalk bench [--json] [--quick]``.
+``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` · ``rollwalk bench [--json] [--quick]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
 130 interrupted (the partial results are saved first).
@@ -83,6 +83,31 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
     diag.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     diag.add_argument("--json", action="store_true", help="print JSON")
+
+    tune = sub.add_parser(
+        "tune",
+        help="random search over config keys, scored by closed-loop runs (rollwalk.tune)",
+        epilog="example: rollwalk tune walking --param planner.step_duration=0.3:0.42 "
+        "--param wbc.single_support_weights.com=3:15:log --sims mujoco,pybullet --seeds 0,1 --budget 40",
+    )
+    tune.add_argument("scenario", help="scenario name (see 'rollwalk list')")
+    tune.add_argument(
+        "--param",
+        dest="params",
+        action="append",
+        required=True,
+        metavar="KEY=LO:HI[:log]",
+        help="a searched config key and its range (repeat)",
+    )
+    tune.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
+    tune.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
+    tune.add_argument("--budget", type=int, default=30, help="number of candidates (default: 30)")
+    tune.add_argument("--scale", type=_finite_float, default=1.0, help="perturbation scale (default: 1)")
+    tune.add_argument("--search-seed", type=int, default=0, help="seed of the search itself")
+    tune.add_argument("--out", type=Path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
+    tune.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
+    tune.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    tune.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
@@ -167,6 +192,51 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from rollwalk.errors import ConfigError
+    from rollwalk.tune import ParameterRange, current_value, scenario_runner, search, set_lines, write_jsonl
+
+    args.sim = args.seed = args.speed = None
+    scenario, config = resolve_config(args)
+    ranges = [ParameterRange.parse(text) for text in args.params]
+    start = {r.key: current_value(config, r.key) for r in ranges}
+    sims = [x.strip() for x in args.sims.split(",") if x.strip()]
+    if not sims or any(x not in ("mujoco", "pybullet") for x in sims):
+        raise ConfigError(f"--sims {args.sims!r}: choose from mujoco, pybullet")
+    try:
+        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--seeds {args.seeds!r}: expected comma-separated integers") from None
+    if not seeds:
+        raise ConfigError("--seeds: give at least one seed")
+    record = write_jsonl(args.out)
+
+    def progress(entry) -> None:
+        record(entry)
+        passed = sum(bool(r["success"]) for r in entry["runs"])
+        sys.stderr.write(
+            f"rollwalk tune: candidate {entry['candidate']}: score {entry['score']:.1f}, "
+            f"{passed} of {len(entry['runs'])} runs passed\n"
+        )
+
+    best_score, best = search(
+        ranges,
+        start,
+        scenario_runner(config, scenario),
+        sims,
+        seeds,
+        args.budget,
+        seed=args.search_seed,
+        scale=args.scale,
+        record=progress,
+    )
+    print(
+        f"best score {best_score:.1f} of {20.0 * len(sims) * len(seeds):.0f} (every candidate in {args.out})"
+    )
+    print(f"rollwalk run {scenario.name} {set_lines(best, start)}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from rollwalk.bench import run_benchmarks
 
@@ -192,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_bench(args)
         if args.command == "diagnose":
             return _cmd_diagnose(args)
+        if args.command == "tune":
+            return _cmd_tune(args)
         parser.print_help()
         return 0
     except RollwalkError as exc:

@@ -1,0 +1,182 @@
+"""``rollwalk tune``: a random search over config keys, scored by closed-loop runs.
+
+This is how the ``walking`` defaults were found (docs/architecture.md, "Walking on point
+feet"): the gains and weights of a point-foot walker interact through the robot's dynamics,
+and a few hundred short runs find a region that passes where hand tuning did not. Porting the
+controller to another robot is the same job.
+
+Each candidate is a set of values for the given keys (any ``--set`` key, dict entries
+included, e.g. ``wbc.single_support_weights.com``). The first candidate is the scenario's
+defaults (with the resolved config's values); after that, each key is perturbed by a Gaussian
+of ``scale·0.15`` of its range (in log space for ``:log`` ranges) around the best candidate
+so far (60 %) or the defaults (40 %), clipped to the range. A candidate runs on every
+(simulator, seed) pair in order and stops at the first run that neither passed nor got
+through half of its duration. Its score is the sum over its runs of
+``10·passed + 10·(simulated time / requested duration)``. Every candidate is appended to a
+JSON-lines file as it finishes, so an interrupted search keeps what it found.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rollwalk.config import apply_overrides, set_value
+from rollwalk.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ParameterRange:
+    """One searched key: ``KEY=LO:HI`` or ``KEY=LO:HI:log`` (then ``0 < LO``)."""
+
+    key: str
+    low: float
+    high: float
+    log: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> ParameterRange:
+        key, sep, spec = text.partition("=")
+        parts = spec.split(":")
+        if not sep or not key.strip() or len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "log"):
+            raise ConfigError(f"--param {text!r}: expected KEY=LO:HI or KEY=LO:HI:log")
+        try:
+            low, high = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ConfigError(f"--param {text!r}: LO and HI must be numbers") from None
+        log = len(parts) == 3
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise ConfigError(f"--param {text!r}: need finite LO < HI")
+        if log and low <= 0.0:
+            raise ConfigError(f"--param {text!r}: a log range needs LO > 0")
+        return cls(key.strip(), low, high, log)
+
+    def _to_unit(self, value: float) -> float:
+        if self.log:
+            return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+        return (value - self.low) / (self.high - self.low)
+
+    def _from_unit(self, u: float) -> float:
+        u = min(max(u, 0.0), 1.0)
+        if self.log:
+            value = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+        else:
+            value = self.low + u * (self.high - self.low)
+        return min(max(value, self.low), self.high)  # exp/log round-off stays inside too
+
+    def perturb(self, center: float, rng: random.Random, scale: float) -> float:
+        """A value near ``center`` (clipped into the range first), within the range."""
+        center = min(max(center, self.low), self.high)
+        return self._from_unit(self._to_unit(center) + rng.gauss(0.0, 0.15 * scale))
+
+
+def current_value(config: Any, key: str) -> float:
+    """The numeric value of ``key`` in ``config`` (a dotted path; dict entries allowed)."""
+    target = config
+    for part in key.split("."):
+        target = target[part] if isinstance(target, dict) else getattr(target, part, None)
+        if target is None:
+            raise ConfigError(f"--param {key!r}: no such config key")
+    if isinstance(target, bool) or not isinstance(target, (int, float)):
+        raise ConfigError(f"--param {key!r}: not a number (it is {target!r})")
+    return float(target)
+
+
+def score(metrics: dict[str, Any]) -> float:
+    """``10·passed + 10·(completed fraction of the requested duration)``."""
+    requested = metrics.get("requested_duration_s") or 0.0
+    completed = metrics.get("completed_duration") or 0.0
+    fraction = min(completed / requested, 1.0) if requested > 0 else 0.0
+    return 10.0 * bool(metrics.get("success")) + 10.0 * fraction
+
+
+RunFn = Callable[[dict[str, float], str, int], dict[str, Any]]
+
+
+def search(
+    ranges: Sequence[ParameterRange],
+    start: dict[str, float],
+    run: RunFn,
+    sims: Sequence[str],
+    seeds: Sequence[int],
+    budget: int,
+    seed: int = 0,
+    scale: float = 1.0,
+    record: Callable[[dict[str, Any]], None] | None = None,
+) -> tuple[float, dict[str, float]]:
+    """Random search (module doc); ``run(values, sim, seed)`` returns a run's metrics.
+    Returns the best score and its values."""
+    if budget < 1:
+        raise ConfigError(f"--budget must be ≥ 1, got {budget}")
+    rng = random.Random(seed)
+    best_score, best = -math.inf, dict(start)
+    for i in range(budget):
+        if i == 0:
+            values = dict(start)
+        else:
+            center = best if rng.random() < 0.6 else start
+            values = {r.key: r.perturb(center[r.key], rng, scale) for r in ranges}
+        total, runs = 0.0, []
+        for sim in sims:
+            for s in seeds:
+                m = run(values, sim, s)
+                total += score(m)
+                runs.append({"sim": sim, "seed": s, **_summary(m)})
+                if not m.get("success") and score(m) < 5.0:
+                    break
+            else:
+                continue
+            break
+        entry = {"candidate": i, "score": total, "values": values, "runs": runs}
+        if record is not None:
+            record(entry)
+        if total > best_score:
+            best_score, best = total, values
+    return best_score, best
+
+
+def _summary(metrics: dict[str, Any]) -> dict[str, Any]:
+    keys = ("success", "steps", "fall_reason", "qp_failures", "completed_duration", "failure_reasons")
+    return {k: metrics.get(k) for k in keys}
+
+
+def scenario_runner(base_config: Any, scenario: Any) -> RunFn:
+    """``run(values, sim, seed)`` for :func:`search`: the base config with ``values`` applied,
+    the simulator and the noise seed set, run in closed loop (no files written)."""
+    import copy
+
+    from rollwalk.loop import ClosedLoop, finalize_metrics
+
+    def run(values: dict[str, float], sim: str, seed: int) -> dict[str, Any]:
+        config = copy.deepcopy(base_config)
+        for key, value in values.items():
+            set_value(config, key, value)
+        apply_overrides(config, [f"sim={sim}", f"seed={seed}", f"noise.seed={seed}"])
+        config.validate()
+        loop = ClosedLoop(config)
+        try:
+            log = loop.run()
+            loop.derive_truth(log)
+        finally:
+            loop.close()
+        return finalize_metrics(scenario, config, log, loop)
+
+    return run
+
+
+def write_jsonl(path: Path) -> Callable[[dict[str, Any]], None]:
+    def record(entry: dict[str, Any]) -> None:
+        with open(path, "a") as f:
+            f.write(json.dumps(entry) + "\n")
+
+    return record
+
+
+def set_lines(values: dict[str, float], keys: Iterable[str]) -> str:
+    """The values as ``--set KEY=VALUE`` arguments (6 significant digits)."""
+    return " ".join(f"--set {k}={values[k]:.6g}" for k in keys)
