@@ -134,6 +134,7 @@ class Configuration:
         self._update_contacts(False)  # compile (or load from the cache) now, not in the first tick
         # and the rows the constraints build from these arrays
         configuration_kernels.warm_up(self.M, self.h, self.contact_jacobian, self.moment_jacobian)
+        configuration_kernels.warm_up_motion_task_rows(self)  # the controller's task rows
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:

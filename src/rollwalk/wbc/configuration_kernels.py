@@ -120,3 +120,128 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, -1.0, np.zeros((1, nv + 10)), out)
     C = np.zeros((1, nv + 6))
     torque_rows(M, h, contact_jacobian, moment_jacobian, rows, out, C, out, out.copy(), out.copy())
+
+
+# kinds of the motion-task rows :func:`motion_task_rows` writes (column 0 of its ``ops``)
+WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE = range(5)
+
+
+@njit(cache=True)
+def motion_task_rows(
+    ops,
+    gains,
+    wheel_pose,
+    wheel_jacobian,
+    wheel_twist,
+    wheel_drift,
+    wheel_refs,
+    com_jacobian,
+    com,
+    com_refs,
+    q,
+    v,
+    posture_target,
+    posture_index,
+    U,
+    u,
+    weights,
+    A,
+    b,
+):
+    """The rows of the motion tasks listed in ``ops`` into the unweighted ``U``, ``u``, then the
+    weighted copies ``A = w U``, ``b = w u`` of *all* rows (those the Python fills wrote too).
+
+    ``ops`` (k, 4) int: (kind, wheel, first row, number of rows); ``gains`` (k, 6): kp (3), kd (3)
+    per axis. The arithmetic is that of the tasks' ``fill`` methods (:mod:`rollwalk.wbc.tasks`),
+    operation for operation, so the rows are the same floats:
+
+    * ``WHEEL_CENTRE``: ``U = J_W`` on the first (number of rows) world axes,
+      ``u = kp (p* − p) + kd (ṗ* − ṗ) + p̈* − J̇q̇``;
+    * ``WHEEL_HEADING`` / ``WHEEL_CAMBER``: one row ``ŷ_z J_ω,y − ŷ_y J_ω,z`` / ``ŷ_y J_ω,x −
+      ŷ_x J_ω,y`` and ``u = kp (0 − ŷ_x) − kd (row · q̇) − drift`` (``ŷ_z`` for the camber);
+    * ``COM``: ``U = J_com``, ``u`` as the wheel centre with ``com`` (3, 3) rows position,
+      velocity, drift and ``com_refs`` rows position, velocity, acceleration;
+    * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
+      ``posture_target``, of q, of v); its constant ``U`` rows are left as they are.
+
+    ``wheel_refs`` (3, 2, 3): the wheel-centre position, velocity, acceleration references.
+    """
+    nv = v.shape[0]
+    for k in range(ops.shape[0]):
+        kind, i, r, m = ops[k, 0], ops[k, 1], ops[k, 2], ops[k, 3]
+        if kind == WHEEL_CENTRE:
+            kp, kd = gains[k, 0], gains[k, 3]
+            for j in range(m):
+                for c in range(nv):
+                    U[r + j, c] = wheel_jacobian[i, j, c]
+                p, pd, d = wheel_pose[i, j, 3], wheel_twist[i, j], wheel_drift[i, j]
+                u[r + j] = (
+                    kp * (wheel_refs[0, i, j] - p) + kd * (wheel_refs[1, i, j] - pd) + wheel_refs[2, i, j]
+                ) - d
+        elif kind == WHEEL_HEADING or kind == WHEEL_CAMBER:
+            kp, kd = gains[k, 0], gains[k, 3]
+            y0, y1, y2 = wheel_pose[i, 0, 1], wheel_pose[i, 1, 1], wheel_pose[i, 2, 1]
+            w0, w1, w2 = wheel_twist[i, 3], wheel_twist[i, 4], wheel_twist[i, 5]
+            a0, a1, a2 = wheel_drift[i, 3], wheel_drift[i, 4], wheel_drift[i, 5]
+            row = U[r, :nv]
+            if kind == WHEEL_HEADING:
+                for c in range(nv):
+                    row[c] = wheel_jacobian[i, 4, c] * y2 - y1 * wheel_jacobian[i, 5, c]
+                c1, c2 = w2 * y0 - w0 * y2, w0 * y1 - w1 * y0
+                drift = (a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)
+                error = 0.0 - y0
+            else:
+                for c in range(nv):
+                    row[c] = wheel_jacobian[i, 3, c] * y1 - y0 * wheel_jacobian[i, 4, c]
+                c0, c1 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2
+                drift = (a0 * y1 - a1 * y0) + (w0 * c1 - w1 * c0)
+                error = 0.0 - y2
+            rate = np.dot(row, v)  # BLAS ddot, as the NumPy fill's ``row @ v``
+            u[r] = (kp * error - kd * rate) - drift
+        elif kind == COM:
+            for j in range(3):
+                for c in range(nv):
+                    U[r + j, c] = com_jacobian[j, c]
+                kp, kd = gains[k, j], gains[k, 3 + j]
+                u[r + j] = (
+                    kp * (com_refs[0, j] - com[0, j]) + kd * (com_refs[1, j] - com[1, j]) + com_refs[2, j]
+                ) - com[2, j]
+        else:  # POSTURE
+            kp, kd = gains[k, 0], gains[k, 3]
+            for j in range(m):
+                t, iq, iv = posture_index[j, 0], posture_index[j, 1], posture_index[j, 2]
+                u[r + j] = kp * (posture_target[t] - q[iq]) - kd * v[iv]
+    for r in range(U.shape[0]):
+        w = weights[r]
+        for c in range(U.shape[1]):
+            A[r, c] = U[r, c] * w
+        b[r] = u[r] * w
+
+
+def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
+    """Compile :func:`motion_task_rows`, or load it from the cache, for the arrays of ``config``
+    (a ``Configuration``; ``com_jacobian`` is Fortran-ordered when it is a view of ``pin.Data``),
+    with no rows to write."""
+    nv = config.nv
+    rows = np.zeros((1, nv + 10))
+    motion_task_rows(
+        np.zeros((0, 4), dtype=np.int64),
+        np.zeros((0, 6)),
+        config._wheel_pose,
+        config.wheel_jacobian,
+        config._wheel_twist,
+        config.wheel_drift,
+        np.zeros((3, 2, 3)),
+        config.com_jacobian,
+        config._com_buffer,
+        np.zeros((3, 3)),
+        config.q,
+        config.v,
+        np.zeros(1),
+        np.zeros((0, 3), dtype=np.int64),
+        rows,
+        np.zeros(1),
+        np.ones(1),
+        rows.copy(),
+        np.zeros(1),
+    )

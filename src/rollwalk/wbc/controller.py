@@ -625,10 +625,13 @@ class _LevelPlan:
 
     Level 0: the hard equalities ``A₀ ξ = b₀`` (unweighted) and inequalities (torque limits,
     joint position limits, then the stance wheels' constant friction rows). Levels ≥ 1: the
-    tasks' unweighted rows
-    ``U``, ``u`` and their row-weighted copies ``A = w U``, ``b = w u`` (one multiplication
-    each, the same products as weighting task by task). Constant matrices (posture, force and
-    acceleration regularisation, zero force, wheel lock) are written once, at construction.
+    tasks' unweighted rows ``U``, ``u`` and their row-weighted copies ``A = w U``, ``b = w u``
+    (the same products as weighting task by task), consecutive row blocks of one buffer each.
+    Constant matrices (posture, force and acceleration regularisation, zero force, wheel lock)
+    are written once, at construction. The wheel-centre, heading, camber, CoM and posture rows
+    and the weighting are one compiled call
+    (:func:`rollwalk.wbc.configuration_kernels.motion_task_rows`, the same floats as those
+    tasks' ``fill``); the other rows are their objects' ``fill`` methods.
     """
 
     def __init__(self, wbc: WholeBodyController, refs: TaskReferences) -> None:
@@ -641,11 +644,11 @@ class _LevelPlan:
                 return obj.compute(config)
             return obj.compute(config, refs if mode == 1 else _ZERO_REFS)
 
-        def allocate(entries):
-            """(U, u, [(obj, mode, A view, b view)]) with the constant matrices written."""
+        def allocate(entries, out=None):
+            """(U, u, [(obj, mode, A view, b view)]) with the constant matrices written; into
+            ``out`` = (U, u) when given."""
             sizes = [rows_of(obj, mode).b.shape[0] for obj, mode in entries]
-            U = np.zeros((sum(sizes), n))
-            u = np.zeros(sum(sizes))
+            U, u = (np.zeros((sum(sizes), n)), np.zeros(sum(sizes))) if out is None else out
             fills, start = [], 0
             for (obj, mode), k in zip(entries, sizes, strict=True):
                 A, b = U[start : start + k], u[start : start + k]
@@ -700,23 +703,67 @@ class _LevelPlan:
         self.fills = fills
         self._static_calls: list | None = None
         self._config = None
-        self.weighting: list[tuple] = []  # (U, u, column (m, 1), A, b) of weighted levels
         self.levels = [level0]
+        # levels ≥ 1: consecutive row blocks of one buffer U (unweighted) and A (weighted), so
+        # that one compiled call writes the motion tasks' rows and weights every row
+        by_level = [
+            [(obj, mode, w) for lv, _, obj, mode, w in soft if lv == level] for level in range(wbc.num_levels)
+        ]
+        m_soft = sum(rows_of(obj, mode).b.shape[0] for entries in by_level[1:] for obj, mode, _ in entries)
+        self.U, self.u = np.zeros((m_soft, n)), np.zeros(m_soft)
+        self.A, self.b = np.zeros((m_soft, n)), np.zeros(m_soft)
+        self.row_weights = np.ones(m_soft)
+        # the motion tasks (with a refs argument) whose rows one compiled call writes
+        # (rollwalk.wbc.configuration_kernels.motion_task_rows, loaded by the Configuration): as
+        # Python fills, a few µs each, they and the weighting were half of the assembly
+        from rollwalk.wbc import configuration_kernels as kernels
+
+        compiled_kinds = {
+            WheelCentreTask: kernels.WHEEL_CENTRE,
+            WheelHeadingTask: kernels.WHEEL_HEADING,
+            WheelCamberTask: kernels.WHEEL_CAMBER,
+            ComTask: kernels.COM,
+            PostureTask: kernels.POSTURE,
+        }
+        self._motion_task_rows = kernels.motion_task_rows
+        ops, gains = [], []
+        compiled = {}  # id(task) of the tasks whose rows the kernel writes
+        start = 0
         for level in range(1, wbc.num_levels):
-            entries = [(obj, mode, w) for lv, _, obj, mode, w in soft if lv == level]
+            entries = by_level[level]
             if not entries:
                 continue
-            U, u, level_fills, sizes = allocate([(obj, mode) for obj, mode, _ in entries])
-            self.fills += level_fills
-            pairs = zip(entries, sizes, strict=True)
-            weights = [np.broadcast_to(np.asarray(w, float), (k,)) for (_, _, w), k in pairs]
-            column = np.concatenate(weights)
-            if np.all(column == 1.0):
-                A, b = U, u
-            else:
-                A, b = np.zeros_like(U), np.zeros_like(u)
-                self.weighting.append((U, u, column[:, None].copy(), column.copy(), A, b))
-            self.levels.append(Level([WeightedTask(f"level_{level}", Equality(A, b))]))
+            k_level = sum(rows_of(obj, mode).b.shape[0] for obj, mode, _ in entries)
+            block = slice(start, start + k_level)
+            _, _, level_fills, level_sizes = allocate(
+                [(obj, mode) for obj, mode, _ in entries], (self.U[block], self.u[block])
+            )
+            row = start
+            for (obj, mode, w), k in zip(entries, level_sizes, strict=True):
+                self.row_weights[row : row + k] = w
+                kind = compiled_kinds.get(type(obj)) if mode == 1 else None
+                if kind is not None:
+                    ops.append((kind, getattr(obj, "wheel", 0), row, k))
+                    gains.append(
+                        np.concatenate([np.broadcast_to(obj.kp, (3,)), np.broadcast_to(obj.kd, (3,))])
+                    )
+                    compiled[id(obj)] = True
+                row += k
+            self.fills += [f for f in level_fills if id(f[0].__self__) not in compiled]
+            self.levels.append(
+                Level([WeightedTask(f"level_{level}", Equality(self.A[block], self.b[block]))])
+            )
+            start += k_level
+        self._ops = np.array(ops, dtype=np.int64).reshape(-1, 4)
+        self._gains = np.array(gains, dtype=float).reshape(-1, 6)
+        posture = wbc.posture_task
+        self._posture = posture
+        self._posture_index = np.ascontiguousarray(
+            np.stack([posture.joint_indices, posture.idx_q, posture.idx_v], axis=1), dtype=np.int64
+        )
+        self._posture_target = posture.nominal.copy()
+        self._wheel_refs = np.zeros((3, NUM_WHEELS, 3))  # position, velocity, acceleration refs
+        self._com_refs = np.zeros((3, 3))
 
     def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
         if self._static_calls is None or self._config is not config:
@@ -725,9 +772,36 @@ class _LevelPlan:
             call()
         for fill, A, b in self._ref_fills:
             fill(config, refs, A, b)
-        for U, u, column, row_weights, A, b in self.weighting:
-            np.multiply(U, column, out=A)
-            np.multiply(u, row_weights, out=b)
+        wheel_refs, com_refs = self._wheel_refs, self._com_refs
+        wheel_refs[0] = refs.wheel_centre_position_world
+        wheel_refs[1] = refs.wheel_centre_velocity_world
+        wheel_refs[2] = refs.wheel_centre_acceleration_world
+        com_refs[0] = refs.com_position_world
+        com_refs[1] = refs.com_velocity_world
+        com_refs[2] = refs.com_acceleration_world
+        target = refs.posture_joint_positions
+        self._posture_target[:] = self._posture.nominal if target is None else target
+        self._motion_task_rows(
+            self._ops,
+            self._gains,
+            config._wheel_pose,
+            config.wheel_jacobian,
+            config._wheel_twist,
+            config.wheel_drift,
+            wheel_refs,
+            config.com_jacobian,
+            config._com_buffer,
+            com_refs,
+            config.q,
+            config.v,
+            self._posture_target,
+            self._posture_index,
+            self.U,
+            self.u,
+            self.row_weights,
+            self.A,
+            self.b,
+        )
         return self.levels
 
     def _bind(self, config: Configuration) -> None:
