@@ -123,7 +123,7 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
 
 
 # kinds of the motion-task rows :func:`motion_task_rows` writes (column 0 of its ``ops``)
-WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE = range(5)
+WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE, BASE_ORIENTATION = range(6)
 
 
 @njit(cache=True)
@@ -138,6 +138,10 @@ def motion_task_rows(
     com_jacobian,
     com,
     com_refs,
+    base_jacobian,
+    base_angular_velocity,
+    base_drift,
+    base_refs,
     q,
     v,
     posture_target,
@@ -162,7 +166,9 @@ def motion_task_rows(
     * ``COM``: ``U = J_com``, ``u`` as the wheel centre with ``com`` (3, 3) rows position,
       velocity, drift and ``com_refs`` rows position, velocity, acceleration;
     * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
-      ``posture_target``, of q, of v); its constant ``U`` rows are left as they are.
+      ``posture_target``, of q, of v); its constant ``U`` rows are left as they are;
+    * ``BASE_ORIENTATION``: ``U = J_ω`` (``base_jacobian``), ``u = kp E + kd (ω* − ω) − drift``
+      with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*).
 
     ``wheel_refs`` (3, 2, 3): the wheel-centre position, velocity, acceleration references.
     """
@@ -206,6 +212,14 @@ def motion_task_rows(
                 u[r + j] = (
                     kp * (com_refs[0, j] - com[0, j]) + kd * (com_refs[1, j] - com[1, j]) + com_refs[2, j]
                 ) - com[2, j]
+        elif kind == BASE_ORIENTATION:
+            for j in range(3):
+                for c in range(nv):
+                    U[r + j, c] = base_jacobian[j, c]
+                kp, kd = gains[k, j], gains[k, 3 + j]
+                u[r + j] = (
+                    kp * base_refs[0, j] + kd * (base_refs[1, j] - base_angular_velocity[j])
+                ) - base_drift[j]
         else:  # POSTURE
             kp, kd = gains[k, 0], gains[k, 3]
             for j in range(m):
@@ -235,6 +249,10 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
         config.com_jacobian,
         config._com_buffer,
         np.zeros((3, 3)),
+        config.base_angular_jacobian,
+        config.base_angular_velocity,
+        config.base_angular_drift,
+        np.zeros((2, 3)),
         config.q,
         config.v,
         np.zeros(1),

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
+import pinocchio as pin
 
 from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
@@ -628,8 +629,8 @@ class _LevelPlan:
     tasks' unweighted rows ``U``, ``u`` and their row-weighted copies ``A = w U``, ``b = w u``
     (the same products as weighting task by task), consecutive row blocks of one buffer each.
     Constant matrices (posture, force and acceleration regularisation, zero force, wheel lock)
-    are written once, at construction. The wheel-centre, heading, camber, CoM and posture rows
-    and the weighting are one compiled call
+    are written once, at construction. The wheel-centre, heading, camber, CoM, base-orientation
+    and posture rows and the weighting are one compiled call
     (:func:`rollwalk.wbc.configuration_kernels.motion_task_rows`, the same floats as those
     tasks' ``fill``); the other rows are their objects' ``fill`` methods.
     """
@@ -724,6 +725,7 @@ class _LevelPlan:
             WheelCamberTask: kernels.WHEEL_CAMBER,
             ComTask: kernels.COM,
             PostureTask: kernels.POSTURE,
+            BaseOrientationTask: kernels.BASE_ORIENTATION,
         }
         self._motion_task_rows = kernels.motion_task_rows
         ops, gains = [], []
@@ -764,6 +766,8 @@ class _LevelPlan:
         self._posture_target = posture.nominal.copy()
         self._wheel_refs = np.zeros((3, NUM_WHEELS, 3))  # position, velocity, acceleration refs
         self._com_refs = np.zeros((3, 3))
+        self._base_refs = np.zeros((2, 3))  # orientation error log₃(R* Rᵀ), ω* (world)
+        self._has_base = bool(np.any(self._ops[:, 0] == kernels.BASE_ORIENTATION))
 
     def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
         if self._static_calls is None or self._config is not config:
@@ -781,6 +785,10 @@ class _LevelPlan:
         com_refs[2] = refs.com_acceleration_world
         target = refs.posture_joint_positions
         self._posture_target[:] = self._posture.nominal if target is None else target
+        if self._has_base:
+            base_refs = self._base_refs
+            base_refs[0] = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
+            base_refs[1] = refs.base_angular_velocity_world
         self._motion_task_rows(
             self._ops,
             self._gains,
@@ -792,6 +800,10 @@ class _LevelPlan:
             config.com_jacobian,
             config._com_buffer,
             com_refs,
+            config.base_angular_jacobian,
+            config.base_angular_velocity,
+            config.base_angular_drift,
+            self._base_refs,
             config.q,
             config.v,
             self._posture_target,
