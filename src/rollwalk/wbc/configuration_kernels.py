@@ -122,6 +122,14 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     torque_rows(M, h, contact_jacobian, moment_jacobian, rows, out, C, out, out.copy(), out.copy())
 
 
+@njit(cache=True)
+def _copy_rows(J, m, U, r):
+    """``U[r : r + m, :nv] = J[:m]`` (nv = J's columns)."""
+    for j in range(m):
+        for c in range(J.shape[1]):
+            U[r + j, c] = J[j, c]
+
+
 # kinds of the motion-task rows :func:`motion_task_rows` writes (column 0 of its ``ops``)
 WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE, BASE_ORIENTATION = range(6)
 
@@ -177,9 +185,8 @@ def motion_task_rows(
         kind, i, r, m = ops[k, 0], ops[k, 1], ops[k, 2], ops[k, 3]
         if kind == WHEEL_CENTRE:
             kp, kd = gains[k, 0], gains[k, 3]
+            _copy_rows(wheel_jacobian[i], m, U, r)
             for j in range(m):
-                for c in range(nv):
-                    U[r + j, c] = wheel_jacobian[i, j, c]
                 p, pd, d = wheel_pose[i, j, 3], wheel_twist[i, j], wheel_drift[i, j]
                 u[r + j] = (
                     kp * (wheel_refs[0, i, j] - p) + kd * (wheel_refs[1, i, j] - pd) + wheel_refs[2, i, j]
@@ -205,17 +212,15 @@ def motion_task_rows(
             rate = np.dot(row, v)  # BLAS ddot, as the NumPy fill's ``row @ v``
             u[r] = (kp * error - kd * rate) - drift
         elif kind == COM:
+            _copy_rows(com_jacobian, 3, U, r)
             for j in range(3):
-                for c in range(nv):
-                    U[r + j, c] = com_jacobian[j, c]
                 kp, kd = gains[k, j], gains[k, 3 + j]
                 u[r + j] = (
                     kp * (com_refs[0, j] - com[0, j]) + kd * (com_refs[1, j] - com[1, j]) + com_refs[2, j]
                 ) - com[2, j]
         elif kind == BASE_ORIENTATION:
+            _copy_rows(base_jacobian, 3, U, r)
             for j in range(3):
-                for c in range(nv):
-                    U[r + j, c] = base_jacobian[j, c]
                 kp, kd = gains[k, j], gains[k, 3 + j]
                 u[r + j] = (
                     kp * base_refs[0, j] + kd * (base_refs[1, j] - base_angular_velocity[j])
