@@ -201,6 +201,11 @@ class ClosedLoop:
         wheels_on_ground, non_wheel, obstacle = np.ones(2, dtype=bool), False, False
         slip = np.zeros(2)
         ch = {name: log.channel(name) for name in log.names}
+        from rollwalk.references import ContactPhase, LocomotionMode
+
+        # codes by enum member: Enum.name is a property lookup, twice a tick
+        phase_codes = {p: PHASE_CODES[p.name] for p in ContactPhase if p.name in PHASE_CODES}
+        mode_codes = {m: MODE_CODES[m.name] for m in LocomotionMode if m.name in MODE_CODES}
         for k in range(n_ticks):
             t = k * dt
             # --- observe and estimate
@@ -232,8 +237,8 @@ class ClosedLoop:
                 slip = self.sim.wheel_contact_slip()
             ch["time"][row, 0] = t
             ch["command"][row] = cmd
-            ch["phase"][row, 0] = PHASE_CODES[refs.phase.name]
-            ch["mode"][row, 0] = MODE_CODES[refs.mode.name]
+            ch["phase"][row, 0] = phase_codes[refs.phase]
+            ch["mode"][row, 0] = mode_codes[refs.mode]
             ch["q_true"][row] = q_true
             ch["v_true"][row] = v_true
             ch["q_est"][row] = state.q
