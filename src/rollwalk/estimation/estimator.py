@@ -180,7 +180,23 @@ class StateEstimator:
         self.num_invalid_readings = 0
         self.num_rejected_measurements = 0
         self._state: RobotState | None = None
+        # the filter state, in place: rows p, v (world) and the per-axis covariance entries P00,
+        # P01, P11 of (p_i, v_i); _p, _v, _P00, _P01, _P11 are its rows
+        self._x = np.zeros((5, 3))
+        self._p, self._v, self._P00, self._P01, self._P11 = self._x
+        self._contact_height = np.zeros(2)  # [m] held contact-point heights (left, right)
+        self._contact_prev = np.ones(2, dtype=bool)
+        self._contact = np.ones(2, dtype=bool)
+        self._meas = np.zeros((2, 3))  # per wheel: base-velocity measurement [m/s], world
+        self._has_meas = np.zeros(2, dtype=bool)  # the wheel axis is not vertical
+        self._dz = np.zeros(2)  # [m] contact-point height relative to the base
+        self._accel = np.zeros(3)
+        self._scratch = np.zeros((3, 3))
+        from rollwalk.estimation import kernels  # numba code, compiled or loaded here
+
+        self._kalman_step = kernels.kalman_step
         self.reset(robot.nominal_configuration())
+        self._warm_up()
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, q0: np.ndarray, v0: np.ndarray | None = None, time_s: float = 0.0) -> RobotState:
@@ -200,25 +216,25 @@ class StateEstimator:
         self._quat = [qx, qy, qz, qw]
         rot = _rotation_from_quaternion(qx, qy, qz, qw)
         vb = v0[0:3]
-        self._p = [float(c) for c in q0[0:3]]
-        self._v = [rot[0] * vb[0] + rot[1] * vb[1] + rot[2] * vb[2],
-                   rot[3] * vb[0] + rot[4] * vb[1] + rot[5] * vb[2],
-                   rot[6] * vb[0] + rot[7] * vb[1] + rot[8] * vb[2]]  # fmt: skip
+        self._p[:] = [float(c) for c in q0[0:3]]
+        self._v[:] = [rot[0] * vb[0] + rot[1] * vb[1] + rot[2] * vb[2],
+                      rot[3] * vb[0] + rot[4] * vb[1] + rot[5] * vb[2],
+                      rot[6] * vb[0] + rot[7] * vb[1] + rot[8] * vb[2]]  # fmt: skip
         # per-axis covariance [[P00, P01], [P01, P11]] of (p_i, v_i)
-        self._P00 = [cfg.initial_position_std**2] * 3
-        self._P01 = [0.0] * 3
-        self._P11 = [cfg.initial_velocity_std**2] * 3
+        self._P00[:] = cfg.initial_position_std**2
+        self._P01[:] = 0.0
+        self._P11[:] = cfg.initial_velocity_std**2
         self._gyro = [float(c) for c in v0[3:6]]
         self._last_joint_position[:] = self.robot.joint_positions(q0)
         self._last_joint_velocity[:] = v0[self._actuated_v]
-        self._contact_prev = [True, True]
+        self._contact_prev[:] = True
         self._rejected_ticks = 0  # consecutive ticks with every stance wheel rejected
         self._time_s = float(time_s)
         state, offsets = self._kinematics(
             self._last_joint_position, self._last_joint_velocity, list(self._contact_prev)
         )
-        heights = [self._p[2] + dz for dz in offsets]
-        self._contact_height = (
+        heights = [float(self._p[2]) + dz for dz in offsets]
+        self._contact_height[:] = (
             heights if cfg.height_reference == "touchdown" else [cfg.ground_height, cfg.ground_height]
         )
         return state
@@ -242,7 +258,7 @@ class StateEstimator:
     @property
     def contact_height(self) -> tuple[float, float]:
         """[m] (left, right) contact-point heights the z pseudo-measurement holds."""
-        return (self._contact_height[0], self._contact_height[1])
+        return (float(self._contact_height[0]), float(self._contact_height[1]))
 
     # ------------------------------------------------------------------ one tick
     def update(self, sensors: SensorReadings, wheel_contact: tuple[bool, bool], dt: float) -> RobotState:
@@ -315,111 +331,59 @@ class StateEstimator:
         r = _rotation_from_quaternion(mx, my, mz, mw)
 
         # ---- Kalman prediction with the accelerometer: a_world = R f + g
-        a = (
-            r[0] * acc[0] + r[1] * acc[1] + r[2] * acc[2],
-            r[3] * acc[0] + r[4] * acc[1] + r[5] * acc[2],
-            r[6] * acc[0] + r[7] * acc[1] + r[8] * acc[2] + GRAVITY_Z,
-        )
-        p, v, P00, P01, P11 = self._p, self._v, self._P00, self._P01, self._P11
+        a = self._accel
+        a[0] = r[0] * acc[0] + r[1] * acc[1] + r[2] * acc[2]
+        a[1] = r[3] * acc[0] + r[4] * acc[1] + r[5] * acc[2]
+        a[2] = r[6] * acc[0] + r[7] * acc[1] + r[8] * acc[2] + GRAVITY_Z
         qc = cfg.acceleration_noise_density**2
         q00, q01, q11 = qc * dt**3 / 3.0, qc * dt * dt / 2.0, qc * dt
-        half_dt2 = 0.5 * dt * dt
-        for i in range(3):
-            p[i] += v[i] * dt + a[i] * half_dt2
-            v[i] += a[i] * dt
-            P00[i] += dt * (2.0 * P01[i] + dt * P11[i]) + q00
-            P01[i] += dt * P11[i] + q01
-            P11[i] += q11
 
         # ---- kinematics: contact-point velocities relative to the base, contact heights
-        contact = [bool(wheel_contact[0]), bool(wheel_contact[1])]
-        vel_meas, dz = self._contact_kinematics(joint_position, joint_velocity, gyro)
+        contact = self._contact
+        contact[0], contact[1] = bool(wheel_contact[0]), bool(wheel_contact[1])
+        self._contact_kinematics(joint_position, joint_velocity, gyro)
 
-        # ---- velocity measurements, one per stance wheel, robustly weighted: a wheel whose
+        # ---- one compiled call (rollwalk.estimation.kernels.kalman_step): the prediction, then
+        # the velocity measurements, one per stance wheel, robustly weighted: a wheel whose
         # measurement is d > robust σ from the prediction (worst axis) is probably slipping or
         # not really on the ground; its noise is inflated by (d / robust)², and beyond the gate it
         # is rejected. When *every* stance wheel is rejected for max_rejected_ticks, the estimate
-        # is what is wrong: accept them all and widen the velocity covariance to re-lock.
-        rv = cfg.kinematic_velocity_noise**2
-        g2 = cfg.velocity_gate_sigma**2
-        c2 = cfg.velocity_robust_sigma**2
-        ix, iy, iz = 1.0 / (P11[0] + rv), 1.0 / (P11[1] + rv), 1.0 / (P11[2] + rv)
-        n_stance = 0
-        weights = []
-        accepted = []
-        wheel_weight = [0.0, 0.0]  # the weight each wheel's measurements get this tick
-        for k in (0, 1):
-            meas = vel_meas[k]
-            if not contact[k] or meas is None:
-                continue
-            n_stance += 1
-            ex, ey, ez = meas[0] - v[0], meas[1] - v[1], meas[2] - v[2]
-            d2 = max(ex * ex * ix, ey * ey * iy, ez * ez * iz)  # squared worst-axis σ-distance
-            if d2 <= g2:
-                accepted.append(meas)
-                weights.append(1.0 if d2 <= c2 else c2 / d2)
-                wheel_weight[k] = weights[-1]
-        if n_stance and not accepted:
-            self._rejected_ticks += 1
-            self.num_rejected_measurements += n_stance
-            if self._rejected_ticks > cfg.max_rejected_ticks:
-                accepted = [m for k, m in enumerate(vel_meas) if contact[k] and m is not None]
-                weights = [1.0] * len(accepted)
-                wheel_weight = [1.0 if contact[k] and vel_meas[k] is not None else 0.0 for k in (0, 1)]
-                mean = _weighted_mean3(accepted, weights)
-                for i in range(3):
-                    P11[i] = max(P11[i], (mean[i] - v[i]) ** 2)
-        else:
-            self.num_rejected_measurements += n_stance - len(accepted)
-        if accepted:
-            self._rejected_ticks = 0
-            total = sum(weights)
-            mean = _weighted_mean3(accepted, weights)
-            rm = rv / total
-            for i in range(3):
-                innov = mean[i] - v[i]
-                S = P11[i] + rm
-                k0, k1 = P01[i] / S, P11[i] / S
-                p[i] += k0 * innov
-                v[i] += k1 * innov
-                P00[i] -= k0 * P01[i]
-                P01[i] -= k0 * P11[i]
-                P11[i] -= k1 * P11[i]
+        # is what is wrong: accept them all and widen the velocity covariance to re-lock. Then
+        # the contact-height pseudo-measurement on the base height (z axis), for the stance
+        # wheels whose velocity was believed, with the same weights.
+        self._rejected_ticks, rejected, finite = self._kalman_step(
+            self._x,
+            a,
+            dt,
+            q00,
+            q01,
+            q11,
+            contact,
+            self._meas,
+            self._has_meas,
+            self._dz,
+            cfg.kinematic_velocity_noise**2,
+            cfg.velocity_gate_sigma**2,
+            cfg.velocity_robust_sigma**2,
+            cfg.height_reference == "flat",
+            self._contact_height,
+            self._contact_prev,
+            cfg.contact_height_noise**2,
+            cfg.max_rejected_ticks,
+            self._rejected_ticks,
+            self._scratch,
+        )
+        self.num_rejected_measurements += rejected
 
-        # ---- contact-height pseudo-measurement on the base height (z axis), for the stance
-        # wheels whose velocity was believed, with the same weights
-        flat = cfg.height_reference == "flat"
-        zsum_h = 0.0
-        total = 0.0
-        for k in (0, 1):
-            if dz[k] is None:
-                continue
-            if contact[k] and not self._contact_prev[k] and not flat:
-                self._contact_height[k] = p[2] + dz[k]  # touchdown: hold this height
-            w = wheel_weight[k]
-            if w > 0.0:
-                zsum_h += w * (self._contact_height[k] - dz[k])
-                total += w
-        if total > 0.0:
-            S = P00[2] + cfg.contact_height_noise**2 / total
-            innov = zsum_h / total - p[2]
-            k0, k1 = P00[2] / S, P01[2] / S
-            p[2] += k0 * innov
-            v[2] += k1 * innov
-            P11[2] -= k1 * P01[2]
-            P01[2] -= k0 * P01[2]
-            P00[2] -= k0 * P00[2]
-        self._contact_prev = contact
-
-        if not all(map(isfinite, p + v + P00 + P01 + P11)):  # cannot happen on finite input; never NaN out
+        if not finite:  # cannot happen on finite input; never NaN out
             logger.warning("state estimator: non-finite filter state, keeping the last estimate")
             self.num_invalid_readings += 1
             last = self.state
-            self._p = list(last.q[0:3])
-            self._v = list(last.base_linear_velocity_world)
-            self._P00, self._P01, self._P11 = [1.0] * 3, [0.0] * 3, [1.0] * 3
+            self._p[:] = last.q[0:3]
+            self._v[:] = last.base_linear_velocity_world
+            self._P00[:], self._P01[:], self._P11[:] = 1.0, 0.0, 1.0
             return last
-        return self._output(contact, r)
+        return self._output([bool(contact[0]), bool(contact[1])], r)
 
     # ------------------------------------------------------------------ internals
     def _quat_after_rotation(self, gyro: list[float], dt: float) -> tuple[float, float, float, float]:
@@ -493,16 +457,15 @@ class StateEstimator:
             v[self._actuated_v] = joint_velocity
         pin.forwardKinematics(self._model, self._data, q, v)
 
-    def _contact_kinematics(self, joint_position, joint_velocity, gyro):  # noqa: ANN001, ANN202
-        """Per wheel: base-velocity measurement (world) and contact-point height above the base.
-
-        Both are ``None`` for a wheel whose axis is vertical (no defined contact point). Also
-        stores the wheel centres relative to the base (world axes) for the output.
+    def _contact_kinematics(self, joint_position, joint_velocity, gyro) -> None:  # noqa: ANN001
+        """Per wheel, into ``_meas`` (2, 3) and ``_dz`` (2,): base-velocity measurement (world)
+        and contact-point height above the base; ``_has_meas`` is False for a wheel whose axis is
+        vertical (no defined contact point). Also stores the wheel centres relative to the base
+        (world axes) for the output.
         """
         self._load_kinematics(joint_position, joint_velocity, gyro)
         model, data, radius = self._model, self._data, self._radius
-        vel_meas: list = [None, None]
-        dz: list = [None, None]
+        meas, has_meas, dz = self._meas, self._has_meas, self._dz
         centres = self._wheel_centres_rel
         for k in (0, 1):
             fid = self._wheel_frames[k]
@@ -511,7 +474,8 @@ class StateEstimator:
             centres[k] = [row0[3], row1[3], row2[3]]
             yx, yy, yz = row0[1], row1[1], row2[1]  # wheel axis ŷ_W, world axes
             horiz = 1.0 - yz * yz
-            if horiz < 1e-6:
+            has_meas[k] = horiz >= 1e-6
+            if not has_meas[k]:
                 continue
             # r̂_WC = ŷ × (ŷ × ẑ) = ŷ (ŷ·ẑ) − ẑ, of norm sqrt(1 − ŷz²)          # eq. (16)-(17)
             s = radius / math.sqrt(horiz)
@@ -520,24 +484,33 @@ class StateEstimator:
                 model, data, fid, pin.LOCAL_WORLD_ALIGNED
             ).vector.tolist()
             # v_C = v_W + ω_W × r_WC (base linear velocity excluded); v_C = 0 ⇒ v_base = −v_C
-            vel_meas[k] = (-(lx + ay * rz - az * ry), -(ly + az * rx - ax * rz), -(lz + ax * ry - ay * rx))
+            meas[k] = (-(lx + ay * rz - az * ry), -(ly + az * rx - ax * rz), -(lz + ax * ry - ay * rx))
             dz[k] = row2[3] + rz
-        return vel_meas, dz
 
     def _kinematics(self, joint_position, joint_velocity, contact):  # noqa: ANN001, ANN202
         """Reset helper: run kinematics at the current estimate; returns (state, contact heights)."""
-        _, dz = self._contact_kinematics(joint_position, joint_velocity, self._gyro)
+        self._contact_kinematics(joint_position, joint_velocity, self._gyro)
+        dz = [float(d) if has else None for d, has in zip(self._dz, self._has_meas, strict=True)]
         x, y, z, w = self._quat
         state = self._output(contact, _rotation_from_quaternion(x, y, z, w))
         return state, [d if d is not None else 0.0 for d in dz]
+
+    def _warm_up(self) -> None:
+        """Compile the Kalman step, or load it from the cache, now rather than in the first tick
+        (on copies: the filter state is left as it is)."""
+        self._kalman_step(
+            self._x.copy(), self._accel, 0.0, 0.0, 0.0, 0.0, self._contact, self._meas, self._has_meas,
+            self._dz, 1.0, 1.0, 1.0, False, self._contact_height.copy(), self._contact_prev.copy(), 1.0,
+            1, 0, self._scratch,
+        )  # fmt: skip
 
     def _output(self, contact: list[bool], r: tuple[float, ...]) -> RobotState:
         """Assemble the RobotState from the filter and the kinematics last computed."""
         model, data = self._model, self._data
         pin.centerOfMass(model, data, pin.VELOCITY, False)
-        p, v = self._p, self._v
-        p_arr = np.array(p)
-        v_arr = np.array(v)
+        p, v = self._p.tolist(), self._v.tolist()
+        p_arr = self._p.copy()
+        v_arr = self._v.copy()
         q = self._q_kin.copy()
         q[0:3] = p_arr
         vel = self._v_kin.copy()
