@@ -52,6 +52,7 @@ import pinocchio as pin
 from rollwalk.errors import ConfigError
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
+from rollwalk.wbc.compiled import reraise_interrupt
 
 if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
     from rollwalk.robot.sensors import SensorReadings
@@ -351,28 +352,31 @@ class StateEstimator:
         # is what is wrong: accept them all and widen the velocity covariance to re-lock. Then
         # the contact-height pseudo-measurement on the base height (z axis), for the stance
         # wheels whose velocity was believed, with the same weights.
-        self._rejected_ticks, rejected, finite = self._kalman_step(
-            self._x,
-            a,
-            dt,
-            q00,
-            q01,
-            q11,
-            contact,
-            self._meas,
-            self._has_meas,
-            self._dz,
-            cfg.kinematic_velocity_noise**2,
-            cfg.velocity_gate_sigma**2,
-            cfg.velocity_robust_sigma**2,
-            cfg.height_reference == "flat",
-            self._contact_height,
-            self._contact_prev,
-            cfg.contact_height_noise**2,
-            cfg.max_rejected_ticks,
-            self._rejected_ticks,
-            self._scratch,
-        )
+        try:
+            self._rejected_ticks, rejected, finite = self._kalman_step(
+                self._x,
+                a,
+                dt,
+                q00,
+                q01,
+                q11,
+                contact,
+                self._meas,
+                self._has_meas,
+                self._dz,
+                cfg.kinematic_velocity_noise**2,
+                cfg.velocity_gate_sigma**2,
+                cfg.velocity_robust_sigma**2,
+                cfg.height_reference == "flat",
+                self._contact_height,
+                self._contact_prev,
+                cfg.contact_height_noise**2,
+                cfg.max_rejected_ticks,
+                self._rejected_ticks,
+                self._scratch,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
         self.num_rejected_measurements += rejected
 
         if not finite:  # cannot happen on finite input; never NaN out

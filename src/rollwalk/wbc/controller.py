@@ -13,6 +13,7 @@ import pinocchio as pin
 from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
+from rollwalk.wbc.compiled import reraise_interrupt
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import (
     FloatingBaseDynamics,
@@ -789,31 +790,34 @@ class _LevelPlan:
             base_refs = self._base_refs
             base_refs[0] = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
             base_refs[1] = refs.base_angular_velocity_world
-        self._motion_task_rows(
-            self._ops,
-            self._gains,
-            config._wheel_pose,
-            config.wheel_jacobian,
-            config._wheel_twist,
-            config.wheel_drift,
-            wheel_refs,
-            config.com_jacobian,
-            config._com_buffer,
-            com_refs,
-            config.base_angular_jacobian,
-            config.base_angular_velocity,
-            config.base_angular_drift,
-            self._base_refs,
-            config.q,
-            config.v,
-            self._posture_target,
-            self._posture_index,
-            self.U,
-            self.u,
-            self.row_weights,
-            self.A,
-            self.b,
-        )
+        try:
+            self._motion_task_rows(
+                self._ops,
+                self._gains,
+                config._wheel_pose,
+                config.wheel_jacobian,
+                config._wheel_twist,
+                config.wheel_drift,
+                wheel_refs,
+                config.com_jacobian,
+                config._com_buffer,
+                com_refs,
+                config.base_angular_jacobian,
+                config.base_angular_velocity,
+                config.base_angular_drift,
+                self._base_refs,
+                config.q,
+                config.v,
+                self._posture_target,
+                self._posture_index,
+                self.U,
+                self.u,
+                self.row_weights,
+                self.A,
+                self.b,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            reraise_interrupt(error)
         return self.levels
 
     def _bind(self, config: Configuration) -> None:
