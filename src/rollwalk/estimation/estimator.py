@@ -52,7 +52,6 @@ import pinocchio as pin
 from rollwalk.errors import ConfigError
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
-from rollwalk.wbc.compiled import reraise_interrupt
 
 if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
     from rollwalk.robot.sensors import SensorReadings
@@ -376,6 +375,8 @@ class StateEstimator:
                 self._scratch,
             )
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            from rollwalk.wbc.compiled import reraise_interrupt
+
             reraise_interrupt(error)
         self.num_rejected_measurements += rejected
 

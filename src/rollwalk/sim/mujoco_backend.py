@@ -254,8 +254,23 @@ class MujocoBackend:
         self._q_direct_src = np.array([0, 1, 2] + [int(self._qadr[k]) for k, _ in revolute])
         self._q_continuous_src = np.array([int(self._qadr[k]) for k, _ in continuous])
         self._q_continuous_cos = np.array([iq for _, iq in continuous])
-        self._q_continuous_sin = self._q_continuous_cos + 1
         self._actuated_idx_v = np.asarray(robot.actuated_idx_v)
+        self._nq, self._nv = robot.nq, robot.nv
+        from rollwalk.sim import kernels  # numba code, compiled or loaded here
+
+        self._ground_truth = kernels.mujoco_ground_truth
+        self._ground_truth_indices = tuple(
+            np.asarray(a, dtype=np.int64)
+            for a in (
+                self._q_direct_src,
+                self._q_direct_dst,
+                self._q_continuous_src,
+                self._q_continuous_cos,
+                self._vadr,
+                self._actuated_idx_v,
+            )
+        )
+        self.ground_truth()  # compile (or load from the cache) now, not in the first tick
         # geom id → index of its wheel in wheel_frame_names (−1: not a wheel), for wheel_contact_slip
         wheel_of_body = {bid: k for k, bid in enumerate(self._wheel_body_ids)}
         self._wheel_of_geom = [wheel_of_body.get(int(b), -1) for b in m.geom_bodyid]
@@ -353,28 +368,12 @@ class MujocoBackend:
 
     def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.mj_data
-        qpos, qvel = d.qpos, d.qvel
-        q = np.empty(self.robot.nq)
-        q[self._q_direct_dst] = qpos[self._q_direct_src]
-        qw, qx, qy, qz = qpos[3:7].tolist()
-        s = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        x, y, z, w = qx * s, qy * s, qz * s, qw * s
-        q[3:7] = (x, y, z, w)
-        angles = qpos[self._q_continuous_src]
-        q[self._q_continuous_cos] = np.cos(angles)
-        q[self._q_continuous_sin] = np.sin(angles)
-        v = np.empty(self.robot.nv)
-        # base linear velocity: Rᵀ v_world (R of the normalised quaternion), ω already in the base
-        v0, v1, v2 = qvel[0:3].tolist()
-        xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
-        v[0:6] = (
-            (1 - 2 * (yy + zz)) * v0 + 2 * (xy + wz) * v1 + 2 * (xz - wy) * v2,
-            2 * (xy - wz) * v0 + (1 - 2 * (xx + zz)) * v1 + 2 * (yz + wx) * v2,
-            2 * (xz + wy) * v0 + 2 * (yz - wx) * v1 + (1 - 2 * (xx + yy)) * v2,
-            *qvel[3:6].tolist(),
-        )
-        v[self._actuated_idx_v] = qvel[self._vadr]
-        return q, v
+        try:  # one compiled call (rollwalk.sim.kernels): the same floats as the NumPy version
+            return self._ground_truth(d.qpos, d.qvel, self._nq, self._nv, *self._ground_truth_indices)
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            from rollwalk.wbc.compiled import reraise_interrupt
+
+            reraise_interrupt(error)
 
     def contacts(self) -> list[Contact]:
         d = self.mj_data
