@@ -50,3 +50,39 @@ def mujoco_ground_truth(
     for k in range(vadr.shape[0]):
         v[idx_v[k]] = qvel[vadr[k]]
     return q, v
+
+
+@njit(cache=True)
+def wheel_contact_slip(geom1, geom2, wheel_of_geom, position, frame, twist, origin):
+    """(2,) [m/s] mean tangential speed of each wheel's material point at its contacts (NaN: no
+    contact), the arithmetic of :meth:`MujocoBackend.wheel_contact_slip`, which documents it.
+
+    ``geom1``, ``geom2`` (ncon,) the contacts' geoms, ``wheel_of_geom`` (ngeom,) their wheel
+    (−1: none), ``position`` (ncon, 3) and ``frame`` (ncon, 9) the contact points and frames
+    (normal first), ``twist`` (2, 6) each wheel body's [ω, v] at its origin ``origin`` (2, 3).
+    """
+    total = np.zeros(2)
+    count = np.zeros(2, dtype=np.int64)
+    for i in range(geom1.shape[0]):
+        k1, k2 = wheel_of_geom[geom1[i]], wheel_of_geom[geom2[i]]
+        for side in range(2 if k1 != k2 else 1):
+            k = k1 if side == 0 else k2
+            if k < 0:
+                continue
+            w0, w1, w2 = twist[k, 0], twist[k, 1], twist[k, 2]
+            l0, l1, l2 = twist[k, 3], twist[k, 4], twist[k, 5]
+            r0, r1, r2 = (
+                position[i, 0] - origin[k, 0],
+                position[i, 1] - origin[k, 1],
+                position[i, 2] - origin[k, 2],
+            )
+            v0, v1, v2 = l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0
+            n0, n1, n2 = frame[i, 0], frame[i, 1], frame[i, 2]  # contact normal
+            vn = n0 * v0 + n1 * v1 + n2 * v2
+            t0, t1, t2 = v0 - n0 * vn, v1 - n1 * vn, v2 - n2 * vn
+            total[k] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            count[k] += 1
+    out = np.empty(2)
+    for k in range(2):
+        out[k] = total[k] / count[k] if count[k] else math.nan
+    return out

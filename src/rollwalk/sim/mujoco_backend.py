@@ -30,8 +30,6 @@ trench), ``terrain`` (heightfield), ``trench_<k>`` and the boxes' names; contact
 
 from __future__ import annotations
 
-import math
-
 import mujoco  # rollwalk.sim, imported first as the parent package, defaults MUJOCO_GL to egl
 import numpy as np
 
@@ -274,7 +272,21 @@ class MujocoBackend:
         # geom id → index of its wheel in wheel_frame_names (−1: not a wheel), for wheel_contact_slip
         wheel_of_body = {bid: k for k, bid in enumerate(self._wheel_body_ids)}
         self._wheel_of_geom = [wheel_of_body.get(int(b), -1) for b in m.geom_bodyid]
-        self._twist = np.zeros(6)
+        self._wheel_of_geom_array = np.array(self._wheel_of_geom, dtype=np.int64)
+        self._wheel_twists = np.zeros((2, 6))
+        self._wheel_origins = np.zeros((2, 3))
+        self._contact_slip = kernels.wheel_contact_slip
+        for n in (1, 2):  # compile (or load) both layouts MuJoCo's contact fields take, now
+            rows = slice(0, n)
+            self._contact_slip(
+                np.zeros((2, 2), np.int32)[rows, 0],
+                np.zeros((2, 2), np.int32)[rows, 0],
+                self._wheel_of_geom_array,
+                np.zeros((2, 6))[rows, :3],
+                np.zeros((2, 18))[rows, :9],
+                self._wheel_twists,
+                self._wheel_origins,
+            )
         self._negative_effort_limit = -robot.effort_limit
         self._geom_body = [int(b) for b in m.geom_bodyid]  # plain ints for contacts()
 
@@ -446,34 +458,28 @@ class MujocoBackend:
         if ncon == 0:
             return np.full(2, np.nan)
         contact = d.contact
-        wheel_of_geom = self._wheel_of_geom
-        geom1, geom2 = contact.geom1.tolist(), contact.geom2.tolist()
-        total, count = [0.0, 0.0], [0, 0]
-        twists: list = [None, None]
-        positions = frames = None
-        for i in range(ncon):
-            k1, k2 = wheel_of_geom[geom1[i]], wheel_of_geom[geom2[i]]
-            for k in (k1, k2) if k1 != k2 else (k1,):
-                if k < 0:
-                    continue
-                if positions is None:
-                    positions, frames = contact.pos.tolist(), contact.frame.tolist()
-                if twists[k] is None:
-                    # the wheel body's twist [ω, v] at its frame origin, world axes: the velocity
-                    # of its material point at p is v + ω × (p − x_body), what mj_jac(p) q̇ gives
-                    bid = self._wheel_body_ids[k]
-                    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, self._twist, 0)
-                    twists[k] = (self._twist.tolist(), d.xpos[bid].tolist())
-                (w0, w1, w2, l0, l1, l2), (o0, o1, o2) = twists[k]
-                p0, p1, p2 = positions[i]
-                r0, r1, r2 = p0 - o0, p1 - o1, p2 - o2
-                v0, v1, v2 = l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0
-                n0, n1, n2 = frames[i][0:3]  # contact normal
-                vn = n0 * v0 + n1 * v1 + n2 * v2
-                t0, t1, t2 = v0 - n0 * vn, v1 - n1 * vn, v2 - n2 * vn
-                total[k] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-                count[k] += 1
-        return np.array([total[k] / count[k] if count[k] else math.nan for k in (0, 1)])
+        # each wheel body's twist [ω, v] at its frame origin, world axes: the velocity of its
+        # material point at p is v + ω × (p − x_body), what mj_jac(p) q̇ gives
+        twist, origin = self._wheel_twists, self._wheel_origins
+        for k, bid in enumerate(self._wheel_body_ids):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, twist[k], 0)
+            origin[k] = d.xpos[bid]
+        # the loop over the contacts as one compiled call (rollwalk.sim.kernels), the same floats
+        # as in Python: the method went from 16 to 12 µs (median inside a run)
+        try:
+            return self._contact_slip(
+                contact.geom1,
+                contact.geom2,
+                self._wheel_of_geom_array,
+                contact.pos,
+                contact.frame,
+                twist,
+                origin,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+            from rollwalk.wbc.compiled import reraise_interrupt
+
+            reraise_interrupt(error)
 
     def mass_matrix_pinocchio(self) -> np.ndarray:
         """Joint-space inertia (nv, nv) at the current state, in Pinocchio's velocity coordinates."""
