@@ -95,6 +95,7 @@ def test_a_ctrl_c_inside_a_kernel_is_a_keyboard_interrupt():
     import os
     import signal
     import threading
+    import time
 
     from rollwalk.wbc.compiled import reraise_interrupt
     from rollwalk.wbc.hqp import CascadeSolver, Equality, Inequality, Level, WeightedTask
@@ -125,9 +126,30 @@ def test_a_ctrl_c_inside_a_kernel_is_a_keyboard_interrupt():
         Level([WeightedTask("l2", Equality(rng.normal(size=(28, n)), rng.normal(size=28)))]),
     ]
     solver = CascadeSolver()
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        while True:  # until the signal lands, most likely inside a kernel
-            solver.solve(levels, n)
-    timer.join()
+    solver.solve(levels, n)  # compiled (or loaded from the cache) before any signal is sent
+    # SIGINT every 0.3 s until one surfaces: one that lands in numba's own machinery can be
+    # consumed there. The loop is bounded, so a lost interrupt fails instead of hanging CI, and
+    # the handler raises once only (no stray KeyboardInterrupt after the test).
+    stop = threading.Event()
+
+    def handler(signum, frame):  # noqa: ANN001, ARG001
+        if not stop.is_set():
+            stop.set()
+            raise KeyboardInterrupt
+
+    def interrupt() -> None:
+        while not stop.wait(0.3):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    sender = threading.Thread(target=interrupt, daemon=True)
+    sender.start()
+    deadline = time.monotonic() + 20.0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            while time.monotonic() < deadline:  # until a signal lands, most likely in a kernel
+                solver.solve(levels, n)
+    finally:
+        stop.set()
+        sender.join()
+        signal.signal(signal.SIGINT, previous)
