@@ -46,6 +46,20 @@ class RunResult:
     outputs: list[Path] = field(default_factory=list)
 
 
+def _caused_by_interrupt(error: BaseException, depth: int = 8) -> bool:
+    """Whether a ``KeyboardInterrupt`` is in ``error``'s cause/context chain. A Ctrl-C that
+    lands while numba compiles a kernel (a cold cache, the first ticks after an install) comes
+    out wrapped in numba's own errors; the run is then interrupted, not failed."""
+    seen = error
+    for _ in range(depth):
+        seen = seen.__cause__ or seen.__context__
+        if seen is None:
+            return False
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+    return False
+
+
 def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
     """Every channel a run logs, with its per-tick shape."""
     return {
@@ -177,13 +191,22 @@ class ClosedLoop:
         try:
             self._run_ticks(log, n_ticks, progress, frame_callback)
         except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
-            self.interrupted = True
-            self.error = "interrupted by the user"
-            LOGGER.warning("run interrupted at t = %.3f s", log.size * cfg.timing.control_dt)
+            self._interrupted(log)
         except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
+            if _caused_by_interrupt(exc):  # a Ctrl-C wrapped by a library (numba while compiling)
+                self._interrupted(log)
+                return self._finish(log, progress)
             t = log.size * cfg.timing.control_dt
             LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
             self.error = f"{type(exc).__name__}: {exc}"
+        return self._finish(log, progress)
+
+    def _interrupted(self, log: TickLog) -> None:
+        self.interrupted = True
+        self.error = "interrupted by the user"
+        LOGGER.warning("run interrupted at t = %.3f s", log.size * self.config.timing.control_dt)
+
+    def _finish(self, log: TickLog, progress: bool) -> TickLog:
         log.size = min(log.size, self._rows_done)  # an interrupted tick leaves a partial row: drop it
         if progress:
             sys.stderr.write("\n")

@@ -83,3 +83,33 @@ def test_an_interrupted_tick_leaves_no_partial_row():
     m = finalize_metrics(scenario, config, log, loop)  # used to fail on the NaN of a half-written row
     assert not m["success"] and m["duration_s"] > 0
     loop.close()
+
+
+def test_a_ctrl_c_wrapped_by_a_library_still_interrupts_the_run():
+    """numba, compiling a kernel on a cold cache, wraps a Ctrl-C in its own errors: the run is
+    then saved as interrupted (exit 130 in the CLI), not aborted as a failure."""
+    from rollwalk.loop import ClosedLoop
+
+    config = get_scenario("rolling").defaults()
+    config.duration_s = 0.2
+    loop = ClosedLoop(config)
+    classify, calls = loop._classify_contacts, [0]
+
+    def wrapped_interrupt():
+        calls[0] += 1
+        if calls[0] == 11:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as interrupt:
+                raise RuntimeError("Failed in nopython mode pipeline (step: native lowering)") from interrupt
+        return classify()
+
+    loop._classify_contacts = wrapped_interrupt
+    log = loop.run()
+    assert loop.interrupted and loop.error == "interrupted by the user" and log.size == 20
+    loop.close()
+    other = ClosedLoop(config)
+    other._classify_contacts = lambda: (_ for _ in ()).throw(RuntimeError("a real bug"))
+    other.run()
+    assert not other.interrupted and "a real bug" in other.error
+    other.close()
