@@ -31,6 +31,7 @@ from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
 from rollwalk.scenarios.supervisor import make_supervisor
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
+from rollwalk.wbc.compiled import caused_by_interrupt
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
@@ -44,20 +45,6 @@ class RunResult:
     log: TickLog
     out_dir: Path | None = None
     outputs: list[Path] = field(default_factory=list)
-
-
-def _caused_by_interrupt(error: BaseException, depth: int = 8) -> bool:
-    """Whether a ``KeyboardInterrupt`` is in ``error``'s cause/context chain. A Ctrl-C that
-    lands while numba compiles a kernel (a cold cache, the first ticks after an install) comes
-    out wrapped in numba's own errors; the run is then interrupted, not failed."""
-    seen = error
-    for _ in range(depth):
-        seen = seen.__cause__ or seen.__context__
-        if seen is None:
-            return False
-        if isinstance(seen, KeyboardInterrupt):
-            return True
-    return False
 
 
 def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
@@ -193,7 +180,7 @@ class ClosedLoop:
         except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
             self._interrupted(log)
         except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
-            if _caused_by_interrupt(exc):  # a Ctrl-C wrapped by a library (numba while compiling)
+            if caused_by_interrupt(exc):  # a Ctrl-C wrapped by a library (numba, compiling or running)
                 self._interrupted(log)
                 return self._finish(log, progress)
             t = log.size * cfg.timing.control_dt

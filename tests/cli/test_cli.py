@@ -110,8 +110,19 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
         if "running rolling" in line:
             break
     time.sleep(3.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    # On a cold numba cache (a fresh clone) the first ticks still compile kernels, and a SIGINT
+    # landing inside numba's compiler can be consumed there, as a user's first Ctrl-C would be:
+    # press again, every 2 s, as a user would, for at most 30 s
+    for _ in range(15):
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=2.0)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    else:
+        proc.kill()
+        _, err = proc.communicate()
     assert proc.returncode == 130, err
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["interrupted"] and not metrics["success"] and 0 < metrics["duration_s"] < 60

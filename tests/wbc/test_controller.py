@@ -245,3 +245,21 @@ def test_rolling_velocity_gain_feeds_back_slip():
     assert abs(slip[0]) > 0.1
     a_contact = c.contact_jacobian[0] @ wbc.last_solution.qdd + c.contact_drift[0]
     np.testing.assert_allclose(a_contact, -20.0 * slip, atol=1e-6)
+
+
+def test_a_wrapped_ctrl_c_is_not_a_qp_failure():
+    """A Ctrl-C that a library wraps in a ValueError propagates as KeyboardInterrupt instead of
+    becoming a QP fallback (which would let the run go on as if nothing was pressed)."""
+    state, refs = _standing()
+    wbc = WholeBodyController(ROBOT, WBCConfig())
+
+    def interrupted_solve(levels, n, timer=None):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise ValueError("wrapped by a library") from interrupt
+
+    wbc.solver.solve = interrupted_solve
+    with pytest.raises(KeyboardInterrupt):
+        wbc.compute(state, refs)
+    assert wbc.qp_failures == 0

@@ -22,3 +22,17 @@ def reraise_interrupt(error: SystemError) -> NoReturn:
     if isinstance(cause, KeyboardInterrupt):
         raise cause from None
     raise error
+
+
+def caused_by_interrupt(error: BaseException, depth: int = 8) -> bool:
+    """Whether a ``KeyboardInterrupt`` is in ``error``'s cause/context chain: a Ctrl-C that a
+    library (numba's dispatcher or compiler) wrapped in one of its own errors. Code that turns
+    errors into a fallback (the WBC's decayed torques) or a failed run must not swallow it."""
+    seen = error
+    for _ in range(depth):
+        seen = seen.__cause__ or seen.__context__
+        if seen is None:
+            return False
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+    return False

@@ -13,7 +13,7 @@ import pinocchio as pin
 from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
-from rollwalk.wbc.compiled import reraise_interrupt
+from rollwalk.wbc.compiled import caused_by_interrupt, reraise_interrupt
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import (
     FloatingBaseDynamics,
@@ -561,6 +561,8 @@ class WholeBodyController:
             if message != "ok":
                 self.level_skips += 1
         except (HQPError, np.linalg.LinAlgError, ValueError) as error:
+            if caused_by_interrupt(error):  # a Ctrl-C a library wrapped: not a QP failure
+                raise KeyboardInterrupt from error
             self.qp_failures += 1
             fallback = True
             if self.qp_failures == 1 or self.qp_failures % 100 == 0:
