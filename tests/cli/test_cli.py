@@ -104,25 +104,18 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        # a shell that starts the test suite in the background (`./.ci/run &`) hands its
+        # children SIGINT ignored, and Python then keeps it ignored: give the CLI the
+        # disposition a terminal user's process has
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     # wait until the loop runs (this line is printed once the simulator is built), then a bit more
     for line in proc.stderr:
         if "running rolling" in line:
             break
     time.sleep(3.0)
-    # On a cold numba cache (a fresh clone) the first ticks still compile kernels, and a SIGINT
-    # landing inside numba's compiler can be consumed there, as a user's first Ctrl-C would be:
-    # press again, every 2 s, as a user would, for at most 30 s
-    for _ in range(15):
-        proc.send_signal(signal.SIGINT)
-        try:
-            _, err = proc.communicate(timeout=2.0)
-            break
-        except subprocess.TimeoutExpired:
-            continue
-    else:
-        proc.kill()
-        _, err = proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["interrupted"] and not metrics["success"] and 0 < metrics["duration_s"] < 60
