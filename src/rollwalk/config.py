@@ -109,6 +109,20 @@ def field_paths(obj: Any, prefix: str = "") -> list[str]:
     return keys
 
 
+def get_value(obj: Any, key: str) -> Any:
+    """The value of the dotted ``key`` in the nested dataclass ``obj`` (the keys of
+    :func:`set_value`, dict entries included); raises ConfigError for an unknown key."""
+    target = obj
+    for part in key.split("."):
+        if isinstance(target, dict) and part in target:
+            target = target[part]
+        elif dataclasses.is_dataclass(target) and part in {f.name for f in dataclasses.fields(target)}:
+            target = getattr(target, part)
+        else:
+            raise ConfigError(f"unknown config key {key!r}")
+    return target
+
+
 def set_value(obj: Any, key: str, value: Any) -> None:
     """Set the dotted ``key`` of the nested dataclass ``obj`` to ``value`` (parsed by type).
 

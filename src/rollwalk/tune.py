@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rollwalk.config import apply_overrides, set_value
+from rollwalk.config import apply_overrides, get_value, set_value
 from rollwalk.errors import ConfigError
 
 
@@ -77,14 +77,13 @@ class ParameterRange:
 
 def current_value(config: Any, key: str) -> float:
     """The numeric value of ``key`` in ``config`` (a dotted path; dict entries allowed)."""
-    target = config
-    for part in key.split("."):
-        target = target[part] if isinstance(target, dict) else getattr(target, part, None)
-        if target is None:
-            raise ConfigError(f"--param {key!r}: no such config key")
-    if isinstance(target, bool) or not isinstance(target, (int, float)):
-        raise ConfigError(f"--param {key!r}: not a number (it is {target!r})")
-    return float(target)
+    try:
+        value = get_value(config, key)
+    except ConfigError:
+        raise ConfigError(f"--param {key!r}: no such config key") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"--param {key!r}: not a number (it is {value!r})")
+    return float(value)
 
 
 def score(metrics: dict[str, Any]) -> float:

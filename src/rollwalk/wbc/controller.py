@@ -313,13 +313,12 @@ class WholeBodyController:
         self.line_contact = [
             LineContact(i, c.tyre_width, c.cop_fraction, c.torsion_coefficient) for i in range(NUM_WHEELS)
         ]
-        wheel_idx_q = [robot.pin_model.idx_qs[robot.pin_model.getJointId(n)] for n in robot.wheel_joint_names]
         self.wheel_lock = [
             WheelLock(
                 i,
                 robot.actuated_idx_v[wheel_idx[i]],
                 c.wheel_lock_gain,
-                wheel_idx_q[i],
+                robot.joints[wheel_idx[i]].idx_q,
                 c.wheel_lock_position_gain,
             )
             for i in range(NUM_WHEELS)

@@ -130,14 +130,14 @@ def _least_violation(tasks: list[WeightedTask], n: int) -> tuple[float, np.ndarr
     for task in tasks:
         rows = task.rows
         if isinstance(rows, Equality):
-            eq_A.append(rows.A[:, :n])
+            eq_A.append(rows.A)
             eq_b.append(rows.b)
             continue
-        ub_A.append(rows.C[:, :n])
+        ub_A.append(rows.C)
         ub_b.append(rows.upper)
         if rows.lower is not None:
             finite = np.isfinite(rows.lower)
-            ub_A.append(-rows.C[finite, :n])
+            ub_A.append(-rows.C[finite])
             ub_b.append(-rows.lower[finite])
     A_eq, b_eq, A_ub, b_ub = np.vstack(eq_A), np.concatenate(eq_b), np.vstack(ub_A), np.concatenate(ub_b)
     cost = np.zeros(n + 1)
@@ -163,7 +163,8 @@ def hard_infeasibility(wbc, refs: TaskReferences) -> Infeasibility:
     floating-base dynamics (15a) are never left out: without them nothing is physical.
     """
     hard = wbc.build_levels_reference(refs)[0].tasks
-    n = max((t.rows.A if isinstance(t.rows, Equality) else t.rows.C).shape[1] for t in hard)
+    first = hard[0].rows  # every hard row of a contact pattern has the same width n(ξ)
+    n = (first.A if isinstance(first, Equality) else first.C).shape[1]
     violation, x = _least_violation(hard, n)
     out = []
     for i, task in enumerate(hard):
@@ -174,7 +175,7 @@ def hard_infeasibility(wbc, refs: TaskReferences) -> Infeasibility:
             kind, m, requested = "inequality", len(rows.upper), math.nan
             own = 0.0
             if x is not None:
-                value = rows.C[:, :n] @ x
+                value = rows.C @ x
                 gaps = value - rows.upper
                 if rows.lower is not None:
                     gaps = np.maximum(gaps, rows.lower - value)

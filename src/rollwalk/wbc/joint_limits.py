@@ -45,24 +45,18 @@ class JointPositionLimits:
             raise ValueError(f"joint-limit max_recovery must be > 0 [rad/s²], got {max_recovery!r}")
         if not margin >= 0.0:
             raise ValueError(f"joint-limit margin must be >= 0 [rad], got {margin!r}")
-        model = robot.pin_model
-        idx_q, idx_v, lower, upper = [], [], [], []
-        for name in robot.actuated_joint_names:
-            joint = model.joints[model.getJointId(name)]
-            if joint.nq != 1:  # continuous joints (the wheels) are stored as (cos, sin): no limit
-                continue
-            lo = model.lowerPositionLimit[joint.idx_q]
-            hi = model.upperPositionLimit[joint.idx_q]
-            if not (np.isfinite(lo) and np.isfinite(hi)):
-                continue
-            idx_q.append(joint.idx_q)
-            idx_v.append(joint.idx_v)
-            lower.append(lo + margin)
-            upper.append(hi - margin)
+        # the revolute joints with finite limits (RobotModel's; the continuous wheels have none)
+        limited = [
+            k for k, j in enumerate(robot.joints) if j.nq == 1 and np.isfinite(robot.position_lower[k])
+        ]
+        idx_q = [robot.joints[k].idx_q for k in limited]
+        idx_v = [robot.joints[k].idx_v for k in limited]
+        lower = robot.position_lower[limited] + margin
+        upper = robot.position_upper[limited] - margin
         self.idx_q = np.array(idx_q, dtype=np.int64)
         self.idx_v = np.array(idx_v, dtype=np.int64)
-        self.lower_position = np.array(lower)  # [rad] with the margin
-        self.upper_position = np.array(upper)
+        self.lower_position = lower  # [rad] with the margin
+        self.upper_position = upper
         self.horizon_s = float(horizon_s)
         self.max_recovery = float(max_recovery)
         self._gain = 2.0 / self.horizon_s**2
