@@ -31,7 +31,7 @@ from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
 from rollwalk.scenarios.supervisor import make_supervisor
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
-from rollwalk.wbc.compiled import caused_by_interrupt
+from rollwalk.interrupts import caused_by_interrupt
 
 LOGGER = logging.getLogger("rollwalk.loop")
 

@@ -97,7 +97,7 @@ def test_a_ctrl_c_inside_a_kernel_is_a_keyboard_interrupt():
     import threading
     import time
 
-    from rollwalk.wbc.compiled import reraise_interrupt
+    from rollwalk.interrupts import reraise_interrupt
     from rollwalk.wbc.hqp import CascadeSolver, Equality, Inequality, Level, WeightedTask
 
     hidden = SystemError("CPUDispatcher(...) returned a result with an exception set")

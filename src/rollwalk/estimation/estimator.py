@@ -374,8 +374,8 @@ class StateEstimator:
                 self._rejected_ticks,
                 self._scratch,
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
-            from rollwalk.wbc.compiled import reraise_interrupt
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            from rollwalk.interrupts import reraise_interrupt
 
             reraise_interrupt(error)
         self.num_rejected_measurements += rejected

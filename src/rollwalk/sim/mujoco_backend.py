@@ -382,8 +382,8 @@ class MujocoBackend:
         d = self.mj_data
         try:  # one compiled call (rollwalk.sim.kernels): the same floats as the NumPy version
             return self._ground_truth(d.qpos, d.qvel, self._nq, self._nv, *self._ground_truth_indices)
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
-            from rollwalk.wbc.compiled import reraise_interrupt
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            from rollwalk.interrupts import reraise_interrupt
 
             reraise_interrupt(error)
 
@@ -476,8 +476,8 @@ class MujocoBackend:
                 twist,
                 origin,
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
-            from rollwalk.wbc.compiled import reraise_interrupt
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            from rollwalk.interrupts import reraise_interrupt
 
             reraise_interrupt(error)
 

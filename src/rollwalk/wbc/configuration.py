@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.robot.model import RobotModel
-from rollwalk.wbc.compiled import reraise_interrupt
+from rollwalk.interrupts import reraise_interrupt
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
@@ -216,7 +216,7 @@ class Configuration:
                 self.contact_jacobian,
                 self.moment_jacobian,
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
 
     @property

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from rollwalk.wbc.compiled import reraise_interrupt
+from rollwalk.interrupts import reraise_interrupt
 from rollwalk.wbc.configuration import Configuration, cross, skew
 from rollwalk.wbc.hqp import Equality, Inequality
 from rollwalk.wbc.tasks import NUM_FORCES, NUM_MOMENTS, force_slice, moment_slice, num_variables
@@ -57,7 +57,7 @@ class FloatingBaseDynamics:
             self._kernel(
                 config.M, config.h, config.contact_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
 
 
@@ -124,7 +124,7 @@ class TorqueLimits:
                 upper,
                 lower,
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
         self.torque_map = (C, t0)
 

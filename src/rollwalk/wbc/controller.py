@@ -13,7 +13,7 @@ import pinocchio as pin
 from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
-from rollwalk.wbc.compiled import caused_by_interrupt, reraise_interrupt
+from rollwalk.interrupts import caused_by_interrupt, reraise_interrupt
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import (
     FloatingBaseDynamics,
@@ -817,7 +817,7 @@ class _LevelPlan:
                 self.A,
                 self.b,
             )
-        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.wbc.compiled)
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
         return self.levels
 

@@ -45,7 +45,7 @@ from typing import NamedTuple
 import daqp
 import numpy as np
 
-from rollwalk.wbc.compiled import reraise_interrupt
+from rollwalk.interrupts import reraise_interrupt
 
 logger = logging.getLogger(__name__)
 
@@ -348,7 +348,7 @@ class CascadeSolver:
         their overhead was most of the solve's time. DAQP solves the levels that need a QP."""
         try:
             return self._solve(levels, n, timer)
-        except SystemError as error:  # a Ctrl-C inside a kernel (rollwalk.wbc.compiled)
+        except SystemError as error:  # a Ctrl-C inside a kernel (rollwalk.interrupts)
             reraise_interrupt(error)
 
     def _solve(self, levels: list[Level], n: int, timer) -> HQPSolution:

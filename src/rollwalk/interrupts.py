@@ -1,4 +1,4 @@
-"""What the callers of the WBC's numba-compiled kernels share (no numba import here).
+"""Ctrl-C inside numba-compiled kernels: what every kernel call site shares (no numba import here).
 
 A Ctrl-C (SIGINT) that arrives while a compiled kernel runs does not surface as a
 ``KeyboardInterrupt``: the dispatcher notices the pending signal while boxing its result and
