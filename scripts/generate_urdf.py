@@ -1,6 +1,6 @@
 """Generate the rollwalk wheeled-biped URDF (``src/rollwalk/robot/assets/wheeled_biped.urdf``).
 
-The robot is COMAN+-like (lower body, DESIGN.md section 3) with a 2-DoF ankle: an ankle
+The robot is COMAN+-like (lower body, docs/robot.md) with a 2-DoF ankle: an ankle
 roll joint followed by a continuous wheel joint whose axis is the ankle pitch axis. Every
 inertia is computed from the link's primitive shape (solid box or cylinder of the link's
 mass), so each tensor is physically valid (positive, triangle inequality) by construction.

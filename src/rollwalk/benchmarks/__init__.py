@@ -1,4 +1,4 @@
-"""Benchmarks of the real code paths (DESIGN.md section 9), run by ``rollwalk bench``.
+"""Benchmarks of the real code paths, run by ``rollwalk bench``.
 
 Each module measures one part and returns ``{key: {"median": µs, "p99": µs, "n": reps}}``:
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from rollwalk.benchmarks import script_main, stats_us
+from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ScenarioError
 from rollwalk.references import TaskReferences
 from rollwalk.robot.state import RobotState
@@ -164,7 +165,6 @@ def record_wbc_inputs(
 
 
 SCENARIOS = ("rolling", "hybrid-obstacle")
-SIMULATORS = ("mujoco", "pybullet")
 
 
 def run(quick: bool = False) -> dict:

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollwalk.benchmarks import script_main, stats_s
+from rollwalk.constants import GRAVITY
 from rollwalk.estimation import EstimatorConfig, StateEstimator
 from rollwalk.robot.model import RobotModel
 
@@ -56,7 +57,7 @@ def _readings(robot: RobotModel, n: int, dt: float, seed: int = 0) -> list[_Read
                 time_s=t,
                 imu_quaternion_xyzw=q0[3:7] + rng.normal(0, 1e-3, 4),
                 imu_gyro_base=rng.normal(0, 0.01, 3),
-                imu_accelerometer_base=rot.T @ np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.1, 3),
+                imu_accelerometer_base=rot.T @ np.array([0.0, 0.0, GRAVITY]) + rng.normal(0, 0.1, 3),
                 joint_position=jp + rng.normal(0, 1e-3, robot.num_actuated),
                 joint_velocity=jv + rng.normal(0, 0.05, robot.num_actuated),
                 joint_torque=np.zeros(robot.num_actuated),

@@ -1,4 +1,4 @@
-"""Benchmark: the motion planner's pieces (DESIGN.md section 9 targets).
+"""Benchmark: the motion planner's pieces (targets in rollwalk.bench).
 
 * ``footstep_qp_us``: one :meth:`FootstepQP.solve` (N = 3; ``footstep_qp_n5_us`` for N = 5),
   target median ≤ 20 µs;

@@ -49,9 +49,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from rollwalk.constants import GRAVITY
 from rollwalk.errors import ConfigError
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
+from rollwalk.rotations import rotation_rows_from_quaternion
 
 if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
     from rollwalk.robot.sensors import SensorReadings
@@ -60,7 +62,7 @@ __all__ = ["EstimatorConfig", "StateEstimator"]
 
 logger = logging.getLogger(__name__)
 
-GRAVITY_Z = -9.81  # [m/s^2] world z component of gravity
+GRAVITY_Z = -GRAVITY  # [m/s^2] world z component of gravity
 _HEIGHT_REFERENCES = ("touchdown", "flat")
 
 
@@ -121,28 +123,6 @@ class EstimatorConfig:
             raise ConfigError(
                 f"estimator.max_rejected_ticks must be an integer >= 1, got {self.max_rejected_ticks!r}"
             )
-
-
-def _rotation_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
-    """Row-major rotation matrix (9 floats) of the unit quaternion ``(x, y, z, w)``."""
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    return (
-        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
-        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
-        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
-    )  # fmt: skip
-
-
-def _weighted_mean3(vectors: list, weights: list[float]) -> tuple[float, float, float]:
-    """Weighted mean of one or two 3-vectors."""
-    if len(vectors) == 1:
-        return vectors[0]
-    (a, b), (wa, wb) = vectors, weights
-    s = 1.0 / (wa + wb)
-    wa, wb = wa * s, wb * s
-    return (wa * a[0] + wb * b[0], wa * a[1] + wb * b[1], wa * a[2] + wb * b[2])
 
 
 class StateEstimator:
@@ -214,7 +194,7 @@ class StateEstimator:
         cfg = self.config
         qx, qy, qz, qw = (float(c) for c in q0[3:7] / np.linalg.norm(q0[3:7]))
         self._quat = [qx, qy, qz, qw]
-        rot = _rotation_from_quaternion(qx, qy, qz, qw)
+        rot = rotation_rows_from_quaternion(qx, qy, qz, qw)
         vb = v0[0:3]
         self._p[:] = [float(c) for c in q0[0:3]]
         self._v[:] = [rot[0] * vb[0] + rot[1] * vb[1] + rot[2] * vb[2],
@@ -328,7 +308,7 @@ class StateEstimator:
             s = 1.0 / math.sqrt(mx * mx + my * my + mz * mz + mw * mw)
             mx, my, mz, mw = mx * s, my * s, mz * s, mw * s
         self._quat = [mx, my, mz, mw]
-        r = _rotation_from_quaternion(mx, my, mz, mw)
+        r = rotation_rows_from_quaternion(mx, my, mz, mw)
 
         # ---- Kalman prediction with the accelerometer: a_world = R f + g
         a = self._accel
@@ -424,7 +404,7 @@ class StateEstimator:
         if len(acc) != 3 or not all(map(isfinite, acc)):
             bad.append("accelerometer")
             x, y, z, w = self._quat  # zero acceleration: a specific force that cancels gravity
-            r = _rotation_from_quaternion(x, y, z, w)
+            r = rotation_rows_from_quaternion(x, y, z, w)
             acc = [-r[6] * GRAVITY_Z, -r[7] * GRAVITY_Z, -r[8] * GRAVITY_Z]
         qn = sum(c * c for c in quat) if len(quat) == 4 and all(map(isfinite, quat)) else 0.0
         if not 0.25 < qn < 4.0:
@@ -497,7 +477,7 @@ class StateEstimator:
         self._contact_kinematics(joint_position, joint_velocity, self._gyro)
         dz = [float(d) if has else None for d, has in zip(self._dz, self._has_meas, strict=True)]
         x, y, z, w = self._quat
-        state = self._output(contact, _rotation_from_quaternion(x, y, z, w))
+        state = self._output(contact, rotation_rows_from_quaternion(x, y, z, w))
         return state, [d if d is not None else 0.0 for d in dz]
 
     def _warm_up(self) -> None:

@@ -21,7 +21,7 @@ from numba import njit
 @njit(cache=True)
 def _weighted_mean(meas, use, weight, out):
     """``out`` (3,) = the weighted mean of the rows ``k`` of ``meas`` (2, 3) with ``use[k]``
-    (one or two), as the estimator's ``_weighted_mean3``: one row is returned as it is."""
+    (one or two), normalised weights; one row is returned as it is."""
     if use[0] and use[1]:
         wa, wb = weight[0], weight[1]
         s = 1.0 / (wa + wb)

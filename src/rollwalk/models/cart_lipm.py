@@ -14,6 +14,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from rollwalk.constants import GRAVITY
 from rollwalk.models.pendulum import InvertedPendulum
 
 STATE_DIM = 4
@@ -28,7 +29,7 @@ class CartLIPM(InvertedPendulum):
         B: (4,) input vector of eq. (4).
     """
 
-    def __init__(self, com_height: float, gravity: float = 9.81) -> None:
+    def __init__(self, com_height: float, gravity: float = GRAVITY) -> None:
         super().__init__(com_height, gravity)
         w2 = self.omega**2
         self.A = np.array(
@@ -47,12 +48,6 @@ class CartLIPM(InvertedPendulum):
             raise ValueError(f"R must be a positive scalar, got {R!r}")
         P = scipy.linalg.solve_continuous_are(self.A, self.B[:, None], Q, R_mat)
         return (self.B @ P) / R_mat[0, 0]
-
-    def lqr_cost_to_go(self, Q: np.ndarray, R: float) -> np.ndarray:
-        """Stabilizing ARE solution ``P`` (4, 4) of eq. (5): cost-to-go ``x' P x``."""
-        return scipy.linalg.solve_continuous_are(
-            self.A, self.B[:, None], _as_weight_matrix(Q), np.array([[float(R)]])
-        )
 
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Exact zero-order-hold discretization over ``dt`` [s]: ``(A_d (4, 4), B_d (4,))``.

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 
+from rollwalk.constants import GRAVITY
+
 
 class InvertedPendulum:
     """Height ``com_height`` z_c [m] and gravity ``gravity`` g [m/s^2], both validated; ``omega``."""
 
-    def __init__(self, com_height: float, gravity: float = 9.81) -> None:
+    def __init__(self, com_height: float, gravity: float = GRAVITY) -> None:
         if not (math.isfinite(com_height) and com_height > 0.0):
             raise ValueError(f"com_height must be finite and > 0 [m], got {com_height!r}")
         if not (math.isfinite(gravity) and gravity > 0.0):

@@ -1,6 +1,6 @@
 """The wheeled-biped robot model: one URDF, loaded by Pinocchio with a floating base.
 
-Conventions (DESIGN.md section 4 and 11):
+Conventions (docs/architecture.md, "Conventions"):
 
 * Pinocchio configuration ``q`` (nq = 21): ``[x, y, z, qx, qy, qz, qw]`` of the base in the
   world frame, then the actuated joints in :attr:`RobotModel.actuated_joint_names` order, each

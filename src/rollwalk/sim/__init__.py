@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ConfigError, DependencyError
 from rollwalk.sim.backend import (
     MAX_PHYSICS_DT,
@@ -32,7 +33,7 @@ if sys.platform.startswith("linux") and "mujoco" not in sys.modules:
     # offscreen rendering (videos) works without a display. Set MUJOCO_GL yourself to override.
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-BACKEND_NAMES = ("mujoco", "pybullet")
+BACKEND_NAMES = SIMULATORS  # the backends make_backend builds
 
 
 def make_backend(
@@ -62,32 +63,6 @@ def make_backend(
 
 
 # ---------------------------------------------------------------------- shared by the backends
-def quat_multiply_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ⊗ b`` of two xyzw quaternions."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
-
-
-def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) (body to world) of a unit xyzw quaternion."""
-    x, y, z, w = np.asarray(quat_xyzw, float) / np.linalg.norm(quat_xyzw)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 class ConfigurationPacker:
     """Fast Pinocchio ``q`` from a base pose and joint angles (vectorised ``RobotModel.configuration``)."""
 

@@ -1,6 +1,6 @@
 """MuJoCo backend: the shipped URDF loaded with ``mujoco.MjSpec``, plus motors, IMU and terrain.
 
-Conventions handled here (DESIGN.md section 11):
+Conventions handled here (docs/architecture.md, "Conventions" and "Simulators"):
 
 * MuJoCo free joint: ``qpos = [x, y, z, qw, qx, qy, qz]`` (wxyz), ``qvel = [v_world, ω_body]``
   (linear velocity of the pelvis origin in the **world** frame, angular in the **body** frame).
@@ -33,13 +33,14 @@ from __future__ import annotations
 import mujoco  # rollwalk.sim, imported first as the parent package, defaults MUJOCO_GL to egl
 import numpy as np
 
+from rollwalk.constants import GRAVITY
 from rollwalk.errors import DependencyError
 from rollwalk.robot.model import RobotModel
+from rollwalk.rotations import rotation_from_quat_xyzw
 from rollwalk.sim import (
     ConfigurationPacker,
     SensorNoiseModel,
     motor_torques,
-    rotation_from_quat_xyzw,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
 from rollwalk.sim.terrain import Terrain
@@ -95,7 +96,7 @@ class MujocoBackend:
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = IMPRATIO
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
-        spec.option.gravity = [0.0, 0.0, -9.81]
+        spec.option.gravity = [0.0, 0.0, -GRAVITY]
         spec.visual.global_.offwidth, spec.visual.global_.offheight = (
             int(v) for v in self.config.render_size
         )

@@ -1,6 +1,6 @@
 """PyBullet backend: the same URDF in a ``p.DIRECT`` physics server, torque-controlled.
 
-Conventions handled here (DESIGN.md section 11):
+Conventions handled here (docs/architecture.md, "Conventions" and "Simulators"):
 
 * PyBullet quaternions are xyzw (as Pinocchio's); ``getBaseVelocity`` is in the **world** frame and
   refers to the base's centre of mass; both are converted to the pelvis origin and the base frame.
@@ -37,35 +37,20 @@ import math
 import numpy as np
 import pybullet as p
 
+from rollwalk.constants import GRAVITY
 from rollwalk.robot.model import RobotModel
+from rollwalk.rotations import rotation_from_quat_xyzw, world_to_base
 from rollwalk.sim import (
     ConfigurationPacker,
     SensorNoiseModel,
     motor_torques,
-    rotation_from_quat_xyzw,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
 from rollwalk.sim.terrain import Terrain
 
-GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])  # [m/s^2]
+GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])  # [m/s^2]
 SOLVER_ITERATIONS = 100
 MAX_JOINT_VELOCITY = 100.0  # [rad/s] PyBullet's own cap (its default is 100 as well)
-
-
-def _to_base(quat_xyzw: np.ndarray, vector_world) -> np.ndarray:
-    """``Rᵀ v`` (3,): a world vector in the base frame, ``R`` of the normalised xyzw quaternion."""
-    x, y, z, w = quat_xyzw.tolist()
-    s = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x * s, y * s, z * s, w * s
-    v0, v1, v2 = vector_world
-    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
-    return np.array(
-        (
-            (1 - 2 * (yy + zz)) * v0 + 2 * (xy + wz) * v1 + 2 * (xz - wy) * v2,
-            2 * (xy - wz) * v0 + (1 - 2 * (xx + zz)) * v1 + 2 * (yz + wx) * v2,
-            2 * (xz + wy) * v0 + 2 * (yz - wx) * v1 + (1 - 2 * (xx + yy)) * v2,
-        )
-    )
 
 
 class PybulletBackend:
@@ -332,8 +317,8 @@ class PybulletBackend:
         return self._noise.readings(
             self._time,
             orn.tolist(),
-            _to_base(orn, ang),
-            _to_base(orn, acc_world),
+            world_to_base(orn, ang),
+            world_to_base(orn, acc_world),
             joint_position,
             joint_velocity,
             self._tau,
@@ -344,8 +329,8 @@ class PybulletBackend:
         joint_position, joint_velocity = self._joint_states()
         q = self._pack_configuration(pos, orn, joint_position)
         v = np.empty(self.robot.nv)
-        v[0:3] = _to_base(orn, lin)
-        v[3:6] = _to_base(orn, ang)
+        v[0:3] = world_to_base(orn, lin)
+        v[3:6] = world_to_base(orn, ang)
         v[self.robot.actuated_idx_v] = joint_velocity
         return q, v
 

@@ -14,7 +14,7 @@ Names that contacts report (``Contact.other``): ``"floor"`` (plane or slabs), ``
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -72,12 +72,6 @@ class Heightfield:
     @property
     def y_min(self) -> float:
         return self.centre_xy[1] - 0.5 * self.size_y
-
-    def contains(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """Whether the points lie over the grid (bool, broadcast shape of x and y)."""
-        u = (np.asarray(x) - self.x_min) / self.size_x
-        w = (np.asarray(y) - self.y_min) / self.size_y
-        return (u >= 0) & (u <= 1) & (w >= 0) & (w <= 1)
 
     def height_at(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """Bilinear height [m] at world (x, y); 0 outside the grid."""
@@ -304,10 +298,6 @@ class Terrain:
     def with_trench(cls, x_start: float, width: float, depth: float, y_min: float, y_max: float) -> Terrain:
         """Flat ground with a trench across x ∈ [x_start, x_start + width], y ∈ [y_min, y_max]."""
         return cls(trench=Trench(x_start, width, depth, y_min, y_max))
-
-    def add_boxes(self, *boxes: Box) -> Terrain:
-        """A copy with more boxes."""
-        return replace(self, boxes=self.boxes + tuple(boxes))
 
     # ------------------------------------------------------------------ queries
     def ground_friction(self, default: float) -> float:

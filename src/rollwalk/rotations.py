@@ -1,0 +1,46 @@
+"""Quaternion and rotation helpers (xyzw order, body → world), the one home of this math.
+
+Both simulators and Pinocchio's free-flyer store the base orientation as an ``(x, y, z, w)``
+unit quaternion; MuJoCo's own ``qpos`` is ``(w, x, y, z)`` and its backend converts before
+calling these. Scalar versions (Python floats in, tuples out) exist because the estimator and
+the PyBullet sensors call them every tick, where a (3, 3) array costs more than the math.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def rotation_rows_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """Row-major rotation matrix (9 floats) of the unit quaternion ``(x, y, z, w)`` (not normalised)."""
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (
+        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
+        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
+        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
+    )  # fmt: skip
+
+
+def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) (body to world) of an xyzw quaternion, normalised first."""
+    x, y, z, w = (np.asarray(quat_xyzw, float) / np.linalg.norm(quat_xyzw)).tolist()
+    return np.array(rotation_rows_from_quaternion(x, y, z, w)).reshape(3, 3)
+
+
+def world_to_base(quat_xyzw: np.ndarray, vector_world) -> np.ndarray:
+    """``Rᵀ v`` (3,): a world vector in the base frame, ``R`` of the normalised xyzw quaternion."""
+    x, y, z, w = quat_xyzw.tolist()
+    s = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+    r = rotation_rows_from_quaternion(x * s, y * s, z * s, w * s)
+    v0, v1, v2 = vector_world
+    return np.array(
+        (
+            r[0] * v0 + r[3] * v1 + r[6] * v2,
+            r[1] * v0 + r[4] * v1 + r[7] * v2,
+            r[2] * v0 + r[5] * v1 + r[8] * v2,
+        )
+    )
