@@ -12,7 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from rollwalk.bench import TARGETS, evaluate_targets, format_table
+from rollwalk.bench import (
+    RATIO_TARGETS,
+    TARGETS,
+    evaluate_targets,
+    format_comparison,
+    format_table,
+    step_ratios,
+)
 from rollwalk.benchmarks import stats_us
 
 # the contract, written out here on purpose (not imported from rollwalk.bench): a key
@@ -103,7 +110,7 @@ def test_quick_json_has_sim_steps_and_closed_loop_runs(report):
 
 
 def test_quick_json_judges_every_target(report):
-    assert set(report["targets"]) == set(TARGETS)
+    assert set(report["targets"]) == set(TARGETS) | set(RATIO_TARGETS)
     for key, entry in report["targets"].items():
         assert entry["met"] in (True, False, None), key
         assert entry["target"]
@@ -115,6 +122,49 @@ def test_quick_table_renders_the_report(report):
     for key in TIMING_KEYS:
         assert key in table
     assert "sim_step_us[mujoco]" in table and "closed loop" in table
+    assert "in MuJoCo steps of this run" in table
+
+
+def test_quick_json_has_ratios_to_the_mujoco_step(report):
+    ratios = report["ratios_to_mujoco_step"]
+    step = report["sim_step_us"]["mujoco"]["median"]
+    assert ratios["mujoco_step_us"] == step
+    assert ratios["wbc_tick"] == pytest.approx(report["wbc_tick_us"]["median"] / step)
+    for name in LOOP_SCENARIOS:
+        run = report["real_time_factor"][name]["mujoco"]
+        assert ratios["loop_tick"][name] == pytest.approx(
+            run["tick_mean_us"] / run["stage_us"]["sim"]["median"]
+        )
+        assert ratios["loop_tick"][name] > ratios["wbc_in_loop"][name] > 0
+
+
+def test_compare_prints_two_reports_side_by_side(report, tmp_path):
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(report))
+    done = subprocess.run(
+        [*_command(), "bench", "--compare", str(old), "--input", str(old)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    line = next(x for x in done.stdout.splitlines() if x.startswith("wbc_tick_us (median)"))
+    assert line.split()[-1] == "1.000"  # the same report on both sides
+
+
+@pytest.mark.parametrize("content", [None, "{not json", "[1, 2]"])
+def test_compare_with_a_bad_report_is_one_line_exit_2(tmp_path, content):
+    path = tmp_path / "old.json"
+    if content is not None:
+        path.write_text(content)
+    done = subprocess.run(
+        [*_command(), "bench", "--compare", str(path), "--input", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "rollwalk: error:" in done.stderr
 
 
 # ---------------------------------------------------------------------- no subprocess
@@ -151,3 +201,33 @@ def test_stats_us_median_and_p99():
     s = stats_us(list(range(1, 101)))
     assert s == {"median": 50.5, "p99": pytest.approx(99.01), "n": 100}
     assert stats_us([])["n"] == 0
+
+
+def test_step_ratios_and_their_targets():
+    results = {
+        "sim_step_us": {"mujoco": _fake(40.0, 80.0)},
+        "wbc_tick_us": _fake(100.0, 300.0),  # 2.5 steps: on the limit; p99 3× the median: over
+        "estimator_tick_us": _fake(20.0, 30.0),
+        "real_time_factor": {
+            "rolling": {
+                "mujoco": {
+                    "tick_mean_us": 220.0,
+                    "stage_us": {"sim": _fake(44.0, 60.0), "wbc": _fake(110.0, 200.0)},
+                }
+            },
+            "hybrid-obstacle": {"skipped": "not yet"},
+        },
+    }
+    r = step_ratios(results)
+    assert r["wbc_tick"] == 2.5 and r["estimator_tick"] == 0.5
+    assert r["wbc_tick_p99_over_median"] == 3.0
+    assert r["loop_tick"] == {"rolling": 5.0} and r["wbc_in_loop"] == {"rolling": 2.5}
+    t = evaluate_targets(results)
+    assert t["ratio.wbc_tick"]["met"] is True
+    assert t["ratio.wbc_tick_p99_over_median"]["met"] is False
+    assert t["ratio.loop_tick"]["met"] is True
+    results["real_time_factor"]["rolling"]["mujoco"]["tick_mean_us"] = 230.0
+    assert evaluate_targets(results)["ratio.loop_tick"]["met"] is False
+    assert evaluate_targets({})["ratio.loop_tick"]["met"] is None
+    text = format_comparison(results, {"machine": {}})
+    assert "ratio wbc_tick" in text and "real_time_factor" not in text

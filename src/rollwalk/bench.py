@@ -13,7 +13,12 @@
 * ``sim_io_us`` — ``{sim: {method: stats}}``, the backend's ``read_sensors``, ``ground_truth``,
   ``contacts`` and ``wheel_contact_slip`` timed inside a ``rolling`` run;
 * ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
-* ``targets`` — per key the target and whether it is met (``None``: nothing measured);
+* ``ratios_to_mujoco_step`` — the same figures divided by one MuJoCo step measured in this run
+  (machines differ by ~2× in absolute speed, much less in these ratios): the WBC tick and the
+  estimator over ``sim_step_us["mujoco"]``, each closed-loop MuJoCo run's mean tick and in-loop WBC
+  over that run's own step median, and the WBC's p99 over its median;
+* ``targets`` — per key the target and whether it is met (``None``: nothing measured); the
+  ``ratio.*`` keys are the ones that hold on any machine;
 * ``notes`` — what the figures include.
 
 Every timing is ``{"median": µs, "p99": µs, "n": repetitions}``. A scenario that does not exist
@@ -56,6 +61,13 @@ TARGETS: dict[str, tuple[dict[str, float], str]] = {
     "rolling_mpc_us": ({"median": 100.0}, "median ≤ 100 µs"),
     "planner_tick_us": ({"median": 50.0}, "median ≤ 50 µs"),
     "real_time_factor": ({"min": 4.0}, "≥ 4× real time in MuJoCo (every scenario run)"),
+}
+
+#: targets on :func:`step_ratios` (upper bounds, dimensionless): key → (limit, text)
+RATIO_TARGETS: dict[str, tuple[float, str]] = {
+    "ratio.loop_tick": (5.0, "closed-loop tick ≤ 5 MuJoCo steps (every scenario run)"),
+    "ratio.wbc_tick": (2.5, "WBC tick (median) ≤ 2.5 MuJoCo steps"),
+    "ratio.wbc_tick_p99_over_median": (2.5, "WBC tick p99 ≤ 2.5 × its median"),
 }
 
 
@@ -252,7 +264,42 @@ def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
 
 
 def _finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _median(stats: Any) -> float:
+    value = stats.get("median") if isinstance(stats, dict) else None
+    return float(value) if _finite(value) and value > 0 else float("nan")
+
+
+def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
+    """The report's figures in MuJoCo steps measured in the same run (``nan``: not measured).
+
+    ``wbc_tick`` and ``estimator_tick`` divide the replayed medians by the MuJoCo step median of
+    the ``rolling`` run (``sim_step_us["mujoco"]``); ``loop_tick[scenario]`` is a MuJoCo run's mean
+    wall time per control tick over that run's own step median, ``wbc_in_loop[scenario]`` its WBC
+    stage median over the same step.
+    """
+    step = _median(results.get("sim_step_us", {}).get("mujoco"))
+    wbc = results.get("wbc_tick_us", {})
+    out: dict[str, Any] = {
+        "mujoco_step_us": step,
+        "wbc_tick": _median(wbc) / step,
+        "wbc_tick_p99_over_median": (wbc.get("p99", float("nan")) / _median(wbc))
+        if isinstance(wbc, dict) and _finite(wbc.get("p99"))
+        else float("nan"),
+        "estimator_tick": _median(results.get("estimator_tick_us")) / step,
+        "loop_tick": {},
+        "wbc_in_loop": {},
+    }
+    for name, by_sim in results.get("real_time_factor", {}).items():
+        run = by_sim.get("mujoco") if isinstance(by_sim, dict) else None
+        if not isinstance(run, dict) or "stage_us" not in run:
+            continue
+        own_step = _median(run["stage_us"].get("sim"))
+        out["loop_tick"][name] = run.get("tick_mean_us", float("nan")) / own_step
+        out["wbc_in_loop"][name] = _median(run["stage_us"].get("wbc")) / own_step
+    return out
 
 
 def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
@@ -277,6 +324,13 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
             else:
                 entry["met"] = None
         out[key] = entry
+    ratios = results.get("ratios_to_mujoco_step") or step_ratios(results)
+    for key, (limit, text) in RATIO_TARGETS.items():
+        value = ratios.get(key.removeprefix("ratio."))
+        measured = value if isinstance(value, dict) else {key.removeprefix("ratio."): value}
+        finite = {k: v for k, v in measured.items() if _finite(v)}
+        met = all(v <= limit for v in finite.values()) if finite else None
+        out[key] = {"target": text, "limits": {"max": limit}, "measured": measured, "met": met}
     return out
 
 
@@ -300,6 +354,7 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
         _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
         _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
         _guarded(("sim_io_us",), results, lambda: _sim_io(quick, say))
+    results["ratios_to_mujoco_step"] = step_ratios(results)
     results["targets"] = evaluate_targets(results)
     results["notes"] = NOTES
     results["elapsed_s"] = time.perf_counter() - say.start
@@ -382,6 +437,65 @@ def format_table(results: dict[str, Any]) -> str:
     if rtf:
         lines.append(f"  target {rtf['target']}: met {_met(rtf['met'])}")
         lines.append("  (stage medians; other = mean of the rest of a tick: gait, log, contacts, referee)")
+    ratios = results.get("ratios_to_mujoco_step")
+    if ratios:
+        lines += ["", f"in MuJoCo steps of this run (one step = {_fmt(ratios['mujoco_step_us'])} µs)"]
+        lines.append(
+            f"  WBC tick {_fmt(ratios['wbc_tick'], 2)}× "
+            f"(p99/median {_fmt(ratios['wbc_tick_p99_over_median'], 2)}), "
+            f"estimator {_fmt(ratios['estimator_tick'], 2)}×"
+        )
+        for name, value in ratios["loop_tick"].items():
+            lines.append(
+                f"  {name}: loop tick {_fmt(value, 2)}×, "
+                f"WBC in the loop {_fmt(ratios['wbc_in_loop'][name], 2)}×"
+            )
+        for key in RATIO_TARGETS:
+            t = targets.get(key)
+            if t:
+                lines.append(f"  target {t['target']}: met {_met(t['met'])}")
     if "elapsed_s" in results:
         lines += ["", f"benchmarks took {results['elapsed_s']:.1f} s"]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- two reports side by side
+def _comparison_rows(report: dict[str, Any]) -> dict[str, float]:
+    """The figures :func:`format_comparison` lines up: timing medians [µs], ratios, RTFs."""
+    rows: dict[str, float] = {}
+    for key in TIMING_KEYS:
+        rows[f"{key} (median)"] = _median(report.get(key))
+        p99 = report.get(key, {}).get("p99") if isinstance(report.get(key), dict) else None
+        rows[f"{key} (p99)"] = float(p99) if _finite(p99) else float("nan")
+    for sim, stats in report.get("sim_step_us", {}).items():
+        rows[f"sim_step_us[{sim}] (median)"] = _median(stats)
+    ratios = report.get("ratios_to_mujoco_step") or step_ratios(report)
+    for key in ("wbc_tick", "wbc_tick_p99_over_median", "estimator_tick"):
+        rows[f"ratio {key}"] = ratios.get(key, float("nan"))
+    for name, value in ratios.get("loop_tick", {}).items():
+        rows[f"ratio loop_tick[{name}]"] = value
+    for name, value in ratios.get("wbc_in_loop", {}).items():
+        rows[f"ratio wbc_in_loop[{name}]"] = value
+    for name, by_sim in report.get("real_time_factor", {}).items():
+        for sim, run in by_sim.items() if isinstance(by_sim, dict) else ():
+            if isinstance(run, dict) and "real_time_factor" in run:
+                rows[f"real_time_factor[{name}/{sim}]"] = run["real_time_factor"]
+    return rows
+
+
+def format_comparison(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """Two reports side by side: each figure old, new and new/old (the ratios are the ones to
+    read across machines; absolute figures compare only on one machine under the same load)."""
+    a, b = _comparison_rows(old), _comparison_rows(new)
+    keys = list(a) + [k for k in b if k not in a]
+    width = max(len(k) for k in keys) + 2
+    lines = []
+    for label, report in (("old", old), ("new", new)):
+        m = report.get("machine", {})
+        lines.append(f"{label}: {m.get('date', '?')}, {m.get('cpu', '?')}, {m.get('cores', '?')} cores")
+    lines += ["", f"{'figure':<{width}}{'old':>11}{'new':>11}{'new/old':>10}"]
+    for key in keys:
+        x, y = a.get(key, float("nan")), b.get(key, float("nan"))
+        change = y / x if _finite(x) and _finite(y) and x != 0 else float("nan")
+        lines.append(f"{key:<{width}}{_fmt(x, 2):>11}{_fmt(y, 2):>11}{_fmt(change, 3):>10}")
     return "\n".join(lines)

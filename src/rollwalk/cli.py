@@ -1,7 +1,8 @@
 """The ``rollwalk`` command line (DESIGN.md section 8).
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
-``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` · ``rollwalk bench [--json] [--quick]``.
+``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
+``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
 130 interrupted (the partial results are saved first).
@@ -15,7 +16,7 @@ import math
 import sys
 from pathlib import Path
 
-from rollwalk.errors import RollwalkError
+from rollwalk.errors import ConfigError, RollwalkError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -112,6 +113,20 @@ def _build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
     bench.add_argument("--quick", action="store_true", help="few repetitions (CI smoke test)")
+    bench.add_argument(
+        "--compare",
+        type=Path,
+        default=None,
+        metavar="OLD.json",
+        help="print OLD.json and this run side by side",
+    )
+    bench.add_argument(
+        "--input",
+        type=Path,
+        default=None,
+        metavar="NEW.json",
+        help="with --compare: a saved report instead of a new run",
+    )
     return parser
 
 
@@ -237,10 +252,31 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from rollwalk.bench import run_benchmarks
+def _read_report(path: Path) -> dict:
+    try:
+        report = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"no such bench report: {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{path} is not a `rollwalk bench --json` report: {exc}") from None
+    if not isinstance(report, dict) or "machine" not in report:
+        raise ConfigError(f"{path} is not a `rollwalk bench --json` report (no 'machine' entry)")
+    return report
 
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from rollwalk.bench import format_comparison, run_benchmarks
+
+    if args.input is not None and args.compare is None:
+        raise ConfigError("--input needs --compare OLD.json")
+    old = _read_report(args.compare) if args.compare is not None else None
+    if args.input is not None:
+        print(format_comparison(old, _read_report(args.input)))
+        return 0
     results = run_benchmarks(quick=args.quick, progress=not args.json)
+    if old is not None and not args.json:
+        print(format_comparison(old, results))
+        return 0
     if args.json:
         print(json.dumps(results, indent=2))
     else:

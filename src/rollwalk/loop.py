@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from rollwalk.config import to_dict
 from rollwalk.errors import ConfigError
+from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES, compute_metrics
 from rollwalk.robot import RobotModel
@@ -31,7 +32,6 @@ from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
 from rollwalk.scenarios.supervisor import make_supervisor
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
-from rollwalk.interrupts import caused_by_interrupt
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
