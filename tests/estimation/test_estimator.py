@@ -9,7 +9,14 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from synthetic_motion import REALISTIC_NOISE, Noise, SensorReadings, Trajectory, sensor_readings
+from synthetic_motion import (
+    REALISTIC_NOISE,
+    Noise,
+    SensorReadings,
+    Trajectory,
+    sensor_readings,
+    walking_stance,
+)
 
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig, StateEstimator
@@ -175,6 +182,29 @@ def test_touchdown_holds_the_estimated_contact_height(
     assert est.contact_height[0] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_touchdown_settle_undoes_an_early_scheduled_touchdown(
+    robot: RobotModel, walking_trajectory: Trajectory
+) -> None:
+    """The gait schedules touchdowns; told 30 ms early, the estimator latches each landing wheel
+    while it is still descending, and the held heights ratchet the base height up step by step.
+    With ``touchdown_settle_s`` the held height follows the wheel down to the ground."""
+    readings = sensor_readings(walking_trajectory)
+    scheduled = walking_stance(0.35, 0.1)  # the trajectory's own phases (conftest)
+
+    def final_height_error(settle_s: float) -> float:
+        est = StateEstimator(robot, EstimatorConfig(touchdown_settle_s=settle_s))
+        est.reset(walking_trajectory.q[0], walking_trajectory.v[0])
+        for k, reading in enumerate(readings):
+            state = est.update(
+                reading, scheduled((k + 1) * walking_trajectory.dt + 0.03), walking_trajectory.dt
+            )
+        return abs(state.base_position_world[2] - walking_trajectory.q[-1, 2])
+
+    held, settled = final_height_error(0.0), final_height_error(0.06)
+    assert held > 0.015  # four early touchdowns: ≈ 2 cm too high
+    assert settled < 0.35 * held
+
+
 def test_orientation_complementary_filter_reduces_imu_noise(
     robot: RobotModel, turning_trajectory: Trajectory
 ) -> None:
@@ -286,6 +316,8 @@ def test_returned_state_is_not_overwritten(robot: RobotModel, rolling_trajectory
         {"orientation_imu_weight": 1.5},
         {"max_rejected_ticks": 0},
         {"ground_height": math.nan},
+        {"touchdown_settle_s": -0.01},
+        {"touchdown_settle_s": math.inf},
     ],
 )
 def test_config_validation(overrides: dict) -> None:

@@ -80,6 +80,10 @@ class EstimatorConfig:
     contact_height_noise: float = 0.005  # [m] std of one stance wheel's contact-height pseudo-measurement
     height_reference: str = "touchdown"  # "touchdown": height held from touchdown; "flat": ground_height
     ground_height: float = 0.0  # [m] ground height for height_reference="flat"
+    # [s] after a touchdown, the held height follows the wheel down (never up) for this long: the
+    # gait's touchdown is scheduled, and a wheel still a few mm up would otherwise ratchet the
+    # base height estimate up by that much at every step; 0: hold the height at the switch
+    touchdown_settle_s: float = 0.0
     orientation_imu_weight: float = (
         0.1  # complementary filter: IMU quaternion's weight in (0, 1]; 1: IMU only
     )
@@ -112,6 +116,10 @@ class EstimatorConfig:
             raise ConfigError(
                 f"estimator.height_reference must be one of {', '.join(_HEIGHT_REFERENCES)}, "
                 f"got {self.height_reference!r}"
+            )
+        if not (math.isfinite(self.touchdown_settle_s) and self.touchdown_settle_s >= 0.0):
+            raise ConfigError(
+                f"estimator.touchdown_settle_s must be finite and ≥ 0 [s], got {self.touchdown_settle_s!r}"
             )
         if not math.isfinite(self.ground_height):
             raise ConfigError(f"estimator.ground_height must be finite, got {self.ground_height!r}")
@@ -166,6 +174,7 @@ class StateEstimator:
         self._p, self._v, self._P00, self._P01, self._P11 = self._x
         self._contact_height = np.zeros(2)  # [m] held contact-point heights (left, right)
         self._contact_prev = np.ones(2, dtype=bool)
+        self._settle_left_s = np.zeros(2)  # [s] of each wheel's touchdown settle window left
         self._contact = np.ones(2, dtype=bool)
         self._meas = np.zeros((2, 3))  # per wheel: base-velocity measurement [m/s], world
         self._has_meas = np.zeros(2, dtype=bool)  # the wheel axis is not vertical
@@ -208,6 +217,7 @@ class StateEstimator:
         self._last_joint_position[:] = self.robot.joint_positions(q0)
         self._last_joint_velocity[:] = v0[self._actuated_v]
         self._contact_prev[:] = True
+        self._settle_left_s[:] = 0.0
         self._rejected_ticks = 0  # consecutive ticks with every stance wheel rejected
         self._time_s = float(time_s)
         state, offsets = self._kinematics(
@@ -350,6 +360,8 @@ class StateEstimator:
                 self._contact_height,
                 self._contact_prev,
                 cfg.contact_height_noise**2,
+                cfg.touchdown_settle_s,
+                self._settle_left_s,
                 cfg.max_rejected_ticks,
                 self._rejected_ticks,
                 self._scratch,
@@ -486,7 +498,7 @@ class StateEstimator:
         self._kalman_step(
             self._x.copy(), self._accel, 0.0, 0.0, 0.0, 0.0, self._contact, self._meas, self._has_meas,
             self._dz, 1.0, 1.0, 1.0, False, self._contact_height.copy(), self._contact_prev.copy(), 1.0,
-            1, 0, self._scratch,
+            0.0, self._settle_left_s.copy(), 1, 0, self._scratch,
         )  # fmt: skip
 
     def _output(self, contact: list[bool], r: tuple[float, ...]) -> RobotState:

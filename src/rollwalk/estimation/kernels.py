@@ -53,6 +53,8 @@ def kalman_step(
     contact_height,
     contact_prev,
     height_noise2,
+    settle_s,
+    settle_left_s,
     max_rejected_ticks,
     rejected_ticks,
     scratch,
@@ -65,7 +67,9 @@ def kalman_step(
     measurement of each wheel and ``dz`` (2,) its contact-point height relative to the base
     (both valid where ``has_meas``); ``rv`` the velocity measurement variance, ``g2``, ``c2`` the
     squared gate and robust σ; ``flat``: no touchdown heights; ``contact_height`` (2,) and
-    ``contact_prev`` (2,) are updated; ``height_noise2`` the height variance.
+    ``contact_prev`` (2,) are updated; ``height_noise2`` the height variance; ``settle_s`` [s]
+    the window after a touchdown in which a held height can only go down (``settle_left_s`` (2,)
+    what is left of it per wheel, updated).
 
     Returns (consecutive ticks with every stance wheel rejected, measurements rejected this
     tick, whether the filter state is finite). ``scratch`` (3, 3): work rows.
@@ -137,6 +141,13 @@ def kalman_step(
             continue
         if contact[k] and not contact_prev[k] and not flat:
             contact_height[k] = p[2] + dz[k]  # touchdown: hold this height
+            settle_left_s[k] = settle_s
+        elif contact[k] and settle_left_s[k] > 0.0:
+            # a scheduled touchdown can come before the wheel reaches the ground, never after
+            # it: the lowest height seen while it settles is the ground's
+            settle_left_s[k] -= dt
+            if p[2] + dz[k] < contact_height[k]:
+                contact_height[k] = p[2] + dz[k]
         w = weights[k] if accepted[k] > 0.0 else 0.0
         if w > 0.0:
             zsum_h += w * (contact_height[k] - dz[k])
