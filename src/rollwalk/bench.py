@@ -89,7 +89,8 @@ def _record_duration(quick: bool, name: str) -> float:
     from rollwalk.scenarios import get_scenario
 
     try:
-        return min(get_scenario(name).defaults().duration_s, MAX_RECORD_S)
+        scenario = get_scenario(name)
+        return min(scenario.default_duration(scenario.defaults()), MAX_RECORD_S)
     except ScenarioError:
         return QUICK_S  # record_wbc_inputs reports the missing scenario
 

@@ -1,4 +1,5 @@
-"""The ``rollwalk`` command line (DESIGN.md section 8).
+"""The ``rollwalk`` command line (docs/scenarios.md; the scenarios come from the registry,
+:mod:`rollwalk.scenarios`, so a registered outside scenario runs like a built-in one).
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` · ``rollwalk bench [--json] [--quick]``.
@@ -15,6 +16,7 @@ import math
 import sys
 from pathlib import Path
 
+from rollwalk.constants import SIMULATORS
 from rollwalk.errors import RollwalkError
 
 
@@ -50,7 +52,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("scenario", help="scenario name (see 'rollwalk list')")
     run.add_argument(
-        "--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)"
+        "--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)"
     )
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
@@ -76,7 +78,7 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("scenario", help="scenario name (see 'rollwalk list')")
     diag.add_argument("--time", type=_finite_float, required=True, help="tick to diagnose [s]")
     diag.add_argument(
-        "--sim", choices=("mujoco", "pybullet"), default=None, help="simulator (default: mujoco)"
+        "--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)"
     )
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
@@ -125,9 +127,10 @@ def _cmd_list() -> int:
 
 
 def resolve_config(args: argparse.Namespace):
-    """Scenario defaults → TOML file → CLI flags → ``--set`` overrides; validated."""
+    """Scenario defaults → TOML file → CLI flags → ``--set`` overrides, then
+    :meth:`Scenario.prepare` (a validated copy; the scenario's default duration unless one was
+    set)."""
     from rollwalk.config import apply_overrides, load_toml
-    from rollwalk.errors import ConfigError
     from rollwalk.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
@@ -143,13 +146,7 @@ def resolve_config(args: argparse.Namespace):
     if args.duration is not None:
         config.duration_s = args.duration
     apply_overrides(config, args.overrides)
-    if config.scenario != scenario.name:
-        raise ConfigError(
-            f"scenario={config.scenario!r}: the scenario is chosen by the SCENARIO argument "
-            f"({scenario.name!r}), not by --set or the config file"
-        )
-    config.validate()
-    return scenario, config
+    return scenario, scenario.prepare(config)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -201,8 +198,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     ranges = [ParameterRange.parse(text) for text in args.params]
     start = {r.key: current_value(config, r.key) for r in ranges}
     sims = [x.strip() for x in args.sims.split(",") if x.strip()]
-    if not sims or any(x not in ("mujoco", "pybullet") for x in sims):
-        raise ConfigError(f"--sims {args.sims!r}: choose from mujoco, pybullet")
+    if not sims or any(x not in SIMULATORS for x in sims):
+        raise ConfigError(f"--sims {args.sims!r}: choose from {', '.join(SIMULATORS)}")
     try:
         seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
     except ValueError:

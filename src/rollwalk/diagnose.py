@@ -5,6 +5,7 @@ hard inequalities were active. The run is the same closed loop as ``rollwalk run
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from rollwalk.errors import ConfigError
@@ -20,8 +21,7 @@ def diagnose(config: ScenarioConfig, time_s: float) -> dict[str, Any]:
     dt = config.timing.control_dt
     if not (0.0 <= time_s <= 3600.0):
         raise ConfigError(f"--time={time_s} is out of range; allowed: 0 … 3600 s")
-    config.duration_s = time_s + dt
-    loop = ClosedLoop(config)
+    loop = ClosedLoop(replace(config, duration_s=time_s + dt))
     wbc = loop.wbc
     compute = wbc.compute
     captured: dict[str, Any] = {}

@@ -1,14 +1,15 @@
-"""One closed-loop run: observe → estimate → gait → plan → WBC → actuate → log (DESIGN.md §1).
+"""The closed loop of one run: observe → estimate → gait → plan → WBC → actuate → log.
 
 The controller side (estimator, planner, WBC) sees only the sensors, the command and the
 obstacle layout a perception module would give; the simulator's ground truth is used for
-logging, the referee (fall detection, contacts) and — only with ``use_ground_truth`` —
-as the controller's state.
+logging, the referee (:mod:`rollwalk.referee`: fall detection, contacts, derived truth) and —
+only with ``use_ground_truth`` — as the controller's state. The scenario object
+(:mod:`rollwalk.scenarios.base`) gives the arena, the supervisor, its figures and its verdict;
+:mod:`rollwalk.outputs` writes the results. docs/architecture.md, "The runner".
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import sys
@@ -18,25 +19,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from rollwalk.config import to_dict
-from rollwalk.errors import ConfigError
+from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
-from rollwalk.metrics import MODE_CODES, PHASE_CODES, compute_metrics
+from rollwalk.metrics import MODE_CODES, PHASE_CODES
+from rollwalk.outputs import finalize_metrics, prepare_output_dir, write_outputs
+from rollwalk.referee import Referee
 from rollwalk.robot import RobotModel
 from rollwalk.robot.state import state_from_qv
-from rollwalk.scenarios.arena import build_terrain
-from rollwalk.scenarios.scenario import Scenario, ScenarioConfig
-from rollwalk.scenarios.supervisor import make_supervisor
+from rollwalk.scenarios import get_scenario
+from rollwalk.scenarios.base import Scenario
+from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
-from rollwalk.interrupts import caused_by_interrupt
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
-GROUND_NAMES = ("floor", "terrain", "trench")
-WHEEL_CONTACT_FORCE_MIN = 1.0  # [N] a wheel "touches" the ground above this normal force
+__all__ = ["ClosedLoop", "RunResult", "finalize_metrics", "log_channels", "run_scenario"]
 
 
 @dataclass
@@ -93,19 +92,25 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
 
 
 class ClosedLoop:
-    """The assembled system for one scenario configuration."""
+    """The assembled system for one scenario configuration.
 
-    def __init__(self, config: ScenarioConfig, robot: RobotModel | None = None) -> None:
+    ``config`` is not changed: the loop runs on ``scenario.prepare(config)`` (a validated copy
+    with the default duration filled in), kept as ``self.config``. ``scenario`` defaults to the
+    registered one named ``config.scenario``."""
+
+    def __init__(
+        self, config: ScenarioConfig, robot: RobotModel | None = None, scenario: Scenario | None = None
+    ) -> None:
         from rollwalk.estimation import StateEstimator
         from rollwalk.planning import GaitStateMachine, MotionPlanner
         from rollwalk.wbc import WholeBodyController
 
-        config.validate()
-        self.config = config
+        self.scenario = scenario if scenario is not None else get_scenario(config.scenario)
+        self.config = config = self.scenario.prepare(config)
         self.robot = robot or RobotModel.default()
         self.physics_per_control, self.control_per_planner = config.timing.ticks(config.planner.planner_dt)
-        self.terrain = build_terrain(config)
-        config.noise.seed = config.seed
+        self.terrain = self.scenario.arena(config)
+        self.referee = Referee(self.robot, self.terrain, config.fall)
         self.sim = make_backend(
             config.sim,
             self.robot,
@@ -120,33 +125,13 @@ class ClosedLoop:
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)
-        self.supervisor = make_supervisor(config)
+        self.supervisor = self.scenario.supervisor(config)
         self.wbc = WholeBodyController(self.robot, config.wbc)
-        self._truth_data = self.robot.pin_model.createData()
-        self._flat_ground = self.terrain.heightfield is None and self.terrain.trench is None
 
     # ------------------------------------------------------------------ pieces of one tick
-    def command(self, t: float) -> np.ndarray:
-        """User command [v_x*, v_y*] (m/s) at time ``t``: a step at ``command.start_s``."""
-        c = self.config.command
-        return np.array([c.speed, c.lateral_speed]) if t >= c.start_s else np.zeros(2)
-
     def _classify_contacts(self) -> tuple[np.ndarray, bool, bool]:
-        """(wheel touches ground (2,), any non-wheel body touches ground, anything touches an obstacle)."""
-        wheels = np.zeros(2, dtype=bool)
-        non_wheel = False
-        obstacle = False
-        wheel_links = self.robot.wheel_frame_names
-        for contact in self.sim.contacts():
-            on_ground = contact.other in GROUND_NAMES
-            if contact.robot_body in wheel_links:
-                if on_ground and contact.normal_force > WHEEL_CONTACT_FORCE_MIN:
-                    wheels[wheel_links.index(contact.robot_body)] = True
-            elif on_ground:
-                non_wheel = True
-            if not on_ground:
-                obstacle = True
-        return wheels, non_wheel, obstacle
+        """The referee's view of the simulator's contacts (:meth:`Referee.classify_contacts`)."""
+        return self.referee.classify_contacts(self.sim.contacts())
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: bool = False, frame_callback=None) -> TickLog:
@@ -267,7 +252,7 @@ class ClosedLoop:
             ch["wheel_speed"][row] = v_true[wheel_v]
             ch["wheel_ground_contact"][row] = wheels_on_ground
             ch["wheel_slip"][row] = slip
-            ground = 0.0 if self._flat_ground else float(self.terrain.height_at(q_true[0], q_true[1]))
+            ground = self.referee.ground_height(q_true[0], q_true[1])
             ch["non_wheel_contact"][row, 0] = non_wheel
             ch["obstacle_contact"][row, 0] = obstacle
             ch["tau"][row] = tau
@@ -286,7 +271,7 @@ class ClosedLoop:
             if frame_every is not None and k % frame_every == 0:
                 frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
             # --- referee
-            reason = self._fall_reason(q_true, ground, non_wheel)
+            reason = self.referee.fall_reason(q_true, ground, non_wheel)
             if reason:
                 self.fall_reason, self.fall_time_s = reason, t
                 LOGGER.warning("fall at t = %.3f s: %s", t, reason)
@@ -301,51 +286,8 @@ class ClosedLoop:
                 sys.stderr.flush()
 
     def derive_truth(self, log: TickLog) -> None:
-        """Fill the ground-truth channels derived from the logged true ``(q, v)`` — CoM, base
-        orientation and world velocity, wheel centres, ground height under the wheels — after
-        the run, so that the control loop does not pay for them."""
-        robot, data = self.robot, self._truth_data
-        q_all, v_all = log["q_true"], log["v_true"]
-        ch = {
-            name: log.channel(name)
-            for name in (
-                "com_position_true",
-                "com_velocity_true",
-                "base_rpy_true",
-                "base_velocity_true",
-                "wheel_centre_true",
-                "ground_height",
-            )
-        }
-        for row in range(log.size):
-            truth = state_from_qv(robot, 0.0, q_all[row], v_all[row], data=data)
-            ch["com_position_true"][row] = truth.com_position_world
-            ch["com_velocity_true"][row] = truth.com_velocity_world
-            ch["base_velocity_true"][row] = truth.base_linear_velocity_world
-            ch["wheel_centre_true"][row] = truth.wheel_centre_position_world
-            ch["base_rpy_true"][row] = pin.rpy.matrixToRpy(pin.Quaternion(q_all[row, 3:7]).toRotationMatrix())
-        wheels = ch["wheel_centre_true"][: log.size]
-        ch["ground_height"][: log.size, 0] = (
-            0.0
-            if self._flat_ground
-            else np.mean(self.terrain.height_at(wheels[:, :, 0], wheels[:, :, 1]), axis=1)
-        )
-
-    def _fall_reason(self, q: np.ndarray, ground: float, non_wheel: bool) -> str:
-        """Why the run counts as a fall ("" if it does not): base height above the ground under
-        it, tilt of the base z axis from the vertical, or a non-wheel body on the ground."""
-        f = self.config.fall
-        if not np.isfinite(q).all():
-            return "simulation state is not finite"
-        if q[2] - ground < f.min_base_height:
-            return f"base height {q[2] - ground:.3f} m < {f.min_base_height} m"
-        qx, qy = q[3], q[4]  # xyzw: the base z axis' world z component is 1 − 2(qx² + qy²)
-        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
-        if tilt > f.max_tilt_rad:
-            return f"tilt {tilt:.2f} rad > {f.max_tilt_rad} rad"
-        if non_wheel:
-            return "a body other than a wheel touched the ground"
-        return ""
+        """Fill the derived ground-truth channels after the run (:meth:`Referee.derive_truth`)."""
+        self.referee.derive_truth(log)
 
     def snapshots(self, log: TickLog, count: int = 6) -> list[tuple[float, np.ndarray]]:
         """Frames of the run re-rendered from the logged true states, at the moments that show
@@ -379,11 +321,15 @@ def run_scenario(
     video: bool = False,
     progress: bool = False,
 ) -> RunResult:
-    """Run ``scenario`` with ``config``; write its metrics, log, plots (and video) in ``out_dir``."""
+    """Run ``scenario`` with ``config`` (not changed); write its metrics, log, plots (and
+    video) in ``out_dir``. A run too short for the criteria raises ConfigError first
+    (:meth:`Scenario.check`)."""
     out = Path(out_dir) if out_dir is not None else None
+    config = scenario.prepare(config)
+    scenario.check(config)
     if out is not None:
-        _prepare_output_dir(out)
-    loop = ClosedLoop(config)
+        prepare_output_dir(out)
+    loop = ClosedLoop(config, scenario=scenario)
     writer = None
     outputs: list[Path] = []
     try:
@@ -412,156 +358,7 @@ def run_scenario(
         loop.close()
     metrics = finalize_metrics(scenario, config, log, loop)
     if out is not None:
-        log.save(out / "log.npz")
-        (out / "metrics.json").write_text(json.dumps(json_ready(metrics), indent=2, default=_json_default))
-        (out / "config.json").write_text(json.dumps(to_dict(config), indent=2))
-        outputs += [out / "log.npz", out / "metrics.json", out / "config.json"]
-        from rollwalk.plots import plot_all
-
-        if log.size >= 2:
-            outputs += plot_all(log, out / "plots", title=f"{scenario.name} [{config.sim}]")
-        if snapshots:
-            from rollwalk.video import snapshot_strip
-
-            outputs.append(
-                snapshot_strip(
-                    [f for _, f in snapshots],
-                    out / "plots" / "snapshots.png",
-                    [f"t = {t:.2f} s" for t, _ in snapshots],
-                )
-            )
+        outputs += write_outputs(out, scenario, config, log, metrics, snapshots)
     if loop.interrupted:
         raise KeyboardInterrupt  # after saving: the CLI exits with 130, the results are on disk
     return RunResult(metrics=metrics, log=log, out_dir=out, outputs=outputs)
-
-
-OUTPUT_FILES = ("metrics.json", "log.npz", "config.json", "video.mp4")
-
-
-def _prepare_output_dir(out: Path) -> None:
-    """Create ``out`` and remove a previous run's outputs from it (so nothing stale is left
-    next to the new results); raises ConfigError when it cannot be written."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        for name in OUTPUT_FILES:
-            (out / name).unlink(missing_ok=True)
-        for png in (out / "plots").glob("*.png"):
-            png.unlink()
-        probe = out / ".rollwalk-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"cannot write the outputs to {out}: {exc.strerror or exc}") from None
-
-
-def finalize_metrics(
-    scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop
-) -> dict[str, Any]:
-    """The metrics.json content: generic figures, the scenario's verdict and run facts."""
-    steady = config.command.start_s + config.criteria.steady_after_s
-    m: dict[str, Any] = {
-        "scenario": scenario.name,
-        "sim": config.sim,
-        "seed": config.seed,
-        "error": loop.error or None,
-        "interrupted": loop.interrupted,
-    }
-    if log.size < 2:  # stopped at once: no figures, a failed verdict that says why
-        reason = loop.error or loop.fall_reason or "the run stopped before its second tick"
-        m.update(
-            success=False,
-            fell=bool(loop.fall_reason),
-            fall_reason=loop.fall_reason,
-            duration_s=0.0,
-            failure_reasons=[f"no result: {reason}"],
-            wall_time_s=getattr(loop, "wall_time_s", 0.0),
-        )
-        return m
-    m.update(compute_metrics(log, steady_start_s=steady, command_start_s=config.command.start_s))
-    fell = bool(loop.fall_reason)
-    com = log["com_position_true"]
-    m.update(
-        fell=fell,
-        fall_reason=loop.fall_reason,
-        fall_time_s=loop.fall_time_s if fell else None,
-        completed_duration=log.size == log.capacity,
-        requested_duration_s=config.duration_s,
-        com_drift=float(np.linalg.norm(com[:, :2] - com[0, :2], axis=1).max()),
-        wall_time_s=loop.wall_time_s,
-        real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),
-        used_ground_truth=config.use_ground_truth,
-    )
-    m.update(scenario_figures(config, log))
-    reasons = scenario.judge(m, config)
-    m["success"] = not reasons
-    m["failure_reasons"] = reasons
-    return m
-
-
-def scenario_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
-    """Figures the locomotion scenarios are judged on, from the log."""
-    t = log["time"].ravel()
-    dt = config.timing.control_dt
-    speed = log["com_velocity_true"][:, 0]
-    phase = log["phase"].ravel().astype(int)
-    on_ground = log["wheel_ground_contact"] > 0.5
-    # the speed kept from the moment v* is first reached (within 0.05 m/s) to the end
-    reached = (
-        np.flatnonzero(speed >= config.command.speed - 0.05) if config.command.speed > 0 else np.zeros(0, int)
-    )
-    min_after = float(speed[reached[0] :].min()) if reached.size else None
-    # single support: the stance wheel must stay on the ground (a few referee ticks of grace)
-    stance = np.where(phase == PHASE_CODES["LS"], 0, np.where(phase == PHASE_CODES["RS"], 1, -1))
-    ss = stance >= 0
-    lifted = np.zeros_like(ss)
-    lifted[ss] = ~on_ground[ss, stance[ss]]
-    grace = max(1, int(round(0.02 / dt)))
-    stance_lifted = bool(np.convolve(lifted.astype(float), np.ones(grace), "valid").max(initial=0) >= grace)
-    slip = log["wheel_slip"]
-    stance_slip = slip[on_ground & np.isfinite(slip)]
-    wheel_rotation = np.abs(np.cumsum(log["wheel_speed"], axis=0) * dt)
-    trench_drops = 0
-    if config.trench.enabled:
-        wheels = log["wheel_centre_true"]
-        tr = config.trench
-        over = (wheels[..., 0] > tr.distance) & (wheels[..., 0] < tr.distance + tr.width)
-        low = wheels[..., 2] < config.planner.wheel_radius - 0.02
-        from rollwalk.metrics import count_events
-
-        trench_drops = count_events(np.any(over & low, axis=1))
-    return {
-        "final_x": float(log["com_position_true"][-1, 0]),
-        "min_speed_after_reaching": min_after,
-        "stance_wheel_lifted": stance_lifted,
-        "max_stance_slip": float(stance_slip.max()) if stance_slip.size else 0.0,
-        "mean_stance_slip": float(stance_slip.mean()) if stance_slip.size else 0.0,
-        "max_nonholonomic_residual": float(np.nanmax(log["nonholonomic_residual"], initial=0.0)),
-        "max_qp_torque_ratio": float(np.nanmax(log["qp_torque_ratio"], initial=0.0)),
-        "max_wheel_rotation_rad": float(wheel_rotation.max()) if wheel_rotation.size else 0.0,
-        "trench_drops": trench_drops,
-        "hybrid_time_s": float(np.count_nonzero(log["mode"].ravel() == MODE_CODES["HYBRID"]) * dt),
-        "time_s_first_step": float(t[np.argmax(ss)]) if ss.any() else None,
-    }
-
-
-def json_ready(value: Any) -> Any:
-    """``value`` with NaN/inf floats as None and numpy scalars/arrays as Python (strict JSON)."""
-    if isinstance(value, dict):
-        return {k: json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist())
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)

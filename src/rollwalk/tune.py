@@ -156,14 +156,13 @@ def scenario_runner(base_config: Any, scenario: Any) -> RunFn:
         for key, value in values.items():
             set_value(config, key, value)
         apply_overrides(config, [f"sim={sim}", f"seed={seed}", f"noise.seed={seed}"])
-        config.validate()
-        loop = ClosedLoop(config)
+        loop = ClosedLoop(config, scenario=scenario)
         try:
             log = loop.run()
             loop.derive_truth(log)
         finally:
             loop.close()
-        return finalize_metrics(scenario, config, log, loop)
+        return finalize_metrics(scenario, loop.config, log, loop)
 
     return run
 

@@ -57,9 +57,9 @@ def walk_with_landing_errors(hold_gain, steps=40, landing_sigma=0.005, seed=0):
     per axis (the swing tracking error of a real robot); the command is the walking
     supervisor's (``WalkInPlace``), with or without its position hold. Returns CoM xy (steps, 2)."""
     from rollwalk.scenarios.scenario import ScenarioConfig
-    from rollwalk.scenarios.supervisor import WalkInPlace
+    from rollwalk.scenarios.walking import WalkInPlace
 
-    config = ScenarioConfig(scenario="walking", supervisor="walk")
+    config = ScenarioConfig(scenario="walking")
     config.command.start_s = 0.0
     config.command.hold_position_gain = hold_gain
     supervisor, gait, state = WalkInPlace(config), _Gait(), _State()

@@ -11,7 +11,7 @@ import pytest
 
 from rollwalk.loop import run_scenario
 from rollwalk.metrics import PHASE_CODES
-from rollwalk.scenarios.library import get_scenario
+from rollwalk.scenarios import get_scenario
 
 pytestmark = pytest.mark.slow
 

@@ -9,7 +9,6 @@ from rollwalk.planning.gait import (
     PhaseInterval,
     Side,
     plan_hybrid_window,
-    plan_sidestep_episode,
 )
 from rollwalk.planning.planner import MotionPlanner, PlannerConfig, VelocityCommand
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
@@ -47,5 +46,4 @@ __all__ = [
     "WalkingParams",
     "WalkingPlanner3D",
     "plan_hybrid_window",
-    "plan_sidestep_episode",
 ]

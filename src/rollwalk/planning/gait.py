@@ -63,8 +63,9 @@ class PhaseInterval:
     lift_height: float | None = None  # swing apex override [m] (None: the planner's default)
     rise_fraction: float | None = None  # swing rise-time share override [-]
     # hybrid single support: land the swing wheel at its own y at the phase start plus this
-    # [m] (a sidestep episode) instead of the footstep MPC's foothold (None: the MPC's)
-    swing_y_shift: float | None = None
+    # [m] (the wheel distance kept in [d_min, d_max]) instead of the footstep MPC's foothold
+    # (None: the MPC's); e.g. the sidestep episodes of rollwalk.scenarios.hybrid_barrier
+    landing_y_offset: float | None = None
 
     @property
     def duration_s(self) -> float:
@@ -92,10 +93,6 @@ class GaitStatus:
     def time_left_s(self) -> float:
         """Time left in the current phase [s] (``T_0`` of eq. 9); inf while rolling."""
         return max(self.current.end_s - self.time_s, 0.0)
-
-    @property
-    def time_in_phase_s(self) -> float:
-        return self.time_s - self.current.start_s
 
     @property
     def support_side(self) -> int:
@@ -169,10 +166,6 @@ class GaitStateMachine:
     @property
     def current(self) -> PhaseInterval:
         return self._current
-
-    @property
-    def requested_mode(self) -> LocomotionMode:
-        return self._requested
 
     def status(self) -> GaitStatus:
         nxt = self._queue[0] if self._queue else self._peek_generated()
@@ -363,45 +356,3 @@ def plan_hybrid_window(
             phases.append(PhaseInterval(LocomotionMode.HYBRID, ph, t, t + duration))
         t, ph = t + duration, _other(ph)
     return HybridWindow(side, switch, swing_start, swing_start + Ts, (a, b), tuple(phases))
-
-
-def plan_sidestep_episode(
-    t_now: float,
-    side: Side,
-    Ts: float,
-    y_shift: float,
-    *,
-    weight_shift_duration: float = 0.8,
-    lift_height: float | None = None,
-    rise_fraction: float | None = None,
-) -> HybridWindow:
-    """One hybrid sidestep episode from ``t_now``: DS weight shift onto the other wheel, a single
-    support of ``Ts`` in which ``side``'s wheel lands ``y_shift`` [m] from where it lifted off
-    (:attr:`PhaseInterval.swing_y_shift`, in place of the footstep MPC's foothold), then rolling
-    DS (the planner's capture-point settle recentres the CoM between the wheels). Alternating
-    an outward step of one wheel and an inward step of the other shifts the robot sideways by
-    the step without turning. ``swing_x_interval`` is NaN (no obstacle under the swing).
-
-    Raises:
-        ValueError: non-finite input or ``Ts``/``weight_shift_duration`` not > 0.
-    """
-    values = (t_now, Ts, y_shift, weight_shift_duration)
-    if not all(math.isfinite(x) for x in values):
-        raise ValueError(f"plan_sidestep_episode: inputs must be finite, got {values}")
-    if Ts <= 0.0 or weight_shift_duration <= 0.0:
-        raise ValueError("Ts and weight_shift_duration must be > 0")
-    t_ss = t_now + weight_shift_duration
-    phases = (
-        PhaseInterval(LocomotionMode.HYBRID, ContactPhase.DS, t_now, t_ss, True),
-        PhaseInterval(
-            LocomotionMode.HYBRID,
-            side.stance_phase_when_swinging,
-            t_ss,
-            t_ss + Ts,
-            False,
-            lift_height,
-            rise_fraction,
-            float(y_shift),
-        ),
-    )
-    return HybridWindow(side, t_now, t_ss, t_ss + Ts, (math.nan, math.nan), phases)

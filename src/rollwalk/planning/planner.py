@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from rollwalk.constants import GRAVITY
 from rollwalk.errors import ConfigError, InfeasibleProblemError
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
@@ -69,7 +70,7 @@ class PlannerConfig:
 
     # template models
     com_height: float = 0.54  # z_c [m] above flat ground
-    gravity: float = 9.81  # g [m/s^2]
+    gravity: float = GRAVITY  # g [m/s^2]
     # sagittal rolling, eq. (5): Q = diag(lqr_q), R = lqr_r; units of e = [m, m/s, m, m/s], u [m/s^2]
     lqr_q: tuple[float, float, float, float] = (1.0, 1e4, 1.0, 1e3)  # [1/m^2, s^2/m^2, 1/m^2, s^2/m^2]
     lqr_r: float = 10.0  # [s^4/m^2]
@@ -262,8 +263,6 @@ class MotionPlanner:
                 gravity=c.gravity,
             )
         )
-        self.footsteps_y = self.walking.qp_y  # lateral footstep MPC (hybrid and walking)
-        self.footsteps_x = self.walking.qp_x  # sagittal footstep MPC (walking)
         self.footstep_failures = 0
         self._lat_y = _LipmPlan(self.lipm)
         self._lat_x = _LipmPlan(self.lipm)
@@ -284,7 +283,7 @@ class MotionPlanner:
         self._footholds_y = np.zeros(0)
         self._footholds_x = np.zeros(0)
         self._swing: SwingTrajectory | None = None
-        self._landing_y: float | None = None  # explicit landing y (sidestep episodes) [m]
+        self._landing_y: float | None = None  # explicit landing y (landing_y_offset) [m]
         self._command = VelocityCommand()
         self._omega2 = self.lipm.omega**2
         self._ground_z = 0.0  # filtered ground height under the stance wheels [m]
@@ -365,11 +364,11 @@ class MotionPlanner:
                 first_step = c.step_duration if nxt is None else nxt.duration_s
                 gain = 1.0 / math.cosh(self.lipm.omega * first_step)
                 centre_y = float(mid[1])
-                if nxt is not None and nxt.swing_y_shift is not None:
-                    # sidestep episode landing closer to the stance wheel (inward step): the
+                if nxt is not None and nxt.landing_y_offset is not None:
+                    # a step with an explicit landing closer to the stance wheel (inward): the
                     # old centre is too close to the landing wheel (the CoM would arrive with
                     # its capture point beyond it); aim halfway to the new centre
-                    y_land = self._sidestep_landing_y(wheels, s_row, nxt.swing_y_shift)
+                    y_land = self._offset_landing_y(wheels, s_row, nxt.landing_y_offset)
                     new_centre = 0.5 * (wheels[s_row, 1] + y_land)
                     if abs(new_centre - wheels[s_row, 1]) < abs(centre_y - wheels[s_row, 1]):
                         centre_y = 0.5 * (centre_y + new_centre)
@@ -412,9 +411,9 @@ class MotionPlanner:
         walking = cur.mode is LocomotionMode.WALK
         nominal_y = self._foothold[1] - gait.support_side * c.clearance
         self._landing_y = None
-        if cur.swing_y_shift is not None and not walking:
-            # sidestep episode: the landing y is given (not the footstep MPC's)
-            self._landing_y = nominal_y = self._sidestep_landing_y(wheels, self._stance, cur.swing_y_shift)
+        if cur.landing_y_offset is not None and not walking:
+            # an explicit lateral landing (PhaseInterval.landing_y_offset), not the footstep MPC's
+            self._landing_y = nominal_y = self._offset_landing_y(wheels, self._stance, cur.landing_y_offset)
         x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
         self._update_ground(state, cur.phase)
         target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius - c.touchdown_depth))
@@ -433,9 +432,9 @@ class MotionPlanner:
             retarget_cutoff=c.swing_retarget_cutoff,
         )
 
-    def _sidestep_landing_y(self, wheels: np.ndarray, stance_row: int, y_shift: float) -> float:
-        """Landing y of a sidestep episode: the swing wheel's y plus ``y_shift``, the wheel
-        distance kept in [d_min, d_max]."""
+    def _offset_landing_y(self, wheels: np.ndarray, stance_row: int, y_shift: float) -> float:
+        """Landing y of a step with ``PhaseInterval.landing_y_offset``: the swing wheel's y plus
+        ``y_shift``, the wheel distance kept in [d_min, d_max]."""
         c = self.config
         y_st = float(wheels[stance_row, 1])
         y = float(wheels[1 - stance_row, 1]) + float(y_shift)
@@ -461,29 +460,26 @@ class MotionPlanner:
         alpha = c.planner_dt / (c.ground_filter_time + c.planner_dt)
         self._ground_z += alpha * (measured - self._ground_z)
 
-    def _solve_footsteps_y(self, state: RobotState, T0: float, side: int) -> np.ndarray:
+    def _solve_footsteps(self, state: RobotState, T0: float, side: int, walking: bool) -> None:
+        """Footholds from the footstep MPC: y only (hybrid), or x and y by
+        :meth:`WalkingPlanner3D.solve` (walking). An infeasible solve keeps the previous
+        footholds (counted in ``footstep_failures``); with none yet it raises."""
         com, vcom = state.com_position_world, state.com_velocity_world
+        cmd = self._command
         try:
-            self._footholds_y = self.footsteps_y.solve(
-                (com[1], vcom[1]), self._foothold[1], T0, side, self._command.lateral
-            )
+            if walking:
+                f = self.walking.solve(
+                    (com[0], vcom[0]), (com[1], vcom[1]), self._foothold, T0, side, (cmd.forward, cmd.lateral)
+                )
+                self._footholds_x, self._footholds_y = f.x, f.y
+            else:
+                self._footholds_y = self.walking.qp_y.solve(
+                    (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral
+                )
         except InfeasibleProblemError:
             self.footstep_failures += 1
-            if self._footholds_y.size == 0:
+            if self._footholds_y.size == 0 or (walking and self._footholds_x.size == 0):
                 raise
-        return self._footholds_y
-
-    def _solve_footsteps_x(self, state: RobotState, T0: float, side: int) -> np.ndarray:
-        com, vcom = state.com_position_world, state.com_velocity_world
-        try:
-            self._footholds_x = self.footsteps_x.solve(
-                (com[0], vcom[0]), self._foothold[0], T0, side, self._command.forward
-            )
-        except InfeasibleProblemError:
-            self.footstep_failures += 1
-            if self._footholds_x.size == 0:
-                raise
-        return self._footholds_x
 
     # ------------------------------------------------------------------ re-planning
     def _replan(self, state: RobotState, gait: GaitStatus) -> None:
@@ -508,13 +504,13 @@ class MotionPlanner:
             return
         T0 = max(cur.end_s - t, 0.0)
         if self._landing_y is not None:
-            # sidestep episode: the rolling stance wheel drifts sideways (no lateral authority
+            # explicit landing: the rolling stance wheel drifts sideways (no lateral authority
             # in the WBC); the LIPM pivots on where it is, not where it was at lift-off
             self._foothold[1] = float(wheels[self._stance, 1])
-        fy = self._solve_footsteps_y(state, T0, gait.support_side)
+        self._solve_footsteps(state, T0, gait.support_side, mode is LocomotionMode.WALK)
+        fx, fy = self._footholds_x, self._footholds_y
         self._lat_y.reset(t, com[1], vcom[1], self._foothold[1])
         if mode is LocomotionMode.WALK:
-            fx = self._solve_footsteps_x(state, T0, gait.support_side)
             self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
             target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
         else:

@@ -1,24 +1,24 @@
 """Scenario configuration: one typed, nested dataclass that ``--set`` reaches entirely.
 
-A scenario is composed from small parts (robot + terrain/obstacles + command + pass criteria),
-each its own dataclass, with units on every field. The named scenarios live in
-:mod:`rollwalk.scenarios.library`.
+Each part (timing, command, terrain, obstacle, …, pass criteria) is its own dataclass, with
+units on every field. A scenario object (:class:`rollwalk.scenarios.base.Scenario`, one per file
+in this package, docs/scenarios.md) sets its defaults and says which parts it uses.
+:meth:`ScenarioConfig.validate` is the one place that range-checks a configuration.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+import math
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from functools import lru_cache
-from typing import Any, Literal
+from typing import Literal
 
+from rollwalk.constants import SIDES, SIMULATORS
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.planner import PlannerConfig
 from rollwalk.sim.backend import SensorNoise, checked_physics_dt
 from rollwalk.wbc import WBCConfig
-
-SIMULATORS = ("mujoco", "pybullet")
 
 
 @lru_cache(maxsize=1)
@@ -80,9 +80,8 @@ class TerrainConfig:
 
 @dataclass
 class ObstacleConfig:
-    enabled: bool = False
     distance: float = 4.0  # [m] from the start to the box's near face
-    side: Literal["left", "right"] = "left"
+    side: str = SIDES[0]  # one of rollwalk.constants.SIDES
     size_x: float = 0.5  # [m]
     size_y: float = 0.5  # [m]
     height: float = 0.08  # [m]
@@ -91,9 +90,8 @@ class ObstacleConfig:
 
 @dataclass
 class BarrierConfig:
-    enabled: bool = False
     distance: float = 3.0  # [m] from the start to the wall's near face
-    side: Literal["left", "right"] = "left"  # the side of the path the wall blocks
+    side: str = SIDES[0]  # the side of the path the wall blocks
     thickness: float = 0.2  # [m] along x
     width: float = 2.0  # [m] lateral extent
     height: float = 1.0  # [m]
@@ -102,18 +100,17 @@ class BarrierConfig:
 
 @dataclass
 class TrenchConfig:
-    enabled: bool = False
     distance: float = 3.0  # [m] from the start to the trench's near edge
     width: float = 0.3  # [m] along x
     depth: float = 0.3  # [m]
-    side: Literal["left", "right"] = "left"
+    side: str = SIDES[0]
     lateral_extent: float = 0.5  # [m] from the centre line outwards, across that wheel's path
     inner_edge_y: float = 0.0  # [m] the trench's edge nearest the centre line, |y| from it
 
 
 @dataclass
 class HybridConfig:
-    """How the supervisor times hybrid episodes (see ``rollwalk.scenarios.supervisor``)."""
+    """How the supervisors time hybrid episodes (``rollwalk.scenarios.parts``, ``hybrid_barrier``)."""
 
     lift_clearance: float = 0.04  # [m] wheel bottom above the obstacle top while over it
     apex_extra: float = 0.02  # [m] swing apex above obstacle top + lift_clearance
@@ -151,7 +148,12 @@ class CriteriaConfig:
     steady_after_s: float = 3.0  # [s] after the command step, the steady-state window opens
     max_com_drift: float = 0.15  # [m] stand/walk: CoM distance from the start
     min_steps: int = 0  # walking/hybrid
-    min_speed: float = 0.0  # [m/s] hybrid-obstacle: minimum speed once reached
+    # hybrid-obstacle: once v* is reached the speed may not fall below v* − speed_margin [m/s]
+    speed_margin: float = 0.5
+    min_steady_window_s: float = 1.0  # [s] rolling: the shortest steady-state window judged
+    # [s] the run goes on this long after the robot should have passed its obstacle (nominal
+    # command kinematics); the default duration of the hybrid scenarios follows from it
+    past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
@@ -170,9 +172,10 @@ class ScenarioConfig:
     """Everything one closed-loop run needs. Reached by ``--set key=value`` (dotted)."""
 
     scenario: str = "stand"
-    sim: Literal["mujoco", "pybullet"] = "mujoco"
+    sim: str = SIMULATORS[0]  # one of rollwalk.constants.SIMULATORS
     seed: int = 0
-    duration_s: float = 5.0  # [s]
+    # [s]; None: the scenario's default for its command and layout (Scenario.default_duration)
+    duration_s: float | None = None
     friction: float = 1.0  # ground friction coefficient μ
     use_ground_truth: bool = False  # feed the controller the simulator's state (debug only)
     referee_dt: float = 0.002  # [s] how often contacts are classified for the referee and metrics
@@ -183,7 +186,6 @@ class ScenarioConfig:
     barrier: BarrierConfig = field(default_factory=BarrierConfig)
     trench: TrenchConfig = field(default_factory=TrenchConfig)
     hybrid: HybridConfig = field(default_factory=HybridConfig)
-    supervisor: Literal["command", "walk", "obstacle", "barrier", "trench"] = "command"
     noise: SensorNoise = field(
         default_factory=lambda: SensorNoise(
             gyro=0.002, accelerometer=0.02, orientation=0.001, joint_position=1e-4, joint_velocity=0.005
@@ -197,9 +199,18 @@ class ScenarioConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
     def validate(self) -> None:
-        """Range checks that the type parser cannot do; raises ConfigError."""
+        """Range checks that the type parser cannot do (NaN, out-of-range values, names that
+        must be one of a list); raises one ConfigError naming the key. The one place that
+        validates a configuration: the component configs' own checks run from here too."""
+        _check_finite(self)
         if self.sim not in SIMULATORS:
             raise ConfigError(f"unknown simulator {self.sim!r}; choose one of {', '.join(SIMULATORS)}")
+        for section in ("obstacle", "barrier", "trench"):
+            side = getattr(self, section).side
+            if side not in SIDES:
+                raise ConfigError(f"{section}.side={side!r} is not allowed; choose one of {', '.join(SIDES)}")
+        if self.duration_s is None:
+            raise ConfigError("duration_s is not set (the scenario gives its default: Scenario.prepare)")
         if not 0 < self.duration_s <= 3600:
             raise ConfigError(f"duration must be in (0, 3600] s, got {self.duration_s}")
         for name, value in (
@@ -281,7 +292,9 @@ class ScenarioConfig:
             "steady_after_s",
             "max_com_drift",
             "min_steps",
-            "min_speed",
+            "speed_margin",
+            "min_steady_window_s",
+            "past_obstacle_s",
             "max_abs_yaw_rad",
             "max_wheel_rotation_rad",
             "max_qp_failure_fraction",
@@ -317,13 +330,19 @@ class ScenarioConfig:
         )
 
 
-@dataclass
-class Scenario:
-    """A named scenario: its default configuration and how success is judged from metrics."""
-
-    name: str
-    summary: str
-    defaults: Callable[[], ScenarioConfig]
-    # (metrics, config) -> list of failure reasons; empty means the scenario passed.
-    judge: Callable[[dict[str, Any], ScenarioConfig], list[str]]
-    tags: tuple[str, ...] = ()
+def _check_finite(obj: object, prefix: str = "") -> None:
+    """No NaN or infinite float anywhere in the nested config (``--set`` parses "nan" as a
+    float, and a TOML file may hold one): ConfigError naming the key."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        key = f"{prefix}{f.name}"
+        if is_dataclass(value) and not isinstance(value, type):
+            _check_finite(value, key + ".")
+            continue
+        items = value.items() if isinstance(value, dict) else [(None, value)]
+        for sub, item in items:
+            values = item if isinstance(item, (tuple, list)) else (item,)
+            for x in values:
+                if isinstance(x, float) and not math.isfinite(x):
+                    name = key if sub is None else f"{key}.{sub}"
+                    raise ConfigError(f"{name}={item!r}: expected a finite number")

@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from rollwalk.robot.model import RobotModel
 from rollwalk.interrupts import reraise_interrupt
+from rollwalk.robot.model import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z_WORLD = np.array([0.0, 0.0, 1.0])

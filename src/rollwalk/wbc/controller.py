@@ -10,10 +10,10 @@ from functools import partial
 import numpy as np
 import pinocchio as pin
 
+from rollwalk.interrupts import caused_by_interrupt, reraise_interrupt
 from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
-from rollwalk.interrupts import caused_by_interrupt, reraise_interrupt
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import (
     FloatingBaseDynamics,

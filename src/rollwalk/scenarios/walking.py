@@ -1,0 +1,117 @@
+"""``walking``: walk in place on locked wheels (point feet), LIPMs in x and y (Fig. 10)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from rollwalk.planning.gait import GaitEvent, GaitStateMachine
+from rollwalk.robot.state import RobotState
+from rollwalk.scenarios.base import Metrics, Scenario
+from rollwalk.scenarios.parts import StepCommand, Supervisor
+from rollwalk.scenarios.scenario import ScenarioConfig
+
+
+class WalkInPlace(StepCommand):
+    """Switch to walking (wheels locked) at ``command.start_s``. With
+    ``command.hold_position_gain`` k > 0 the velocity command also pulls the CoM back to where
+    the walk started: ``v* − k (c_xy − c_xy,0)``, each axis clipped to ``±command.hold_max_speed``.
+    The footstep MPC (eq. 12) regulates velocity only; without this outer loop the position of a
+    walk in place random-walks with every foothold error (tests/planning/test_walking.py)."""
+
+    def __init__(self, config: ScenarioConfig) -> None:
+        super().__init__(config)
+        self._started = False
+        self._origin_xy = np.zeros(2)
+        self._hold = np.zeros(2)
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        c = self.config.command
+        if not self._started and t >= c.start_s:
+            gait.process_event(GaitEvent.WALK, t)
+            self._started = True
+            self._origin_xy[:] = state.com_position_world[:2]
+        base = super().command(t, state, gait)
+        if not self._started or c.hold_position_gain <= 0.0:
+            return base
+        hold = self._hold
+        np.subtract(state.com_position_world[:2], self._origin_xy, out=hold)
+        hold *= -c.hold_position_gain
+        np.clip(hold, -c.hold_max_speed, c.hold_max_speed, out=hold)
+        hold += base
+        return hold
+
+
+class Walking(Scenario):
+    """Walking in place on point feet. Its gains and weights were found by a random search
+    over 21 planner and WBC settings, scored on noise seeds in both simulators
+    (docs/architecture.md, "Walking"); what they say: steps of 0.365 s, a soft base-orientation
+    task (weight 0.3 against the CoM's 7.8: the base absorbs the heavy swing leg's reaction
+    instead of dragging the swing wheel) and low CoM-feedback gains (26 1/s², 3.35 1/s: a
+    point foot corrects the CoM only through foot placement)."""
+
+    name = "walking"
+    summary = "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)"
+    duration_s = 9.0
+
+    def configure(self, c: ScenarioConfig) -> None:
+        c.planner = replace(
+            c.planner,
+            step_duration=0.365,
+            lift_height=0.044,
+            clearance=0.245,
+            d_min=0.08,
+            touchdown_depth=0.007,
+            swing_retarget_cutoff=0.265,
+            swing_rise_fraction=0.395,
+        )
+        c.wbc = replace(
+            c.wbc,
+            com_kp=(26.0, 26.0, 200.0),
+            com_kd=(3.35, 3.35, 28.0),
+            swing_wheel_kp=530.0,
+            swing_wheel_kd=46.0,
+            base_kp=(112.0, 112.0, 100.0),
+            base_kd=(21.2, 21.2, 20.0),
+            cop_fraction=0.66,
+            wheel_lock_position_gain=150.0,
+            joint_limit_horizon=0.096,
+            joint_limit_max_recovery=80.0,
+        )
+        c.wbc.weights.update(wheel_lock=11.3, point_foot=11.3)
+        c.wbc.single_support_weights.update(
+            com=7.8,
+            swing_wheel=2.1,
+            base_orientation=0.3,
+            wheel_heading=0.75,
+            posture=0.1,
+            wheel_lock=11.3,
+            point_foot=11.3,
+        )
+        c.command.start_s = 0.5
+        c.command.hold_position_gain = 0.68
+        c.criteria.min_steps = 20
+        c.criteria.max_com_drift = 0.2
+
+    def supervisor(self, config: ScenarioConfig) -> Supervisor:
+        return WalkInPlace(config)
+
+    def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
+        p, n = config.planner, config.criteria.min_steps
+        need = config.command.start_s + p.weight_shift_duration + n * p.step_duration
+        return need, f"{n} steps of {p.step_duration:g} s after the weight shift"
+
+    def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
+        reasons = super().judge(metrics, config)
+        c = config.criteria
+        if metrics["steps"] < c.min_steps:
+            reasons.append(f"{metrics['steps']} steps < {c.min_steps}")
+        if metrics["com_drift"] > c.max_com_drift:
+            reasons.append(f"CoM drifted {metrics['com_drift']:.3f} m > {c.max_com_drift} m")
+        if metrics["max_wheel_rotation_rad"] > c.max_wheel_rotation_rad:
+            reasons.append(
+                f"a wheel turned {metrics['max_wheel_rotation_rad']:.2f} rad > "
+                f"{c.max_wheel_rotation_rad} rad (wheels must stay locked)"
+            )
+        return reasons
