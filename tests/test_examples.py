@@ -29,3 +29,13 @@ def test_footstep_example_walks_sideways_at_the_commanded_velocity():
     supports = [float(v) for v in re.findall(r"at ([+-][0-9.]+) m", text)]
     # every two steps (one gait cycle, 2 × 0.35 s) the footholds advance by v* · 0.7 s = 0.14 m
     assert abs((supports[-1] - supports[-3]) - 0.14) < 0.01
+
+
+def test_custom_scenario_example_registers_and_runs_a_scenario_through_the_cli():
+    """The shuttle scenario (defined in the example file, not the package) runs through
+    ``rollwalk.cli.main(["run", "shuttle", ...])`` and is judged by its own criteria."""
+    text = run("custom_scenario.py")
+    assert "shuttle: PASSED" in text, text
+    figures = {k: float(v) for k, v in re.findall(r"(\w+) = (-?[0-9.]+)", text)}
+    assert figures["max_forward_speed"] >= 0.72 and figures["max_backward_speed"] >= 0.72
+    assert figures["final_x"] < figures["max_x"] - 0.3  # it rolled back

@@ -1,4 +1,4 @@
-"""``rollwalk bench``: the benchmark suite of DESIGN.md section 9 and its targets.
+"""``rollwalk bench``: the benchmark suite (docs/architecture.md) and its targets.
 
 :func:`run_benchmarks` times the real code paths (the measurements live in
 :mod:`rollwalk.benchmarks`) and returns one JSON-able dict:
@@ -32,9 +32,11 @@ from collections import Counter
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from rollwalk.constants import SIMULATORS
+
 WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
 LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
-SIMULATORS = ("mujoco", "pybullet")
+
 SIM_STEP_SCENARIO = "rolling"
 
 # key → (limits, human-readable target); limits: "median"/"p99" upper bounds [µs], "min" lower bound

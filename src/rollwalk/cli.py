@@ -51,9 +51,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "(partial results saved)",
     )
     run.add_argument("scenario", help="scenario name (see 'rollwalk list')")
-    run.add_argument(
-        "--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)"
-    )
+    run.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
@@ -77,9 +75,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     diag.add_argument("scenario", help="scenario name (see 'rollwalk list')")
     diag.add_argument("--time", type=_finite_float, required=True, help="tick to diagnose [s]")
-    diag.add_argument(
-        "--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)"
-    )
+    diag.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
     diag.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")

@@ -1,4 +1,4 @@
-"""Metrics computed from a run's log (DESIGN.md section 8). Nothing here reads the simulator."""
+"""Metrics computed from a run's log (docs/scenarios.md). Nothing here reads the simulator."""
 
 from __future__ import annotations
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rollwalk.constants import SIDES
 from rollwalk.log import TickLog
 
 
@@ -111,7 +112,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     # Contact forces.
     fig, ax = plt.subplots(figsize=(8, 3.5))
     forces = log["contact_force"]
-    for w, side in enumerate(("left", "right")):
+    for w, side in enumerate(SIDES):
         ax.plot(t, forces[:, w, 2], label=f"{side} f_z")
         ax.plot(t, forces[:, w, 0], lw=0.7, label=f"{side} f_x")
         ax.plot(t, forces[:, w, 1], lw=0.7, label=f"{side} f_y")
@@ -124,7 +125,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
 
     # Footholds / wheel paths (top view) and wheel heights.
     fig, axes = plt.subplots(2, 1, figsize=(8, 6))
-    for w, side in enumerate(("left", "right")):
+    for w, side in enumerate(SIDES):
         axes[0].plot(wheels[:, w, 0], wheels[:, w, 1], label=f"{side} wheel centre")
         axes[1].plot(t, wheels[:, w, 2], label=f"{side} wheel centre z")
         axes[1].plot(t, log["wheel_centre_ref"][:, w, 2], "--", lw=0.7, label=f"{side} reference z")

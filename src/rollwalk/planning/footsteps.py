@@ -16,6 +16,7 @@ import math
 import daqp
 import numpy as np
 
+from rollwalk.constants import GRAVITY
 from rollwalk.errors import InfeasibleProblemError
 from rollwalk.models.lipm import LIPM
 
@@ -54,7 +55,7 @@ class FootstepQP:
         weight_velocity: float,
         weight_step: float,
         periodic_targets: bool = True,
-        gravity: float = 9.81,
+        gravity: float = GRAVITY,
     ) -> None:
         for name, value in (
             ("step_duration", step_duration),

@@ -148,10 +148,6 @@ class PlannerConfig:
         if not (math.isfinite(self.lift_height) and self.lift_height >= 0):
             raise ConfigError(f"planner.lift_height must be >= 0 [m], got {self.lift_height}")
 
-    def validate(self) -> None:
-        """Re-run the checks (after in-place overrides); raises :class:`ConfigError`."""
-        self.__post_init__()
-
     @classmethod
     def from_robot_model(cls, robot: RobotModel, **overrides: object) -> PlannerConfig:
         """Defaults, then values derived from a ``RobotModel`` (CoM height at the nominal pose,

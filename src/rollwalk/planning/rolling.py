@@ -1,6 +1,6 @@
 """Sagittal rolling planner: Cart-LIPM velocity tracking by LQR (eq. 5-6) or constrained MPC.
 
-Reference formulation (DESIGN section 5). The paper tracks only the CoM velocity ``v*``; absolute
+Reference formulation (docs/architecture.md). The paper tracks only the CoM velocity ``v*``; absolute
 position references would fight it (a pushed robot would roll back to "its" place). The steady
 state of rolling at ``v*`` is ``x_p = x_c``, ``ẋ_p = ẋ_c = v*``, so the reference state moves with
 the robot: ``x* = [x_c, v*, x_c, v*]`` evaluated at the current state. The tracking error of

@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rollwalk.constants import GRAVITY
 from rollwalk.models.lipm import LIPM
 from rollwalk.planning.footsteps import FootstepQP
 
@@ -31,7 +32,7 @@ class WalkingParams:
     weight_velocity: float = 1.0  # Q [s^2/m^2]
     weight_step: float = 1.0  # R [1/m^2]
     periodic_targets: bool = True  # FootstepQP docstring
-    gravity: float = 9.81  # [m/s^2]
+    gravity: float = GRAVITY  # [m/s^2]
 
 
 class Footholds3D(NamedTuple):
