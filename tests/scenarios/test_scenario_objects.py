@@ -130,9 +130,10 @@ def test_the_default_duration_follows_the_speed_and_the_obstacle_distance(name):
 
 def test_hybrid_obstacle_at_3_5_m_s_gets_a_duration_that_reaches_the_box():
     config = _prepared("hybrid-obstacle", speed=3.5)
-    # ramp 1.4 s from 0.3 s covers 2.45 m; the rest of 12.5 m at 3.5 m/s takes 2.87 s
-    assert config.duration_s == 5.5
-    assert config.duration_s > 0.3 + 1.4 + (12.5 - 2.45) / 3.5
+    # ramp 1.4 s from 0.3 s covers 2.45 m; the rest of 12.5 m at 3.5 m/s takes 2.87 s: the box
+    # is passed at 4.57 s, plus criteria.past_obstacle_s (1 s), rounded up to 0.5 s
+    assert config.duration_s == 6.0
+    assert config.duration_s > 0.3 + 1.4 + (12.5 - 2.45) / 3.5 + 1.0
 
 
 def test_the_obstacle_min_speed_follows_the_command():
