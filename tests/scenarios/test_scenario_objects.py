@@ -218,3 +218,36 @@ def test_show_config_gives_the_duration_that_follows_the_speed():
     assert json.loads(out.stdout)["duration_s"] == 5.5
     out = _cli("run", "hybrid-obstacle", "--speed", "3.6", "--duration", "9", "--show-config")
     assert json.loads(out.stdout)["duration_s"] == 9.0
+
+
+def test_the_wall_clearance_reads_the_pelvis_width_from_the_robot_model():
+    from rollwalk.robot import RobotModel
+    from rollwalk.scenarios import parts
+
+    assert parts.base_half_width() == parts.base_half_width(RobotModel.default()) == 0.15  # 0.3 m box
+    barrier = get_scenario("hybrid-barrier")
+    config = _prepared("hybrid-barrier")
+    assert barrier.required_shift(config) == -(0.25 + 0.15 + config.hybrid.wall_margin)  # wall on the left
+    config.barrier.side = "right"
+    assert barrier.required_shift(config) > 0
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "fragment"),
+    [
+        ("hybrid.sidestep_step", math.nan, "hybrid.sidestep_step=nan: expected a finite number"),
+        ("planner.lqr_q", (1.0, math.inf, 1.0, 1.0), "planner.lqr_q"),
+        ("obstacle.side", "up", "obstacle.side='up' is not allowed; choose one of left, right"),
+        ("sim", "gazebo", "unknown simulator 'gazebo'; choose one of mujoco, pybullet"),
+        ("criteria.speed_margin", -0.1, "criteria.speed_margin"),
+    ],
+)
+def test_validation_names_the_bad_key_in_one_config_error(key, value, fragment):
+    scenario = get_scenario("hybrid-obstacle")
+    config = scenario.defaults()
+    section, _, name = key.rpartition(".")
+    target = config if not section else getattr(config, section)
+    object.__setattr__(target, name, value)  # as an in-place edit would (planner is frozen)
+    with pytest.raises(ConfigError) as err:
+        scenario.prepare(config)
+    assert fragment in str(err.value)

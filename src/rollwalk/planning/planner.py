@@ -46,6 +46,7 @@ from rollwalk.constants import GRAVITY
 from rollwalk.errors import ConfigError, InfeasibleProblemError
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
+from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.planning.rolling import (
@@ -172,61 +173,6 @@ class VelocityCommand(NamedTuple):
     lateral: float = 0.0  # v_y* [m/s]
 
 
-class _LipmPlan:
-    """LIPM reference ``y(τ)`` from a re-plan state (one axis)."""
-
-    __slots__ = ("lipm", "t0", "p0", "v0", "foot")
-
-    def __init__(self, lipm: LIPM) -> None:
-        self.lipm = lipm
-        self.t0 = 0.0
-        self.p0 = self.v0 = self.foot = 0.0
-
-    def reset(self, t0: float, p0: float, v0: float, foot: float) -> None:
-        self.t0, self.p0, self.v0, self.foot = t0, p0, v0, foot
-
-    def sample(self, t: float) -> tuple[float, float, float]:
-        return self.lipm.propagate(self.p0, self.v0, self.foot, t - self.t0)
-
-
-_DS_ZMP_MARGIN = 0.03  # [m] kept between the DS ZMP and the wheel contacts (y); tolerance in x
-
-
-class _CaptureSettle:
-    """DS reference after stepping: ZMP held at the capture point, then a slow recentring.
-
-    ``y(τ) = LIPM(y_0, ẏ_0; foot p)(τ) + q(τ)``, ``p`` the capture point ``y_0 + ẏ_0/ω``
-    clamped to ``[lo, hi]``: with ``p`` at the capture point the CoM comes to rest at ``p``
-    (``y − p ∝ e^{−ωτ}``) with a constant ZMP; ``q`` is a rest-to-rest quintic from 0 to
-    ``target − p`` over ``T``. The ZMP of the sum is ``p + q − q̈/ω²``: inside the support
-    for a slow ``q``, unlike a quintic from the landing state that would have to reverse the
-    lateral velocity within ``T``.
-    """
-
-    __slots__ = ("w", "p", "a", "b", "q")
-
-    def __init__(
-        self, w: float, y0: float, yd0: float, lo: float, hi: float, target: float, T: float
-    ) -> None:
-        self.w = w
-        xi = y0 + yd0 / w
-        self.p = min(max(xi, lo), hi) if lo <= hi else 0.5 * (lo + hi)
-        # y − p = a e^{ωτ} + b e^{−ωτ}; a = (ξ − p)/2 is exactly 0 when ξ is not clamped (the
-        # cosh/sinh form cancels catastrophically after a few seconds: e^{ωτ} ~ 1e14 at 8 s)
-        self.a = 0.5 * (xi - self.p)
-        self.b = (y0 - self.p) - self.a
-        self.q = Quintic(T, 0.0, 0.0, 0.0, target - self.p)
-
-    def __call__(self, tau: float) -> tuple[float, float, float]:
-        w, p = self.w, self.p
-        ga = self.a * math.exp(w * tau) if self.a else 0.0
-        gb = self.b * math.exp(-w * tau)
-        pos = p + ga + gb
-        vel = w * (ga - gb)
-        qp, qv, qa = self.q(tau)
-        return pos + qp, vel + qv, w * w * (pos - p) + qa
-
-
 class MotionPlanner:
     """Per-tick task references for rolling, walking and hybrid locomotion (module docstring)."""
 
@@ -260,20 +206,12 @@ class MotionPlanner:
             )
         )
         self.footstep_failures = 0
-        self._lat_y = _LipmPlan(self.lipm)
-        self._lat_x = _LipmPlan(self.lipm)
+        self._lat_y = LipmPlan(self.lipm)
+        self._lat_x = LipmPlan(self.lipm)
         self._interval: PhaseInterval | None = None
         self._next_plan_s = -math.inf
-        self._ds_quintic: tuple[Quintic | _CaptureSettle, Quintic | _CaptureSettle] | None = None  # (x, y)
-        self._ds_t0 = 0.0
-        # rolling DS: the wheels' midpoint y moves (no lateral wheel authority); the lateral CoM
-        # reference follows it (measured at each re-plan) so that it stays between the wheels
-        self._ds_mid_y0 = 0.0
-        self._ds_y_drift = 0.0
-        self._ds_row = -1  # weight shift: the first stance wheel's row
-        self._ds_hold = np.zeros(2)  # (x, y) CoM hold in DS when no quintic
+        self._ds: DSPlan | None = None  # set at every DS phase start
         self._wheel_hold = np.zeros((2, 3))  # wheel centres at the phase start
-        self._wheel_x_offset = np.zeros(2)  # wheel x − x_p at the DS start
         self._stance = 0  # stance wheel row in SS
         self._foothold = np.zeros(2)  # stance foothold (x, y) [m]
         self._footholds_y = np.zeros(0)
@@ -282,9 +220,7 @@ class MotionPlanner:
         self._landing_y: float | None = None  # explicit landing y (landing_y_offset) [m]
         self._command = VelocityCommand()
         self._omega2 = self.lipm.omega**2
-        self._ground_z = 0.0  # filtered ground height under the stance wheels [m]
-        self._wheel_z = (c.wheel_radius, c.wheel_radius)  # measured wheel-centre heights [m]
-        self._ground_initialized = False
+        self._ground = GroundHeight(c)
 
     def reset(self) -> None:
         """Forget all planning state (a new run); failure counters are kept."""
@@ -292,10 +228,10 @@ class MotionPlanner:
         self._interval = None
         self._next_plan_s = -math.inf
         self._swing = None
-        self._ds_quintic = None
+        self._ds = None
         self._footholds_y = np.zeros(0)
         self._footholds_x = np.zeros(0)
-        self._ground_initialized = False
+        self._ground.initialized = False
 
     @property
     def mpc_failures(self) -> int:
@@ -351,7 +287,7 @@ class MotionPlanner:
         if cur.phase is ContactPhase.DS:
             self._swing = None
             x_p = wheels[:, 0].mean()
-            self._wheel_x_offset = wheels[:, 0] - x_p
+            wheel_x_offset = wheels[:, 0] - x_p
             mid = wheels[:, :2].mean(axis=0)
             if cur.weight_shift:
                 nxt = gait.next
@@ -376,7 +312,7 @@ class MotionPlanner:
                 T = c.ds_settle_duration
             stepping_before = prev is not None and prev.phase is not ContactPhase.DS
             if cur.weight_shift:
-                self._ds_quintic = (
+                curves = (
                     Quintic(T, com[0], vcom[0], 0.0, target_x),
                     Quintic(T, com[1], vcom[1], 0.0, target_y),
                 )
@@ -384,18 +320,21 @@ class MotionPlanner:
                 w = self.lipm.omega
                 lo_y, hi_y = sorted((wheels[0, 1], wheels[1, 1]))
                 lo_x, hi_x = sorted((wheels[0, 0], wheels[1, 0]))
-                m = _DS_ZMP_MARGIN
-                self._ds_quintic = (
-                    _CaptureSettle(w, com[0], vcom[0], lo_x - m, hi_x + m, target_x, T),
-                    _CaptureSettle(w, com[1], vcom[1], lo_y + m, hi_y - m, target_y, T),
+                m = DS_ZMP_MARGIN
+                curves = (
+                    CaptureSettle(w, com[0], vcom[0], lo_x - m, hi_x + m, target_x, T),
+                    CaptureSettle(w, com[1], vcom[1], lo_y + m, hi_y - m, target_y, T),
                 )
             else:
-                self._ds_quintic = None
-            self._ds_t0 = t
-            self._ds_row = s_row if cur.weight_shift else -1
-            self._ds_mid_y0 = float(mid[1]) if not cur.weight_shift else float(wheels[s_row, 1])
-            self._ds_y_drift = 0.0
-            self._ds_hold = np.array((target_x, target_y))
+                curves = None
+            self._ds = DSPlan(
+                curves,
+                t,
+                np.array((target_x, target_y)),
+                s_row if cur.weight_shift else -1,
+                float(mid[1]) if not cur.weight_shift else float(wheels[s_row, 1]),
+                wheel_x_offset,
+            )
             self._footholds_y = np.zeros(0)
             self._footholds_x = np.zeros(0)
             return
@@ -411,8 +350,8 @@ class MotionPlanner:
             # an explicit lateral landing (PhaseInterval.landing_y_offset), not the footstep MPC's
             self._landing_y = nominal_y = self._offset_landing_y(wheels, self._stance, cur.landing_y_offset)
         x_target = self._foothold[0] if walking else 0.0  # hybrid: x offset from the stance wheel
-        self._update_ground(state, cur.phase)
-        target = np.array((x_target, nominal_y, self._ground_z + c.wheel_radius - c.touchdown_depth))
+        self._ground.update(state, cur.phase)
+        target = np.array((x_target, nominal_y, self._ground.z + c.wheel_radius - c.touchdown_depth))
         x_follow0 = wheels[self._stance, 0]
         lift = c.lift_height if cur.lift_height is None else cur.lift_height
         rise = c.swing_rise_fraction if cur.rise_fraction is None else cur.rise_fraction
@@ -437,24 +376,6 @@ class MotionPlanner:
         side = 1.0 if stance_row == 0 else -1.0  # left stance: the swing wheel is to the right
         dist = min(max((y_st - y) * side, c.d_min), c.d_max)
         return y_st - side * dist
-
-    def _update_ground(self, state: RobotState, phase: ContactPhase) -> None:
-        """Low-pass the ground height under the stance wheel(s); keep the measured wheel heights."""
-        c = self.config
-        z_left = float(state.wheel_centre_position_world[0, 2])
-        z_right = float(state.wheel_centre_position_world[1, 2])
-        self._wheel_z = (z_left, z_right)
-        if not c.follow_ground_height:
-            return
-        if phase is ContactPhase.DS:
-            measured = 0.5 * (z_left + z_right) - c.wheel_radius
-        else:
-            measured = (z_left if phase is ContactPhase.LS else z_right) - c.wheel_radius
-        if not self._ground_initialized:
-            self._ground_z, self._ground_initialized = measured, True
-            return
-        alpha = c.planner_dt / (c.ground_filter_time + c.planner_dt)
-        self._ground_z += alpha * (measured - self._ground_z)
 
     def _solve_footsteps(self, state: RobotState, T0: float, side: int, walking: bool) -> None:
         """Footholds from the footstep MPC: y only (hybrid), or x and y by
@@ -484,7 +405,7 @@ class MotionPlanner:
         wheels = state.wheel_centre_position_world
         cur = gait.current
         mode = cur.mode
-        self._update_ground(state, cur.phase)
+        self._ground.update(state, cur.phase)
         if mode is not LocomotionMode.WALK:
             if cur.phase is ContactPhase.DS:
                 x_p = 0.5 * (wheels[0, 0] + wheels[1, 0])
@@ -492,11 +413,12 @@ class MotionPlanner:
                 x_p = wheels[self._stance, 0]
             self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
         if cur.phase is ContactPhase.DS:
-            if mode is not LocomotionMode.WALK and self._ds_quintic is not None:
+            ds = self._ds
+            if mode is not LocomotionMode.WALK and ds.curves is not None:
                 if cur.weight_shift:  # the CoM goes toward the first stance wheel: follow it
-                    self._ds_y_drift = float(wheels[self._ds_row, 1]) - self._ds_mid_y0
+                    ds.y_drift = float(wheels[ds.row, 1]) - ds.mid_y0
                 else:
-                    self._ds_y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - self._ds_mid_y0
+                    ds.y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - ds.mid_y0
             return
         T0 = max(cur.end_s - t, 0.0)
         if self._landing_y is not None:
@@ -508,10 +430,10 @@ class MotionPlanner:
         self._lat_y.reset(t, com[1], vcom[1], self._foothold[1])
         if mode is LocomotionMode.WALK:
             self._lat_x.reset(t, com[0], vcom[0], self._foothold[0])
-            target = (fx[0], fy[0], self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
+            target = (fx[0], fy[0], self._ground.z + self.config.wheel_radius - self.config.touchdown_depth)
         else:
             y_land = fy[0] if self._landing_y is None else self._landing_y
-            target = (0.0, y_land, self._ground_z + self.config.wheel_radius - self.config.touchdown_depth)
+            target = (0.0, y_land, self._ground.z + self.config.wheel_radius - self.config.touchdown_depth)
         if self._swing is not None:
             self._swing.retarget(t, target)
 
@@ -522,7 +444,7 @@ class MotionPlanner:
         cur = gait.current
         mode = cur.mode
         walking = mode is LocomotionMode.WALK
-        zl, zr = self._wheel_z  # stance wheels: measured heights (the contact decides them)
+        zl, zr = self._ground.wheel_z  # stance wheels: measured heights (the contact decides them)
         hold = self._wheel_hold
         cx = cvx = cax = 0.0
         zmp_x = zmp_y = 0.0
@@ -530,18 +452,19 @@ class MotionPlanner:
             cx, cvx, cax, px, pvx, pax = self.sagittal.sample(t)
             zmp_x = px
         if cur.phase is ContactPhase.DS:
-            if self._ds_quintic is not None:
-                tau = t - self._ds_t0
-                qx, qy = self._ds_quintic
+            ds = self._ds
+            if ds.curves is not None:
+                tau = t - ds.t0
+                qx, qy = ds.curves
                 cy, cvy, cay = qy(tau)
                 if walking:
                     cx, cvx, cax = qx(tau)
             else:
-                cy, cvy, cay = self._ds_hold[1], 0.0, 0.0
+                cy, cvy, cay = ds.hold[1], 0.0, 0.0
                 if walking:
-                    cx, cvx, cax = self._ds_hold[0], 0.0, 0.0
+                    cx, cvx, cax = ds.hold[0], 0.0, 0.0
             if not walking:
-                cy += self._ds_y_drift
+                cy += ds.y_drift
             # the LIPM-consistent ZMP of the DS CoM reference (must lie between the wheels)
             zmp_y = cy - cay / self._omega2
             if walking:
@@ -549,7 +472,7 @@ class MotionPlanner:
                 wp = ((hold[0, 0], hold[0, 1], zl), (hold[1, 0], hold[1, 1], zr))
                 wv = wa = _ZEROS23
             else:
-                off = self._wheel_x_offset
+                off = ds.wheel_x_offset
                 wp = ((px + off[0], hold[0, 1], zl), (px + off[1], hold[1, 1], zr))
                 wv = ((pvx, 0.0, 0.0), (pvx, 0.0, 0.0))
                 wa = ((pax, 0.0, 0.0), (pax, 0.0, 0.0))
@@ -575,7 +498,7 @@ class MotionPlanner:
             mode=mode,
             phase=cur.phase,
             phase_time_left_s=gait.time_left_s,
-            com_position_world=np.array((cx, cy, self._ground_z + c.com_height)),
+            com_position_world=np.array((cx, cy, self._ground.z + c.com_height)),
             com_velocity_world=np.array((cvx, cvy, 0.0)),
             com_acceleration_world=np.array((cax, cay, 0.0)),
             base_rotation_world=_EYE3.copy(),
@@ -584,7 +507,7 @@ class MotionPlanner:
             wheel_centre_velocity_world=np.array(wv),
             wheel_centre_acceleration_world=np.array(wa),
             wheels_locked=walking,
-            zmp_position_world=np.array((zmp_x, zmp_y, self._ground_z)),
+            zmp_position_world=np.array((zmp_x, zmp_y, self._ground.z)),
             footholds_y_world=self._footholds_y.copy(),
         )
 

@@ -43,7 +43,6 @@ class Scenario:
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
-    tags: ClassVar[tuple[str, ...]] = ()
     duration_s: ClassVar[float] = 5.0  # [s] default duration (see default_duration)
 
     # ------------------------------------------------------------------ configuration

@@ -166,7 +166,8 @@ class SidestepPastWall(parts.StepCommand):
 
 class HybridBarrier(Scenario):
     """Sidestep by single hybrid steps separated by rolling DS (:class:`SidestepPastWall`): about
-    0.03 m/s sideways, so the 0.5 m shift (overlap + half width + margin) takes ≈ 18 s at
+    0.03 m/s sideways, so the 0.5 m shift (overlap + the pelvis' half width from the robot's
+    URDF, :func:`parts.base_half_width`, + ``hybrid.wall_margin``) takes ≈ 18 s at
     1 m/s. The paper gives no wall distance; ours (22 m) is chosen so that the sequence fits
     before the wall, not from the paper. Continuous hybrid stepping with a lateral command
     (a faster shift) falls after a few steps in this WBC (docs/architecture.md, "Known limits")."""
@@ -190,7 +191,7 @@ class HybridBarrier(Scenario):
     def required_shift(config: ScenarioConfig) -> float:
         """[m] signed lateral shift the supervisor aims at (negative: to the right)."""
         b, h = config.barrier, config.hybrid
-        shift = b.overlap + h.robot_half_width + h.wall_margin
+        shift = b.overlap + parts.base_half_width() + h.wall_margin
         return -shift if b.side == "left" else shift
 
     def default_duration(self, config: ScenarioConfig) -> float:
@@ -221,7 +222,7 @@ class HybridBarrier(Scenario):
             reasons.append(f"{m['obstacle_contacts']} contact(s) with the barrier")
         if m["max_abs_yaw_rad"] > c.criteria.max_abs_yaw_rad:
             reasons.append(f"|yaw| reached {m['max_abs_yaw_rad']:.2f} rad > {c.criteria.max_abs_yaw_rad} rad")
-        need = c.barrier.overlap + c.hybrid.robot_half_width
+        need = c.barrier.overlap + parts.base_half_width()
         if abs(m["lateral_shift"]) < need:
             reasons.append(f"lateral shift {m['lateral_shift']:.2f} m, the wall needs ≥ {need:.2f} m")
         return reasons + parts.past(m, self.far_face(c), "barrier")

@@ -13,7 +13,8 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import replace
-from typing import Any, Protocol
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from rollwalk.planning.swing import obstacle_margin
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Box, Terrain, Trench, perlin_heightfield
+
+if TYPE_CHECKING:
+    from rollwalk.robot import RobotModel
 
 LOGGER = logging.getLogger("rollwalk.supervisor")
 
@@ -196,6 +200,33 @@ def ground(config: ScenarioConfig, boxes: tuple[Box, ...] = (), trench: Trench |
             flat_start_radius=t.flat_start_radius,
         )
     return Terrain(friction=config.friction, heightfield=heightfield, boxes=tuple(boxes), trench=trench)
+
+
+def base_half_width(robot: RobotModel | None = None) -> float:
+    """[m] half the lateral width of the base link's collision boxes (the pelvis of the shipped
+    robot, 0.15 m): what must clear a wall beside the path. From the robot's URDF (the default
+    robot's is computed once)."""
+    if robot is None:
+        return _default_base_half_width()
+    import pinocchio as pin
+
+    geometry = pin.buildGeomFromUrdf(robot.pin_model, str(robot.urdf_path), pin.GeometryType.COLLISION)
+    base = robot.pin_model.getFrameId(robot.base_frame_name)
+    widths = [
+        float(obj.geometry.halfSide[1])
+        for obj in geometry.geometryObjects
+        if obj.parentFrame == base and hasattr(obj.geometry, "halfSide")
+    ]
+    if not widths:
+        raise ValueError(f"{robot.urdf_path}: no collision box on the base link {robot.base_frame_name!r}")
+    return max(widths)
+
+
+@lru_cache(maxsize=1)
+def _default_base_half_width() -> float:
+    from rollwalk.robot import RobotModel
+
+    return base_half_width(RobotModel.default())
 
 
 # ---------------------------------------------------------------------------- criteria parts

@@ -129,7 +129,6 @@ class HybridConfig:
     sidestep_step: float = 0.12  # [m] lateral landing offset per episode (d + it ≤ d_max)
     sidestep_rest_s: float = 1.2  # [s] rolling DS after each episode (the CoM recentres)
     sidestep_lead_s: float = 2.0  # [s] barrier: extra time planned before the wall
-    robot_half_width: float = 0.15  # [m] half the pelvis width: what must clear the wall
     wall_margin: float = 0.1  # [m] barrier: lateral clearance to keep
 
 
