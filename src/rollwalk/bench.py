@@ -1,4 +1,4 @@
-"""``rollwalk bench``: the benchmark suite and its targets.
+"""``rollwalk bench``: the benchmark suite (docs/architecture.md) and its targets.
 
 :func:`run_benchmarks` times the real code paths (the measurements live in
 :mod:`rollwalk.benchmarks`) and returns one JSON-able dict:
@@ -41,6 +41,7 @@ from rollwalk.constants import SIMULATORS
 
 WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
 LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
+
 SIM_STEP_SCENARIO = "rolling"
 
 # key → (limits, human-readable target); limits: "median"/"p99" upper bounds [µs], "min" lower bound
@@ -102,7 +103,8 @@ def _record_duration(quick: bool, name: str) -> float:
     from rollwalk.scenarios import get_scenario
 
     try:
-        return min(get_scenario(name).defaults().duration_s, MAX_RECORD_S)
+        scenario = get_scenario(name)
+        return min(scenario.default_duration(scenario.defaults()), MAX_RECORD_S)
     except ScenarioError:
         return QUICK_S  # record_wbc_inputs reports the missing scenario
 

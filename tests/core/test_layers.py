@@ -38,13 +38,15 @@ RANKS = {
     "wbc": 3,
     # composition: scenarios, then the runner that closes the loop
     "scenarios": 4,
-    "loop": 5,
+    "referee": 5,  # falls, contacts and the derived truth, from the simulator's ground truth
+    "outputs": 5,  # the run directory: metrics, log, plots
+    "loop": 6,
     # tools on top of the runner
-    "diagnose": 6,
-    "tune": 6,
-    "benchmarks": 6,
-    "bench": 7,
-    "cli": 8,
+    "diagnose": 7,
+    "tune": 7,
+    "benchmarks": 7,
+    "bench": 8,
+    "cli": 9,
 }
 
 
@@ -53,9 +55,26 @@ def _module_name(path: pathlib.Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
+def _is_type_checking(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    return isinstance(node, ast.If) and (
+        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
+
+
+def _walk(node: ast.AST):
+    """``ast.walk`` without ``if TYPE_CHECKING:`` blocks (annotations only, never imported)."""
+    for child in ast.iter_child_nodes(node):
+        if _is_type_checking(child):
+            continue
+        yield child
+        yield from _walk(child)
+
+
 def _imports(path: pathlib.Path, top_level_only: bool) -> set[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    nodes = tree.body if top_level_only else ast.walk(tree)
+    nodes = tree.body if top_level_only else _walk(tree)
     found = set()
     for node in nodes:
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
