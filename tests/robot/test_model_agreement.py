@@ -65,7 +65,7 @@ def test_mujoco_total_mass(robot: RobotModel) -> None:
 
     sim = MujocoBackend(robot, Terrain.flat())
     assert sim.mj_model.body_mass.sum() == pytest.approx(robot.total_mass, rel=1e-12)
-    assert robot.total_mass == pytest.approx(26.1, abs=1e-9)  # DESIGN §3: 3.5 + 2 x 11.3 kg
+    assert robot.total_mass == pytest.approx(26.1, abs=1e-9)  # docs/robot.md: 3.5 + 2 x 11.3 kg
 
 
 def test_mujoco_mass_matrix_and_gravity(robot: RobotModel) -> None:

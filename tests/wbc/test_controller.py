@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from wbc_helpers import random_state
 
-from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
+from rollwalk.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController

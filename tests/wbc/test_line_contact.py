@@ -12,7 +12,7 @@ import pytest
 from test_controller import _check_equation_of_motion, _standing
 from wbc_helpers import random_state
 
-from rollwalk.planning.references import ContactPhase, LocomotionMode
+from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.configuration import Configuration

@@ -50,7 +50,7 @@ class BalanceReferences:
     ) -> None:
         import scipy.linalg
 
-        from rollwalk.planning.references import TaskReferences
+        from rollwalk.references import TaskReferences
 
         self.x_ref = float(np.mean(wheel_centre_position_world[:, 0]))  # CoM over the axles
         self.omega2 = 9.81 / (com_position_world[2] - wheel_centre_position_world[0, 2] + 0.08)

@@ -11,7 +11,6 @@ from rollwalk.planning.gait import (
     plan_hybrid_window,
 )
 from rollwalk.planning.planner import MotionPlanner, PlannerConfig, VelocityCommand
-from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
@@ -21,6 +20,7 @@ from rollwalk.planning.rolling import (
 )
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
+from rollwalk.references import ContactPhase, LocomotionMode, TaskReferences
 
 __all__ = [
     "ContactPhase",

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollwalk.models.lipm import LIPM
-from rollwalk.planning.references import ContactPhase
 from rollwalk.planning.swing import Quintic
+from rollwalk.references import ContactPhase
 from rollwalk.robot.state import RobotState
 
 if TYPE_CHECKING:

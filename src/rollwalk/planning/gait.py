@@ -23,7 +23,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 from rollwalk.errors import InfeasibleProblemError
-from rollwalk.planning.references import ContactPhase, LocomotionMode
+from rollwalk.references import ContactPhase, LocomotionMode
 
 
 class GaitEvent(enum.Enum):

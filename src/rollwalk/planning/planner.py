@@ -48,7 +48,6 @@ from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
-from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
@@ -59,6 +58,7 @@ from rollwalk.planning.rolling import (
 )
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
+from rollwalk.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.state import RobotState
 
 if TYPE_CHECKING:

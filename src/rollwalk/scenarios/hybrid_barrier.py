@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollwalk.planning.gait import GaitStateMachine, HybridWindow, PhaseInterval, Side
-from rollwalk.planning.references import ContactPhase, LocomotionMode
+from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario, ceil_to

@@ -20,8 +20,8 @@ import numpy as np
 
 from rollwalk.errors import ConfigError, InfeasibleProblemError
 from rollwalk.planning.gait import GaitStateMachine, Side, plan_hybrid_window
-from rollwalk.planning.references import ContactPhase, LocomotionMode
 from rollwalk.planning.swing import obstacle_margin
+from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Box, Terrain, Trench, perlin_heightfield
