@@ -281,7 +281,8 @@ def test_balance_hold_keeps_the_robot_up_on_its_wheels(robot: RobotModel, name: 
 
 @pytest.mark.parametrize("name", SIMS)
 def test_wheels_roll_fast_without_slipping(robot: RobotModel, name: str) -> None:
-    """Ramp to 4.5 m/s (wheels at ~56 rad/s) under the balance law: the wheel-speed check of docs/architecture.md, "Simulators"."""
+    """Ramp to 4.5 m/s (wheels at ~56 rad/s) under the balance law: no slip at speed
+    (docs/architecture.md, "Simulators")."""
     sim = make_backend(name, robot, Terrain.flat())
     controller = BalanceHold(robot, acceleration=1.5, top_speed=4.5)
     speeds, slips = [], []
