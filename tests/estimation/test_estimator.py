@@ -121,6 +121,27 @@ def test_noise_free_tracking(robot: RobotModel, name: str, request: pytest.Fixtu
     np.testing.assert_allclose(last.q[3:], truth_q[3:], atol=1e-5)  # orientation (1e-6 rad off) and joints
 
 
+@pytest.mark.parametrize("name", ["swing_trajectory", "walking_trajectory", "turning_trajectory"])
+def test_centroidal_angular_momentum_matches_pinocchio_on_the_true_state(
+    robot: RobotModel, name: str, request: pytest.FixtureRequest
+) -> None:
+    """k_G from the estimator's base-relative kinematics against Pinocchio's
+    ``computeCentroidalMomentum`` on the true (q, v): k_G does not depend on the base position or
+    on a common linear velocity, so only the orientation and twist errors remain."""
+    traj: Trajectory = request.getfixturevalue(name)
+    _, err = run_estimator(robot, traj)
+    model, data = robot.pin_model, robot.pin_model.createData()
+    truth = np.array(
+        [
+            pin.computeCentroidalMomentum(model, data, q, v).angular
+            for q, v in zip(traj.q[1:], traj.v[1:], strict=True)
+        ]
+    )
+    estimated = np.array([s.centroidal_angular_momentum_world for s in err.states])
+    assert np.abs(truth).max() > 0.1  # the swinging legs carry momentum [kg m²/s]
+    np.testing.assert_allclose(estimated, truth, atol=1e-4 * np.abs(truth).max() + 1e-9)
+
+
 @pytest.mark.parametrize(
     "name", ["rolling_trajectory", "turning_trajectory", "swing_trajectory", "walking_trajectory"]
 )

@@ -293,3 +293,44 @@ def test_double_support_zmp_stays_between_the_wheels(obstacle):
     mid = 0.5 * (log[-1].wheel_centre_position_world[0, 1] + log[-1].wheel_centre_position_world[1, 1])
     assert log[-1].com_position_world[1] == pytest.approx(mid, abs=1e-3)  # recentred
     assert abs(log[-1].com_velocity_world[1]) < 1e-2
+
+
+def test_alip_stepping_state_is_the_velocity_the_angular_momentum_implies():
+    """``stepping_model="alip"`` plans single support from ẏ − k_x/(m H): a CoM velocity that
+    is all centroidal angular momentum (k_x = m H ẏ) plans like a CoM at rest, and with no
+    momentum the two models are the same."""
+    import dataclasses
+
+    lipm_cfg = PlannerConfig()
+    alip_cfg = dataclasses.replace(lipm_cfg, stepping_model="alip")
+    lipm, alip = MotionPlanner(lipm_cfg), MotionPlanner(alip_cfg)
+    lipm_moving = MotionPlanner(lipm_cfg)  # a twin of ``lipm``, for the last tick
+    gait = GaitStateMachine(lipm_cfg.step_duration, lipm_cfg.weight_shift_duration)
+    robot = IdealRobot()
+    dt = 0.002
+    gait.process_event(GaitEvent.HYBRID, 0.0)
+    while gait.update(robot.t).phase is ContactPhase.DS or robot.t < 0.6:
+        status = gait.update(robot.t)
+        state = robot.state()
+        refs = lipm.update(state, (1.0, 0.0), status)
+        np.testing.assert_array_equal(
+            alip.update(state, (1.0, 0.0), status).footholds_y_world, refs.footholds_y_world
+        )
+        robot.track(refs, dt)
+    status = gait.update(robot.t)
+    assert status.phase is not ContactPhase.DS
+    at_rest = robot.state()
+    moving = dataclasses.replace(at_rest, com_velocity_world=at_rest.com_velocity_world + (0.0, 0.2, 0.0))
+    height = at_rest.com_position_world[2]  # the ideal robot's ground is at z = 0
+    moving.centroidal_angular_momentum_world = np.array((alip_cfg.mass * height * 0.2, 0.0, 0.0))
+    planned_alip = alip.update(moving, (1.0, 0.0), status).footholds_y_world
+    planned_rest = lipm.update(at_rest, (1.0, 0.0), status).footholds_y_world
+    # to 1e-5 m: the planner's H is above its low-passed ground estimate, not exactly z = 0
+    np.testing.assert_allclose(planned_alip, planned_rest, atol=1e-5)
+    planned_lipm = lipm_moving.update(moving, (1.0, 0.0), status).footholds_y_world  # the paper's model
+    assert np.abs(planned_lipm - planned_rest).max() > 1e-2  # does see the CoM velocity
+
+
+def test_stepping_model_is_validated():
+    with pytest.raises(ConfigError, match="stepping_model"):
+        PlannerConfig(stepping_model="cassie")

@@ -55,14 +55,14 @@ class _State:
 def walk_with_landing_errors(hold_gain, steps=40, landing_sigma=0.005, seed=0):
     """Walk in place on the LIPM; every touchdown lands off the planned foothold by N(0, σ²)
     per axis (the swing tracking error of a real robot); the command is the walking
-    supervisor's (``WalkInPlace``), with or without its position hold. Returns CoM xy (steps, 2)."""
+    supervisor's (``WalkCommand``), with or without its position hold. Returns CoM xy (steps, 2)."""
     from rollwalk.scenarios.scenario import ScenarioConfig
-    from rollwalk.scenarios.walking import WalkInPlace
+    from rollwalk.scenarios.walking import WalkCommand
 
     config = ScenarioConfig(scenario="walking")
     config.command.start_s = 0.0
     config.command.hold_position_gain = hold_gain
-    supervisor, gait, state = WalkInPlace(config), _Gait(), _State()
+    supervisor, gait, state = WalkCommand(config), _Gait(), _State()
     planner = WalkingPlanner3D(WalkingParams(step_duration=0.4))
     lipm, Ts = planner.lipm, planner.params.step_duration
     rng = np.random.default_rng(seed)
@@ -92,3 +92,28 @@ def test_position_hold_keeps_a_walk_in_place_in_place():
             drift[k].append(np.abs(xy).max())
     assert max(drift[0.5]) < 0.2  # the walking scenario's CoM-drift criterion
     assert np.mean(drift[0.5]) < 0.75 * np.mean(drift[0.0])
+
+
+def test_position_hold_follows_the_commanded_path():
+    """With a velocity command the hold pulls the CoM onto start + ∫v* dt, not back to the
+    start: a CoM on that path gets exactly v*, one left behind gets more, clipped."""
+    from rollwalk.scenarios.scenario import ScenarioConfig
+    from rollwalk.scenarios.walking import WalkCommand
+
+    config = ScenarioConfig(scenario="walking")
+    config.command.start_s = 0.0
+    config.command.lateral_speed = 0.1
+    config.command.hold_position_gain = 0.5
+    supervisor, gait, state = WalkCommand(config), _Gait(), _State()
+    dt = 0.01
+    for k in range(201):  # the CoM walks the commanded path exactly for 2 s
+        state.com_position_world[1] = 0.1 * k * dt
+        v = supervisor.command(k * dt, state, gait)
+        np.testing.assert_allclose(v, (0.0, 0.1), atol=1e-12)
+    state.com_position_world[1] = 0.1  # 0.1 m behind the path at t = 2 s
+    v = supervisor.command(2.0 + dt, state, gait)
+    assert v[1] == pytest.approx(0.1 + 0.5 * (0.201 - 0.1))
+    state.com_position_world[1] = -1.0  # far behind: the correction is clipped
+    assert supervisor.command(2.0 + 2 * dt, state, gait)[1] == pytest.approx(
+        0.1 + config.command.hold_max_speed
+    )

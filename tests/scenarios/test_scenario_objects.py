@@ -23,6 +23,7 @@ BUILTIN = (
     "hybrid-obstacle",
     "hybrid-barrier",
     "hybrid-trench",
+    "hybrid-walk",
 )
 
 

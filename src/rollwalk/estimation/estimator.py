@@ -522,6 +522,11 @@ class StateEstimator:
                 r[6] * g[0] + r[7] * g[1] + r[8] * g[2],
             )
         )
+        com_world = data.com[0] + p_arr
+        com_velocity_world = data.vcom[0] + v_arr
+        # k_G: invariant to the base translation and to a common linear velocity, so the
+        # kinematics relative to the base (q_kin, v_kin) give the world value
+        angular_momentum = pin.computeCentroidalMomentum(model, data).angular.copy()
         (c0, c1) = self._wheel_centres_rel
         px, py, pz = p
         wheels = np.array(((c0[0] + px, c0[1] + py, c0[2] + pz), (c1[0] + px, c1[1] + py, c1[2] + pz)))
@@ -529,12 +534,13 @@ class StateEstimator:
             time_s=self._time_s,
             q=q,
             v=vel,
-            com_position_world=data.com[0] + p_arr,
-            com_velocity_world=data.vcom[0] + v_arr,
+            com_position_world=com_world,
+            com_velocity_world=com_velocity_world,
             base_linear_velocity_world=v_arr,
             base_angular_velocity_world=omega_world,
             wheel_centre_position_world=wheels,
             wheel_contact=np.array(contact, dtype=bool),
+            centroidal_angular_momentum_world=angular_momentum,
         )
         self._state = state
         return state

@@ -10,6 +10,17 @@ Per mode (the gait state machine says which, and the contact phase):
   with the stance wheel.
 * WALK: LIPMs in x and y (:class:`WalkingPlanner3D`), point feet, ``wheels_locked = True``.
 
+Single-support state (``stepping_model``): ``"lipm"`` starts the footstep MPC and the LIPM
+references from the CoM velocity, as the paper does. ``"alip"`` starts them from the velocity the
+angular momentum about the stance contact implies (Gong & Grizzle's ALIP, arXiv 2008.10763):
+``L = k_G + (c − p) × m ċ`` obeys ``L̇ = (c − p) × m g`` whatever the limbs do, so with
+``ẏ_L = −L_x/(m H)`` and ``ẋ_L = L_y/(m H)`` (``H`` the CoM height above the ground)
+``ÿ_L = ω² (y − y_p)`` holds exactly, while ``ẏ = ẏ_L + k_x/(m H)`` carries the swing leg's
+centroidal momentum ``k_G``. For this robot, whose legs are 87 % of its mass, the CoM velocity
+alone mispredicts the end of a step (the WBC realises ≈ 0.7 of the LIPM's lateral acceleration
+in hybrid single support); a rolling stance wheel leaves ``L_x`` exact (its velocity is along
+x). In hybrid mode only y uses it (x is the Cart-LIPM's); in walking both axes.
+
 Timing: :meth:`MotionPlanner.update` may be called every control tick; the models are re-planned
 every ``planner_dt`` (and at every phase change) from the estimated state, and sampled exactly
 (closed-form template solutions) in between.
@@ -105,6 +116,10 @@ class PlannerConfig:
     ground_filter_time: float = 0.1  # low-pass time constant of that ground height [s]
     planner_dt: float = 0.01  # re-planning period [s]
     velocity_max: float = 6.0  # |v*| accepted [m/s]
+    # single support: "lipm" (CoM velocity, the paper) or "alip" (angular momentum about the
+    # stance contact; module docstring)
+    stepping_model: str = "lipm"
+    mass: float = 26.1  # m [kg] total mass (from_robot_model derives it)
 
     def __post_init__(self) -> None:
         positive = (
@@ -125,6 +140,7 @@ class PlannerConfig:
             "ground_filter_time",
             "planner_dt",
             "velocity_max",
+            "mass",
         )
         for name in positive:
             value = getattr(self, name)
@@ -146,6 +162,8 @@ class PlannerConfig:
             raise ConfigError(
                 f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
             )
+        if self.stepping_model not in ("lipm", "alip"):
+            raise ConfigError(f"planner.stepping_model must be 'lipm' or 'alip', got {self.stepping_model!r}")
         if not (math.isfinite(self.lift_height) and self.lift_height >= 0):
             raise ConfigError(f"planner.lift_height must be >= 0 [m], got {self.lift_height}")
 
@@ -160,6 +178,7 @@ class PlannerConfig:
             "com_height": float(com[2]),
             "wheel_radius": float(robot.wheel_radius),
             "clearance": float(abs(wheels[0, 1] - wheels[1, 1])),
+            "mass": float(robot.total_mass),
         }
         names = {f.name for f in fields(cls)}
         unknown = set(overrides) - names
@@ -381,7 +400,7 @@ class MotionPlanner:
         """Footholds from the footstep MPC: y only (hybrid), or x and y by
         :meth:`WalkingPlanner3D.solve` (walking). An infeasible solve keeps the previous
         footholds (counted in ``footstep_failures``); with none yet it raises."""
-        com, vcom = state.com_position_world, state.com_velocity_world
+        com, vcom = state.com_position_world, self._stepping_velocity(state, walking)
         cmd = self._command
         try:
             if walking:
@@ -397,6 +416,23 @@ class MotionPlanner:
             self.footstep_failures += 1
             if self._footholds_y.size == 0 or (walking and self._footholds_x.size == 0):
                 raise
+
+    def _stepping_velocity(self, state: RobotState, walking: bool) -> np.ndarray:
+        """(3,) [m/s] the CoM velocity single support plans from: the estimate, or with
+        ``stepping_model = "alip"`` the velocity the angular momentum about the stance contact
+        implies, ``ċ + (k_y, −k_x, 0)/(m H)`` (y only in hybrid mode; module docstring)."""
+        vcom = state.com_velocity_world
+        c = self.config
+        if c.stepping_model == "lipm":
+            return vcom
+        k = state.centroidal_angular_momentum_world
+        height = max(float(state.com_position_world[2]) - self._ground.z, 0.5 * c.com_height)
+        scale = 1.0 / (c.mass * height)
+        out = vcom.copy()
+        out[1] -= k[0] * scale
+        if walking:
+            out[0] += k[1] * scale
+        return out
 
     # ------------------------------------------------------------------ re-planning
     def _replan(self, state: RobotState, gait: GaitStatus) -> None:
@@ -421,6 +457,7 @@ class MotionPlanner:
                     ds.y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - ds.mid_y0
             return
         T0 = max(cur.end_s - t, 0.0)
+        vcom = self._stepping_velocity(state, mode is LocomotionMode.WALK)
         if self._landing_y is not None:
             # explicit landing: the rolling stance wheel drifts sideways (no lateral authority
             # in the WBC); the LIPM pivots on where it is, not where it was at lift-off

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,9 @@ class RobotState:
     base_angular_velocity_world: np.ndarray  # (3,) [rad/s]
     wheel_centre_position_world: np.ndarray  # (2, 3) [m], rows (left, right)
     wheel_contact: np.ndarray  # (2,) bool, wheels believed to be on the ground (left, right)
+    # k_G (3,) [kg m²/s]: the centroidal angular momentum, world axes (Pinocchio's hg.angular);
+    # the footstep planner's ALIP state uses it (rollwalk.planning.planner)
+    centroidal_angular_momentum_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def base_position_world(self) -> np.ndarray:
@@ -53,6 +56,8 @@ def state_from_qv(
     model = robot.pin_model
     data = robot.data if data is None else data
     com = pin.centerOfMass(model, data, q, v)
+    com_velocity = data.vcom[0].copy()
+    angular_momentum = pin.computeCentroidalMomentum(model, data).angular.copy()
     pin.updateFramePlacements(model, data)
     rotation = pin.Quaternion(q[3:7]).toRotationMatrix()
     return RobotState(
@@ -60,9 +65,10 @@ def state_from_qv(
         q=np.array(q, dtype=float),
         v=np.array(v, dtype=float),
         com_position_world=com.copy(),
-        com_velocity_world=data.vcom[0].copy(),
+        com_velocity_world=com_velocity,
         base_linear_velocity_world=rotation @ v[0:3],
         base_angular_velocity_world=rotation @ v[3:6],
         wheel_centre_position_world=np.array([data.oMf[f].translation for f in robot.wheel_frame_ids]),
         wheel_contact=np.asarray(wheel_contact, dtype=bool),
+        centroidal_angular_momentum_world=angular_momentum,
     )

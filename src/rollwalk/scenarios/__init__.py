@@ -40,12 +40,22 @@ def _register_builtin() -> None:
     from rollwalk.scenarios.hybrid_barrier import HybridBarrier
     from rollwalk.scenarios.hybrid_obstacle import HybridObstacle
     from rollwalk.scenarios.hybrid_trench import HybridTrench
+    from rollwalk.scenarios.hybrid_walk import HybridWalk
     from rollwalk.scenarios.rolling import Rolling
     from rollwalk.scenarios.rolling_terrain import RollingTerrain
     from rollwalk.scenarios.stand import Stand
     from rollwalk.scenarios.walking import Walking
 
-    for cls in (Stand, Rolling, RollingTerrain, Walking, HybridObstacle, HybridBarrier, HybridTrench):
+    for cls in (
+        Stand,
+        Rolling,
+        RollingTerrain,
+        Walking,
+        HybridObstacle,
+        HybridBarrier,
+        HybridTrench,
+        HybridWalk,
+    ):
         register(cls())
 
 

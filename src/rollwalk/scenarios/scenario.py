@@ -154,6 +154,7 @@ class CriteriaConfig:
     # command kinematics); the default duration of the hybrid scenarios follows from it
     past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
+    max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 

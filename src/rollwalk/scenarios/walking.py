@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,31 +13,40 @@ from rollwalk.scenarios.base import Metrics, Scenario
 from rollwalk.scenarios.parts import StepCommand, Supervisor
 from rollwalk.scenarios.scenario import ScenarioConfig
 
+if TYPE_CHECKING:
+    from rollwalk.log import TickLog
 
-class WalkInPlace(StepCommand):
-    """Switch to walking (wheels locked) at ``command.start_s``. With
-    ``command.hold_position_gain`` k > 0 the velocity command also pulls the CoM back to where
-    the walk started: ``v* − k (c_xy − c_xy,0)``, each axis clipped to ``±command.hold_max_speed``.
-    The footstep MPC (eq. 12) regulates velocity only; without this outer loop the position of a
-    walk in place random-walks with every foothold error (tests/planning/test_walking.py)."""
+
+class WalkCommand(StepCommand):
+    """Switch to walking (wheels locked) at ``command.start_s`` and walk at the commanded
+    velocity [v_x*, v_y*] (0: in place). With ``command.hold_position_gain`` k > 0 the command
+    also pulls the CoM onto the commanded path: ``v* − k (c_xy − p*)`` with ``p*`` the walk's
+    start plus the integral of the command, each axis of the correction clipped to
+    ``±command.hold_max_speed``. The footstep MPC (eq. 12) regulates velocity only; without
+    this outer loop the position random-walks with every foothold error
+    (tests/planning/test_walking.py), and a hold on the start point alone fights the command."""
 
     def __init__(self, config: ScenarioConfig) -> None:
         super().__init__(config)
         self._started = False
-        self._origin_xy = np.zeros(2)
+        self._path_xy = np.zeros(2)  # p* [m]: where the command says the CoM should be
+        self._last_t = 0.0
         self._hold = np.zeros(2)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         c = self.config.command
+        base = super().command(t, state, gait)
         if not self._started and t >= c.start_s:
             gait.process_event(GaitEvent.WALK, t)
             self._started = True
-            self._origin_xy[:] = state.com_position_world[:2]
-        base = super().command(t, state, gait)
+            self._path_xy[:] = state.com_position_world[:2]
+        elif self._started:
+            self._path_xy += base * (t - self._last_t)
+        self._last_t = t
         if not self._started or c.hold_position_gain <= 0.0:
             return base
         hold = self._hold
-        np.subtract(state.com_position_world[:2], self._origin_xy, out=hold)
+        np.subtract(state.com_position_world[:2], self._path_xy, out=hold)
         hold *= -c.hold_position_gain
         np.clip(hold, -c.hold_max_speed, c.hold_max_speed, out=hold)
         hold += base
@@ -95,20 +105,50 @@ class Walking(Scenario):
         c.criteria.max_com_drift = 0.2
 
     def supervisor(self, config: ScenarioConfig) -> Supervisor:
-        return WalkInPlace(config)
+        return WalkCommand(config)
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         p, n = config.planner, config.criteria.min_steps
         need = config.command.start_s + p.weight_shift_duration + n * p.step_duration
         return need, f"{n} steps of {p.step_duration:g} s after the weight shift"
 
+    def figures(self, config: ScenarioConfig, log: TickLog) -> Metrics:
+        """``walk_path_drift`` [m]: the largest distance of the CoM (xy) from the commanded path,
+        its position when the walk starts plus the integral of the nominal command (in place:
+        the distance from the start); ``walk_mean_velocity`` [m/s] (x, y) from the end of the
+        first step to the end of the run."""
+        t = log["time"].ravel()
+        com = log["com_position_true"][:, :2]
+        nominal = StepCommand(config)
+        v_nominal = np.array([nominal.command(float(x), None, None) for x in t])
+        dt = np.diff(t, prepend=t[0])
+        path = com[0] + np.cumsum(v_nominal * dt[:, None], axis=0)
+        p = config.planner
+        window = t >= config.command.start_s + p.weight_shift_duration + p.step_duration
+        if np.count_nonzero(window) < 2:
+            mean_velocity = [float("nan"), float("nan")]
+        else:
+            span = t[window][-1] - t[window][0]
+            mean_velocity = ((com[window][-1] - com[window][0]) / span).tolist()
+        return {
+            "walk_path_drift": float(np.linalg.norm(com - path, axis=1).max()),
+            "walk_mean_velocity": mean_velocity,
+        }
+
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
         reasons = super().judge(metrics, config)
         c = config.criteria
         if metrics["steps"] < c.min_steps:
             reasons.append(f"{metrics['steps']} steps < {c.min_steps}")
-        if metrics["com_drift"] > c.max_com_drift:
-            reasons.append(f"CoM drifted {metrics['com_drift']:.3f} m > {c.max_com_drift} m")
+        drift = metrics.get("walk_path_drift", metrics["com_drift"])
+        if not drift <= c.max_com_drift:
+            reasons.append(f"CoM drifted {drift:.3f} m from the commanded path > {c.max_com_drift} m")
+        command = (config.command.speed, config.command.lateral_speed)
+        for axis, v, target in zip("xy", metrics.get("walk_mean_velocity", ()), command, strict=False):
+            if not abs(v - target) <= c.max_speed_error:
+                reasons.append(
+                    f"mean {axis} velocity {v:.3f} m/s, not within {c.max_speed_error} of {target:g} m/s"
+                )
         if metrics["max_wheel_rotation_rad"] > c.max_wheel_rotation_rad:
             reasons.append(
                 f"a wheel turned {metrics['max_wheel_rotation_rad']:.2f} rad > "

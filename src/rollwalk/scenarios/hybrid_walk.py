@@ -1,0 +1,157 @@
+"""``hybrid-walk``: continuous hybrid locomotion, the LS/RS sequence of Fig. 3 while rolling.
+
+The robot rolls up to v* = ``command.speed``; once the rolling has settled the gait switches to
+hybrid stepping (one DS weight shift, then LS, RS, LS, … with no DS between steps): the stance
+wheel rolls forward (Cart-LIPM in x) while the footstep MPC (eq. 12) places each step to track
+the lateral command ``command.lateral_speed`` (0: stepping in place while rolling), and the swing
+wheel flies its centre trajectory. It runs for as long as asked.
+
+What makes single support hold for this leg-heavy robot (each measured, docs/architecture.md,
+"Continuous hybrid stepping"):
+
+* ``planner.stepping_model = "alip"``: the footstep MPC starts from the angular momentum about
+  the stance contact instead of the CoM velocity (the swing leg's centroidal momentum otherwise
+  makes every end-of-step prediction wrong);
+* a CoM weight of 3 in single support (10 elsewhere): with the ALIP state the footholds balance
+  the robot laterally, and the CoM task gives way to the whole-body momentum instead of forcing
+  the LIPM acceleration on the base;
+* steps of 0.25 s (the step-to-step amplification of a foothold error grows as e^{ω T_s});
+* ``estimator.touchdown_settle_s = 0.05``: without it the scheduled touchdowns ratchet the base
+  height estimate up by ≈ 1 cm a step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rollwalk.planning.gait import GaitEvent, GaitStateMachine
+from rollwalk.robot.state import RobotState
+from rollwalk.scenarios import parts
+from rollwalk.scenarios.base import Metrics, Scenario
+from rollwalk.scenarios.scenario import ScenarioConfig
+
+if TYPE_CHECKING:
+    from rollwalk.log import TickLog
+
+SETTLE_S = 0.5  # [s] rolling at v* before the stepping starts
+TRANSIENT_S = 1.0  # [s] after the stepping starts, the judged window opens
+
+
+def stepping_start_s(config: ScenarioConfig) -> float:
+    """[s] when the gait switches to hybrid stepping: the command at v*, then ``SETTLE_S``."""
+    return parts.command_time_at_speed(config) + SETTLE_S
+
+
+class HybridWalkCommand(parts.StepCommand):
+    """The forward command (step or ramp, :class:`parts.StepCommand`); at
+    :func:`stepping_start_s` the hybrid gait request and, from then on, the lateral command.
+    No lateral position hold (``walking`` has one): one that pulled the CoM onto the commanded
+    path with k = 0.5 1/s made the stepping fall in MuJoCo on 3 of 3 seeds (after 27–30 steps)
+    that passed or drifted without it; the stepping does not yet take lateral commands
+    (docs/architecture.md, "Continuous hybrid stepping")."""
+
+    def __init__(self, config: ScenarioConfig) -> None:
+        super().__init__(config)
+        self._start_s = stepping_start_s(config)
+        self._stepping = False
+        self._command = np.zeros(2)
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        out = self._command
+        out[:] = super().command(t, state, gait)
+        if t < self._start_s:
+            out[1] = 0.0
+            return out
+        if not self._stepping:
+            gait.process_event(GaitEvent.HYBRID, t)
+            self._stepping = True
+        return out
+
+
+class HybridWalk(Scenario):
+    """Judged from ``TRANSIENT_S`` after the stepping starts: no fall, at least
+    ``criteria.min_steps`` steps, the mean forward speed within ``criteria.max_speed_error`` of
+    v*, the mean lateral velocity within ``criteria.max_lateral_speed_error`` of v_y*, the yaw
+    within ``criteria.max_abs_yaw_rad``, and the wheel centres never closer sideways than one
+    tyre width (the robot's ``wheel_width``: the tyres touch, the legs cross)."""
+
+    name = "hybrid-walk"
+    summary = "roll at 1 m/s while stepping LS/RS continuously (Fig. 3), footsteps from v_y*"
+    duration_s = 10.0
+
+    def configure(self, c: ScenarioConfig) -> None:
+        c.command.speed = 1.0
+        c.command.lateral_speed = 0.0
+        c.command.start_s = 0.5
+        c.command.ramp_acceleration = 2.0
+        c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip")
+        c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
+        c.wbc.single_support_weights.update(com=3.0)
+        c.criteria.min_steps = 20
+        c.criteria.max_speed_error = 0.1
+        c.criteria.max_lateral_speed_error = 0.03
+
+    def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
+        start = stepping_start_s(config) + config.planner.weight_shift_duration
+        n = config.criteria.min_steps
+        need = max(start + n * config.planner.step_duration, stepping_start_s(config) + TRANSIENT_S + 1.0)
+        return need, f"the stepping starts at {stepping_start_s(config):.2f} s, then {n} steps"
+
+    def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
+        return HybridWalkCommand(config)
+
+    def figures(self, config: ScenarioConfig, log: TickLog) -> Metrics:
+        t = log["time"].ravel()
+        window = t >= stepping_start_s(config) + TRANSIENT_S
+        if np.count_nonzero(window) < 2:
+            return {"hybrid_window_s": 0.0}
+        tw = t[window]
+        com = log["com_position_true"][window]
+        span = float(tw[-1] - tw[0])
+        wheels = log["wheel_centre_true"][window].reshape(-1, 2, 3)
+        stepping = log["phase"].ravel()[window] != 0
+        gap = wheels[stepping, 0, 1] - wheels[stepping, 1, 1]  # left minus right [m]
+        return {
+            "hybrid_window_s": span,
+            "hybrid_mean_forward_speed": float((com[-1, 0] - com[0, 0]) / span),
+            "hybrid_mean_lateral_speed": float((com[-1, 1] - com[0, 1]) / span),
+            "hybrid_min_wheel_gap_y": float(gap.min()) if gap.size else float("nan"),
+        }
+
+    def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
+        m, c = metrics, config.criteria
+        reasons = super().judge(m, config)
+        if m.get("hybrid_window_s", 0.0) <= 0.0:
+            return reasons + ["the run ended before the judged stepping window opened"]
+        if m["steps"] < c.min_steps:
+            reasons.append(f"{m['steps']} steps < {c.min_steps}")
+        v, vy = config.command.speed, config.command.lateral_speed
+        if not abs(m["hybrid_mean_forward_speed"] - v) <= c.max_speed_error:
+            reasons.append(
+                f"mean forward speed {m['hybrid_mean_forward_speed']:.3f} m/s, not within "
+                f"{c.max_speed_error} of {v:g} m/s"
+            )
+        if not abs(m["hybrid_mean_lateral_speed"] - vy) <= c.max_lateral_speed_error:
+            reasons.append(
+                f"mean lateral speed {m['hybrid_mean_lateral_speed']:.3f} m/s, not within "
+                f"{c.max_lateral_speed_error} of {vy:g} m/s"
+            )
+        if not m["max_abs_yaw_rad"] <= c.max_abs_yaw_rad:
+            reasons.append(f"yawed {m['max_abs_yaw_rad']:.2f} rad > {c.max_abs_yaw_rad} rad")
+        tyre = _wheel_width()
+        if not m["hybrid_min_wheel_gap_y"] >= tyre:
+            reasons.append(
+                f"the wheel centres came {m['hybrid_min_wheel_gap_y']:.3f} m apart sideways "
+                f"(< the tyre width {tyre:g} m: the legs crossed)"
+            )
+        return reasons
+
+
+def _wheel_width() -> float:
+    """[m] the shipped robot's tyre width (the scenario hooks see the config, not the robot)."""
+    from rollwalk.robot import RobotModel
+
+    return float(RobotModel.default().wheel_width)
