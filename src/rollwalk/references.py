@@ -45,7 +45,7 @@ def _zeros23() -> np.ndarray:
 
 @dataclass
 class TaskReferences:
-    """Per-tick task references in the world frame (the planner's output, DESIGN section 1).
+    """Per-tick task references in the world frame (the planner's output, docs/architecture.md).
 
     Wheel arrays have rows (left, right). For a stance wheel the wheel-centre reference is a
     soft target (its motion is bound by the rolling constraint); for a swing wheel it is the
@@ -64,6 +64,9 @@ class TaskReferences:
     wheel_centre_position_world: np.ndarray = field(default_factory=_zeros23)  # [m]
     wheel_centre_velocity_world: np.ndarray = field(default_factory=_zeros23)  # [m/s]
     wheel_centre_acceleration_world: np.ndarray = field(default_factory=_zeros23)  # [m/s^2]
+    # [rad] (2,) yaw of each wheel's rolling direction in the world (0: along world x, the paper's
+    # no-steering assumption); the WBC's wheel-heading task tracks it
+    wheel_heading_world: np.ndarray = field(default_factory=lambda: np.zeros(2))
     wheels_locked: bool = False  # walking: the wheels must not spin (point feet)
     posture_joint_positions: np.ndarray | None = None  # (12,) [rad]; None: the robot's nominal
     zmp_position_world: np.ndarray = field(default_factory=_zeros3)  # planner's ZMP / wheel-contact target

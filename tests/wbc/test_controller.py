@@ -12,7 +12,7 @@ from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskRefer
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController
-from rollwalk.wbc.tasks import force_slice
+from rollwalk.wbc.stack import force_slice
 
 ROBOT = RobotModel.default()
 G = 9.81
@@ -115,7 +115,7 @@ def _com_acceleration_error(wbc, refs) -> float:
     """‖c̈ − c̈_des‖ [m/s²] of the last solution (c̈_des of the CoM task, eq. 21)."""
     c, sol = wbc.configuration, wbc.last_solution
     achieved = c.com_jacobian @ sol.qdd + c.com_drift
-    return float(np.linalg.norm(achieved - wbc.com_task.desired_acceleration(c, refs)))
+    return float(np.linalg.norm(achieved - wbc.task("com").desired_acceleration(c, refs)))
 
 
 def _hard_lock_config() -> WBCConfig:

@@ -7,10 +7,13 @@ import pytest
 from test_controller import _standing
 
 from rollwalk.planning.gait import ContactPhase
+from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
+from rollwalk.wbc.assembly import task_rows
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.joint_limits import JointPositionLimits
+from rollwalk.wbc.stack import num_variables
 
 ROBOT = RobotModel.default()
 
@@ -21,12 +24,16 @@ def _configuration(q: np.ndarray, v: np.ndarray) -> Configuration:
     return config
 
 
+def _rows(limits, config):
+    return task_rows(limits, config, TaskReferences(), num_variables(ROBOT.nv, ROBOT.num_wheels))
+
+
 def test_rows_cover_the_limited_joints_only():
     limits = JointPositionLimits(ROBOT)
     model = ROBOT.pin_model
     names = [n for n in ROBOT.actuated_joint_names if model.joints[model.getJointId(n)].nq == 1]
-    assert limits.rows == len(names) == 10  # the two continuous wheels have no limit
-    C = limits.matrix(ROBOT.nv)
+    assert limits.size == len(names) == 10  # the two continuous wheels have no limit
+    C = _rows(limits, Configuration(ROBOT)).C
     assert np.all(C.sum(axis=1) == 1.0) and set(np.flatnonzero(C.any(axis=0))) == set(limits.idx_v)
 
 
@@ -36,8 +43,8 @@ def test_bound_stops_the_joint_at_its_limit_within_the_horizon():
     state, _ = _standing()
     rng = np.random.default_rng(3)
     v = state.v.copy()
-    v[limits.idx_v] = rng.uniform(-2.0, 2.0, limits.rows)
-    rows = limits.compute(_configuration(state.q, v))
+    v[limits.idx_v] = rng.uniform(-2.0, 2.0, limits.size)
+    rows = _rows(limits, _configuration(state.q, v))
     h = limits.horizon_s
     q = state.q[limits.idx_q]
     reached_up = q + v[limits.idx_v] * h + 0.5 * rows.upper * h**2
@@ -53,7 +60,7 @@ def test_a_joint_beyond_its_limit_asks_at_most_the_recovery_acceleration():
     q = state.q.copy()
     k = 0
     q[limits.idx_q[k]] = limits.upper_position[k] + 0.5  # 0.5 rad past the limit
-    rows = limits.compute(_configuration(q, state.v))
+    rows = _rows(limits, _configuration(q, state.v))
     assert rows.upper[k] == pytest.approx(-50.0)  # must move back, but no faster than 50 rad/s²
     assert rows.lower[k] <= rows.upper[k]
 
@@ -70,12 +77,12 @@ def test_wbc_solution_obeys_the_bounds_it_breaks_without_them():
     state.q[hip.idx_q], state.v[hip.idx_v] = 0.45, 3.0
     limited = WholeBodyController(ROBOT, WBCConfig(joint_limits=True))
     free = WholeBodyController(ROBOT, WBCConfig(joint_limits=False))
-    assert free.joint_limits is None
+    assert not [t for t in free.stack if isinstance(t, JointPositionLimits)]
     for wbc in (limited, free):
         wbc.compute(state, refs)
         assert not wbc.last_solution.fallback
-    limits = limited.joint_limits
-    upper, lower = np.empty(limits.rows), np.empty(limits.rows)
+    limits = limited.task("joint_limits")
+    upper, lower = np.empty(limits.size), np.empty(limits.size)
     limits.bounds(limited.configuration, upper, lower)
     qdd = limited.last_solution.qdd[limits.idx_v]
     assert np.all(qdd <= upper + 1e-6) and np.all(qdd >= lower - 1e-6)

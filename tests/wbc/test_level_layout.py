@@ -14,7 +14,7 @@ from rollwalk.references import ContactPhase
 from rollwalk.robot import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.hqp import stack_level
-from rollwalk.wbc.tasks import num_variables
+from rollwalk.wbc.stack import num_variables
 
 ROBOT = RobotModel.default()
 
@@ -36,7 +36,7 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
         refs = dataclasses.replace(refs, phase=phases[k % 3], wheels_locked=bool((k // 3) % 2))
         wbc.configuration.update(state.q, state.v)
         n = wbc.num_variables(refs)  # the moment block exists only in line-contact patterns
-        assert n == (num_variables(ROBOT.nv) if refs.wheels_locked else ROBOT.nv + 6)
+        assert n == (num_variables(ROBOT.nv, ROBOT.num_wheels) if refs.wheels_locked else ROBOT.nv + 6)
         reference = wbc.build_levels_reference(refs)
         T_ref, t0_ref = (np.array(a) for a in wbc.torque_limits.torque_map)
         rolling_ref = [np.array(r.A) for r in wbc._rolling_rows]

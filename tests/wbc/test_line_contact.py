@@ -13,11 +13,13 @@ from test_controller import _check_equation_of_motion, _standing
 from wbc_helpers import random_state
 
 from rollwalk.planning.references import ContactPhase, LocomotionMode
+from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController
+from rollwalk.wbc.assembly import task_rows
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import LineContact
-from rollwalk.wbc.tasks import force_slice, moment_slice, num_variables
+from rollwalk.wbc.stack import force_slice, moment_slice, num_variables
 
 ROBOT = RobotModel.default()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -72,8 +74,10 @@ def test_moments_are_a_pair_of_edge_forces(seed):
 def test_line_contact_rows_bound_the_moments_by_the_normal_force():
     nv = ROBOT.nv
     config = Configuration(ROBOT)
-    rows = LineContact(1, width=0.04, cop_fraction=0.8, torsion_coefficient=0.3).compute(config)
-    x = np.zeros(num_variables(nv))
+    n = num_variables(nv, ROBOT.num_wheels)
+    task = LineContact(1, width=0.04, cop_fraction=0.8, torsion_coefficient=0.3)
+    rows = task_rows(task, config, TaskReferences(), n)
+    x = np.zeros(n)
     x[force_slice(nv, 1).start + 2] = 100.0  # f_z [N]
     roll_max, yaw_max = 0.8 * 0.02 * 100.0, 0.3 * 0.02 * 100.0
     for roll, yaw, ok in [
@@ -82,7 +86,7 @@ def test_line_contact_rows_bound_the_moments_by_the_normal_force():
         (1.01 * roll_max, 0, False),
         (0, -1.01 * yaw_max, False),
     ]:
-        x[moment_slice(nv, 1)] = roll, yaw
+        x[moment_slice(nv, ROBOT.num_wheels, 1)] = roll, yaw
         assert bool(np.all(rows.C @ x <= rows.upper + 1e-12)) is ok
     with pytest.raises(ValueError):
         LineContact(0, width=0.0, cop_fraction=0.8, torsion_coefficient=0.3)

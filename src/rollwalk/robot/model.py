@@ -67,7 +67,8 @@ class RobotModel:
     imu_frame_name: str = "pelvis"  # the IMU sits at the pelvis origin, axes aligned with it
     wheel_frame_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
     wheel_joint_names: tuple[str, str] = ("left_wheel", "right_wheel")
-    wheel_width: float = 0.04  # [m]
+    wheel_width: float = 0.04  # [m] tyre width: the collision cylinder's length (both simulators
+    # model its contact as two points at the tyre's edges; the WBC's line contact spans it)
     _data: pin.Data | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ construction
@@ -119,6 +120,11 @@ class RobotModel:
     @property
     def nv(self) -> int:
         return self.pin_model.nv
+
+    @property
+    def num_wheels(self) -> int:
+        """Wheels (one per leg; ``wheel_frame_names`` order)."""
+        return len(self.wheel_frame_names)
 
     @property
     def num_actuated(self) -> int:

@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from rollwalk.robot.model import RobotModel
 from rollwalk.interrupts import reraise_interrupt
+from rollwalk.robot.model import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
@@ -55,7 +55,8 @@ class Configuration:
       ``com_drift`` (3,) [m/s²] = J̇_com q̇.
     * ``base_rotation`` (3, 3) base-to-world, ``base_angular_velocity`` (3,) [rad/s] (world),
       ``base_angular_jacobian`` (3, nv), ``base_angular_drift`` (3,).
-    * per wheel ``i`` (rows left, right): ``wheel_position[i]`` (3,) W [m],
+    * per wheel ``i`` (``num_wheels`` rows in ``RobotModel.wheel_frame_names`` order: left,
+      right): ``wheel_position[i]`` (3,) W [m],
       ``wheel_velocity[i]`` (3,) [m/s], ``wheel_jacobian[i]`` (6, nv) [lin; ang],
       ``wheel_drift[i]`` (6,) classical acceleration of W at q̈ = 0 [lin; ang],
       ``wheel_axis[i]`` ŷ_W (3,), ``wheel_angular_velocity[i]`` (3,),
@@ -78,6 +79,7 @@ class Configuration:
         self.h = np.zeros(nv)
         # com position, velocity, drift: rows of one buffer, filled by one assignment
         self._com_buffer = np.zeros((3, 3))
+        self.com_state = self._com_buffer  # (3, 3) rows position, velocity, drift (one buffer)
         self.com_position, self.com_velocity, self.com_drift = self._com_buffer
         self.com_jacobian = np.zeros((3, nv))
         self.base_rotation = np.eye(3)
@@ -85,27 +87,30 @@ class Configuration:
         self.base_angular_jacobian = np.zeros((3, nv))
         self.base_angular_drift = np.zeros(3)
         self.wheel_frame_ids = robot.wheel_frame_ids
+        self.num_wheels = nw = robot.num_wheels
         self.wheel_idx_v = np.array([robot.actuated_idx_v[k] for k in robot.wheel_joint_indices])
-        # wheel placements (2, 4, 4) homogeneous: position and axis are views of them
-        self._wheel_pose = np.zeros((2, 4, 4))
+        # wheel placements (N, 4, 4) homogeneous: position and axis are views of them
+        self._wheel_pose = np.zeros((nw, 4, 4))
+        self.wheel_pose = self._wheel_pose  # (N, 4, 4) world placements
         self.wheel_position = self._wheel_pose[:, 0:3, 3]
         self.wheel_axis = self._wheel_pose[:, 0:3, 1]
-        self.wheel_jacobian = np.zeros((2, 6, nv))
-        self.wheel_drift = np.zeros((2, 6))
-        self._wheel_twist = np.zeros((2, 6))
+        self.wheel_jacobian = np.zeros((nw, 6, nv))
+        self.wheel_drift = np.zeros((nw, 6))
+        self._wheel_twist = np.zeros((nw, 6))
+        self.wheel_twist = self._wheel_twist  # (N, 6) [linear; angular] velocity of W
         self.wheel_velocity = self._wheel_twist[:, 0:3]
         self.wheel_angular_velocity = self._wheel_twist[:, 3:6]
-        self.wheel_joint_velocity = np.zeros(2)
-        # contact offset, offset rate, drift, position (each (2, 3)): one buffer, one assignment
-        self._contact_buffer = np.zeros((4, 2, 3))
+        self.wheel_joint_velocity = np.zeros(nw)
+        # contact offset, offset rate, drift, position (each (N, 3)): one buffer, one assignment
+        self._contact_buffer = np.zeros((4, nw, 3))
         self.contact_offset, self.contact_offset_rate, self.contact_drift, self.contact_position = (
             self._contact_buffer
         )
-        self.contact_jacobian = np.zeros((2, 3, nv))
+        self.contact_jacobian = np.zeros((nw, 3, nv))
         # moment Jacobians of a line contact (wheel-body angular Jacobian projected on the wheel's
         # heading ĥ = ŷ × n / |ŷ × n| and on the ground normal n): moment_jacobian[i] (2, nv),
         # rows (roll about ĥ, yaw about n)
-        self.moment_jacobian = np.zeros((2, 2, nv))
+        self.moment_jacobian = np.zeros((nw, 2, nv))
         self.wheel_radius = robot.wheel_radius
         self._base_frame_id = robot.base_frame_id
         self._lower = np.tril_indices(nv, -1)
@@ -178,14 +183,11 @@ class Configuration:
             self.base_angular_drift[:] = pin.getFrameClassicalAcceleration(model, data, base, _LWA).angular
             np.matmul(self.base_angular_jacobian, self.v, out=self.base_angular_velocity)
 
-        left, right = self.wheel_frame_ids
         pose, jac, drift = self._wheel_pose, self.wheel_jacobian, self.wheel_drift
-        pose[0] = oMf[left].homogeneous
-        pose[1] = oMf[right].homogeneous
-        jac[0] = pin.getFrameJacobian(model, data, left, _LWA)
-        jac[1] = pin.getFrameJacobian(model, data, right, _LWA)
-        drift[0] = pin.getFrameClassicalAcceleration(model, data, left, _LWA).vector
-        drift[1] = pin.getFrameClassicalAcceleration(model, data, right, _LWA).vector
+        for i, frame in enumerate(self.wheel_frame_ids):
+            pose[i] = oMf[frame].homogeneous
+            jac[i] = pin.getFrameJacobian(model, data, frame, _LWA)
+            drift[i] = pin.getFrameClassicalAcceleration(model, data, frame, _LWA).vector
         self._update_contacts(moments)
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 
@@ -221,5 +223,5 @@ class Configuration:
 
     @property
     def contact_point_velocity(self) -> np.ndarray:
-        """(2, 3) [m/s] velocity of the wheel-body material point at C (zero when rolling)."""
+        """(N, 3) [m/s] velocity of the wheel-body material point at C (zero when rolling)."""
         return self.contact_jacobian @ self.v

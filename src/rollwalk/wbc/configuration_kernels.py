@@ -7,7 +7,9 @@ floats and NumPy calls cost several times their arithmetic in call overhead:
   and two small products: ~8 µs a tick before, ~1 µs as one call); the formulas are those of
   :meth:`Configuration._update_contacts`, whose docstring derives them;
 * :func:`equation_of_motion_rows`, :func:`torque_rows` — rows of eq. (13) over ξ for the
-  floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`).
+  floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`);
+* :func:`motion_task_rows` — the rows of the motion tasks with a kernel and the weighting of
+  every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`).
 
 Compiled on first use and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration`
 imports this module, and compiles it, when a ``Configuration`` is made.
@@ -29,14 +31,16 @@ def contact_terms(
     (LOCAL_WORLD_ALIGNED), ``drift`` (2, 6) classical drift accelerations, ``v`` (nv,), the ground
     ``normal`` (3,), the wheel ``radius`` [m]; ``moments``: also fill ``moment_jacobian``.
 
-    Outputs: ``twist`` (2, 6) = J v; ``contact`` (4, 2, 3): offset r_WC, its rate ṙ_WC, the
+    ``pose`` etc. have one row per wheel (N).
+
+    Outputs: ``twist`` (N, 6) = J v; ``contact`` (4, 2, 3): offset r_WC, its rate ṙ_WC, the
     drift a_W + α × r_WC + ω × ṙ_WC and the contact point W + r_WC; ``contact_jacobian`` (2, 3, nv)
     J_C = J_lin − [r_WC]ₓ J_ang; ``moment_jacobian`` (2, 2, nv), rows (ĥ · J_ang, n · J_ang) with
     the heading ĥ = ŷ × n / |ŷ × n|.
     """
     nv = v.shape[0]
     n0, n1, n2 = normal[0], normal[1], normal[2]
-    for i in range(2):
+    for i in range(pose.shape[0]):
         for row in range(6):
             s = 0.0
             for c in range(nv):
@@ -86,17 +90,19 @@ def equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, h_sig
     ``−J_C[:, :, rows]ᵀ`` (3 per wheel), the moment columns ``−J_μ[:, :, rows]ᵀ`` when ``A`` has
     them (line-contact patterns), and ``h_rows = h_sign · h[rows]``."""
     nv = M.shape[1]
-    moments = A.shape[1] > nv + 6
+    num_wheels = contact_jacobian.shape[0]
+    forces = 3 * num_wheels
+    moments = A.shape[1] > nv + forces
     for k in range(rows.shape[0]):
         r = rows[k]
         for c in range(nv):
             A[k, c] = M[r, c]
-        for i in range(2):
+        for i in range(num_wheels):
             for c in range(3):
                 A[k, nv + 3 * i + c] = -contact_jacobian[i, c, r]
             if moments:
                 for c in range(2):
-                    A[k, nv + 6 + 2 * i + c] = -moment_jacobian[i, c, r]
+                    A[k, nv + forces + 2 * i + c] = -moment_jacobian[i, c, r]
         h_rows[k] = h_sign * h[r]
 
 
@@ -114,11 +120,12 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     """Compile the row kernels, or load them from the cache, for these arrays of a
     ``Configuration`` (their memory layouts decide the compiled variant: M is Fortran-ordered
     when it is a view of ``pin.Data``)."""
-    nv = M.shape[1]
+    nv, num_wheels = M.shape[1], contact_jacobian.shape[0]
     rows = np.arange(1)
     out = np.zeros(1)
-    equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, -1.0, np.zeros((1, nv + 10)), out)
-    C = np.zeros((1, nv + 6))
+    A = np.zeros((1, nv + 5 * num_wheels))
+    equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, -1.0, A, out)
+    C = np.zeros((1, nv + 3 * num_wheels))
     torque_rows(M, h, contact_jacobian, moment_jacobian, rows, out, C, out, out.copy(), out.copy())
 
 
@@ -143,6 +150,7 @@ def motion_task_rows(
     wheel_twist,
     wheel_drift,
     wheel_refs,
+    wheel_heading,
     com_jacobian,
     com,
     com_refs,
@@ -161,16 +169,21 @@ def motion_task_rows(
     b,
 ):
     """The rows of the motion tasks listed in ``ops`` into the unweighted ``U``, ``u``, then the
-    weighted copies ``A = w U``, ``b = w u`` of *all* rows (those the Python fills wrote too).
+    weighted copies ``A = w U``, ``b = w u`` of *all* rows (those the tasks' Python ``rows``
+    wrote too).
 
     ``ops`` (k, 4) int: (kind, wheel, first row, number of rows); ``gains`` (k, 6): kp (3), kd (3)
-    per axis. The arithmetic is that of the tasks' ``fill`` methods (:mod:`rollwalk.wbc.tasks`),
-    operation for operation, so the rows are the same floats:
+    per axis. An optional accelerator of :mod:`rollwalk.wbc.assembly` (keyed by task class):
+    the arithmetic is that of those classes' ``rows`` (:mod:`rollwalk.wbc.tasks`), operation
+    for operation, so the rows are the same floats (tests/wbc/test_level_layout.py):
 
     * ``WHEEL_CENTRE``: ``U = J_W`` on the first (number of rows) world axes,
       ``u = kp (p* − p) + kd (ṗ* − ṗ) + p̈* − J̇q̇``;
     * ``WHEEL_HEADING`` / ``WHEEL_CAMBER``: one row ``ŷ_z J_ω,y − ŷ_y J_ω,z`` / ``ŷ_y J_ω,x −
       ŷ_x J_ω,y`` and ``u = kp (0 − ŷ_x) − kd (row · q̇) − drift`` (``ŷ_z`` for the camber);
+      for a heading reference ``wheel_heading[i]`` = ψ* ≠ 0 the heading row, drift and value
+      are ``cos ψ*`` times those plus ``sin ψ*`` times the axle y-component's
+      (:class:`rollwalk.wbc.tasks.WheelHeadingTask`);
     * ``COM``: ``U = J_com``, ``u`` as the wheel centre with ``com`` (3, 3) rows position,
       velocity, drift and ``com_refs`` rows position, velocity, acceleration;
     * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
@@ -178,7 +191,8 @@ def motion_task_rows(
     * ``BASE_ORIENTATION``: ``U = J_ω`` (``base_jacobian``), ``u = kp E + kd (ω* − ω) − drift``
       with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*).
 
-    ``wheel_refs`` (3, 2, 3): the wheel-centre position, velocity, acceleration references.
+    ``wheel_refs`` (3, N, 3): the wheel-centre position, velocity, acceleration references;
+    ``wheel_heading`` (N,) [rad] the wheel-heading references.
     """
     nv = v.shape[0]
     for k in range(ops.shape[0]):
@@ -200,16 +214,24 @@ def motion_task_rows(
             if kind == WHEEL_HEADING:
                 for c in range(nv):
                     row[c] = wheel_jacobian[i, 4, c] * y2 - y1 * wheel_jacobian[i, 5, c]
-                c1, c2 = w2 * y0 - w0 * y2, w0 * y1 - w1 * y0
+                c0, c1, c2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0
                 drift = (a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)
                 error = 0.0 - y0
+                heading = wheel_heading[i]
+                if heading != 0.0:
+                    ch, sh = np.cos(heading), np.sin(heading)
+                    for c in range(nv):
+                        row_y = wheel_jacobian[i, 5, c] * y0 - y2 * wheel_jacobian[i, 3, c]
+                        row[c] = ch * row[c] + sh * row_y
+                    drift = ch * drift + sh * ((a2 * y0 - a0 * y2) + (w2 * c0 - w0 * c2))
+                    error = 0.0 - (ch * y0 + sh * y1)
             else:
                 for c in range(nv):
                     row[c] = wheel_jacobian[i, 3, c] * y1 - y0 * wheel_jacobian[i, 4, c]
                 c0, c1 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2
                 drift = (a0 * y1 - a1 * y0) + (w0 * c1 - w1 * c0)
                 error = 0.0 - y2
-            rate = np.dot(row, v)  # BLAS ddot, as the NumPy fill's ``row @ v``
+            rate = np.dot(row, v)  # BLAS ddot, as the Python rows' ``row @ v``
             u[r] = (kp * error - kd * rate) - drift
         elif kind == COM:
             _copy_rows(com_jacobian, 3, U, r)
@@ -242,17 +264,18 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
     (a ``Configuration``; ``com_jacobian`` is Fortran-ordered when it is a view of ``pin.Data``),
     with no rows to write."""
     nv = config.nv
-    rows = np.zeros((1, nv + 10))
+    rows = np.zeros((1, nv + 5 * config.num_wheels))
     motion_task_rows(
         np.zeros((0, 4), dtype=np.int64),
         np.zeros((0, 6)),
-        config._wheel_pose,
+        config.wheel_pose,
         config.wheel_jacobian,
-        config._wheel_twist,
+        config.wheel_twist,
         config.wheel_drift,
-        np.zeros((3, 2, 3)),
+        np.zeros((3, config.num_wheels, 3)),
+        np.zeros(config.num_wheels),
         config.com_jacobian,
-        config._com_buffer,
+        config.com_state,
         np.zeros((3, 3)),
         config.base_angular_jacobian,
         config.base_angular_velocity,

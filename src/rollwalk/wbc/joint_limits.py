@@ -23,14 +23,17 @@ import numpy as np
 
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc.configuration import Configuration
-from rollwalk.wbc.hqp import Inequality
-from rollwalk.wbc.tasks import num_variables
+from rollwalk.wbc.stack import StackTask
 
 
-class JointPositionLimits:
-    """``q̈`` bounds that keep the limited joints inside ``[q_min + margin, q_max − margin]``."""
+class JointPositionLimits(StackTask):
+    """``q̈`` bounds that keep the limited joints inside ``[q_min + margin, q_max − margin]``
+    (a hard inequality; its rows select the limited joints' ``q̈``, a constant matrix)."""
 
     name = "joint_limits"
+    hard = True
+    inequality = True
+    constant_matrix = True
 
     def __init__(
         self,
@@ -60,16 +63,15 @@ class JointPositionLimits:
         self.horizon_s = float(horizon_s)
         self.max_recovery = float(max_recovery)
         self._gain = 2.0 / self.horizon_s**2
+        self.size = len(self.idx_v)
 
-    @property
-    def rows(self) -> int:
-        return len(self.idx_v)
-
-    def matrix(self, nv: int) -> np.ndarray:
-        """The constant rows ``C`` (selection of the limited joints' ``q̈``), (k, n(ξ))."""
-        C = np.zeros((self.rows, num_variables(nv)))
-        C[np.arange(self.rows), self.idx_v] = 1.0
-        return C
+    @classmethod
+    def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
+        """None when ``config.joint_limits`` is off."""
+        c = config
+        if not c.joint_limits:
+            return []
+        return [cls(robot, c.joint_limit_horizon, c.joint_limit_max_recovery, c.joint_limit_margin)]
 
     def bounds(self, config: Configuration, upper: np.ndarray, lower: np.ndarray) -> None:
         """The tick's ``q̈`` bounds [rad/s²] into ``upper``, ``lower`` (k,)."""
@@ -81,11 +83,7 @@ class JointPositionLimits:
         np.minimum(lower, self.max_recovery, out=lower)
         np.minimum(lower, upper, out=lower)  # a joint beyond both? keep the box non-empty
 
-    def compute(self, config: Configuration) -> Inequality:
-        upper, lower = np.empty(self.rows), np.empty(self.rows)
-        self.bounds(config, upper, lower)
-        return Inequality(self.matrix(config.nv), upper, lower)
-
-    def fill(self, config: Configuration, C: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> None:
-        """:meth:`compute` into preallocated views; ``C`` is constant and written at allocation."""
-        self.bounds(config, upper, lower)
+    def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
+        if A is not None:
+            A[np.arange(self.size), self.idx_v] = 1.0
+        self.bounds(config, b[0], b[1])

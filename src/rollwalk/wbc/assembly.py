@@ -1,0 +1,301 @@
+"""The one assembler of the whole-body QP: a stack of tasks → prioritized levels (eq. 14).
+
+For a contact pattern (:class:`~rollwalk.wbc.stack.ContactPattern`), :func:`select` walks the
+stack in order and gives each active task its level and weight from the config maps, keyed by
+the task's name (constraints: level 0). From that one selection come both layouts:
+
+* :func:`reference_levels` — each task's rows in arrays of its own (allocating), one
+  :class:`WeightedTask` per task: what diagnostics read, and the reference of the tests;
+* :class:`Layout` — the same rows in preallocated buffers, refreshed in place every tick:
+  level 0 one block of equalities and one of inequalities, each level ≥ 1 one pre-weighted
+  block (``A = w U``, ``b = w u``). Constant rows are written once; the tasks whose class has a
+  compiled accelerator (:data:`KERNEL_KINDS`, :func:`configuration_kernels.motion_task_rows`)
+  are written by one compiled call, which also weights every soft row; every other task runs
+  its Python :meth:`~rollwalk.wbc.stack.StackTask.rows`, the same method the reference calls.
+
+Both orders are the stack's, level by level, so the two layouts hold the same floats in the
+same rows (tests/wbc/test_level_layout.py checks it bitwise, with and without the accelerator).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from rollwalk.interrupts import reraise_interrupt
+from rollwalk.references import TaskReferences
+from rollwalk.wbc import configuration_kernels as kernels
+from rollwalk.wbc.configuration import Configuration
+from rollwalk.wbc.constraints import NonholonomicConstraint
+from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask
+from rollwalk.wbc.stack import ContactPattern, StackTask, num_variables
+from rollwalk.wbc.tasks import (
+    BaseOrientationTask,
+    ComTask,
+    PostureTask,
+    StanceWheelTask,
+    SwingWheelTask,
+    WheelCamberTask,
+    WheelHeadingTask,
+)
+
+# The optional compiled accelerator, keyed by the exact task class (a subclass, e.g. one a user
+# derives, runs its Python rows): the kind of :func:`configuration_kernels.motion_task_rows`.
+KERNEL_KINDS: dict[type, int] = {
+    StanceWheelTask: kernels.WHEEL_CENTRE,
+    SwingWheelTask: kernels.WHEEL_CENTRE,
+    WheelHeadingTask: kernels.WHEEL_HEADING,
+    WheelCamberTask: kernels.WHEEL_CAMBER,
+    ComTask: kernels.COM,
+    PostureTask: kernels.POSTURE,
+    BaseOrientationTask: kernels.BASE_ORIENTATION,
+}
+
+
+class Entry(NamedTuple):
+    """A task of a contact pattern's problem: its level (0: hard) and weight."""
+
+    task: StackTask
+    level: int
+    weight: float
+
+
+def select(stack: list[StackTask], config, pattern: ContactPattern) -> list[Entry]:  # noqa: ANN001
+    """The tasks of ``stack`` active in ``pattern``, in stack order, with their level and weight
+    from ``config`` (a ``WBCConfig``): a task whose name the level map lacks is left out, or is
+    a hard constraint if ``hard_when_unlisted``."""
+    levels, weights = config.task_maps(pattern.single_support)
+    out = []
+    for task in stack:
+        if not task.active(pattern):
+            continue
+        if task.hard:
+            out.append(Entry(task, 0, 1.0))
+            continue
+        level = levels.get(task.name)
+        if level is None:
+            if task.hard_when_unlisted:
+                out.append(Entry(task, 0, 1.0))
+            continue
+        if task.inequality:
+            raise ValueError(f"{task.name}: inequality tasks must be hard (level 0)")
+        out.append(Entry(task, level, weights.get(task.name, 1.0)))
+    return out
+
+
+def task_rows(task: StackTask, config: Configuration, refs: TaskReferences, n: int) -> Equality | Inequality:
+    """One task's rows over ξ of width ``n``, in new arrays."""
+    A = np.zeros((task.size, n))
+    b = np.zeros((2, task.size) if task.inequality else task.size)
+    task.rows(config, refs, A, b)
+    return Inequality(A, b[0], b[1]) if task.inequality else Equality(A, b)
+
+
+def reference_levels(
+    entries: list[Entry], config: Configuration, refs: TaskReferences, n: int, num_levels: int
+) -> tuple[list[Level], list[Equality]]:
+    """The levels (one :class:`WeightedTask` per task, each in new arrays) and the rolling
+    constraints' rows (for the residual)."""
+    levels: list[list[WeightedTask]] = [[] for _ in range(num_levels)]
+    rolling = []
+    for task, level, weight in entries:
+        rows = task_rows(task, config, refs, n)
+        if isinstance(task, NonholonomicConstraint):
+            rolling.append(rows)
+        levels[level].append(WeightedTask(task.label, rows, weight))  # level 0: weight 1
+    return [Level(tasks) for tasks in levels if tasks], rolling
+
+
+class Layout:
+    """The preallocated problem of one contact pattern, built from its :func:`select` entries at
+    the first tick of the pattern (``config``, ``refs``), refreshed by :meth:`fill`.
+    ``accelerate=False`` writes every task with its Python rows (the check of the kernel)."""
+
+    def __init__(
+        self,
+        entries: list[Entry],
+        config: Configuration,
+        refs: TaskReferences,
+        n: int,
+        accelerate: bool = True,
+    ) -> None:
+        self.n = n
+        hard_eq = [e for e in entries if e.level == 0 and not e.task.inequality]
+        hard_in = [e for e in entries if e.level == 0 and e.task.inequality]
+        soft = sorted((e for e in entries if e.level > 0), key=lambda e: e.level)  # stable
+        self._calls: list = []  # (rows, A or None, b) of the Python rows run every tick
+        self.rolling_rows: list[Equality] = []
+        U0, u0 = np.zeros((sum(e.task.size for e in hard_eq), n)), np.zeros(sum(e.task.size for e in hard_eq))
+        mi = sum(e.task.size for e in hard_in)
+        C0, bounds0 = np.zeros((mi, n)), np.zeros((2, mi))
+        self._place(hard_eq, config, refs, U0, u0)
+        self._place(hard_in, config, refs, C0, bounds0)
+        self.levels = [
+            Level(
+                [
+                    WeightedTask("hard_equalities", Equality(U0, u0)),
+                    WeightedTask("hard_inequalities", Inequality(C0, bounds0[0], bounds0[1])),
+                ]
+            )
+        ]
+        m = sum(e.task.size for e in soft)
+        self.U, self.u = np.zeros((m, n)), np.zeros(m)
+        self.A, self.b = np.zeros((m, n)), np.zeros(m)
+        self.row_weights = np.ones(m)
+        ops, gains = [], []
+        self._posture: PostureTask | None = None
+
+        def accelerated(task: StackTask, row: int) -> bool:
+            """Whether the kernel writes ``task``'s rows (from ``row`` of the soft block)."""
+            kind = KERNEL_KINDS.get(type(task)) if accelerate else None
+            if kind is None or (kind == kernels.POSTURE and self._posture is not None):
+                return False  # one posture target per layout
+            if kind == kernels.POSTURE:
+                self._posture = task
+            ops.append((kind, task.wheel or 0, row, task.size))
+            gains.append(np.concatenate([np.broadcast_to(task.kp, (3,)), np.broadcast_to(task.kd, (3,))]))
+            return True
+
+        start = 0
+        for level in sorted({e.level for e in soft}):
+            block = [e for e in soft if e.level == level]
+            k = sum(e.task.size for e in block)
+            rows = slice(start, start + k)
+            row = start
+            for e in block:
+                self.row_weights[row : row + e.task.size] = e.weight
+                row += e.task.size
+            self._place(block, config, refs, self.U[rows], self.u[rows], start, accelerated)
+            self.levels.append(Level([WeightedTask(f"level_{level}", Equality(self.A[rows], self.b[rows]))]))
+            start += k
+        self._ops = np.array(ops, dtype=np.int64).reshape(-1, 4)
+        self._gains = np.array(gains, dtype=float).reshape(-1, 6)
+        nw = config.num_wheels
+        self._wheel_refs = np.zeros((3, nw, 3))  # position, velocity, acceleration references
+        self._heading = np.zeros(nw)
+        self._com_refs = np.zeros((3, 3))
+        self._base_refs = np.zeros((2, 3))  # orientation error log₃(R* Rᵀ), ω* (world)
+        self._has_base = bool(np.any(self._ops[:, 0] == kernels.BASE_ORIENTATION))
+        posture = self._posture
+        if posture is None:
+            self._posture_index, self._posture_target = np.zeros((0, 3), dtype=np.int64), np.zeros(1)
+        else:
+            index = np.stack([posture.joint_indices, posture.idx_q, posture.idx_v], axis=1)
+            self._posture_index = np.ascontiguousarray(index, dtype=np.int64)
+            self._posture_target = posture.nominal.copy()
+
+    def _place(self, entries, config, refs, A, b, offset=0, accelerated=None) -> None:  # noqa: ANN001
+        """Write each entry's rows once into its views of ``A``, ``b`` (constant rows and
+        matrices stay), and register what refreshes them every tick: the kernel
+        (``accelerated(task, first row)`` true) or the task's Python rows."""
+        start = 0
+        for task, _, _ in entries:
+            k = task.size
+            A_k, b_k = A[start : start + k], b[..., start : start + k]
+            task.rows(config, refs, A_k, b_k)
+            if isinstance(task, NonholonomicConstraint):
+                self.rolling_rows.append(Equality(A_k, b_k))
+            row, start = offset + start, start + k
+            if task.constant or (accelerated is not None and accelerated(task, row)):
+                continue
+            self._calls.append((task.rows, None if task.constant_matrix else A_k, b_k))
+
+    def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
+        """The levels at ``config`` for ``refs`` (the arrays are overwritten by the next fill)."""
+        for rows, A, b in self._calls:
+            rows(config, refs, A, b)
+        wheel_refs, com_refs = self._wheel_refs, self._com_refs
+        wheel_refs[0] = refs.wheel_centre_position_world
+        wheel_refs[1] = refs.wheel_centre_velocity_world
+        wheel_refs[2] = refs.wheel_centre_acceleration_world
+        self._heading[:] = refs.wheel_heading_world
+        com_refs[0] = refs.com_position_world
+        com_refs[1] = refs.com_velocity_world
+        com_refs[2] = refs.com_acceleration_world
+        if self._posture is not None:
+            target = refs.posture_joint_positions
+            self._posture_target[:] = self._posture.nominal if target is None else target
+        if self._has_base:
+            base_refs = self._base_refs
+            base_refs[0] = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
+            base_refs[1] = refs.base_angular_velocity_world
+        try:
+            kernels.motion_task_rows(
+                self._ops,
+                self._gains,
+                config.wheel_pose,
+                config.wheel_jacobian,
+                config.wheel_twist,
+                config.wheel_drift,
+                wheel_refs,
+                self._heading,
+                config.com_jacobian,
+                config.com_state,
+                com_refs,
+                config.base_angular_jacobian,
+                config.base_angular_velocity,
+                config.base_angular_drift,
+                self._base_refs,
+                config.q,
+                config.v,
+                self._posture_target,
+                self._posture_index,
+                self.U,
+                self.u,
+                self.row_weights,
+                self.A,
+                self.b,
+            )
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            reraise_interrupt(error)
+        return self.levels
+
+
+class Assembler:
+    """A controller's stack → the problem of each tick: one :class:`Layout` per contact pattern
+    (built on the pattern's first tick), or the :func:`reference_levels`."""
+
+    def __init__(self, stack: list[StackTask], config, nv: int, num_wheels: int) -> None:  # noqa: ANN001
+        self.stack = stack
+        self.config = config  # WBCConfig
+        self.nv = nv
+        self.num_wheels = num_wheels
+        self.num_levels = config.num_levels
+        self._layouts: dict[tuple, Layout] = {}
+
+    def line_contact(self, refs: TaskReferences) -> bool:
+        """Whether the stance wheels carry contact moments (``WBCConfig.contact_model``)."""
+        model = self.config.contact_model
+        return model == "always" or (model == "walking" and refs.wheels_locked)
+
+    def pattern(self, refs: TaskReferences) -> ContactPattern:
+        contact = tuple(bool(c) for c in refs.wheel_contact)
+        return ContactPattern(contact, bool(refs.wheels_locked), self.line_contact(refs))
+
+    def num_variables(self, pattern: ContactPattern) -> int:
+        """Size of ξ in ``pattern``: the moment block exists only with line contacts."""
+        return num_variables(self.nv, self.num_wheels, pattern.line_contact)
+
+    def entries(self, pattern: ContactPattern) -> list[Entry]:
+        return select(self.stack, self.config, pattern)
+
+    def layout(self, config: Configuration, refs: TaskReferences) -> Layout:
+        """The preallocated layout of ``refs``' contact pattern (built at its first tick)."""
+        key = (refs.phase, refs.wheels_locked)  # the phase fixes the contact flags
+        layout = self._layouts.get(key)
+        if layout is None:
+            pattern = self.pattern(refs)
+            n = self.num_variables(pattern)
+            layout = self._layouts[key] = Layout(self.entries(pattern), config, refs, n)
+        return layout
+
+    def reference(
+        self, config: Configuration, refs: TaskReferences
+    ) -> tuple[list[Level], list[Equality], int]:
+        """(levels, rolling rows, n) of :func:`reference_levels`."""
+        pattern = self.pattern(refs)
+        n = self.num_variables(pattern)
+        levels, rolling = reference_levels(self.entries(pattern), config, refs, n, self.num_levels)
+        return levels, rolling, n

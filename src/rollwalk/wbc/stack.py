@@ -1,0 +1,157 @@
+"""The task interface of the whole-body QP, the decision vector and the task registry.
+
+Decision vector ``ξ = [q̈ (nv), λ_1 … λ_N (3 each), μ_1 … μ_N (2 each)]`` for the robot's ``N``
+wheels (``RobotModel.num_wheels``): a 3-D force at each wheel's contact point and the two
+moments a line contact across the tyre can carry (about the wheel heading and about the ground
+normal, :class:`rollwalk.wbc.constraints.LineContact`). Point-contact patterns use only the
+first ``nv + 3 N`` entries (no moment block).
+
+Every row block of the QP — hard constraint (level 0) or task (levels ≥ 1, eq. 14) — is one
+:class:`StackTask`: a name (its key in the ``WBCConfig`` level and weight maps), a row count,
+and one method :meth:`StackTask.rows` that writes its rows into views of the problem's
+matrices. :mod:`rollwalk.wbc.assembly` stacks them; nothing else builds QP matrices.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from rollwalk.constants import SIDES
+
+
+def num_variables(nv: int, num_wheels: int, moments: bool = True) -> int:
+    """Size of ξ: joint accelerations, one 3-D force per wheel, and (``moments``) two moments
+    per wheel."""
+    return nv + (5 if moments else 3) * num_wheels
+
+
+def force_slice(nv: int, wheel: int) -> slice:
+    """Where the force (3,) [N] of ``wheel`` sits in ξ."""
+    return slice(nv + 3 * wheel, nv + 3 * wheel + 3)
+
+
+def moment_slice(nv: int, num_wheels: int, wheel: int) -> slice:
+    """Where the moments (2,) [N m] of ``wheel`` sit in ξ: about its heading ĥ, about the normal."""
+    start = nv + 3 * num_wheels + 2 * wheel
+    return slice(start, start + 2)
+
+
+def side_name(wheel: int) -> str:
+    """``"left"``/``"right"`` for a biped's wheels 0/1, else the index."""
+    return SIDES[wheel] if wheel < len(SIDES) else str(wheel)
+
+
+class ContactPattern(NamedTuple):
+    """What fixes the problem's layout: which wheels touch the ground, whether the wheels are
+    locked (walking), whether the stance wheels carry line-contact moments."""
+
+    contact: tuple[bool, ...]
+    wheels_locked: bool
+    line_contact: bool
+
+    @property
+    def single_support(self) -> bool:
+        """Exactly one wheel in contact: the ``single_support_*`` level and weight maps apply."""
+        return sum(bool(c) for c in self.contact) == 1
+
+
+class StackTask:
+    """One row block of the whole-body QP.
+
+    Subclasses set ``name`` (the config key: ``wbc.levels.<name>``, ``wbc.weights.<name>``, …),
+    ``size`` (rows) and implement :meth:`rows`; optionally :meth:`active` (in which contact
+    patterns the rows exist) and :meth:`build` (the instances a controller makes from its robot
+    and config; the default is one instance made with no arguments).
+
+    * ``hard``: a constraint, always at level 0 (no level or weight from the config).
+    * ``hard_when_unlisted``: a task that becomes a level-0 constraint when its name is not in
+      the level map (else a task left out of the map is disabled).
+    * ``inequality``: :meth:`rows` writes ``C`` and ``bounds`` (2, k) = (upper, lower);
+      inequalities are level-0 only.
+    * ``constant``: the rows are fixed for a contact pattern (written once per pattern).
+    * ``constant_matrix``: the matrix is fixed for a pattern; :meth:`rows` then gets ``A=None``
+      after the first call and writes only ``b``.
+    * ``wheel``: the wheel the task applies to (``None``: the whole robot).
+    """
+
+    name: str = ""
+    size: int = 0
+    hard: bool = False
+    hard_when_unlisted: bool = False
+    inequality: bool = False
+    constant: bool = False
+    constant_matrix: bool = False
+    wheel: int | None = None
+
+    @property
+    def label(self) -> str:
+        """The name in logs and diagnostics (per wheel: ``<name>_<side>``)."""
+        return self.name if self.wheel is None else f"{self.name}_{side_name(self.wheel)}"
+
+    @classmethod
+    def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
+        """The instances for a robot (``RobotModel``) and a ``WBCConfig``."""
+        return [cls()]
+
+    def active(self, pattern: ContactPattern) -> bool:
+        """Whether the rows exist in this contact pattern."""
+        return True
+
+    def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
+        """Write the rows at ``config`` (a ``Configuration``) for ``refs`` (``TaskReferences``):
+        equality ``A ξ = b`` into the views ``A`` (k, n) and ``b`` (k,), or inequality
+        ``lower ≤ A ξ ≤ upper`` with ``b`` (2, k) = (upper, lower). ``A`` arrives zeroed the
+        first time (entries a task never writes stay 0); ``A`` is ``None`` for a
+        ``constant_matrix`` task once its matrix has been written."""
+        raise NotImplementedError
+
+
+_REGISTRY: dict[str, type[StackTask]] = {}
+
+
+def register_task(cls: type[StackTask]) -> type[StackTask]:
+    """Make a task class from outside :mod:`rollwalk.wbc` known by its ``name``: a controller
+    whose ``WBCConfig`` levels name it builds it (``cls.build(robot, config)``) into its stack.
+    Usable as a class decorator; returns ``cls``."""
+    if not (isinstance(cls, type) and issubclass(cls, StackTask) and cls.name):
+        raise TypeError("register_task needs a StackTask subclass with a name")
+    from rollwalk.wbc.tasks import BUILTIN_TASKS
+
+    if any(cls.name == builtin.name for builtin in BUILTIN_TASKS):
+        raise ValueError(f"{cls.name!r} is a built-in WBC task")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def registered_tasks() -> dict[str, type[StackTask]]:
+    """The task classes registered with :func:`register_task`, by name."""
+    return dict(_REGISTRY)
+
+
+def build_stack(robot, config) -> list[StackTask]:  # noqa: ANN001
+    """The controller's stack: the built-in constraints and tasks (:data:`BUILTIN_TASKS` order,
+    which is the rows' order inside each level), then the registered tasks the config's levels
+    name. Per-wheel classes give one instance per wheel, interleaved wheel by wheel."""
+    from rollwalk.wbc.tasks import BUILTIN_TASKS, PER_WHEEL_BLOCK
+
+    built = {cls: cls.build(robot, config) for cls in BUILTIN_TASKS}
+    stack: list[StackTask] = []
+    for cls in BUILTIN_TASKS:
+        if cls in PER_WHEEL_BLOCK:
+            if cls is PER_WHEEL_BLOCK[0]:  # the block: wheel by wheel, its classes in order
+                for wheel in range(robot.num_wheels):
+                    stack += [task for c in PER_WHEEL_BLOCK for task in built[c] if task.wheel == wheel]
+            continue
+        stack += built[cls]
+    named = set(config.levels) | set(config.single_support_levels)
+    for name, cls in _REGISTRY.items():
+        if name in named:
+            stack += cls.build(robot, config)
+    return stack
+
+
+def known_task_names() -> tuple[str, ...]:
+    """Config keys a level or weight map may use: the built-in tasks' and the registered ones'."""
+    from rollwalk.wbc.tasks import TASK_NAMES
+
+    return TASK_NAMES + tuple(name for name in _REGISTRY if name not in TASK_NAMES)
