@@ -23,7 +23,7 @@ def test_walking_log_shows_line_contact_moments_within_their_bounds():
     np.testing.assert_allclose(moments[rolling], 0.0, atol=1e-9)  # point contacts
     walking = ~rolling & np.isfinite(moments).all(axis=(1, 2))
     assert np.abs(moments[walking]).max() > 0.1  # the WBC uses the tyre's moments [N m]
-    w, c = loop.wbc.config.tyre_width, loop.wbc.config
+    w, c = loop.robot.wheel_width, loop.wbc.config  # the tyre width is the robot's
     f_z = forces[walking, :, 2]
     assert np.all(np.abs(moments[walking, :, 0]) <= c.cop_fraction * 0.5 * w * f_z + 1e-6)
     assert np.all(np.abs(moments[walking, :, 1]) <= c.torsion_coefficient * 0.5 * w * f_z + 1e-6)

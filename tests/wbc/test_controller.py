@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from wbc_helpers import random_state
 
+from rollwalk.constants import GRAVITY
 from rollwalk.planning.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
@@ -15,7 +16,7 @@ from rollwalk.wbc import WBCConfig, WholeBodyController
 from rollwalk.wbc.stack import force_slice
 
 ROBOT = RobotModel.default()
-G = 9.81
+G = GRAVITY
 
 
 def _standing(rng=None, speed=0.0):

@@ -1,6 +1,7 @@
-"""The controller's preallocated level layout (``build_levels``) against the per-task assembly
-(``build_levels_reference``, each task's ``compute``): the same stacked, weighted rows, in the
-same order, for every contact pattern (double/left/right support, rolling or walking)."""
+"""The assembler's preallocated layout (``build_levels``) against its per-task assembly
+(``build_levels_reference``, each task's Python ``rows`` in arrays of its own), and the compiled
+accelerator against the Python rows it replaces: the same stacked, weighted rows, bitwise, in
+the same order, for every contact pattern (double/left/right support, rolling or walking)."""
 
 from __future__ import annotations
 
@@ -8,50 +9,124 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.spatial.transform
+from wbc_helpers import BaseHeightTask
 
 from rollwalk.benchmarks.wbc import default_states
 from rollwalk.references import ContactPhase
 from rollwalk.robot import RobotModel
-from rollwalk.wbc import WBCConfig, WholeBodyController
+from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
+from rollwalk.wbc.assembly import KERNEL_KINDS, Layout
 from rollwalk.wbc.hqp import stack_level
-from rollwalk.wbc.stack import num_variables
+from rollwalk.wbc.stack import num_variables, unregister_task
 
 ROBOT = RobotModel.default()
+SETTINGS = [
+    {},
+    {"camber_stance_wheels": True},
+    {"nonholonomic_form": "paper", "rolling_velocity_gain": 5.0, "acceleration_damping": 2.0},
+    {"stance_wheel_axes": 1, "weights": {"com": 1.0}},
+    {"single_support_levels": {"com": 1, "base_yaw": 1, "base_orientation": 2, "posture": 2}},
+]
 
 
-@pytest.mark.parametrize(
-    "settings",
-    [
-        {},
-        {"camber_stance_wheels": True},
-        {"nonholonomic_form": "paper", "rolling_velocity_gain": 5.0, "acceleration_damping": 2.0},
-        {"stance_wheel_axes": 1, "weights": {"com": 1.0}},
-        {"single_support_levels": {"com": 1, "base_yaw": 1, "base_orientation": 2, "posture": 2}},
-    ],
-)
-def test_preallocated_levels_equal_the_per_task_assembly(settings):
-    wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
+def _assert_levels_equal(fast, reference, n):
+    assert len(fast) == len(reference)
+    for level, (a, b) in enumerate(zip(fast, reference, strict=True)):
+        (ea, ia), (eb, ib) = stack_level(a, n, hard=level == 0), stack_level(b, n, hard=level == 0)
+        np.testing.assert_array_equal(ea.A, eb.A)
+        np.testing.assert_array_equal(ea.b, eb.b)
+        np.testing.assert_array_equal(ia.C, ib.C)
+        np.testing.assert_array_equal(ia.upper, ib.upper)
+        np.testing.assert_array_equal(ia.lower, ib.lower)
+
+
+def _cases(steer: bool):
+    """(state, refs) over the six contact patterns; ``steer``: non-zero heading and base
+    orientation references (the kernel's other branch)."""
     phases = [ContactPhase.DS, ContactPhase.LS, ContactPhase.RS]
+    rng = np.random.default_rng(11)
     for k, (state, refs) in enumerate(default_states(ROBOT, 24, seed=7)):
         refs = dataclasses.replace(refs, phase=phases[k % 3], wheels_locked=bool((k // 3) % 2))
+        if steer:
+            rotation = scipy.spatial.transform.Rotation.from_rotvec(rng.uniform(-0.3, 0.3, 3))
+            refs = dataclasses.replace(
+                refs, wheel_heading_world=rng.uniform(-0.5, 0.5, 2), base_rotation_world=rotation.as_matrix()
+            )
+        yield state, refs
+
+
+@pytest.mark.parametrize("settings", SETTINGS)
+def test_preallocated_levels_equal_the_per_task_assembly(settings):
+    wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
+    for state, refs in _cases(steer=False):
         wbc.configuration.update(state.q, state.v)
         n = wbc.num_variables(refs)  # the moment block exists only in line-contact patterns
-        assert n == (num_variables(ROBOT.nv, ROBOT.num_wheels) if refs.wheels_locked else ROBOT.nv + 6)
+        assert n == num_variables(ROBOT.nv, ROBOT.num_wheels, moments=refs.wheels_locked)
         reference = wbc.build_levels_reference(refs)
         T_ref, t0_ref = (np.array(a) for a in wbc.torque_limits.torque_map)
         rolling_ref = [np.array(r.A) for r in wbc._rolling_rows]
         fast = wbc.build_levels(refs)
-        assert len(fast) == len(reference)
-        for level, (a, b) in enumerate(zip(fast, reference, strict=True)):
-            (ea, ia), (eb, ib) = stack_level(a, n, hard=level == 0), stack_level(b, n, hard=level == 0)
-            np.testing.assert_array_equal(ea.A, eb.A)
-            np.testing.assert_array_equal(ea.b, eb.b)
-            np.testing.assert_array_equal(ia.C, ib.C)
-            np.testing.assert_array_equal(ia.upper, ib.upper)
-            np.testing.assert_array_equal(ia.lower, ib.lower)
+        _assert_levels_equal(fast, reference, n)
         T, t0 = wbc.torque_limits.torque_map
-        np.testing.assert_array_equal(T, T_ref[:, :n])  # the reference keeps the moment columns
+        np.testing.assert_array_equal(T, T_ref)
         np.testing.assert_array_equal(t0, t0_ref)
         assert len(wbc._rolling_rows) == len(rolling_ref)
         for rows, A in zip(wbc._rolling_rows, rolling_ref, strict=True):
-            np.testing.assert_array_equal(rows.A, A[:, :n])
+            np.testing.assert_array_equal(rows.A, A)
+
+
+@pytest.mark.parametrize("steer", [False, True])
+@pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1]])
+def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer):
+    """Every task class with a compiled accelerator against its Python rows: the same layout
+    filled with and without the kernel. With a heading or base-orientation reference (ψ* ≠ 0,
+    R* ≠ I) the kernel takes its other branch; its cos/sin may then differ from Python's
+    math.cos by an ulp (1e-12 relative), at ψ* = 0 the rows are bitwise equal."""
+    wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
+    assembler, config = wbc.assembler, wbc.configuration
+    covered = set()
+    for state, refs in _cases(steer):
+        config.update(state.q, state.v)
+        pattern = assembler.pattern(refs)
+        n = assembler.num_variables(pattern)
+        entries = assembler.entries(pattern)
+        covered |= {type(e.task) for e in entries if type(e.task) in KERNEL_KINDS and e.level > 0}
+        python = Layout(entries, config, refs, n, accelerate=False).fill(config, refs)
+        kernel = Layout(entries, config, refs, n).fill(config, refs)
+        reference = assembler.reference(config, refs)[0]
+        for fast in (python, kernel):
+            if steer and fast is kernel:
+                for a, b in zip(fast[1:], reference[1:], strict=True):
+                    (ea, _), (eb, _) = stack_level(a, n), stack_level(b, n)
+                    np.testing.assert_allclose(ea.A, eb.A, rtol=1e-12, atol=1e-12)
+                    np.testing.assert_allclose(ea.b, eb.b, rtol=1e-12, atol=1e-9)
+            else:
+                _assert_levels_equal(fast, reference, n)
+    assert covered == set(KERNEL_KINDS)  # every accelerated class was compared
+
+
+def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():
+    register_task(BaseHeightTask)
+    try:
+        levels = {**WBCConfig().levels, "base_height": 1}
+        config = WBCConfig(levels=levels, weights={**WBCConfig().weights, "base_height": 3.0})
+        wbc = WholeBodyController(ROBOT, config)
+        task = wbc.task("base_height")
+        state, refs = next(_cases(steer=False))
+        wbc.compute(state, refs)
+        assert wbc.last_solution.success
+        reference = wbc.build_levels_reference(refs)
+        rows = next(t for t in reference[1].tasks if t.name == "base_height")
+        assert rows.weight == 3.0
+        c = wbc.configuration
+        np.testing.assert_array_equal(rows.rows.A[0, : ROBOT.nv], task.jacobian(c)[0])
+        assert rows.rows.b[0] == (task.desired_acceleration(c, refs) - task.drift(c))[0]
+        _assert_levels_equal(wbc.build_levels(refs), reference, wbc.num_variables(refs))
+        # in single support it is left out: the single-support map does not name it
+        single = dataclasses.replace(refs, phase=ContactPhase.LS)
+        assert all(t.name != "base_height" for lv in wbc.build_levels_reference(single) for t in lv.tasks)
+    finally:
+        unregister_task(BaseHeightTask.name)
+    with pytest.raises(ValueError, match="unknown WBC tasks"):
+        WBCConfig(levels={"base_height": 1})

@@ -1,84 +1,121 @@
 """Every task's Jacobian and drift against finite differences (one generic harness).
 
-For a task with quantity ``x(q)`` (or rotation ``R(q)``), along ``q(t) = q ⊕ (v t + ½ a t²)``,
-``v(t) = v + a t``:
+The tasks are those of the controller's stack (every contact pattern, the stance wheels'
+camber, and a task registered from outside the package; the paper's form of the rolling
+constraint is not a derivative, tests/wbc/test_nonholonomic.py compares it), so a new task with
+a Jacobian (``jacobian``/``drift``, and ``position`` or ``rotation``) is covered without an edit
+here. For a task with quantity ``x(q)`` (or rotation ``R(q)``), along
+``q(t) = q ⊕ (v t + ½ a t²)``, ``v(t) = v + a t``:
 
 * ``J(q) v = d/dt x`` (velocity), checked where the task has a position;
 * ``J(q) a + J̇ q̇ = d/dt [J(q(t)) v(t)]`` (acceleration, eq. 22).
+
+The wheel heading (whose Jacobian depends on its reference ψ*) is checked at ψ* ≠ 0 as well.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
-from wbc_helpers import advance, random_state
+from wbc_helpers import BaseHeightTask, advance, random_state
 
+from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
+from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
 from rollwalk.wbc.configuration import Configuration
-from rollwalk.wbc.constraints import NonholonomicConstraint
-from rollwalk.wbc.tasks import (
-    BaseOrientationTask,
-    ComTask,
-    PostureTask,
-    WheelCamberTask,
-    WheelCentreTask,
-    WheelHeadingTask,
-)
+from rollwalk.wbc.stack import unregister_task
 
 ROBOT = RobotModel.default()
 H = 1e-5  # [s] finite-difference step
 
 
-def _tasks():
-    wheel_idx = ROBOT.wheel_joint_indices
-    posture_joints = np.array([k for k in range(12) if k not in wheel_idx])
-    return [
-        ComTask(1.0, 1.0),
-        BaseOrientationTask(1.0, 1.0),
-        WheelCentreTask(0, 1.0, 1.0),
-        WheelCentreTask(1, 1.0, 1.0),
-        WheelCentreTask(0, 1.0, 1.0, num_axes=2),
-        WheelHeadingTask(0, 1.0, 1.0),
-        WheelHeadingTask(1, 1.0, 1.0),
-        WheelCamberTask(0, 1.0, 1.0),
-        WheelCamberTask(1, 1.0, 1.0),
-        PostureTask(ROBOT, posture_joints, 1.0, 1.0),
-        NonholonomicConstraint(0, "exact"),
-        NonholonomicConstraint(1, "exact"),
-    ]
+def _stack_tasks():
+    """The motion tasks of every stack a config can build, one per (class, name, wheel)."""
+    register_task(BaseHeightTask)
+    try:
+        configs = [
+            WBCConfig(camber_stance_wheels=True, levels={**WBCConfig().levels, "base_height": 1}),
+        ]
+        tasks = {}
+        for config in configs:
+            for task in WholeBodyController(ROBOT, config).stack:
+                if hasattr(task, "jacobian") and hasattr(task, "drift"):
+                    key = (type(task).__name__, task.label)
+                    tasks.setdefault(key, task)
+    finally:
+        unregister_task(BaseHeightTask.name)
+    return tasks
+
+
+TASKS = _stack_tasks()
+
+
+def test_the_harness_covers_the_stack():
+    names = {name for name, _ in TASKS}
+    assert {"ComTask", "BaseOrientationTask", "BaseYawTask", "PostureTask", "StanceWheelTask"} <= names
+    assert {"SwingWheelTask", "PointFootTask", "WheelHeadingTask", "WheelCamberTask"} <= names
+    assert {"WheelRimSpeedTask", "NonholonomicConstraint", "BaseHeightTask"} <= names
 
 
 def _config_at(q, v) -> Configuration:
     return Configuration.from_state(ROBOT, q, v)
 
 
-def _task_velocity(task, config):
-    return task.jacobian(config) @ config.v
-
-
-@pytest.mark.parametrize("task", _tasks(), ids=lambda t: f"{type(t).__name__}-{getattr(t, 'name', '')}")
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_jacobian_and_drift_match_finite_differences(task, seed):
-    rng = np.random.default_rng(seed)
-    q, v = random_state(ROBOT, rng)
-    a = rng.normal(size=ROBOT.nv)
+def _check(jacobian, drift, position, rotation, q, v, a, rotation_axes=None) -> None:
     config = _config_at(q, v)
     plus = _config_at(*advance(ROBOT, q, v, a, H))
     minus = _config_at(*advance(ROBOT, q, v, a, -H))
 
     # acceleration level: J a + drift = d/dt (J v)
-    expected = (_task_velocity(task, plus) - _task_velocity(task, minus)) / (2 * H)
-    actual = task.jacobian(config) @ a + task.drift(config)
+    expected = (jacobian(plus) @ plus.v - jacobian(minus) @ minus.v) / (2 * H)
+    actual = jacobian(config) @ a + drift(config)
     np.testing.assert_allclose(actual, expected, atol=2e-5 * (1 + np.abs(expected).max()))
 
     # velocity level: J v = d/dt x
-    if hasattr(task, "position"):
-        dx = (task.position(plus) - task.position(minus)) / (2 * H)
-        np.testing.assert_allclose(_task_velocity(task, config), dx, atol=1e-6 * (1 + np.abs(dx).max()))
-    elif hasattr(task, "rotation"):
-        omega = pin.log3(task.rotation(plus) @ task.rotation(minus).T) / (2 * H)
-        np.testing.assert_allclose(_task_velocity(task, config), omega, atol=1e-6 * (1 + np.abs(omega).max()))
+    velocity = jacobian(config) @ config.v
+    if position is not None:
+        dx = (position(plus) - position(minus)) / (2 * H)
+        np.testing.assert_allclose(velocity, dx, atol=1e-6 * (1 + np.abs(dx).max()))
+    elif rotation is not None:
+        omega = pin.log3(rotation(plus) @ rotation(minus).T)[rotation_axes or slice(None)] / (2 * H)
+        np.testing.assert_allclose(velocity, omega, atol=1e-6 * (1 + np.abs(omega).max()))
+
+
+@pytest.mark.parametrize("key", list(TASKS), ids=lambda k: "-".join(filter(None, k)))
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_jacobian_and_drift_match_finite_differences(key, seed):
+    task = TASKS[key]
+    rng = np.random.default_rng(seed)
+    q, v = random_state(ROBOT, rng)
+    a = rng.normal(size=ROBOT.nv)
+    position, rotation = getattr(task, "position", None), getattr(task, "rotation", None)
+    _check(task.jacobian, task.drift, position, rotation, q, v, a, getattr(task, "rotation_axes", None))
+
+
+@pytest.mark.parametrize("heading", [0.3, -2.0])
+@pytest.mark.parametrize("wheel", [0, 1])
+def test_the_heading_terms_at_a_heading_reference(heading, wheel):
+    task = TASKS[("WheelHeadingTask", f"wheel_heading_{('left', 'right')[wheel]}")]
+    refs = dataclasses.replace(TaskReferences(), wheel_heading_world=np.array([heading, heading]))
+    rng = np.random.default_rng(wheel)
+    q, v = random_state(ROBOT, rng)
+    a = rng.normal(size=ROBOT.nv)
+    _check(
+        lambda c: task.terms(c, refs)[0][None, :],
+        lambda c: np.array([task.terms(c, refs)[1]]),
+        lambda c: np.array([task.terms(c, refs)[2]]),
+        None,
+        q,
+        v,
+        a,
+    )
+    # the task's value is the axle along the reference heading: 0 when the wheel rolls along ψ*
+    config = _config_at(q, v)
+    y = config.wheel_axis[wheel]
+    assert task.terms(config, refs)[2] == pytest.approx(np.cos(heading) * y[0] + np.sin(heading) * y[1])
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -89,7 +126,7 @@ def test_contact_point_geometry(seed):
     q, v = random_state(ROBOT, rng)
     a = rng.normal(size=ROBOT.nv)
     config = _config_at(q, v)
-    for i in range(2):
+    for i in range(ROBOT.num_wheels):
         r_wc = config.contact_offset[i]
         assert np.isclose(np.linalg.norm(r_wc), ROBOT.wheel_radius)
         assert abs(r_wc @ config.wheel_axis[i]) < 1e-12

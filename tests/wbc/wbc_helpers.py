@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from rollwalk.constants import GRAVITY
 from rollwalk.robot.model import RobotModel
+from rollwalk.wbc.tasks import MotionTask
 
 
 def random_state(
@@ -53,7 +55,7 @@ class BalanceReferences:
         from rollwalk.planning.references import TaskReferences
 
         self.x_ref = float(np.mean(wheel_centre_position_world[:, 0]))  # CoM over the axles
-        self.omega2 = 9.81 / (com_position_world[2] - wheel_centre_position_world[0, 2] + 0.08)
+        self.omega2 = GRAVITY / (com_position_world[2] - wheel_centre_position_world[0, 2] + 0.08)
         w2 = self.omega2
         A = np.array([[0, 1, 0, 0], [w2, 0, -w2, 0], [0, 0, 0, 1], [0, 0, 0, 0.0]])
         B = np.array([[0.0], [0.0], [0.0], [1.0]])
@@ -93,3 +95,32 @@ class BalanceReferences:
         offset_rate = wheel_velocity_world[:, 0] - xd_p
         refs.wheel_centre_acceleration_world[:, 0] = u - self.kp_side * offset - self.kd_side * offset_rate
         return refs
+
+
+class BaseHeightTask(MotionTask):
+    """A task from outside the built-in stack (no compiled kernel): the pelvis height toward
+    ``height`` [m] with PD gains. The free-flyer's ``q[0:3]`` is the pelvis position (world),
+    ``v[0:3]`` its linear velocity in the pelvis frame: ``ż = R[2] · v_lin``, and the drift is
+    ``R[2] · (ω × v_lin)`` (ω = ``v[3:6]``, pelvis frame)."""
+
+    name = "base_height"
+    size = 1
+
+    def __init__(self, height: float = 0.9, kp: float = 50.0, kd: float = 10.0) -> None:
+        self.height, self.kp, self.kd = height, kp, kd
+
+    def position(self, config) -> np.ndarray:
+        return config.q[2:3].copy()
+
+    def jacobian(self, config) -> np.ndarray:
+        J = np.zeros((1, config.nv))
+        J[0, 0:3] = config.base_rotation[2]
+        return J
+
+    def drift(self, config) -> np.ndarray:
+        v = config.v
+        return np.array([config.base_rotation[2] @ np.cross(v[3:6], v[0:3])])
+
+    def desired_acceleration(self, config, refs) -> np.ndarray:
+        rate = self.jacobian(config)[0] @ config.v
+        return np.array([self.kp * (self.height - config.q[2]) - self.kd * rate])

@@ -123,6 +123,11 @@ def register_task(cls: type[StackTask]) -> type[StackTask]:
     return cls
 
 
+def unregister_task(name: str) -> None:
+    """Forget the registered task class called ``name`` (no error if there is none)."""
+    _REGISTRY.pop(name, None)
+
+
 def registered_tasks() -> dict[str, type[StackTask]]:
     """The task classes registered with :func:`register_task`, by name."""
     return dict(_REGISTRY)

@@ -97,6 +97,7 @@ class BaseOrientationTask(MotionTask):
 
     name = "base_orientation"
     size = 3
+    rotation_axes = slice(0, 3)
 
     def __init__(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
         self.kp, self.kd = _triple(kp), _triple(kd)
@@ -127,6 +128,7 @@ class BaseYawTask(BaseOrientationTask):
 
     name = "base_yaw"
     size = 1
+    rotation_axes = slice(2, 3)  # of the world angular velocity (the harness's d/dt of rotation)
 
     def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
         return config.base_angular_jacobian[2:3]
@@ -247,27 +249,28 @@ class _AxleComponentTask(_PerWheel, MotionTask):
         self.kp = float(kp)
         self.kd = float(kd)
 
-    def _terms(self, config: Configuration, refs: TaskReferences | None):  # noqa: ANN202
-        """(Jacobian row (nv,), drift, the component's value)."""
+    def terms(self, config: Configuration, refs: TaskReferences | None = None):  # noqa: ANN201
+        """(Jacobian row (nv,), drift, the component's value) for ``refs`` (None: the
+        default references)."""
         raise NotImplementedError
 
     def position(self, config: Configuration) -> np.ndarray:
-        return np.array([self._terms(config, None)[2]])
+        return np.array([self.terms(config)[2]])
 
     def jacobian(self, config: Configuration) -> np.ndarray:
-        return self._terms(config, None)[0][None, :]
+        return self.terms(config)[0][None, :]
 
     def drift(self, config: Configuration) -> np.ndarray:
-        return np.array([self._terms(config, None)[1]])
+        return np.array([self.terms(config)[1]])
 
     def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
-        row, drift, value = self._terms(config, refs)
+        row, drift, value = self.terms(config, refs)
         A[0, : config.nv] = row
         rate = float(row @ config.v)  # BLAS ddot, as the kernel's np.dot
         b[0] = (self.kp * (0.0 - value) - self.kd * rate) - drift
 
     def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
-        row, _, value = self._terms(config, refs)
+        row, _, value = self.terms(config, refs)
         return np.array([self.kp * (0.0 - value) - self.kd * float(row @ config.v)])
 
 
@@ -290,7 +293,7 @@ class WheelHeadingTask(_AxleComponentTask):
     def arguments(cls, robot, config) -> tuple:  # noqa: ANN001
         return config.base_kp[2], config.base_kd[2]
 
-    def _terms(self, config: Configuration, refs: TaskReferences | None):  # noqa: ANN202
+    def terms(self, config: Configuration, refs: TaskReferences | None = None):  # noqa: ANN201
         i = self.wheel
         J = config.wheel_jacobian[i]
         y0, y1, y2 = config.wheel_axis[i].tolist()
@@ -332,7 +335,7 @@ class WheelCamberTask(_AxleComponentTask):
     def active(self, pattern: ContactPattern) -> bool:
         return self.stance_too or not pattern.contact[self.wheel]
 
-    def _terms(self, config: Configuration, refs: TaskReferences | None):  # noqa: ANN202
+    def terms(self, config: Configuration, refs: TaskReferences | None = None):  # noqa: ANN201
         i = self.wheel
         J = config.wheel_jacobian[i]
         y0, y1, y2 = config.wheel_axis[i].tolist()
