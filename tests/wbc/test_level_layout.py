@@ -80,9 +80,8 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
 @pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1]])
 def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer):
     """Every task class with a compiled accelerator against its Python rows: the same layout
-    filled with and without the kernel. With a heading or base-orientation reference (ψ* ≠ 0,
-    R* ≠ I) the kernel takes its other branch; its cos/sin may then differ from Python's
-    math.cos by an ulp (1e-12 relative), at ψ* = 0 the rows are bitwise equal."""
+    filled with and without the kernel, bitwise; also with heading and base-orientation
+    references (ψ* ≠ 0, R* ≠ I: the heading's other branch)."""
     wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
     assembler, config = wbc.assembler, wbc.configuration
     covered = set()
@@ -95,14 +94,8 @@ def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer
         python = Layout(entries, config, refs, n, accelerate=False).fill(config, refs)
         kernel = Layout(entries, config, refs, n).fill(config, refs)
         reference = assembler.reference(config, refs)[0]
-        for fast in (python, kernel):
-            if steer and fast is kernel:
-                for a, b in zip(fast[1:], reference[1:], strict=True):
-                    (ea, _), (eb, _) = stack_level(a, n), stack_level(b, n)
-                    np.testing.assert_allclose(ea.A, eb.A, rtol=1e-12, atol=1e-12)
-                    np.testing.assert_allclose(ea.b, eb.b, rtol=1e-12, atol=1e-9)
-            else:
-                _assert_levels_equal(fast, reference, n)
+        _assert_levels_equal(python, reference, n)
+        _assert_levels_equal(kernel, reference, n)
     assert covered == set(KERNEL_KINDS)  # every accelerated class was compared
 
 

@@ -14,9 +14,15 @@ matrices. :mod:`rollwalk.wbc.assembly` stacks them; nothing else builds QP matri
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
 
 from rollwalk.constants import SIDES
+
+if TYPE_CHECKING:
+    from rollwalk.references import TaskReferences
+    from rollwalk.wbc.configuration import Configuration
 
 
 def num_variables(nv: int, num_wheels: int, moments: bool = True) -> int:
@@ -104,6 +110,25 @@ class StackTask:
         first time (entries a task never writes stay 0); ``A`` is ``None`` for a
         ``constant_matrix`` task once its matrix has been written."""
         raise NotImplementedError
+
+
+class MotionTask(StackTask):
+    """Acceleration-level task: subclasses define ``jacobian``, ``drift`` and
+    ``desired_acceleration``; :meth:`rows` writes ``[J 0] ξ = ẍ_c − J̇ q̇``."""
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (k, nv)
+        raise NotImplementedError
+
+    def drift(self, config: Configuration) -> np.ndarray:  # (k,) J̇ q̇
+        raise NotImplementedError
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        raise NotImplementedError
+
+    def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
+        if A is not None:
+            A[:, : config.nv] = self.jacobian(config)
+        np.subtract(self.desired_acceleration(config, refs), self.drift(config), out=b)
 
 
 _REGISTRY: dict[str, type[StackTask]] = {}
