@@ -10,8 +10,9 @@ from pathlib import Path
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def run(name: str) -> str:
-    out = subprocess.run([sys.executable, str(EXAMPLES / name)], capture_output=True, text=True, timeout=120)
+def run(name: str, *args: str) -> str:
+    command = [sys.executable, str(EXAMPLES / name), *args]
+    out = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return out.stdout
 
@@ -29,3 +30,11 @@ def test_footstep_example_walks_sideways_at_the_commanded_velocity():
     supports = [float(v) for v in re.findall(r"at ([+-][0-9.]+) m", text)]
     # every two steps (one gait cycle, 2 × 0.35 s) the footholds advance by v* · 0.7 s = 0.14 m
     assert abs((supports[-1] - supports[-3]) - 0.14) < 0.01
+
+
+def test_custom_task_example_stands_with_the_task_in_its_level(tmp_path):
+    text = run("custom_task.py", str(tmp_path))
+    level_2 = next(line for line in text.splitlines() if line.startswith("level 2:"))
+    assert "angular_momentum" in level_2 and "force_regularization" in level_2
+    assert "stand [mujoco] PASSED" in text
+    assert (tmp_path / "angular_momentum.png").stat().st_size > 0
