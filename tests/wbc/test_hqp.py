@@ -16,7 +16,6 @@ import scipy.linalg
 
 from rollwalk.wbc.hqp import (
     CascadeSolver,
-    DaqpHierarchicalSolver,
     Equality,
     Inequality,
     Level,
@@ -24,6 +23,7 @@ from rollwalk.wbc.hqp import (
     level_cost,
     stack_level,
 )
+from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
 
 N = 10
 

@@ -11,7 +11,6 @@ from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.controller import WBCSolution, WholeBodyController
 from rollwalk.wbc.hqp import (
     CascadeSolver,
-    DaqpHierarchicalSolver,
     Equality,
     HQPError,
     HQPSolution,
@@ -19,6 +18,7 @@ from rollwalk.wbc.hqp import (
     Level,
     WeightedTask,
 )
+from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
 from rollwalk.wbc.stack import ContactPattern, StackTask, register_task, registered_tasks
 from rollwalk.wbc.tasks import MotionTask
 

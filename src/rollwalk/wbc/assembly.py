@@ -26,7 +26,6 @@ import pinocchio as pin
 
 from rollwalk.interrupts import reraise_interrupt
 from rollwalk.references import TaskReferences
-from rollwalk.wbc import configuration_kernels as kernels
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import NonholonomicConstraint
 from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask
@@ -42,16 +41,23 @@ from rollwalk.wbc.tasks import (
 )
 
 # The optional compiled accelerator, keyed by the exact task class (a subclass, e.g. one a user
-# derives, runs its Python rows): the kind of :func:`configuration_kernels.motion_task_rows`.
-KERNEL_KINDS: dict[type, int] = {
-    StanceWheelTask: kernels.WHEEL_CENTRE,
-    SwingWheelTask: kernels.WHEEL_CENTRE,
-    WheelHeadingTask: kernels.WHEEL_HEADING,
-    WheelCamberTask: kernels.WHEEL_CAMBER,
-    ComTask: kernels.COM,
-    PostureTask: kernels.POSTURE,
-    BaseOrientationTask: kernels.BASE_ORIENTATION,
+# derives, runs its Python rows): the kind (its name in configuration_kernels) of
+# :func:`configuration_kernels.motion_task_rows` that writes the class's rows.
+KERNEL_KINDS: dict[type, str] = {
+    StanceWheelTask: "WHEEL_CENTRE",
+    SwingWheelTask: "WHEEL_CENTRE",
+    WheelHeadingTask: "WHEEL_HEADING",
+    WheelCamberTask: "WHEEL_CAMBER",
+    ComTask: "COM",
+    PostureTask: "POSTURE",
+    BaseOrientationTask: "BASE_ORIENTATION",
 }
+
+
+def _kernels():  # noqa: ANN202
+    from rollwalk.wbc import configuration_kernels  # numba: imported with the first controller
+
+    return configuration_kernels
 
 
 class Entry(NamedTuple):
@@ -146,13 +152,17 @@ class Layout:
         self.row_weights = np.ones(m)
         ops, gains = [], []
         self._posture: PostureTask | None = None
+        self._kernels = kernels = _kernels()
 
         def accelerated(task: StackTask, row: int) -> bool:
             """Whether the kernel writes ``task``'s rows (from ``row`` of the soft block)."""
-            kind = KERNEL_KINDS.get(type(task)) if accelerate else None
-            if kind is None or (kind == kernels.POSTURE and self._posture is not None):
-                return False  # one posture target per layout
+            kind_name = KERNEL_KINDS.get(type(task)) if accelerate else None
+            if kind_name is None:
+                return False
+            kind = getattr(kernels, kind_name)
             if kind == kernels.POSTURE:
+                if self._posture is not None:
+                    return False  # one posture target per layout: a second runs its Python rows
                 self._posture = task
             ops.append((kind, task.wheel or 0, row, task.size))
             gains.append(np.concatenate([np.broadcast_to(task.kp, (3,)), np.broadcast_to(task.kd, (3,))]))
@@ -222,7 +232,7 @@ class Layout:
             base_refs[0] = pin.log3(refs.base_rotation_world @ config.base_rotation.T)
             base_refs[1] = refs.base_angular_velocity_world
         try:
-            kernels.motion_task_rows(
+            self._kernels.motion_task_rows(
                 self._ops,
                 self._gains,
                 config.wheel_pose,

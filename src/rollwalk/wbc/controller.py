@@ -21,7 +21,8 @@ from rollwalk.wbc.assembly import Assembler
 from rollwalk.wbc.config import WBCConfig
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import TorqueLimits
-from rollwalk.wbc.hqp import CascadeSolver, DaqpHierarchicalSolver, HQPError, Level
+from rollwalk.wbc.hqp import CascadeSolver, HQPError, Level
+from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
 from rollwalk.wbc.stack import StackTask, build_stack
 from rollwalk.wbc.tasks import WheelLock
 
