@@ -72,7 +72,7 @@ def select(stack: list[StackTask], config, pattern: ContactPattern) -> list[Entr
     """The tasks of ``stack`` active in ``pattern``, in stack order, with their level and weight
     from ``config`` (a ``WBCConfig``): a task whose name the level map lacks is left out, or is
     a hard constraint if ``hard_when_unlisted``."""
-    levels, weights = config.task_maps(pattern.single_support)
+    levels, weights = config.task_maps(pattern)
     out = []
     for task in stack:
         if not task.active(pattern):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rollwalk.wbc.stack import known_task_names
+from rollwalk.wbc.stack import ContactPattern, known_task_names
 from rollwalk.wbc.tasks import TASK_NAMES
 
 __all__ = ["TASK_NAMES", "WBCConfig"]
@@ -183,10 +183,11 @@ class WBCConfig:
         if self.min_normal_force < 0.0 or self.friction_coefficient <= 0.0:
             raise ValueError("min_normal_force must be ≥ 0 and friction_coefficient > 0")
 
-    def task_maps(self, single_support: bool) -> tuple[dict[str, int], dict[str, float]]:
+    def task_maps(self, pattern: ContactPattern) -> tuple[dict[str, int], dict[str, float]]:
         """The (levels, weights) maps of a contact pattern: the ``single_support_*`` ones when
-        exactly one wheel is in contact."""
-        if single_support:
+        exactly one wheel is in contact (whether the wheels are locked decides which tasks are
+        active, :meth:`StackTask.active`, not their levels)."""
+        if pattern.single_support:
             return self.single_support_levels, self.single_support_weights
         return self.levels, self.weights
 
