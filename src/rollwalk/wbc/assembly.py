@@ -220,7 +220,14 @@ class Layout:
         wheel_refs[0] = refs.wheel_centre_position_world
         wheel_refs[1] = refs.wheel_centre_velocity_world
         wheel_refs[2] = refs.wheel_centre_acceleration_world
-        self._heading[:] = refs.wheel_heading_world
+        heading = refs.wheel_heading_world
+        if (
+            type(heading) is not np.ndarray
+            or heading.dtype != np.float64
+            or heading.shape != self._heading.shape
+        ):
+            self._heading[:] = heading  # (N,) floats, as the kernel reads them
+            heading = self._heading
         com_refs[0] = refs.com_position_world
         com_refs[1] = refs.com_velocity_world
         com_refs[2] = refs.com_acceleration_world
@@ -240,7 +247,7 @@ class Layout:
                 config.wheel_twist,
                 config.wheel_drift,
                 wheel_refs,
-                self._heading,
+                heading,
                 config.com_jacobian,
                 config.com_state,
                 com_refs,

@@ -24,6 +24,8 @@ from rollwalk.interrupts import reraise_interrupt
 from rollwalk.robot.model import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_frame_jacobian = pin.getFrameJacobian  # bound once: the per-wheel loop runs every tick
+_frame_acceleration = pin.getFrameClassicalAcceleration
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
 
 
@@ -87,6 +89,7 @@ class Configuration:
         self.base_angular_jacobian = np.zeros((3, nv))
         self.base_angular_drift = np.zeros(3)
         self.wheel_frame_ids = robot.wheel_frame_ids
+        self._wheel_frames = tuple(enumerate(self.wheel_frame_ids))  # (row, frame id)
         self.num_wheels = nw = robot.num_wheels
         self.wheel_idx_v = np.array([robot.actuated_idx_v[k] for k in robot.wheel_joint_indices])
         # wheel placements (N, 4, 4) homogeneous: position and axis are views of them
@@ -184,10 +187,10 @@ class Configuration:
             np.matmul(self.base_angular_jacobian, self.v, out=self.base_angular_velocity)
 
         pose, jac, drift = self._wheel_pose, self.wheel_jacobian, self.wheel_drift
-        for i, frame in enumerate(self.wheel_frame_ids):
+        for i, frame in self._wheel_frames:
             pose[i] = oMf[frame].homogeneous
-            jac[i] = pin.getFrameJacobian(model, data, frame, _LWA)
-            drift[i] = pin.getFrameClassicalAcceleration(model, data, frame, _LWA).vector
+            jac[i] = _frame_jacobian(model, data, frame, _LWA)
+            drift[i] = _frame_acceleration(model, data, frame, _LWA).vector
         self._update_contacts(moments)
         self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
 

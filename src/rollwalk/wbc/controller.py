@@ -142,7 +142,7 @@ class WholeBodyController:
         nv, nw = self.nv, self.num_wheels
         fallback = False
         try:
-            config.update(state.q, state.v, moments=self.uses_line_contact(refs))
+            config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
             if refs.wheels_locked and not self._wheels_locked:  # walking begins: hold these angles
                 for lock in self._wheel_locks:
                     lock.hold(config)
