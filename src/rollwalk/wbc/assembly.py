@@ -203,7 +203,13 @@ class Layout:
         start = 0
         for task, _, _ in entries:
             k = task.size
-            A_k, b_k = A[start : start + k], b[..., start : start + k]
+            A_k = A[start : start + k]
+            # an inequality's bounds as a pair of (k,) views (indexing a tuple is cheaper)
+            b_k = (
+                (b[0, start : start + k], b[1, start : start + k])
+                if task.inequality
+                else b[start : start + k]
+            )
             task.rows(config, refs, A_k, b_k)
             if isinstance(task, NonholonomicConstraint):
                 self.rolling_rows.append(Equality(A_k, b_k))
@@ -221,12 +227,8 @@ class Layout:
         wheel_refs[1] = refs.wheel_centre_velocity_world
         wheel_refs[2] = refs.wheel_centre_acceleration_world
         heading = refs.wheel_heading_world
-        if (
-            type(heading) is not np.ndarray
-            or heading.dtype != np.float64
-            or heading.shape != self._heading.shape
-        ):
-            self._heading[:] = heading  # (N,) floats, as the kernel reads them
+        if type(heading) is not np.ndarray or len(heading) != len(self._heading):
+            self._heading[:] = heading  # (N,): the kernel does not check bounds
             heading = self._heading
         com_refs[0] = refs.com_position_world
         com_refs[1] = refs.com_velocity_world
@@ -298,14 +300,16 @@ class Assembler:
     def entries(self, pattern: ContactPattern) -> list[Entry]:
         return select(self.stack, self.config, pattern)
 
-    def layout(self, config: Configuration, refs: TaskReferences) -> Layout:
-        """The preallocated layout of ``refs``' contact pattern (built at its first tick)."""
+    def fill(self, config: Configuration, refs: TaskReferences) -> Layout:
+        """The preallocated layout of ``refs``' contact pattern (built at its first tick), its
+        levels filled at ``config`` (:meth:`Layout.fill`)."""
         key = (refs.phase, refs.wheels_locked)  # the phase fixes the contact flags
         layout = self._layouts.get(key)
         if layout is None:
             pattern = self.pattern(refs)
             n = self.num_variables(pattern)
             layout = self._layouts[key] = Layout(self.entries(pattern), config, refs, n)
+        layout.fill(config, refs)
         return layout
 
     def reference(

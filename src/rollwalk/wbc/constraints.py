@@ -85,8 +85,8 @@ class TorqueLimits(StackTask):
                 self.effort_limit,
                 A,
                 t0,
-                b[0],
-                b[1],
+                b[0],  # upper
+                b[1],  # lower
             )
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
@@ -129,8 +129,9 @@ class FrictionPyramid(StackTask):
         A[2, s + 1], A[2, s + 2] = 1.0, -mu
         A[3, s + 1], A[3, s + 2] = -1.0, -mu
         A[4, s + 2] = 1.0
-        b[0] = (0.0, 0.0, 0.0, 0.0, self.f_max)
-        b[1] = (-1e30, -1e30, -1e30, -1e30, self.f_min)
+        upper, lower = b
+        upper[:] = (0.0, 0.0, 0.0, 0.0, self.f_max)
+        lower[:] = (-1e30, -1e30, -1e30, -1e30, self.f_min)
 
 
 class ZeroForce(StackTask):
@@ -209,8 +210,9 @@ class LineContact(StackTask):
         A[1, m], A[1, fz] = -1.0, -self.roll_arm
         A[2, m + 1], A[2, fz] = 1.0, -self.yaw_arm
         A[3, m + 1], A[3, fz] = -1.0, -self.yaw_arm
-        b[0] = 0.0
-        b[1] = -1e30
+        upper, lower = b
+        upper.fill(0.0)
+        lower.fill(-1e30)
 
 
 class NonholonomicConstraint(StackTask):

@@ -113,10 +113,10 @@ class WholeBodyController:
         layout of the contact pattern (:class:`rollwalk.wbc.assembly.Layout`): one stacked,
         pre-weighted task per level plus level 0's inequalities, overwritten by the next tick of
         that pattern. The same rows, in the same order, as :meth:`build_levels_reference`."""
-        layout = self.assembler.layout(self.configuration, refs)
+        layout = self.assembler.fill(self.configuration, refs)
         self._rolling_rows = layout.rolling_rows
         self._num_variables = layout.n
-        return layout.fill(self.configuration, refs)
+        return layout.levels
 
     def build_levels_reference(self, refs: TaskReferences) -> list[Level]:
         """The prioritized problem at the current configuration (eq. 14), one

@@ -72,8 +72,8 @@ class StackTask:
     * ``hard``: a constraint, always at level 0 (no level or weight from the config).
     * ``hard_when_unlisted``: a task that becomes a level-0 constraint when its name is not in
       the level map (else a task left out of the map is disabled).
-    * ``inequality``: :meth:`rows` writes ``C`` and ``bounds`` (2, k) = (upper, lower);
-      inequalities are level-0 only.
+    * ``inequality``: :meth:`rows` writes ``C`` and ``b = (upper, lower)``, two (k,) arrays
+      (a pair of views, or the rows of a (2, k) array); inequalities are level-0 only.
     * ``constant``: the rows are fixed for a contact pattern (written once per pattern).
     * ``constant_matrix``: the matrix is fixed for a pattern; :meth:`rows` then gets ``A=None``
       after the first call and writes only ``b``.
@@ -106,7 +106,7 @@ class StackTask:
     def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
         """Write the rows at ``config`` (a ``Configuration``) for ``refs`` (``TaskReferences``):
         equality ``A ξ = b`` into the views ``A`` (k, n) and ``b`` (k,), or inequality
-        ``lower ≤ A ξ ≤ upper`` with ``b`` (2, k) = (upper, lower). ``A`` arrives zeroed the
+        ``lower ≤ A ξ ≤ upper`` with ``b = (upper, lower)``. ``A`` arrives zeroed the
         first time (entries a task never writes stay 0); ``A`` is ``None`` for a
         ``constant_matrix`` task once its matrix has been written."""
         raise NotImplementedError
