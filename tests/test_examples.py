@@ -10,8 +10,9 @@ from pathlib import Path
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def run(name: str) -> str:
-    out = subprocess.run([sys.executable, str(EXAMPLES / name)], capture_output=True, text=True, timeout=120)
+def run(name: str, *args: str) -> str:
+    command = [sys.executable, str(EXAMPLES / name), *args]
+    out = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return out.stdout
 
@@ -39,3 +40,11 @@ def test_custom_scenario_example_registers_and_runs_a_scenario_through_the_cli()
     figures = {k: float(v) for k, v in re.findall(r"(\w+) = (-?[0-9.]+)", text)}
     assert figures["max_forward_speed"] >= 0.72 and figures["max_backward_speed"] >= 0.72
     assert figures["final_x"] < figures["max_x"] - 0.3  # it rolled back
+
+
+def test_custom_task_example_stands_with_the_task_in_its_level(tmp_path):
+    text = run("custom_task.py", str(tmp_path))
+    level_2 = next(line for line in text.splitlines() if line.startswith("level 2:"))
+    assert "angular_momentum" in level_2 and "force_regularization" in level_2
+    assert "stand [mujoco] PASSED" in text
+    assert (tmp_path / "angular_momentum.png").stat().st_size > 0

@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 from wbc_helpers import random_state
 
+from rollwalk.constants import GRAVITY
 from rollwalk.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import state_from_qv
 from rollwalk.wbc import WBCConfig, WholeBodyController
-from rollwalk.wbc.tasks import force_slice
+from rollwalk.wbc.stack import force_slice
 
 ROBOT = RobotModel.default()
-G = 9.81
+G = GRAVITY
 
 
 def _standing(rng=None, speed=0.0):
@@ -115,7 +116,7 @@ def _com_acceleration_error(wbc, refs) -> float:
     """‖c̈ − c̈_des‖ [m/s²] of the last solution (c̈_des of the CoM task, eq. 21)."""
     c, sol = wbc.configuration, wbc.last_solution
     achieved = c.com_jacobian @ sol.qdd + c.com_drift
-    return float(np.linalg.norm(achieved - wbc.com_task.desired_acceleration(c, refs)))
+    return float(np.linalg.norm(achieved - wbc.task("com").desired_acceleration(c, refs)))
 
 
 def _hard_lock_config() -> WBCConfig:
