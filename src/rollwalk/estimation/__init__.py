@@ -1,5 +1,6 @@
 """rollwalk.estimation: floating-base state estimation from IMU and joint encoders."""
 
-from rollwalk.estimation.estimator import EstimatorConfig, StateEstimator
+from rollwalk.estimation.config import EstimatorConfig
+from rollwalk.estimation.estimator import StateEstimator
 
 __all__ = ["EstimatorConfig", "StateEstimator"]

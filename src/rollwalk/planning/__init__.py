@@ -1,5 +1,6 @@
 """rollwalk.planning: gait state machine, template-model planners and the MotionPlanner."""
 
+from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.footsteps import FootstepQP
 from rollwalk.planning.gait import (
     GaitEvent,
@@ -10,7 +11,7 @@ from rollwalk.planning.gait import (
     Side,
     plan_hybrid_window,
 )
-from rollwalk.planning.planner import MotionPlanner, PlannerConfig, VelocityCommand
+from rollwalk.planning.planner import MotionPlanner, VelocityCommand
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,

@@ -15,7 +15,7 @@ from rollwalk.references import ContactPhase
 from rollwalk.robot.state import RobotState
 
 if TYPE_CHECKING:
-    from rollwalk.planning.planner import PlannerConfig
+    from rollwalk.planning.config import PlannerConfig
 
 
 class LipmPlan:

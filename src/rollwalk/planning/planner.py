@@ -48,15 +48,14 @@ wheel-centre height references are their measured heights (the contact decides t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from rollwalk.constants import GRAVITY
-from rollwalk.errors import ConfigError, InfeasibleProblemError
+from rollwalk.errors import InfeasibleProblemError
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
+from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.rolling import (
@@ -73,118 +72,7 @@ from rollwalk.references import ContactPhase, LocomotionMode, TaskReferences
 from rollwalk.robot.state import RobotState
 
 if TYPE_CHECKING:
-    from rollwalk.robot.model import RobotModel
-
-
-@dataclass(frozen=True)
-class PlannerConfig:
-    """Motion-planner parameters (defaults: the paper's weights, the shipped robot's geometry)."""
-
-    # template models
-    com_height: float = 0.54  # z_c [m] above flat ground
-    gravity: float = GRAVITY  # g [m/s^2]
-    # sagittal rolling, eq. (5): Q = diag(lqr_q), R = lqr_r; units of e = [m, m/s, m, m/s], u [m/s^2]
-    lqr_q: tuple[float, float, float, float] = (1.0, 1e4, 1.0, 1e3)  # [1/m^2, s^2/m^2, 1/m^2, s^2/m^2]
-    lqr_r: float = 10.0  # [s^4/m^2]
-    use_mpc: bool = False  # constrained Cart-LIPM MPC instead of the LQR
-    mpc_dt: float = 0.02  # MPC sampling time [s]
-    mpc_horizon: int = 40  # MPC steps [-]
-    zmp_offset_max: float = 0.25  # |x_p − x_c| [m]
-    wheel_acceleration_max: float = 20.0  # |ẍ_p| [m/s^2] (MPC hard limit; LQR saturation)
-    friction_coefficient: float = 0.8  # μ [-]: |ẍ_c| ≤ μ g
-    reference_reinit: bool = True  # re-initialise x_c, ẋ_c, x_p from the estimate every re-plan
-    # stepping (walking and hybrid)
-    step_duration: float = 0.3  # T_s [s]
-    weight_shift_duration: float = 0.4  # DS before the first single support [s]
-    first_step_fraction: float = 0.5  # first single support after the shift, in T_s [-]
-    footstep_horizon: int = 3  # N [-]
-    clearance: float = 0.22  # d [m], nominal inter-wheel distance
-    d_min: float = 0.12  # [m]
-    d_max: float = 0.40  # [m]
-    footstep_weight_velocity: float = 1.0  # Q of eq. (12) [s^2/m^2]
-    footstep_weight_step: float = 1.0  # R of eq. (12) [1/m^2]
-    periodic_footstep_targets: bool = True  # consistent targets (FootstepQP docstring)
-    step_length_max_x: float = 0.2  # walking: |Δx| bound [m]
-    lift_height: float = 0.08  # swing apex above the wheel-centre height [m]
-    swing_rise_fraction: float = 0.5  # share of T_s spent rising (and descending) [-]
-    swing_retarget_cutoff: float = 0.2  # footholds frozen in the last share of a swing [-]
-    touchdown_depth: float = 0.0  # swing target below the contact height [m]: > 0 lands before T_s ends
-    ds_settle_duration: float = 1.2  # DS recentring of the CoM after stepping [s] (slow: ZMP margin)
-    # geometry and timing
-    wheel_radius: float = 0.08  # [m]
-    follow_ground_height: bool = True  # CoM/landing heights relative to the stance wheels' ground
-    ground_filter_time: float = 0.1  # low-pass time constant of that ground height [s]
-    planner_dt: float = 0.01  # re-planning period [s]
-    velocity_max: float = 6.0  # |v*| accepted [m/s]
-    # single support: "lipm" (CoM velocity, the paper) or "alip" (angular momentum about the
-    # stance contact; module docstring)
-    stepping_model: str = "lipm"
-    mass: float = 26.1  # m [kg] total mass (from_robot_model derives it)
-
-    def __post_init__(self) -> None:
-        positive = (
-            "com_height",
-            "gravity",
-            "lqr_r",
-            "mpc_dt",
-            "zmp_offset_max",
-            "wheel_acceleration_max",
-            "friction_coefficient",
-            "step_duration",
-            "weight_shift_duration",
-            "footstep_weight_velocity",
-            "footstep_weight_step",
-            "step_length_max_x",
-            "ds_settle_duration",
-            "wheel_radius",
-            "ground_filter_time",
-            "planner_dt",
-            "velocity_max",
-            "mass",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"planner.{name} must be a finite number > 0, got {value!r}")
-        if len(self.lqr_q) != 4 or not all(math.isfinite(q) and q >= 0 for q in self.lqr_q):
-            raise ConfigError(f"planner.lqr_q must be 4 finite numbers >= 0, got {self.lqr_q!r}")
-        if self.mpc_horizon < 1 or self.footstep_horizon < 1:
-            raise ConfigError("planner.mpc_horizon and planner.footstep_horizon must be >= 1")
-        if not (0 <= self.d_min <= self.d_max):
-            raise ConfigError(
-                f"planner.d_min/d_max must satisfy 0 <= d_min <= d_max, got {self.d_min}, {self.d_max}"
-            )
-        if not (0 < self.first_step_fraction <= 1):
-            raise ConfigError(
-                f"planner.first_step_fraction must be in (0, 1], got {self.first_step_fraction}"
-            )
-        if not (0 < self.swing_rise_fraction <= 0.5):
-            raise ConfigError(
-                f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
-            )
-        if self.stepping_model not in ("lipm", "alip"):
-            raise ConfigError(f"planner.stepping_model must be 'lipm' or 'alip', got {self.stepping_model!r}")
-        if not (math.isfinite(self.lift_height) and self.lift_height >= 0):
-            raise ConfigError(f"planner.lift_height must be >= 0 [m], got {self.lift_height}")
-
-    @classmethod
-    def from_robot_model(cls, robot: RobotModel, **overrides: object) -> PlannerConfig:
-        """Defaults, then values derived from a ``RobotModel`` (CoM height at the nominal pose,
-        wheel radius, nominal inter-wheel distance), then ``overrides``."""
-        q = robot.nominal_configuration()
-        com = robot.com_position_world(q)
-        wheels = robot.wheel_centre_positions_world(q)
-        derived = {
-            "com_height": float(com[2]),
-            "wheel_radius": float(robot.wheel_radius),
-            "clearance": float(abs(wheels[0, 1] - wheels[1, 1])),
-            "mass": float(robot.total_mass),
-        }
-        names = {f.name for f in fields(cls)}
-        unknown = set(overrides) - names
-        if unknown:
-            raise ConfigError(f"unknown planner option(s) {sorted(unknown)}; allowed: {sorted(names)}")
-        return replace(cls(), **{**derived, **overrides})
+    pass
 
 
 class VelocityCommand(NamedTuple):
@@ -195,8 +83,8 @@ class VelocityCommand(NamedTuple):
 class MotionPlanner:
     """Per-tick task references for rolling, walking and hybrid locomotion (module docstring)."""
 
-    def __init__(self, config: PlannerConfig = PlannerConfig()) -> None:
-        self.config = c = config
+    def __init__(self, config: PlannerConfig | None = None) -> None:
+        self.config = c = PlannerConfig() if config is None else config
         self.cart = CartLIPM(c.com_height, c.gravity)
         self.lipm = LIPM(c.com_height, c.gravity)
         Q = np.diag(c.lqr_q)

@@ -20,10 +20,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from rollwalk.constants import SIDES
+
 ASSETS_DIR = Path(__file__).resolve().parent / "assets"
 DEFAULT_URDF = ASSETS_DIR / "wheeled_biped.urdf"
 
-LEGS = ("left", "right")
+LEGS = SIDES  # leg order of every (2, …) array
 LEG_JOINTS = ("hip_roll", "hip_pitch", "hip_yaw", "knee", "ankle_roll", "wheel")
 
 #: Nominal "rolling" posture per leg [rad]: knees bent so the legs act as suspension.

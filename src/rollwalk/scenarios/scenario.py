@@ -16,7 +16,7 @@ from typing import Literal
 from rollwalk.constants import SIDES, SIMULATORS
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
-from rollwalk.planning.planner import PlannerConfig
+from rollwalk.planning.config import PlannerConfig
 from rollwalk.sim.backend import SensorNoise, checked_physics_dt
 from rollwalk.wbc import WBCConfig
 
