@@ -7,7 +7,7 @@ import json
 import logging
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -18,8 +18,17 @@ from rollwalk.metrics import MODE_CODES, PHASE_CODES, compute_metrics
 from rollwalk.scenarios.base import Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 
-if TYPE_CHECKING:
-    from rollwalk.loop import ClosedLoop
+
+class FinishedRun(Protocol):
+    """What the metrics read of a finished closed loop (``rollwalk.loop.ClosedLoop`` is one;
+    the outputs sit below the loop and do not import it)."""
+
+    error: str
+    interrupted: bool
+    fall_reason: str
+    fall_time_s: float
+    wall_time_s: float
+
 
 LOGGER = logging.getLogger("rollwalk.outputs")
 
@@ -43,7 +52,7 @@ def prepare_output_dir(out: Path) -> None:
 
 
 def finalize_metrics(
-    scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: ClosedLoop
+    scenario: Scenario, config: ScenarioConfig, log: TickLog, loop: FinishedRun
 ) -> dict[str, Any]:
     """The metrics.json content: generic figures, the scenario's figures and verdict, run facts.
     ``config`` is the configuration the run used (``loop.config``)."""

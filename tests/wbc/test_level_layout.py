@@ -18,7 +18,8 @@ from rollwalk.robot import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
 from rollwalk.wbc.assembly import KERNEL_KINDS, Layout
 from rollwalk.wbc.hqp import stack_level
-from rollwalk.wbc.stack import num_variables, unregister_task
+from rollwalk.wbc.registry import unregister_task
+from rollwalk.wbc.stack import num_variables
 
 ROBOT = RobotModel.default()
 SETTINGS = [

@@ -26,7 +26,7 @@ from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
 from rollwalk.wbc.configuration import Configuration
-from rollwalk.wbc.stack import unregister_task
+from rollwalk.wbc.registry import unregister_task
 
 ROBOT = RobotModel.default()
 H = 1e-5  # [s] finite-difference step

@@ -19,7 +19,8 @@ from rollwalk.wbc.hqp import (
     WeightedTask,
 )
 from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
-from rollwalk.wbc.stack import ContactPattern, StackTask, register_task, registered_tasks
+from rollwalk.wbc.registry import register_task, registered_tasks
+from rollwalk.wbc.stack import ContactPattern, StackTask
 from rollwalk.wbc.tasks import MotionTask
 
 __all__ = [

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rollwalk.wbc.stack import ContactPattern, known_task_names
+from rollwalk.wbc.registry import known_task_names
+from rollwalk.wbc.stack import ContactPattern
 from rollwalk.wbc.tasks import TASK_NAMES
 
 __all__ = ["TASK_NAMES", "WBCConfig"]

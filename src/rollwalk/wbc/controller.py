@@ -23,7 +23,8 @@ from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import TorqueLimits
 from rollwalk.wbc.hqp import CascadeSolver, HQPError, Level
 from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
-from rollwalk.wbc.stack import StackTask, build_stack
+from rollwalk.wbc.registry import build_stack
+from rollwalk.wbc.stack import StackTask
 from rollwalk.wbc.tasks import WheelLock
 
 logger = logging.getLogger(__name__)
@@ -51,7 +52,7 @@ class WholeBodyController:
     >>> wbc = WholeBodyController(RobotModel.default())
     >>> tau = wbc.compute(state, refs)  # (12,) [N m], actuated_joint_names order
 
-    ``stack``: the constraints and tasks (:func:`rollwalk.wbc.stack.build_stack` from the robot
+    ``stack``: the constraints and tasks (:func:`rollwalk.wbc.registry.build_stack` from the robot
     and the config when not given); the config's level and weight maps place them by name.
     ``qp_failures`` counts the ticks that fell back (previous torques decayed by
     ``config.fallback_decay``; logged); ``level_skips`` the ticks where a level ≥ 2 could not be
