@@ -107,6 +107,18 @@ def test_hybrid_barrier_passes(sim):
     assert x[stepping].max() < config.barrier.distance - 0.5
 
 
+@pytest.mark.parametrize(("sim", "lateral"), [("mujoco", -0.1), ("pybullet", 0.05)])
+def test_walking_follows_a_lateral_velocity_command(sim, lateral):
+    """``--set command.lateral_speed=v_y*``: the scenario passes (judged on the drift from the
+    commanded path and on the mean velocity) and the CoM goes sideways at v_y* within 0.03 m/s.
+    (PyBullet at −0.1 m/s falls at 7.1 s, docs/architecture.md: ±0.05 m/s there.)"""
+    result, config = _run("walking", sim, command__lateral_speed=lateral)
+    m = result.metrics
+    assert m["success"], _summary(m) + f", velocity={m['walk_mean_velocity']}, drift={m['walk_path_drift']}"
+    vx, vy = m["walk_mean_velocity"]
+    assert vy == pytest.approx(lateral, abs=0.03) and abs(vx) < 0.03
+
+
 @pytest.mark.parametrize("sim", SIMS)
 def test_walking_passes(sim):
     """Walking in place on locked wheels (point feet) for the scenario's 9 s: ≥ 20 steps, no

@@ -1,0 +1,100 @@
+"""``hybrid-walk``: continuous hybrid stepping (LS/RS while rolling, no DS between steps).
+
+The whole default run (32 steps) passes in MuJoCo on 2 of 3 seeds and falls in PyBullet after
+18–21 steps (docs/architecture.md, "Continuous hybrid stepping"); what holds in both simulators,
+and is tested here, is the scenario with 12 steps. The verdict's own logic is tested on
+synthetic metrics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollwalk.errors import ConfigError
+from rollwalk.loop import run_scenario
+from rollwalk.metrics import PHASE_CODES
+from rollwalk.scenarios import get_scenario
+from rollwalk.scenarios.hybrid_walk import TRANSIENT_S, stepping_start_s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
+def test_twelve_continuous_hybrid_steps_in_both_simulators(sim):
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.defaults()
+    config.sim, config.duration_s, config.criteria.min_steps = sim, 5.0, 12
+    result = run_scenario(scenario, config)
+    m, log = result.metrics, result.log
+    assert m["success"], m["failure_reasons"]
+    phase = log["phase"][: log.size, 0]
+    t = log["time"][: log.size, 0]
+    stepping = t >= stepping_start_s(config) + config.planner.weight_shift_duration + 0.01
+    # continuous: after the weight shift no double support at all, and the phases alternate
+    assert not np.any(phase[stepping] == PHASE_CODES["DS"])
+    switches = np.flatnonzero(np.diff(phase[stepping]) != 0)
+    assert len(switches) >= 11
+    durations = np.diff(t[stepping][switches])
+    np.testing.assert_allclose(durations, config.planner.step_duration, atol=2 * config.timing.control_dt)
+    # the stance wheel rolls: the robot keeps v* while stepping
+    assert m["hybrid_mean_forward_speed"] == pytest.approx(config.command.speed, abs=0.1)
+
+
+def _metrics(**changes):
+    m = {
+        "fell": False,
+        "fall_time_s": None,
+        "fall_reason": "",
+        "non_wheel_contacts": 0,
+        "qp_failures": 0,
+        "duration_s": 10.0,
+        "error": None,
+        "steps": 32,
+        "hybrid_window_s": 7.0,
+        "hybrid_mean_forward_speed": 1.0,
+        "hybrid_mean_lateral_speed": 0.0,
+        "hybrid_min_wheel_gap_y": 0.15,
+        "max_abs_yaw_rad": 0.1,
+    }
+    m.update(changes)
+    return m
+
+
+@pytest.mark.parametrize(
+    ("changes", "reason"),
+    [
+        ({}, None),
+        ({"steps": 19}, "steps"),
+        ({"hybrid_mean_forward_speed": 0.85}, "forward speed"),
+        ({"hybrid_mean_lateral_speed": 0.031}, "lateral speed"),
+        ({"hybrid_mean_lateral_speed": float("nan")}, "lateral speed"),
+        ({"max_abs_yaw_rad": 0.31}, "yawed"),
+        ({"hybrid_min_wheel_gap_y": 0.039}, "crossed"),
+        ({"hybrid_window_s": 0.0}, "window"),
+    ],
+)
+def test_the_verdict(changes, reason):
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.prepare(scenario.defaults())
+    reasons = scenario.judge(_metrics(**changes), config)
+    if reason is None:
+        assert reasons == []
+    else:
+        assert any(reason in r for r in reasons), reasons
+
+
+def test_a_lateral_command_is_judged_against_itself():
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.defaults()
+    config.command.lateral_speed = 0.05
+    config = scenario.prepare(config)
+    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.05), config) == []
+    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.0), config)
+
+
+def test_too_short_to_step_is_refused():
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.defaults()
+    config.duration_s = stepping_start_s(config) + TRANSIENT_S
+    with pytest.raises(ConfigError, match="too short"):
+        scenario.check(scenario.prepare(config))
