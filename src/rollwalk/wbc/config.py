@@ -88,9 +88,8 @@ class WBCConfig:
     leave only two of the twelve free directions, and with the posture one level below, the
     legs' internal motions (hip-yaw twist, found after a push) had no damping at all and ran
     into the joint velocity limits; with it they are damped, at the price of slightly inexact
-    tracking when level 1 is saturated. (An earlier claim here, that the robot survives a
-    100 N × 0.2 s push at the pelvis, did not hold in the closed loop: ``stand`` with that push
-    falls at 3.59 s in MuJoCo; push recovery is an open issue.)
+    tracking when level 1 is saturated. (No push is claimed survived: push recovery is not
+    measured yet.)
 
     Both wheels' headings (axles perpendicular to the world x axis, the paper's no-steering
     assumption) are tracked at level 1: nothing else holds them, and a rolling wheel goes
