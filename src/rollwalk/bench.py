@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import math
 import os
 import sys
 import time
@@ -37,6 +36,14 @@ from collections import Counter
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from rollwalk.benchmarks.report import (  # noqa: F401 (format_comparison: the CLI's)
+    TIMING_KEYS,
+    format_comparison,
+    format_number,
+    is_finite_number,
+    median_of,
+    step_ratios,
+)
 from rollwalk.constants import SIMULATORS
 
 WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
@@ -45,15 +52,6 @@ LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
 SIM_STEP_SCENARIO = "rolling"
 
 # key → (limits, human-readable target); limits: "median"/"p99" upper bounds [µs], "min" lower bound
-#: the single-number timing figures of ``rollwalk bench`` (each ``{median, p99, n}`` [µs])
-TIMING_KEYS = (
-    "wbc_tick_us",
-    "footstep_qp_us",
-    "lqr_step_us",
-    "rolling_mpc_us",
-    "planner_tick_us",
-    "estimator_tick_us",
-)
 
 TARGETS: dict[str, tuple[dict[str, float], str]] = {
     "wbc_tick_us": ({"median": 150.0, "p99": 400.0}, "median ≤ 150 µs, p99 ≤ 400 µs"),
@@ -265,45 +263,6 @@ def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
     return {"sim_io_us": out}
 
 
-def _finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _median(stats: Any) -> float:
-    value = stats.get("median") if isinstance(stats, dict) else None
-    return float(value) if _finite(value) and value > 0 else float("nan")
-
-
-def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
-    """The report's figures in MuJoCo steps measured in the same run (``nan``: not measured).
-
-    ``wbc_tick`` and ``estimator_tick`` divide the replayed medians by the MuJoCo step median of
-    the ``rolling`` run (``sim_step_us["mujoco"]``); ``loop_tick[scenario]`` is a MuJoCo run's mean
-    wall time per control tick over that run's own step median, ``wbc_in_loop[scenario]`` its WBC
-    stage median over the same step.
-    """
-    step = _median(results.get("sim_step_us", {}).get("mujoco"))
-    wbc = results.get("wbc_tick_us", {})
-    out: dict[str, Any] = {
-        "mujoco_step_us": step,
-        "wbc_tick": _median(wbc) / step,
-        "wbc_tick_p99_over_median": (wbc.get("p99", float("nan")) / _median(wbc))
-        if isinstance(wbc, dict) and _finite(wbc.get("p99"))
-        else float("nan"),
-        "estimator_tick": _median(results.get("estimator_tick_us")) / step,
-        "loop_tick": {},
-        "wbc_in_loop": {},
-    }
-    for name, by_sim in results.get("real_time_factor", {}).items():
-        run = by_sim.get("mujoco") if isinstance(by_sim, dict) else None
-        if not isinstance(run, dict) or "stage_us" not in run:
-            continue
-        own_step = _median(run["stage_us"].get("sim"))
-        out["loop_tick"][name] = run.get("tick_mean_us", float("nan")) / own_step
-        out["wbc_in_loop"][name] = _median(run["stage_us"].get("wbc")) / own_step
-    return out
-
-
 def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
     """Per target key: the target, the measured figure(s) and ``met`` (``None`` when not measured)."""
     out: dict[str, Any] = {}
@@ -321,7 +280,7 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
             value = results.get(key, {})
             measured = {k: value.get(k) for k in limits}
             entry["measured"] = measured
-            if all(_finite(v) for v in measured.values()):
+            if all(is_finite_number(v) for v in measured.values()):
                 entry["met"] = all(measured[k] <= limits[k] for k in limits)
             else:
                 entry["met"] = None
@@ -330,7 +289,7 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
     for key, (limit, text) in RATIO_TARGETS.items():
         value = ratios.get(key.removeprefix("ratio."))
         measured = value if isinstance(value, dict) else {key.removeprefix("ratio."): value}
-        finite = {k: v for k, v in measured.items() if _finite(v)}
+        finite = {k: v for k, v in measured.items() if is_finite_number(v)}
         met = all(v <= limit for v in finite.values()) if finite else None
         out[key] = {"target": text, "limits": {"max": limit}, "measured": measured, "met": met}
     return out
@@ -365,10 +324,6 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
 
 
 # ---------------------------------------------------------------------- the table
-def _fmt(x: Any, digits: int = 1) -> str:
-    return f"{x:.{digits}f}" if _finite(x) else "-"
-
-
 def _met(flag: Any) -> str:
     return {True: "yes", False: "NO", None: "-"}[flag]
 
@@ -402,7 +357,7 @@ def format_table(results: dict[str, Any]) -> str:
     lines.append(f"{'key':<{width}}{'median µs':>11}{'p99 µs':>11}{'n':>8}  {'target':<32}met")
     for label, stats, target, met in rows:
         if "median" in stats:
-            cells = f"{_fmt(stats['median']):>11}{_fmt(stats['p99']):>11}{stats.get('n', ''):>8}"
+            cells = f"{format_number(stats['median']):>11}{format_number(stats['p99']):>11}{stats.get('n', ''):>8}"
         else:  # skipped or broken: the reason instead of the figures
             why = stats.get("skipped") or stats.get("error") or "not measured"
             prefix = "skipped: " if "skipped" in stats else ("ERROR: " if "error" in stats else "")
@@ -411,7 +366,7 @@ def format_table(results: dict[str, Any]) -> str:
         lines.append(f"{label:<{width}}{cells}  {target:<32}{met}")
     breakdown = results.get("breakdown_us", {})
     if isinstance(breakdown, dict) and breakdown and "error" not in breakdown:
-        parts = ", ".join(f"{k} {_fmt(v)}" for k, v in breakdown.items())
+        parts = ", ".join(f"{k} {format_number(v)}" for k, v in breakdown.items())
         lines.append(f"  WBC breakdown (medians, µs): {parts}")
     lines += ["", "closed loop at 1 kHz (sim + estimator + planner + WBC + log)"]
     lines.append(
@@ -427,12 +382,13 @@ def format_table(results: dict[str, Any]) -> str:
                 lines.append(f"  {name:<18}{sim:<10}  {run.get('error', run)}")
                 continue
             stages = "/".join(
-                _fmt(run["stage_us"][s]["median"], 0) for s in ("sensors_estimator", "planner", "wbc", "sim")
+                format_number(run["stage_us"][s]["median"], 0)
+                for s in ("sensors_estimator", "planner", "wbc", "sim")
             )
-            stages += "/" + _fmt(run["other_mean_us"], 0)
+            stages += "/" + format_number(run["other_mean_us"], 0)
             note = f"fell: {run['fall_reason']}" if run["fell"] else ""
             lines.append(
-                f"  {name:<18}{sim:<10}{_fmt(run['real_time_factor'], 2):>12}"
+                f"  {name:<18}{sim:<10}{format_number(run['real_time_factor'], 2):>12}"
                 f"{run['simulated_s']:>9.3f}/{run['requested_s']:<4g}  {stages:<36}{note}"
             )
     rtf = targets.get("real_time_factor")
@@ -441,16 +397,19 @@ def format_table(results: dict[str, Any]) -> str:
         lines.append("  (stage medians; other = mean of the rest of a tick: gait, log, contacts, referee)")
     ratios = results.get("ratios_to_mujoco_step")
     if ratios:
-        lines += ["", f"in MuJoCo steps of this run (one step = {_fmt(ratios['mujoco_step_us'])} µs)"]
+        lines += [
+            "",
+            f"in MuJoCo steps of this run (one step = {format_number(ratios['mujoco_step_us'])} µs)",
+        ]
         lines.append(
-            f"  WBC tick {_fmt(ratios['wbc_tick'], 2)}× "
-            f"(p99/median {_fmt(ratios['wbc_tick_p99_over_median'], 2)}), "
-            f"estimator {_fmt(ratios['estimator_tick'], 2)}×"
+            f"  WBC tick {format_number(ratios['wbc_tick'], 2)}× "
+            f"(p99/median {format_number(ratios['wbc_tick_p99_over_median'], 2)}), "
+            f"estimator {format_number(ratios['estimator_tick'], 2)}×"
         )
         for name, value in ratios["loop_tick"].items():
             lines.append(
-                f"  {name}: loop tick {_fmt(value, 2)}×, "
-                f"WBC in the loop {_fmt(ratios['wbc_in_loop'][name], 2)}×"
+                f"  {name}: loop tick {format_number(value, 2)}×, "
+                f"WBC in the loop {format_number(ratios['wbc_in_loop'][name], 2)}×"
             )
         for key in RATIO_TARGETS:
             t = targets.get(key)
@@ -458,46 +417,4 @@ def format_table(results: dict[str, Any]) -> str:
                 lines.append(f"  target {t['target']}: met {_met(t['met'])}")
     if "elapsed_s" in results:
         lines += ["", f"benchmarks took {results['elapsed_s']:.1f} s"]
-    return "\n".join(lines)
-
-
-# ---------------------------------------------------------------------- two reports side by side
-def _comparison_rows(report: dict[str, Any]) -> dict[str, float]:
-    """The figures :func:`format_comparison` lines up: timing medians [µs], ratios, RTFs."""
-    rows: dict[str, float] = {}
-    for key in TIMING_KEYS:
-        rows[f"{key} (median)"] = _median(report.get(key))
-        p99 = report.get(key, {}).get("p99") if isinstance(report.get(key), dict) else None
-        rows[f"{key} (p99)"] = float(p99) if _finite(p99) else float("nan")
-    for sim, stats in report.get("sim_step_us", {}).items():
-        rows[f"sim_step_us[{sim}] (median)"] = _median(stats)
-    ratios = report.get("ratios_to_mujoco_step") or step_ratios(report)
-    for key in ("wbc_tick", "wbc_tick_p99_over_median", "estimator_tick"):
-        rows[f"ratio {key}"] = ratios.get(key, float("nan"))
-    for name, value in ratios.get("loop_tick", {}).items():
-        rows[f"ratio loop_tick[{name}]"] = value
-    for name, value in ratios.get("wbc_in_loop", {}).items():
-        rows[f"ratio wbc_in_loop[{name}]"] = value
-    for name, by_sim in report.get("real_time_factor", {}).items():
-        for sim, run in by_sim.items() if isinstance(by_sim, dict) else ():
-            if isinstance(run, dict) and "real_time_factor" in run:
-                rows[f"real_time_factor[{name}/{sim}]"] = run["real_time_factor"]
-    return rows
-
-
-def format_comparison(old: dict[str, Any], new: dict[str, Any]) -> str:
-    """Two reports side by side: each figure old, new and new/old (the ratios are the ones to
-    read across machines; absolute figures compare only on one machine under the same load)."""
-    a, b = _comparison_rows(old), _comparison_rows(new)
-    keys = list(a) + [k for k in b if k not in a]
-    width = max(len(k) for k in keys) + 2
-    lines = []
-    for label, report in (("old", old), ("new", new)):
-        m = report.get("machine", {})
-        lines.append(f"{label}: {m.get('date', '?')}, {m.get('cpu', '?')}, {m.get('cores', '?')} cores")
-    lines += ["", f"{'figure':<{width}}{'old':>11}{'new':>11}{'new/old':>10}"]
-    for key in keys:
-        x, y = a.get(key, float("nan")), b.get(key, float("nan"))
-        change = y / x if _finite(x) and _finite(y) and x != 0 else float("nan")
-        lines.append(f"{key:<{width}}{_fmt(x, 2):>11}{_fmt(y, 2):>11}{_fmt(change, 3):>10}")
     return "\n".join(lines)
