@@ -39,7 +39,7 @@ from typing import Any
 from rollwalk.benchmarks.report import (  # noqa: F401 (format_comparison: the CLI's)
     TIMING_KEYS,
     format_comparison,
-    format_number,
+    fmt,
     is_finite_number,
     median_of,
     step_ratios,
@@ -357,7 +357,7 @@ def format_table(results: dict[str, Any]) -> str:
     lines.append(f"{'key':<{width}}{'median µs':>11}{'p99 µs':>11}{'n':>8}  {'target':<32}met")
     for label, stats, target, met in rows:
         if "median" in stats:
-            cells = f"{format_number(stats['median']):>11}{format_number(stats['p99']):>11}{stats.get('n', ''):>8}"
+            cells = f"{fmt(stats['median']):>11}{fmt(stats['p99']):>11}{stats.get('n', ''):>8}"
         else:  # skipped or broken: the reason instead of the figures
             why = stats.get("skipped") or stats.get("error") or "not measured"
             prefix = "skipped: " if "skipped" in stats else ("ERROR: " if "error" in stats else "")
@@ -366,7 +366,7 @@ def format_table(results: dict[str, Any]) -> str:
         lines.append(f"{label:<{width}}{cells}  {target:<32}{met}")
     breakdown = results.get("breakdown_us", {})
     if isinstance(breakdown, dict) and breakdown and "error" not in breakdown:
-        parts = ", ".join(f"{k} {format_number(v)}" for k, v in breakdown.items())
+        parts = ", ".join(f"{k} {fmt(v)}" for k, v in breakdown.items())
         lines.append(f"  WBC breakdown (medians, µs): {parts}")
     lines += ["", "closed loop at 1 kHz (sim + estimator + planner + WBC + log)"]
     lines.append(
@@ -382,13 +382,12 @@ def format_table(results: dict[str, Any]) -> str:
                 lines.append(f"  {name:<18}{sim:<10}  {run.get('error', run)}")
                 continue
             stages = "/".join(
-                format_number(run["stage_us"][s]["median"], 0)
-                for s in ("sensors_estimator", "planner", "wbc", "sim")
+                fmt(run["stage_us"][s]["median"], 0) for s in ("sensors_estimator", "planner", "wbc", "sim")
             )
-            stages += "/" + format_number(run["other_mean_us"], 0)
+            stages += "/" + fmt(run["other_mean_us"], 0)
             note = f"fell: {run['fall_reason']}" if run["fell"] else ""
             lines.append(
-                f"  {name:<18}{sim:<10}{format_number(run['real_time_factor'], 2):>12}"
+                f"  {name:<18}{sim:<10}{fmt(run['real_time_factor'], 2):>12}"
                 f"{run['simulated_s']:>9.3f}/{run['requested_s']:<4g}  {stages:<36}{note}"
             )
     rtf = targets.get("real_time_factor")
@@ -399,17 +398,17 @@ def format_table(results: dict[str, Any]) -> str:
     if ratios:
         lines += [
             "",
-            f"in MuJoCo steps of this run (one step = {format_number(ratios['mujoco_step_us'])} µs)",
+            f"in MuJoCo steps of this run (one step = {fmt(ratios['mujoco_step_us'])} µs)",
         ]
         lines.append(
-            f"  WBC tick {format_number(ratios['wbc_tick'], 2)}× "
-            f"(p99/median {format_number(ratios['wbc_tick_p99_over_median'], 2)}), "
-            f"estimator {format_number(ratios['estimator_tick'], 2)}×"
+            f"  WBC tick {fmt(ratios['wbc_tick'], 2)}× "
+            f"(p99/median {fmt(ratios['wbc_tick_p99_over_median'], 2)}), "
+            f"estimator {fmt(ratios['estimator_tick'], 2)}×"
         )
         for name, value in ratios["loop_tick"].items():
             lines.append(
-                f"  {name}: loop tick {format_number(value, 2)}×, "
-                f"WBC in the loop {format_number(ratios['wbc_in_loop'][name], 2)}×"
+                f"  {name}: loop tick {fmt(value, 2)}×, "
+                f"WBC in the loop {fmt(ratios['wbc_in_loop'][name], 2)}×"
             )
         for key in RATIO_TARGETS:
             t = targets.get(key)

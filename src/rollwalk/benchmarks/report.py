@@ -57,7 +57,7 @@ def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def format_number(x: Any, digits: int = 1) -> str:
+def fmt(x: Any, digits: int = 1) -> str:
     return f"{x:.{digits}f}" if is_finite_number(x) else "-"
 
 
@@ -98,7 +98,5 @@ def format_comparison(old: dict[str, Any], new: dict[str, Any]) -> str:
     for key in keys:
         x, y = a.get(key, float("nan")), b.get(key, float("nan"))
         change = y / x if is_finite_number(x) and is_finite_number(y) and x != 0 else float("nan")
-        lines.append(
-            f"{key:<{width}}{format_number(x, 2):>11}{format_number(y, 2):>11}{format_number(change, 3):>10}"
-        )
+        lines.append(f"{key:<{width}}{fmt(x, 2):>11}{fmt(y, 2):>11}{fmt(change, 3):>10}")
     return "\n".join(lines)
