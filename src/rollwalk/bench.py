@@ -38,8 +38,8 @@ from typing import Any
 
 from rollwalk.benchmarks.report import (  # noqa: F401 (format_comparison: the CLI's)
     TIMING_KEYS,
-    format_comparison,
     fmt,
+    format_comparison,
     is_finite_number,
     median_of,
     step_ratios,
