@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 from pathlib import Path
 
@@ -21,7 +23,20 @@ from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ConfigError, RollwalkError
 
 
+# argparse takes an argument that starts with "-" for an option unless its private
+# ``_negative_number_matcher`` matches it; the stock regex (``^-\d+$|^-\d*\.\d+$`` up to
+# Python 3.12) misses exponent forms, so ``--speed -5e-1`` failed with "expected one argument".
+# Replacing that regex (every float() spelling of a negative number) is the least hacky fix:
+# rewriting argv would have to know which options take a value. No rollwalk option looks like
+# a number, so nothing else changes.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER  # see _NEGATIVE_NUMBER
+
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         sys.stderr.write(f"rollwalk: error: {message} (see 'rollwalk --help')\n")
         raise SystemExit(2)
@@ -280,6 +295,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    code: int | None = None
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit (where Python would complain)
+    except BrokenPipeError:
+        # stdout's reader is gone (`rollwalk list | head -1`): the Python docs' recipe (library
+        # signal, "Note on SIGPIPE"): point stdout at devnull so that the flush at exit is quiet,
+        # and exit. A run's results are on disk already (written before anything is printed).
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return code if code is not None else 141  # 128 + SIGPIPE, as a shell reports it
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     try:
@@ -301,6 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         sys.stderr.write(f"rollwalk: error: {exc}\n")
         return 2
+    except BrokenPipeError:
+        raise  # stdout closed: main() exits quietly
     except KeyboardInterrupt:
         sys.stderr.write(
             "rollwalk: interrupted (a run's partial results are saved in its output directory)\n"

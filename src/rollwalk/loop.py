@@ -181,7 +181,7 @@ class ClosedLoop:
     def _finish(self, log: TickLog, progress: bool) -> TickLog:
         log.size = min(log.size, self._rows_done)  # an interrupted tick leaves a partial row: drop it
         if progress:
-            sys.stderr.write("\n")
+            write_progress("\n")
         self.wall_time_s = time.perf_counter() - self._wall_start
         return log
 
@@ -279,11 +279,10 @@ class ClosedLoop:
             if progress and t >= next_progress:
                 next_progress += 2.0
                 elapsed = time.perf_counter() - self._wall_start
-                sys.stderr.write(
+                progress = write_progress(
                     f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {state.com_velocity_world[0]:5.2f} m/s"
                     f"   {t / max(elapsed, 1e-9):4.1f}× real time "
                 )
-                sys.stderr.flush()
 
     def derive_truth(self, log: TickLog) -> None:
         """Fill the derived ground-truth channels after the run (:meth:`Referee.derive_truth`)."""
@@ -314,6 +313,17 @@ class ClosedLoop:
         self.sim.close()
 
 
+def write_progress(text: str) -> bool:
+    """Write progress to stderr; False (stop writing) once stderr is a closed pipe or file:
+    a display nobody reads must not abort the run (`rollwalk run … 2>&1 | head -1`)."""
+    try:
+        sys.stderr.write(text)
+        sys.stderr.flush()
+    except (BrokenPipeError, ValueError):  # ValueError: the file object was closed
+        return False
+    return True
+
+
 def run_scenario(
     scenario: Scenario,
     config: ScenarioConfig,
@@ -338,7 +348,7 @@ def run_scenario(
 
             writer = VideoWriter(out / "video.mp4", fps=config.video.fps)
         if progress:
-            sys.stderr.write(
+            progress = write_progress(
                 f"rollwalk: running {scenario.name} in {config.sim} for {config.duration_s:g} s\n"
             )
         log = loop.run(progress=progress, frame_callback=writer.add if writer else None)

@@ -1,4 +1,7 @@
-"""The command line, run through the installed console script (not the source tree)."""
+"""The command line: the installed console script is checked to exist and run outside the
+source tree; every other test runs ``python -m rollwalk.cli`` of the interpreter running the
+tests, so that it tests the ``rollwalk`` that this interpreter imports (the checkout on
+``PYTHONPATH``, else the installed one) and not whichever checkout the console script points at."""
 
 from __future__ import annotations
 
@@ -13,18 +16,20 @@ import numpy as np
 import pytest
 
 ROLLWALK = shutil.which("rollwalk") or str(Path(sys.executable).with_name("rollwalk"))
+CLI = (sys.executable, "-m", "rollwalk.cli")
 
 
 def run(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     return subprocess.run(
-        [ROLLWALK, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env
+        [*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env
     )
 
 
 def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
     assert Path(ROLLWALK).exists(), "the rollwalk console script is not installed"
-    out = run("--help", cwd=tmp_path)
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    out = subprocess.run([ROLLWALK, "--help"], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0 and "rollwalk" in out.stdout
     listing = run("list", cwd=tmp_path)
     assert listing.returncode == 0
@@ -65,6 +70,25 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "rolling", "--set", "wbc.weights.com=-1"), "wbc.weights"),
         (("run", "rolling", "--set", "scenario=stand"), "chosen by the SCENARIO argument"),
         (("run", "rolling", "--out", "/proc/rollwalk-cannot-write-here"), "cannot write the outputs"),
+        # found by trying (these gave exit 3 with a traceback, a MemoryError, or ran and passed)
+        (("run", "rolling", "--set", "planner.lqr_q=0,0,0,0"), "planner.lqr_q"),
+        (("run", "rolling", "--set", "planner.lqr_q=0,1e4,0,1e3"), "planner.lqr_q"),
+        (("run", "rolling", "--set", "planner.lqr_q=1e308,1,1,1"), "planner.lqr_q"),
+        (("run", "walking", "--set", "wbc.cop_fraction=2"), "wbc.cop_fraction"),
+        (("run", "rolling-terrain", "--set", "terrain.size_x=1e6"), "heightfield of ≤"),
+        (("run", "rolling-terrain", "--set", "terrain.resolution=1e-4"), "heightfield of ≤"),
+        (("run", "rolling-terrain", "--set", "terrain.size_y=1e5"), "heightfield of ≤"),
+        (("run", "rolling", "--set", "wbc.weights.comm=5"), "unknown WBC tasks ['comm']; known:"),
+        (("run", "walking", "--set", "wbc.single_support_weights.comm=5"), "unknown WBC tasks ['comm']"),
+        (("run", "walking", "--set", "wbc.single_support_levels.comm=1"), "unknown WBC tasks ['comm']"),
+        (("run", "hybrid-obstacle", "--set", "hybrid.swing_rise_fraction=0"), "hybrid.swing_rise_fraction"),
+        (("run", "hybrid-obstacle", "--set", "hybrid.weight_shift_duration=0"), "hybrid.weight_shift_duration"),
+        (("run", "hybrid-obstacle", "--set", "hybrid.lift_clearance=-0.1"), "hybrid.lift_clearance"),
+        (("run", "walking", "--set", "planner.step_duration=0.001"), "planner.step_duration"),
+        (("run", "rolling", "--set", "wbc.weights.com=1e308"), "wbc.weights.com"),
+        (("run", "walking", "--set", "wbc.single_support_weights.com=1e308"), "wbc.single_support_weights.com"),
+        (("run", "walking", "--set", "planner.footstep_weight_velocity=1e308"), "planner.footstep_weight_velocity"),
+        (("run", "rolling", "--duration", "0.4"), "too short to judge"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
@@ -99,7 +123,7 @@ def test_interrupt_saves_the_partial_results_and_exits_130(tmp_path):
 
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     proc = subprocess.Popen(
-        [ROLLWALK, "run", "rolling", "--duration", "60", "--out", str(tmp_path)],
+        [*CLI, "run", "rolling", "--duration", "60", "--out", str(tmp_path)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -222,3 +246,38 @@ def test_diagnose_reports_every_task_of_the_tick(tmp_path):
     assert table.returncode == 0 and "floating_base_dynamics" in table.stdout and "holds" in table.stdout
     bad = run("diagnose", "stand", "--time", "-1", cwd=tmp_path)
     assert bad.returncode == 2 and "out of range" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_negative_numbers_in_exponent_form_are_values_not_options():
+    for text, value in (("-5e-1", -0.5), ("-1.5e0", -1.5), ("-.25", -0.25), ("-1E+0", -1.0)):
+        out = run("run", "rolling", "--speed", text, "--show-config")
+        assert out.returncode == 0, out.stderr
+        assert json.loads(out.stdout)["command"]["speed"] == value
+    out = run("run", "rolling", "--speed", "-inf", "--show-config")
+    assert out.returncode == 2 and "expected a finite number" in out.stderr
+
+
+def _pipe_into(reader: str, *args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``rollwalk ARGS | READER`` (stdout only into the pipe; stderr captured)."""
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    writer = subprocess.Popen([*CLI, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd, env=env)
+    consumer = subprocess.Popen(reader, shell=True, stdin=writer.stdout, stdout=subprocess.PIPE, text=True)
+    writer.stdout.close()  # only the reader holds the pipe now: it closes it when it exits
+    consumed, _ = consumer.communicate(timeout=300)
+    err = writer.stderr.read()
+    writer.wait(timeout=300)
+    return subprocess.CompletedProcess(writer.args, writer.returncode, consumed, err.decode())
+
+
+def test_a_closed_stdout_is_a_quiet_exit_and_the_results_are_kept(tmp_path):
+    out = _pipe_into("true", "list")
+    assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr and out.stderr == ""
+    assert out.returncode in (0, 141)
+    out = _pipe_into("true", "run", "rolling", "--show-config")
+    assert out.stderr == "" and out.returncode in (0, 141)
+    run_dir = tmp_path / "run"
+    out = _pipe_into("true", "run", "stand", "--duration", "0.3", "--quiet", "--out", str(run_dir))
+    assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr, out.stderr
+    assert out.returncode in (0, 1, 141), out.stderr
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["duration_s"] == pytest.approx(0.3)

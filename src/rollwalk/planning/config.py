@@ -14,6 +14,14 @@ from rollwalk.errors import ConfigError
 if TYPE_CHECKING:
     from rollwalk.robot.model import RobotModel
 
+# Largest cost weight accepted (LQR, footstep MPC): weights only matter relative to each other,
+# and beyond this their products in the QP/Riccati matrices lose all precision (1e308 overflowed).
+MAX_WEIGHT = 1e6
+# Shortest step T_s [s]: a swing lifts the wheel and sets it down again; falling back freely from
+# even a 5 cm apex takes sqrt(2 * 0.05 / g) ≈ 0.1 s, and the planner needs several re-plans per
+# step (planner_dt = 0.01 s by default). 1 ms "steps" ran as 99 steps that never left the ground.
+MIN_STEP_DURATION = 0.1
+
 
 @dataclass(frozen=True)
 class PlannerConfig:
@@ -87,6 +95,36 @@ class PlannerConfig:
                 raise ConfigError(f"planner.{name} must be a finite number > 0, got {value!r}")
         if len(self.lqr_q) != 4 or not all(math.isfinite(q) and q >= 0 for q in self.lqr_q):
             raise ConfigError(f"planner.lqr_q must be 4 finite numbers >= 0, got {self.lqr_q!r}")
+        for name, values in (
+            ("lqr_q", self.lqr_q),
+            ("lqr_r", (self.lqr_r,)),
+            ("footstep_weight_velocity", (self.footstep_weight_velocity,)),
+            ("footstep_weight_step", (self.footstep_weight_step,)),
+        ):
+            if any(v > MAX_WEIGHT for v in values):
+                shown = values if len(values) > 1 else values[0]
+                raise ConfigError(
+                    f"planner.{name}={shown!r} is out of range: cost weights must be ≤ {MAX_WEIGHT:g} "
+                    "(only their ratios matter; larger ones overflow the solvers)"
+                )
+        # The Riccati equation of eq. (5) has a solution only if every mode of the Cart-LIPM
+        # with Re(λ) ≥ 0 shows in the cost (detectability; (A, B) is controllable). Those modes
+        # are the falling pendulum (λ = ω, eigenvector (1, ω, 0, 0)) and the common drift of CoM
+        # and cart (λ = 0, eigenvector (1, 0, 1, 0)); PBH test with the diagonal Q.
+        q_x, q_v, q_p, _ = self.lqr_q
+        if not ((q_x > 0 or q_v > 0) and (q_x > 0 or q_p > 0)):
+            raise ConfigError(
+                f"planner.lqr_q={self.lqr_q!r} leaves the rolling LQR without a solution: the cost "
+                "must see the falling CoM (weight q[0] CoM position or q[1] CoM velocity > 0) and the "
+                "drift of the robot (q[0] or q[2] cart position > 0)"
+            )
+        if self.step_duration < MIN_STEP_DURATION or self.step_duration < 5 * self.planner_dt - 1e-12:
+            raise ConfigError(
+                f"planner.step_duration={self.step_duration!r} s is shorter than a swing can be: lifting a "
+                f"wheel and setting it down takes ≥ {MIN_STEP_DURATION} s (and the planner needs ≥ 5 re-plans "
+                f"of planner_dt = {self.planner_dt} s per step); allowed ≥ "
+                f"{max(MIN_STEP_DURATION, 5 * self.planner_dt):g} s"
+            )
         if self.mpc_horizon < 1 or self.footstep_horizon < 1:
             raise ConfigError("planner.mpc_horizon and planner.footstep_horizon must be >= 1")
         if not (0 <= self.d_min <= self.d_max):

@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from rollwalk.errors import InfeasibleProblemError
+from rollwalk.errors import ConfigError, InfeasibleProblemError
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
 from rollwalk.planning.config import PlannerConfig
@@ -89,10 +89,16 @@ class MotionPlanner:
         self.lipm = LIPM(c.com_height, c.gravity)
         Q = np.diag(c.lqr_q)
         self.limits = RollingLimits(c.zmp_offset_max, c.wheel_acceleration_max, c.friction_coefficient)
-        self.lqr = RollingLQR(self.cart, Q, c.lqr_r, input_limit=c.wheel_acceleration_max)
-        self.mpc = (
-            RollingMPC(self.cart, Q, c.lqr_r, self.limits, c.mpc_dt, c.mpc_horizon) if c.use_mpc else None
-        )
+        try:
+            self.lqr = RollingLQR(self.cart, Q, c.lqr_r, input_limit=c.wheel_acceleration_max)
+            self.mpc = (
+                RollingMPC(self.cart, Q, c.lqr_r, self.limits, c.mpc_dt, c.mpc_horizon) if c.use_mpc else None
+            )
+        except np.linalg.LinAlgError as exc:  # PlannerConfig rules out the structural cases
+            raise ConfigError(
+                f"planner.lqr_q={c.lqr_q!r}, planner.lqr_r={c.lqr_r!r}: the rolling LQR's Riccati "
+                f"equation has no solution ({exc})"
+            ) from None
         self.controller: SagittalController = (
             self.lqr if self.mpc is None else MPCWithFallback(self.mpc, self.lqr)
         )

@@ -29,6 +29,10 @@ def _robot():
 
 
 MAX_SPEED = 6.0  # [m/s] |command| allowed: the wheels' velocity limit is 80 rad/s (6.4 m/s)
+# Most heightfield cells accepted (terrain.size_x · size_y / resolution²): the default field has
+# 73 thousand; the noise is computed on a few float64 grids of this size (≈ 50 MB each at the
+# limit), and 1e6 m or 0.1 mm cells asked for hundreds of GiB (MemoryError, or the OOM killer).
+MAX_TERRAIN_CELLS = 6_000_000
 
 
 @dataclass
@@ -301,7 +305,36 @@ class ScenarioConfig:
         ):
             value = getattr(self.criteria, name)
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
+        tr = self.terrain
+        if tr.kind == "perlin":  # the heightfield's grid (flat ground has none)
+            need(tr.resolution > 0, "terrain.resolution", tr.resolution, "> 0 m")
+            for name in ("size_x", "size_y"):
+                value = getattr(tr, name)
+                need(value > tr.resolution, f"terrain.{name}", value, f"> terrain.resolution ({tr.resolution} m)")
+            cells = (tr.size_x / tr.resolution + 1) * (tr.size_y / tr.resolution + 1)
+            need(
+                cells <= MAX_TERRAIN_CELLS,
+                "terrain.size_x/size_y/resolution",
+                (tr.size_x, tr.size_y, tr.resolution),
+                f"a heightfield of ≤ {MAX_TERRAIN_CELLS:,} cells (this one has {cells:,.0f})",
+            )
+            need(tr.flat_start_radius >= 0, "terrain.flat_start_radius", tr.flat_start_radius, "≥ 0 m")
         h = self.hybrid
+        need(
+            0.0 < h.swing_rise_fraction <= 0.5,
+            "hybrid.swing_rise_fraction",
+            h.swing_rise_fraction,
+            "(0, 0.5] (the share of the swing spent rising, and as much descending)",
+        )
+        for name in ("weight_shift_duration", "max_swing_duration"):
+            value = getattr(h, name)
+            need(0.0 < value <= 10.0, f"hybrid.{name}", value, "(0, 10] s")
+        for name in ("schedule_lookahead_s", "sidestep_lead_s"):
+            value = getattr(h, name)
+            need(0.0 <= value <= 60.0, f"hybrid.{name}", value, "0 … 60 s")
+        for name in ("lift_clearance", "apex_extra", "gap_clearance", "extra_margin", "wall_margin"):
+            value = getattr(h, name)
+            need(0.0 <= value <= 1.0, f"hybrid.{name}", value, "0 … 1 m")
         need(0.0 < h.sidestep_step <= 0.5, "hybrid.sidestep_step", h.sidestep_step, "(0, 0.5] m")
         need(0.0 <= h.sidestep_rest_s <= 10.0, "hybrid.sidestep_rest_s", h.sidestep_rest_s, "0 … 10 s")
         for name in ("lead_steps", "trail_steps"):

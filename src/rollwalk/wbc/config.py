@@ -3,13 +3,22 @@ priority level and weight per contact pattern, keyed by the task's name (eq. 14)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+from rollwalk.errors import ConfigError
 from rollwalk.wbc.registry import known_task_names
 from rollwalk.wbc.stack import ContactPattern
 from rollwalk.wbc.tasks import TASK_NAMES
 
 __all__ = ["TASK_NAMES", "WBCConfig"]
+
+# Largest task weight accepted: weights only matter relative to each other inside a level, and
+# squared (W² in the least squares) beyond this they swamp the double precision of the QP
+# (1e308 overflowed to inf with numpy warnings).
+MAX_WEIGHT = 1e6
+# Highest priority level accepted (the default stacks use 2; each level is one more QP).
+MAX_LEVEL = 20
 
 
 def _default_levels() -> dict[str, int]:
@@ -164,6 +173,24 @@ class WBCConfig:
         for levels in (self.levels, self.single_support_levels):
             if any(lv < 1 for lv in levels.values()):
                 raise ValueError("task levels must be ≥ 1 (level 0 is reserved for hard constraints)")
+        for key, levels in (("levels", self.levels), ("single_support_levels", self.single_support_levels)):
+            for name, level in levels.items():
+                if level > MAX_LEVEL:
+                    raise ConfigError(f"wbc.{key}.{name}={level!r} is out of range; allowed: 1 … {MAX_LEVEL}")
+        for key, weights in (("weights", self.weights), ("single_support_weights", self.single_support_weights)):
+            for name, weight in weights.items():
+                if not (isinstance(weight, int | float) and math.isfinite(weight) and 0.0 <= weight <= MAX_WEIGHT):
+                    raise ConfigError(
+                        f"wbc.{key}.{name}={weight!r} is out of range; allowed: 0 … {MAX_WEIGHT:g} "
+                        "(only the ratios inside a level matter)"
+                    )
+        if not (math.isfinite(self.cop_fraction) and 0.0 <= self.cop_fraction <= 1.0):
+            raise ConfigError(
+                f"wbc.cop_fraction={self.cop_fraction!r} is out of range; allowed: 0 … 1 "
+                "(the share of the tyre's half width the centre of pressure may use)"
+            )
+        if not (math.isfinite(self.torsion_coefficient) and self.torsion_coefficient >= 0.0):
+            raise ConfigError(f"wbc.torsion_coefficient={self.torsion_coefficient!r} is out of range; allowed: ≥ 0")
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
         if self.contact_model not in ("point", "walking", "always"):
