@@ -6,7 +6,8 @@
 ``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
-130 interrupted (the partial results are saved first).
+130 interrupted (the partial results are saved first); 141 stdout is a closed pipe (quiet; a
+run's results are saved before anything is printed)
 """
 
 from __future__ import annotations
@@ -295,7 +296,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    code: int | None = None
     try:
         code = _main(argv)
         sys.stdout.flush()  # a closed pipe shows here, not at exit (where Python would complain)
@@ -303,9 +303,11 @@ def main(argv: list[str] | None = None) -> int:
         # stdout's reader is gone (`rollwalk list | head -1`): the Python docs' recipe (library
         # signal, "Note on SIGPIPE"): point stdout at devnull so that the flush at exit is quiet,
         # and exit. A run's results are on disk already (written before anything is printed).
+        # Always 141 (128 + SIGPIPE, what a shell reports for `yes | head -1`): whether the
+        # error comes from a print or from this flush depends on buffering.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return code if code is not None else 141  # 128 + SIGPIPE, as a shell reports it
+        return 141
     return code
 
 

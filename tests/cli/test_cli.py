@@ -272,12 +272,29 @@ def _pipe_into(reader: str, *args: str, cwd: Path | None = None) -> subprocess.C
 def test_a_closed_stdout_is_a_quiet_exit_and_the_results_are_kept(tmp_path):
     out = _pipe_into("true", "list")
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr and out.stderr == ""
-    assert out.returncode in (0, 141)
+    assert out.returncode == 141
     out = _pipe_into("true", "run", "rolling", "--show-config")
-    assert out.stderr == "" and out.returncode in (0, 141)
+    assert out.stderr == "" and out.returncode == 141
     run_dir = tmp_path / "run"
     out = _pipe_into("true", "run", "stand", "--duration", "0.3", "--quiet", "--out", str(run_dir))
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr, out.stderr
-    assert out.returncode in (0, 1, 141), out.stderr
+    assert out.returncode == 141, out.stderr
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["duration_s"] == pytest.approx(0.3)
+
+
+def test_a_closed_stderr_does_not_abort_a_run(tmp_path):
+    """`rollwalk run … 2>&1 | true`: the progress display's writes fail; the run goes on."""
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    run_dir = tmp_path / "run"
+    writer = subprocess.Popen(
+        [*CLI, "run", "stand", "--duration", "2.5", "--out", str(run_dir)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    subprocess.run("true", stdin=writer.stdout)
+    writer.stdout.close()
+    assert writer.wait(timeout=300) == 141
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["duration_s"] == pytest.approx(2.5) and not metrics.get("error")

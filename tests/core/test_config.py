@@ -100,3 +100,123 @@ def test_toml_errors(tmp_path):
     unknown.write_text("[inner]\nfoo = 1\n")
     with pytest.raises(ConfigError, match="no 'foo'"):
         load_toml(Outer(), unknown)
+
+
+@dataclass
+class WithMap:
+    weights: dict[str, float] = field(default_factory=lambda: {"com": 1.0, "posture": 0.05})
+
+
+@pytest.mark.parametrize("value", ["", "3", "com"])
+def test_a_map_set_as_a_whole_is_a_config_error(value):
+    cfg = WithMap()
+    with pytest.raises(ConfigError, match=r"weights=.*a map of named entries; set one, e.g. weights.com=1"):
+        set_value(cfg, "weights", value)
+    assert cfg.weights == {"com": 1.0, "posture": 0.05}
+
+
+def test_a_map_set_as_a_whole_in_toml_names_the_section(tmp_path):
+    path = tmp_path / "c.toml"
+    from rollwalk.scenarios import get_scenario
+
+    config = get_scenario("rolling").defaults()
+    path.write_text("[wbc]\nweights = 3\n")
+    with pytest.raises(ConfigError, match=r"wbc\.weights=3: a map of named entries"):
+        load_toml(config, path)
+
+
+@pytest.mark.parametrize(
+    "q, solvable",
+    [
+        ((1.0, 1e4, 1.0, 1e3), True),  # the default
+        ((0.0, 1.0, 1.0, 0.0), True),  # CoM velocity and cart position: enough
+        ((1.0, 0.0, 0.0, 0.0), True),  # the CoM position alone sees both modes
+        ((0.0, 1e4, 0.0, 1e3), False),  # no position weight: the common drift is unseen
+        ((0.0, 0.0, 1.0, 1.0), True),  # no CoM weight: the falling mode is still stabilized
+        ((0.0, 1.0, 0.0, 1.0), False),
+        ((0.0, 0.0, 0.0, 0.0), False),
+    ],
+)
+def test_lqr_weights_are_refused_exactly_when_the_riccati_equation_has_no_solution(q, solvable):
+    import numpy as np
+    import scipy.linalg
+
+    from rollwalk.models.cart_lipm import CartLIPM
+    from rollwalk.planning.config import PlannerConfig
+
+    model = CartLIPM(0.54)
+    try:
+        model.lqr_gain(np.diag(q), 10.0)
+        solved = True
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError, ValueError):
+        solved = False
+    assert solved == solvable  # the physics (SciPy) and the check agree
+    if solvable:
+        PlannerConfig(lqr_q=q)
+    else:
+        with pytest.raises(ConfigError, match=r"planner\.lqr_q"):
+            PlannerConfig(lqr_q=q)
+
+
+def _prepared(scenario: str, *overrides: str):
+    from rollwalk.scenarios import get_scenario
+
+    s = get_scenario(scenario)
+    config = s.defaults()
+    apply_overrides(config, overrides)
+    return s.prepare(config)
+
+
+@pytest.mark.parametrize(
+    "scenario, override, key",
+    [
+        ("walking", "planner.step_duration=0.001", "planner.step_duration"),
+        ("walking", "planner.step_duration=0.099", "planner.step_duration"),
+        ("walking", "wbc.cop_fraction=2", "wbc.cop_fraction"),
+        ("walking", "wbc.cop_fraction=-0.1", "wbc.cop_fraction"),
+        ("walking", "wbc.torsion_coefficient=-1", "wbc.torsion_coefficient"),
+        ("rolling", "wbc.weights.com=1e308", "wbc.weights.com"),
+        ("walking", "wbc.single_support_weights.swing_wheel=-1", "wbc.single_support_weights.swing_wheel"),
+        ("rolling", "wbc.levels.com=1000000", "wbc.levels.com"),
+        ("rolling", "wbc.com_kp=-1,-1,-1", "wbc.com_kp"),  # this one ran, and passed
+        ("walking", "wbc.swing_wheel_kd=-1", "wbc.swing_wheel_kd"),
+        ("rolling", "planner.footstep_weight_velocity=1e308", "planner.footstep_weight_velocity"),
+        ("rolling", "planner.footstep_weight_step=1e7", "planner.footstep_weight_step"),
+        ("rolling", "planner.lqr_r=1e308", "planner.lqr_r"),
+        ("rolling-terrain", "terrain.size_x=1e6", "terrain.size_x/size_y/resolution"),
+        ("rolling-terrain", "terrain.resolution=1e-4", "terrain.size_x/size_y/resolution"),
+        ("rolling-terrain", "terrain.resolution=0", "terrain.resolution"),
+        ("rolling-terrain", "terrain.max_height=0", "terrain.max_height"),
+        ("hybrid-obstacle", "hybrid.swing_rise_fraction=0", "hybrid.swing_rise_fraction"),
+        ("hybrid-obstacle", "hybrid.swing_rise_fraction=0.6", "hybrid.swing_rise_fraction"),
+        ("hybrid-obstacle", "hybrid.weight_shift_duration=0", "hybrid.weight_shift_duration"),
+        ("hybrid-obstacle", "hybrid.max_swing_duration=-1", "hybrid.max_swing_duration"),
+        ("hybrid-obstacle", "hybrid.schedule_lookahead_s=-1", "hybrid.schedule_lookahead_s"),
+        ("hybrid-obstacle", "hybrid.apex_extra=-0.01", "hybrid.apex_extra"),
+        ("hybrid-trench", "hybrid.gap_clearance=-0.01", "hybrid.gap_clearance"),
+        ("hybrid-barrier", "hybrid.wall_margin=-0.01", "hybrid.wall_margin"),
+    ],
+)
+def test_out_of_range_values_name_their_key(scenario, override, key):
+    with pytest.raises(ConfigError) as info:
+        _prepared(scenario, override)
+    message = str(info.value)
+    assert key in message and "\n" not in message
+
+
+@pytest.mark.parametrize(
+    "scenario, override",
+    [
+        ("walking", "planner.step_duration=0.1"),  # the shortest step accepted
+        ("walking", "wbc.cop_fraction=1"),
+        ("walking", "wbc.cop_fraction=0"),  # a centre of pressure on the centre line: a point contact
+        ("rolling", "wbc.weights.com=1e6"),
+        ("rolling", "wbc.weights.com=0"),
+        ("rolling", "terrain.size_x=1e6"),  # flat ground has no heightfield to bound
+        ("rolling-terrain", "terrain.size_x=300"),  # 6001 × 121 cells
+        ("hybrid-obstacle", "hybrid.swing_rise_fraction=0.5"),
+        ("hybrid-obstacle", "hybrid.lift_clearance=0"),
+    ],
+)
+def test_the_edges_of_the_ranges_are_accepted(scenario, override):
+    _prepared(scenario, override)

@@ -107,16 +107,17 @@ class PlannerConfig:
                     f"planner.{name}={shown!r} is out of range: cost weights must be ≤ {MAX_WEIGHT:g} "
                     "(only their ratios matter; larger ones overflow the solvers)"
                 )
-        # The Riccati equation of eq. (5) has a solution only if every mode of the Cart-LIPM
-        # with Re(λ) ≥ 0 shows in the cost (detectability; (A, B) is controllable). Those modes
-        # are the falling pendulum (λ = ω, eigenvector (1, ω, 0, 0)) and the common drift of CoM
-        # and cart (λ = 0, eigenvector (1, 0, 1, 0)); PBH test with the diagonal Q.
-        q_x, q_v, q_p, _ = self.lqr_q
-        if not ((q_x > 0 or q_v > 0) and (q_x > 0 or q_p > 0)):
+        # The Riccati equation of eq. (5) has a stabilizing solution iff (A, B) is stabilizable
+        # (the Cart-LIPM is controllable) and no mode on the imaginary axis is hidden from the
+        # cost. The Cart-LIPM's only such mode is the common drift of CoM and cart (λ = 0,
+        # eigenvector (1, 0, 1, 0)): PBH test with the diagonal Q. (A falling mode, λ = ω, that
+        # the cost does not see is still stabilized: SciPy solves that, so it is allowed.)
+        q_x, _, q_p, _ = self.lqr_q
+        if not (q_x > 0 or q_p > 0):
             raise ConfigError(
                 f"planner.lqr_q={self.lqr_q!r} leaves the rolling LQR without a solution: the cost "
-                "must see the falling CoM (weight q[0] CoM position or q[1] CoM velocity > 0) and the "
-                "drift of the robot (q[0] or q[2] cart position > 0)"
+                "must see where the robot is (weight q[0], CoM position, or q[2], cart position, > 0); "
+                "with velocity weights alone the drift of the whole robot is unobserved"
             )
         if self.step_duration < MIN_STEP_DURATION or self.step_duration < 5 * self.planner_dt - 1e-12:
             raise ConfigError(

@@ -30,9 +30,9 @@ def _robot():
 
 MAX_SPEED = 6.0  # [m/s] |command| allowed: the wheels' velocity limit is 80 rad/s (6.4 m/s)
 # Most heightfield cells accepted (terrain.size_x · size_y / resolution²): the default field has
-# 73 thousand; the noise is computed on a few float64 grids of this size (≈ 50 MB each at the
-# limit), and 1e6 m or 0.1 mm cells asked for hundreds of GiB (MemoryError, or the OOM killer).
-MAX_TERRAIN_CELLS = 6_000_000
+# 73 thousand; building the noise takes ≈ 0.2 GB per million cells (measured: 2.4 million, 0.43 GB
+# resident), and 1e6 m or 0.1 mm cells asked for hundreds of GiB (MemoryError, or the OOM killer).
+MAX_TERRAIN_CELLS = 4_000_000
 
 
 @dataclass
@@ -307,6 +307,7 @@ class ScenarioConfig:
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
         tr = self.terrain
         if tr.kind == "perlin":  # the heightfield's grid (flat ground has none)
+            need(tr.max_height > 0, "terrain.max_height", tr.max_height, "> 0 m for terrain.kind='perlin'")
             need(tr.resolution > 0, "terrain.resolution", tr.resolution, "> 0 m")
             for name in ("size_x", "size_y"):
                 value = getattr(tr, name)

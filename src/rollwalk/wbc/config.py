@@ -17,6 +17,25 @@ __all__ = ["TASK_NAMES", "WBCConfig"]
 # squared (W² in the least squares) beyond this they swamp the double precision of the QP
 # (1e308 overflowed to inf with numpy warnings).
 MAX_WEIGHT = 1e6
+# Feedback gains of the tasks (each ≥ 0; the triples per world axis).
+_GAINS = (
+    "com_kp",
+    "com_kd",
+    "base_kp",
+    "base_kd",
+    "swing_wheel_kp",
+    "swing_wheel_kd",
+    "stance_wheel_kp",
+    "stance_wheel_kd",
+    "posture_kp",
+    "posture_kd",
+    "acceleration_damping",
+    "wheel_lock_gain",
+    "wheel_lock_position_gain",
+    "swing_wheel_spin_gain",
+    "point_foot_gain",
+    "rolling_velocity_gain",
+)
 # Highest priority level accepted (the default stacks use 2; each level is one more QP).
 MAX_LEVEL = 20
 
@@ -184,6 +203,11 @@ class WBCConfig:
                         f"wbc.{key}.{name}={weight!r} is out of range; allowed: 0 … {MAX_WEIGHT:g} "
                         "(only the ratios inside a level matter)"
                     )
+        for name in _GAINS:  # a negative PD gain pushes away from the reference
+            value = getattr(self, name)
+            values = value if isinstance(value, tuple | list) else (value,)
+            if not all(isinstance(v, int | float) and math.isfinite(v) and v >= 0.0 for v in values):
+                raise ConfigError(f"wbc.{name}={value!r} is out of range; allowed: gains ≥ 0")
         if not (math.isfinite(self.cop_fraction) and 0.0 <= self.cop_fraction <= 1.0):
             raise ConfigError(
                 f"wbc.cop_fraction={self.cop_fraction!r} is out of range; allowed: 0 … 1 "
