@@ -23,7 +23,6 @@ from pathlib import Path
 from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ConfigError, RollwalkError
 
-
 # argparse takes an argument that starts with "-" for an option unless its private
 # ``_negative_number_matcher`` matches it; the stock regex (``^-\d+$|^-\d*\.\d+$`` up to
 # Python 3.12) misses exponent forms, so ``--speed -5e-1`` failed with "expected one argument".

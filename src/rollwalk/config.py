@@ -167,9 +167,7 @@ def set_value(obj: Any, key: str, value: Any) -> None:
             elif isinstance(current, dict):
                 if not isinstance(value, Mapping):
                     example = f"{key}.{next(iter(current))}" if current else f"{key}.NAME"
-                    raise ConfigError(
-                        f"{key}={value!r}: a map of named entries; set one, e.g. {example}=1"
-                    )
+                    raise ConfigError(f"{key}={value!r}: a map of named entries; set one, e.g. {example}=1")
                 for sub_key, sub_value in value.items():
                     set_value(current, str(sub_key), sub_value)
             else:

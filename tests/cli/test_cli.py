@@ -21,9 +21,7 @@ CLI = (sys.executable, "-m", "rollwalk.cli")
 
 def run(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.run(
-        [*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env
-    )
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
 
 
 def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
@@ -82,12 +80,21 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "walking", "--set", "wbc.single_support_weights.comm=5"), "unknown WBC tasks ['comm']"),
         (("run", "walking", "--set", "wbc.single_support_levels.comm=1"), "unknown WBC tasks ['comm']"),
         (("run", "hybrid-obstacle", "--set", "hybrid.swing_rise_fraction=0"), "hybrid.swing_rise_fraction"),
-        (("run", "hybrid-obstacle", "--set", "hybrid.weight_shift_duration=0"), "hybrid.weight_shift_duration"),
+        (
+            ("run", "hybrid-obstacle", "--set", "hybrid.weight_shift_duration=0"),
+            "hybrid.weight_shift_duration",
+        ),
         (("run", "hybrid-obstacle", "--set", "hybrid.lift_clearance=-0.1"), "hybrid.lift_clearance"),
         (("run", "walking", "--set", "planner.step_duration=0.001"), "planner.step_duration"),
         (("run", "rolling", "--set", "wbc.weights.com=1e308"), "wbc.weights.com"),
-        (("run", "walking", "--set", "wbc.single_support_weights.com=1e308"), "wbc.single_support_weights.com"),
-        (("run", "walking", "--set", "planner.footstep_weight_velocity=1e308"), "planner.footstep_weight_velocity"),
+        (
+            ("run", "walking", "--set", "wbc.single_support_weights.com=1e308"),
+            "wbc.single_support_weights.com",
+        ),
+        (
+            ("run", "walking", "--set", "planner.footstep_weight_velocity=1e308"),
+            "planner.footstep_weight_velocity",
+        ),
         (("run", "rolling", "--duration", "0.4"), "too short to judge"),
     ],
 )

@@ -121,9 +121,9 @@ class PlannerConfig:
             )
         if self.step_duration < MIN_STEP_DURATION or self.step_duration < 5 * self.planner_dt - 1e-12:
             raise ConfigError(
-                f"planner.step_duration={self.step_duration!r} s is shorter than a swing can be: lifting a "
-                f"wheel and setting it down takes ≥ {MIN_STEP_DURATION} s (and the planner needs ≥ 5 re-plans "
-                f"of planner_dt = {self.planner_dt} s per step); allowed ≥ "
+                f"planner.step_duration={self.step_duration!r} s is shorter than a swing can be: "
+                f"lifting a wheel and setting it down takes ≥ {MIN_STEP_DURATION} s (and the planner "
+                f"needs ≥ 5 re-plans of planner_dt = {self.planner_dt} s per step); allowed ≥ "
                 f"{max(MIN_STEP_DURATION, 5 * self.planner_dt):g} s"
             )
         if self.mpc_horizon < 1 or self.footstep_horizon < 1:

@@ -311,7 +311,12 @@ class ScenarioConfig:
             need(tr.resolution > 0, "terrain.resolution", tr.resolution, "> 0 m")
             for name in ("size_x", "size_y"):
                 value = getattr(tr, name)
-                need(value > tr.resolution, f"terrain.{name}", value, f"> terrain.resolution ({tr.resolution} m)")
+                need(
+                    value > tr.resolution,
+                    f"terrain.{name}",
+                    value,
+                    f"> terrain.resolution ({tr.resolution} m)",
+                )
             cells = (tr.size_x / tr.resolution + 1) * (tr.size_y / tr.resolution + 1)
             need(
                 cells <= MAX_TERRAIN_CELLS,

@@ -196,9 +196,14 @@ class WBCConfig:
             for name, level in levels.items():
                 if level > MAX_LEVEL:
                     raise ConfigError(f"wbc.{key}.{name}={level!r} is out of range; allowed: 1 … {MAX_LEVEL}")
-        for key, weights in (("weights", self.weights), ("single_support_weights", self.single_support_weights)):
+        for key, weights in (
+            ("weights", self.weights),
+            ("single_support_weights", self.single_support_weights),
+        ):
             for name, weight in weights.items():
-                if not (isinstance(weight, int | float) and math.isfinite(weight) and 0.0 <= weight <= MAX_WEIGHT):
+                if not (
+                    isinstance(weight, int | float) and math.isfinite(weight) and 0.0 <= weight <= MAX_WEIGHT
+                ):
                     raise ConfigError(
                         f"wbc.{key}.{name}={weight!r} is out of range; allowed: 0 … {MAX_WEIGHT:g} "
                         "(only the ratios inside a level matter)"
@@ -214,7 +219,9 @@ class WBCConfig:
                 "(the share of the tyre's half width the centre of pressure may use)"
             )
         if not (math.isfinite(self.torsion_coefficient) and self.torsion_coefficient >= 0.0):
-            raise ConfigError(f"wbc.torsion_coefficient={self.torsion_coefficient!r} is out of range; allowed: ≥ 0")
+            raise ConfigError(
+                f"wbc.torsion_coefficient={self.torsion_coefficient!r} is out of range; allowed: ≥ 0"
+            )
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")
         if self.contact_model not in ("point", "walking", "always"):
