@@ -96,6 +96,9 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
             "planner.footstep_weight_velocity",
         ),
         (("run", "rolling", "--duration", "0.4"), "too short to judge"),
+        (("run", "hybrid-obstacle", "--set", "obstacle.distance=-5"), "obstacle.distance"),
+        (("run", "hybrid-obstacle", "--set", "obstacle.inner_edge_y=3"), "off the left wheel's track"),
+        (("run", "rolling", "--config", "/dev/null/x.toml"), "not found"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):

@@ -195,6 +195,9 @@ def _prepared(scenario: str, *overrides: str):
         ("hybrid-obstacle", "hybrid.apex_extra=-0.01", "hybrid.apex_extra"),
         ("hybrid-trench", "hybrid.gap_clearance=-0.01", "hybrid.gap_clearance"),
         ("hybrid-barrier", "hybrid.wall_margin=-0.01", "hybrid.wall_margin"),
+        ("hybrid-obstacle", "obstacle.distance=-5", "obstacle.distance"),  # was a math domain error
+        ("hybrid-trench", "trench.distance=-3", "trench.distance"),
+        ("hybrid-barrier", "barrier.distance=-3", "barrier.distance"),
     ],
 )
 def test_out_of_range_values_name_their_key(scenario, override, key):
@@ -220,3 +223,24 @@ def test_out_of_range_values_name_their_key(scenario, override, key):
 )
 def test_the_edges_of_the_ranges_are_accepted(scenario, override):
     _prepared(scenario, override)
+
+
+@pytest.mark.parametrize(
+    "scenario, override, accepted",
+    [
+        ("hybrid-obstacle", "obstacle.inner_edge_y=3", False),  # ran and passed, stepping over air
+        ("hybrid-obstacle", "obstacle.inner_edge_y=0.14", False),  # just beside the tyre
+        ("hybrid-obstacle", "obstacle.inner_edge_y=0.12", True),  # under part of the tyre
+        ("hybrid-trench", "trench.inner_edge_y=0.5", False),
+        ("hybrid-trench", "trench.inner_edge_y=0.1", True),
+    ],
+)
+def test_a_hybrid_obstacle_off_the_wheels_path_is_refused(scenario, override, accepted):
+    from rollwalk.scenarios import get_scenario
+
+    config = _prepared(scenario, override)
+    if accepted:
+        get_scenario(scenario).check(config)
+    else:
+        with pytest.raises(ConfigError, match="off the left wheel's track"):
+            get_scenario(scenario).check(config)

@@ -42,6 +42,11 @@ class HybridObstacle(Scenario):
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         return parts.passage(config, self.far_face(config), "box")
 
+    def check(self, config: ScenarioConfig) -> None:
+        super().check(config)
+        o = config.obstacle
+        parts.across_wheel_path(config, o.inner_edge_y, o.inner_edge_y + o.size_y, o.side, "box (obstacle.*)")
+
     def arena(self, config: ScenarioConfig) -> Terrain:
         o = config.obstacle
         y0, y1 = parts.span(o.side, o.inner_edge_y, o.inner_edge_y + o.size_y)

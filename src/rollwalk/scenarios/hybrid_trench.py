@@ -46,6 +46,13 @@ class HybridTrench(Scenario):
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         return parts.passage(config, self.far_edge(config), "trench")
 
+    def check(self, config: ScenarioConfig) -> None:
+        super().check(config)
+        tr = config.trench
+        parts.across_wheel_path(
+            config, tr.inner_edge_y, tr.inner_edge_y + tr.lateral_extent, tr.side, "trench (trench.*)"
+        )
+
     def arena(self, config: ScenarioConfig) -> Terrain:
         tr = config.trench
         y0, y1 = parts.span(tr.side, tr.inner_edge_y, tr.inner_edge_y + tr.lateral_extent)

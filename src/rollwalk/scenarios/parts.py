@@ -179,6 +179,21 @@ class SwingOverInterval(StepCommand):
                 Ts += 0.01
 
 
+def across_wheel_path(config: ScenarioConfig, inner: float, outer: float, side: str, what: str) -> None:
+    """Raise ConfigError unless ``|y| ∈ [inner, outer]`` (an obstacle's lateral extent on
+    ``side``) covers part of that wheel's tyre track at the start (``|y|`` = planner.clearance / 2
+    ± half the tyre width): otherwise the wheel steps over nothing, and the run could pass."""
+    from rollwalk.scenarios.scenario import _robot
+
+    centre, half_tyre = 0.5 * config.planner.clearance, 0.5 * _robot().wheel_width
+    low, high = centre - half_tyre, centre + half_tyre
+    if not (inner < high and outer > low):
+        raise ConfigError(
+            f"{config.scenario}: the {what} spans |y| = {inner:g} … {outer:g} m on the {side}, off the "
+            f"{side} wheel's track (|y| = {low:.3f} … {high:.3f} m): the wheel would step over nothing"
+        )
+
+
 # ------------------------------------------------------------------------------- arena parts
 def span(side: str, inner: float, outer: float) -> tuple[float, float]:
     """World y-interval [m] on ``side`` of the centre line between |y| = inner and |y| = outer."""
@@ -270,6 +285,7 @@ def command_time_to(config: ScenarioConfig, x: float) -> float:
     v, a = c.speed, c.ramp_acceleration
     if v <= 0.0:
         raise ConfigError(f"{config.scenario}: command.speed={v} m/s must be > 0 to reach x = {x:.2f} m")
+    x = max(x, 0.0)  # behind the start (a negative distance, which validate then refuses): at once
     if a <= 0.0:
         return c.start_s + x / v
     t_ramp = v / a

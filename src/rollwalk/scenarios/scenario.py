@@ -352,6 +352,15 @@ class ScenarioConfig:
         ):
             need(all(0 < x <= 20 for x in size), f"{section} size", size, "(0, 20] m each")
         need(0 < self.trench.depth <= 5, "trench.depth", self.trench.depth, "(0, 5] m")
+        for section in ("obstacle", "barrier", "trench"):  # ahead of the start (time to it: ≥ 0)
+            value = getattr(self, section).distance
+            need(value > 0, f"{section}.distance", value, "> 0 m (ahead of the start)")
+        for key, value in (
+            ("obstacle.inner_edge_y", self.obstacle.inner_edge_y),
+            ("trench.inner_edge_y", self.trench.inner_edge_y),
+            ("trench.lateral_extent", self.trench.lateral_extent),
+        ):
+            need(0 <= value <= 20, key, value, "0 … 20 m")
         need(
             self.planner.mpc_horizon <= 500 and self.planner.footstep_horizon <= 50,
             "planner horizons",

@@ -14,8 +14,8 @@ from rollwalk.wbc.tasks import TASK_NAMES
 __all__ = ["TASK_NAMES", "WBCConfig"]
 
 # Largest task weight accepted: weights only matter relative to each other inside a level, and
-# squared (W² in the least squares) beyond this they swamp the double precision of the QP
-# (1e308 overflowed to inf with numpy warnings).
+# far beyond this they swamp the double precision of the QP (1e308 overflowed to inf, with
+# numpy warnings).
 MAX_WEIGHT = 1e6
 # Feedback gains of the tasks (each ≥ 0; the triples per world axis).
 _GAINS = (
