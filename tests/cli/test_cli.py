@@ -99,6 +99,10 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "hybrid-obstacle", "--set", "obstacle.distance=-5"), "obstacle.distance"),
         (("run", "hybrid-obstacle", "--set", "obstacle.inner_edge_y=3"), "off the left wheel's track"),
         (("run", "rolling", "--config", "/dev/null/x.toml"), "not found"),
+        (("run", "rolling", "--speed", "0"), "standing still would pass"),  # passed at 0 m
+        (("run", "rolling-terrain", "--speed", "0.01"), "standing still would pass"),
+        (("run", "hybrid-barrier", "--set", "barrier.overlap=-1"), "nothing to step past"),  # passed
+        (("run", "stand", "--duration", "0.002"), "too short to judge"),  # passed after 2 ticks
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
@@ -286,11 +290,11 @@ def test_a_closed_stdout_is_a_quiet_exit_and_the_results_are_kept(tmp_path):
     out = _pipe_into("true", "run", "rolling", "--show-config")
     assert out.stderr == "" and out.returncode == 141
     run_dir = tmp_path / "run"
-    out = _pipe_into("true", "run", "stand", "--duration", "0.3", "--quiet", "--out", str(run_dir))
+    out = _pipe_into("true", "run", "stand", "--duration", "1.0", "--quiet", "--out", str(run_dir))
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr, out.stderr
     assert out.returncode == 141, out.stderr
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert metrics["duration_s"] == pytest.approx(0.3)
+    assert metrics["duration_s"] == pytest.approx(1.0)
 
 
 def test_a_closed_stderr_does_not_abort_a_run(tmp_path):

@@ -244,3 +244,27 @@ def test_a_hybrid_obstacle_off_the_wheels_path_is_refused(scenario, override, ac
     else:
         with pytest.raises(ConfigError, match="off the left wheel's track"):
             get_scenario(scenario).check(config)
+
+
+@pytest.mark.parametrize(
+    "scenario, override, accepted",
+    [
+        ("rolling", "command.speed=0", False),
+        ("rolling", "command.speed=-1", True),  # backwards is rolling too
+        ("rolling", "command.speed=0.05", True),
+        ("rolling-terrain", "command.speed=0.0", False),
+        ("hybrid-barrier", "barrier.overlap=-1", False),
+        ("hybrid-barrier", "barrier.overlap=0", True),
+        ("stand", "duration_s=0.5", False),
+        ("stand", "duration_s=1.0", True),
+    ],
+)
+def test_runs_that_would_pass_without_doing_anything_are_refused(scenario, override, accepted):
+    from rollwalk.scenarios import get_scenario
+
+    config = _prepared(scenario, override)
+    if accepted:
+        get_scenario(scenario).check(config)
+    else:
+        with pytest.raises(ConfigError):
+            get_scenario(scenario).check(config)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollwalk.errors import ConfigError
 from rollwalk.planning.gait import GaitStateMachine, HybridWindow, PhaseInterval, Side
 from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
@@ -200,6 +201,15 @@ class HybridBarrier(Scenario):
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         return parts.passage(config, self.far_face(config), "wall")
+
+    def check(self, config: ScenarioConfig) -> None:
+        super().check(config)
+        overlap, half = config.barrier.overlap, parts.base_half_width()
+        if not overlap + half > 0:
+            raise ConfigError(
+                f"hybrid-barrier: barrier.overlap={overlap:g} m puts the wall's edge at |y| = "
+                f"{-overlap:g} m, outside the robot (half width {half:.2f} m): there is nothing to step past"
+            )
 
     def arena(self, config: ScenarioConfig) -> Terrain:
         b = config.barrier

@@ -194,6 +194,17 @@ def across_wheel_path(config: ScenarioConfig, inner: float, outer: float, side: 
         )
 
 
+def moving_command(config: ScenarioConfig) -> None:
+    """Raise ConfigError when ``|command.speed|`` is within ``criteria.max_speed_error`` of 0:
+    standing still would then meet the speed criteria, and a rolling run could pass at 0 m."""
+    v, tol = config.command.speed, config.criteria.max_speed_error
+    if not abs(v) > tol:
+        raise ConfigError(
+            f"{config.scenario}: command.speed={v:g} m/s is within criteria.max_speed_error={tol:g} m/s "
+            "of 0: standing still would pass (use the stand scenario for v* = 0)"
+        )
+
+
 # ------------------------------------------------------------------------------- arena parts
 def span(side: str, inner: float, outer: float) -> tuple[float, float]:
     """World y-interval [m] on ``side`` of the centre line between |y| = inner and |y| = outer."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 
@@ -30,6 +31,10 @@ class Rolling(Scenario):
         steady = config.command.start_s + c.steady_after_s
         need = max(steady + c.min_steady_window_s, config.command.start_s + c.max_rise_time_s)
         return need, f"the steady-state window opens at {steady:g} s, for ≥ {c.min_steady_window_s:g} s"
+
+    def check(self, config: ScenarioConfig) -> None:
+        super().check(config)
+        parts.moving_command(config)
 
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
         reasons = super().judge(metrics, config)

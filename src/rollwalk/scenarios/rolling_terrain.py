@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario
 from rollwalk.scenarios.rolling import Rolling
 from rollwalk.scenarios.scenario import ScenarioConfig
@@ -27,6 +28,10 @@ class RollingTerrain(Scenario):
         return steady + c.min_steady_window_s, (
             f"the steady-state window opens at {steady:g} s and must last {c.min_steady_window_s:g} s"
         )
+
+    def check(self, config: ScenarioConfig) -> None:
+        super().check(config)
+        parts.moving_command(config)
 
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
         reasons = super().judge(metrics, config)
