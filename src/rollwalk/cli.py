@@ -52,6 +52,14 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _path(text: str) -> Path:
+    # Path("") is Path("."): an empty --out (e.g. an unset shell variable) would write into,
+    # and clear the previous outputs from, the current directory
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="rollwalk", description="Planning and whole-body control for wheeled biped robots.")
     from rollwalk import __version__
@@ -71,9 +79,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    run.add_argument("--out", type=Path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
+    run.add_argument("--out", type=_path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
-    run.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    run.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     run.add_argument(
         "--set",
         dest="overrides",
@@ -94,7 +102,7 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
-    diag.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    diag.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     diag.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     diag.add_argument("--json", action="store_true", help="print JSON")
 
@@ -118,9 +126,9 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--budget", type=int, default=30, help="number of candidates (default: 30)")
     tune.add_argument("--scale", type=_finite_float, default=1.0, help="perturbation scale (default: 1)")
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search itself")
-    tune.add_argument("--out", type=Path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
+    tune.add_argument("--out", type=_path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
     tune.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    tune.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    tune.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     tune.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
@@ -232,6 +240,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seeds {args.seeds!r}: expected comma-separated integers") from None
     if not seeds:
         raise ConfigError("--seeds: give at least one seed")
+    try:  # before the first candidate runs: an unwritable record would lose its result
+        with open(args.out, "a"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write the tune record {args.out}: {exc.strerror or exc}") from None
     record = write_jsonl(args.out)
 
     def progress(entry) -> None:

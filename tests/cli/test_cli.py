@@ -103,6 +103,8 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "rolling-terrain", "--speed", "0.01"), "standing still would pass"),
         (("run", "hybrid-barrier", "--set", "barrier.overlap=-1"), "nothing to step past"),  # passed
         (("run", "stand", "--duration", "0.002"), "too short to judge"),  # passed after 2 ticks
+        (("run", "stand", "--out", ""), "--out: expected a path"),  # wrote into the current directory
+        (("tune", "stand", "--param", "wbc.posture_kp=20:80", "--out", "/"), "cannot write the tune record"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
