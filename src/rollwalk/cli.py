@@ -280,23 +280,35 @@ def _read_report(path: Path) -> dict:
         raise ConfigError(f"no such bench report: {path}") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(f"{path} is not a `rollwalk bench --json` report: {exc}") from None
-    if not isinstance(report, dict) or "machine" not in report:
+    if not isinstance(report, dict) or not isinstance(report.get("machine"), dict):
         raise ConfigError(f"{path} is not a `rollwalk bench --json` report (no 'machine' entry)")
     return report
 
 
+def _compare(old: dict, new: dict, paths: str) -> str:
+    """The side-by-side table; a report of the wrong shape is bad input, not an internal error."""
+    from rollwalk.bench import format_comparison
+
+    try:
+        return format_comparison(old, new)
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{paths}: not `rollwalk bench --json` reports ({type(exc).__name__}: {exc})"
+        ) from None
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from rollwalk.bench import format_comparison, run_benchmarks
+    from rollwalk.bench import run_benchmarks
 
     if args.input is not None and args.compare is None:
         raise ConfigError("--input needs --compare OLD.json")
     old = _read_report(args.compare) if args.compare is not None else None
     if args.input is not None:
-        print(format_comparison(old, _read_report(args.input)))
+        print(_compare(old, _read_report(args.input), f"{args.compare}, {args.input}"))
         return 0
     results = run_benchmarks(quick=args.quick, progress=not args.json)
     if old is not None and not args.json:
-        print(format_comparison(old, results))
+        print(_compare(old, results, str(args.compare)))
         return 0
     if args.json:
         print(json.dumps(results, indent=2))
