@@ -314,3 +314,11 @@ def test_a_closed_stderr_does_not_abort_a_run(tmp_path):
     assert writer.wait(timeout=300) == 141
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["duration_s"] == pytest.approx(2.5) and not metrics.get("error")
+
+
+def test_a_bench_report_of_the_wrong_shape_is_bad_input(tmp_path):
+    report = tmp_path / "r.json"
+    report.write_text('{"machine": "x"}')  # an internal AttributeError before
+    out = run("bench", "--compare", str(report), "--input", str(report))
+    assert out.returncode == 2 and "not a `rollwalk bench --json` report" in out.stderr
+    assert "Traceback" not in out.stderr
