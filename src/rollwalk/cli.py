@@ -6,7 +6,8 @@
 ``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
-130 interrupted (the partial results are saved first).
+130 interrupted (the partial results are saved first); 141 stdout is a closed pipe (quiet; a
+run's results are saved before anything is printed)
 """
 
 from __future__ import annotations
@@ -14,14 +15,28 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 from pathlib import Path
 
 from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ConfigError, RollwalkError
 
+# argparse takes an argument that starts with "-" for an option unless its private
+# ``_negative_number_matcher`` matches it; the stock regex (``^-\d+$|^-\d*\.\d+$`` up to
+# Python 3.12) misses exponent forms, so ``--speed -5e-1`` failed with "expected one argument".
+# Replacing that regex (every float() spelling of a negative number) is the least hacky fix:
+# rewriting argv would have to know which options take a value. No rollwalk option looks like
+# a number, so nothing else changes.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER  # see _NEGATIVE_NUMBER
+
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         sys.stderr.write(f"rollwalk: error: {message} (see 'rollwalk --help')\n")
         raise SystemExit(2)
@@ -35,6 +50,14 @@ def _finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+def _path(text: str) -> Path:
+    # Path("") is Path("."): an empty --out (e.g. an unset shell variable) would write into,
+    # and clear the previous outputs from, the current directory
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -56,9 +79,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    run.add_argument("--out", type=Path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
+    run.add_argument("--out", type=_path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
-    run.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    run.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     run.add_argument(
         "--set",
         dest="overrides",
@@ -79,7 +102,7 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
-    diag.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    diag.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     diag.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     diag.add_argument("--json", action="store_true", help="print JSON")
 
@@ -103,9 +126,9 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--budget", type=int, default=30, help="number of candidates (default: 30)")
     tune.add_argument("--scale", type=_finite_float, default=1.0, help="perturbation scale (default: 1)")
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search itself")
-    tune.add_argument("--out", type=Path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
+    tune.add_argument("--out", type=_path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
     tune.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    tune.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    tune.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     tune.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
@@ -217,6 +240,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seeds {args.seeds!r}: expected comma-separated integers") from None
     if not seeds:
         raise ConfigError("--seeds: give at least one seed")
+    try:  # before the first candidate runs: an unwritable record would lose its result
+        with open(args.out, "a"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write the tune record {args.out}: {exc.strerror or exc}") from None
     record = write_jsonl(args.out)
 
     def progress(entry) -> None:
@@ -252,23 +280,35 @@ def _read_report(path: Path) -> dict:
         raise ConfigError(f"no such bench report: {path}") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ConfigError(f"{path} is not a `rollwalk bench --json` report: {exc}") from None
-    if not isinstance(report, dict) or "machine" not in report:
+    if not isinstance(report, dict) or not isinstance(report.get("machine"), dict):
         raise ConfigError(f"{path} is not a `rollwalk bench --json` report (no 'machine' entry)")
     return report
 
 
+def _compare(old: dict, new: dict, paths: str) -> str:
+    """The side-by-side table; a report of the wrong shape is bad input, not an internal error."""
+    from rollwalk.bench import format_comparison
+
+    try:
+        return format_comparison(old, new)
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{paths}: not `rollwalk bench --json` reports ({type(exc).__name__}: {exc})"
+        ) from None
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from rollwalk.bench import format_comparison, run_benchmarks
+    from rollwalk.bench import run_benchmarks
 
     if args.input is not None and args.compare is None:
         raise ConfigError("--input needs --compare OLD.json")
     old = _read_report(args.compare) if args.compare is not None else None
     if args.input is not None:
-        print(format_comparison(old, _read_report(args.input)))
+        print(_compare(old, _read_report(args.input), f"{args.compare}, {args.input}"))
         return 0
     results = run_benchmarks(quick=args.quick, progress=not args.json)
     if old is not None and not args.json:
-        print(format_comparison(old, results))
+        print(_compare(old, results, str(args.compare)))
         return 0
     if args.json:
         print(json.dumps(results, indent=2))
@@ -280,6 +320,22 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit (where Python would complain)
+    except BrokenPipeError:
+        # stdout's reader is gone (`rollwalk list | head -1`): the Python docs' recipe (library
+        # signal, "Note on SIGPIPE"): point stdout at devnull so that the flush at exit is quiet,
+        # and exit. A run's results are on disk already (written before anything is printed).
+        # Always 141 (128 + SIGPIPE, what a shell reports for `yes | head -1`): whether the
+        # error comes from a print or from this flush depends on buffering.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     try:
@@ -301,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         sys.stderr.write(f"rollwalk: error: {exc}\n")
         return 2
+    except BrokenPipeError:
+        raise  # stdout closed: main() exits quietly
     except KeyboardInterrupt:
         sys.stderr.write(
             "rollwalk: interrupted (a run's partial results are saved in its output directory)\n"
