@@ -3,6 +3,7 @@
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
+``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` ·
 ``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
@@ -107,6 +108,35 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
     tune.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
     tune.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="the cartesian product of closed-loop runs (grid × seeds × sims) on a process pool",
+        epilog="example: rollwalk sweep stand --grid wbc.posture_kp=20,40,80 --seeds 0,1 "
+        "--sims mujoco,pybullet --duration 2 --workers 2",
+    )
+    sweep.add_argument("scenario", help="scenario name (see 'rollwalk list')")
+    sweep.add_argument(
+        "--grid",
+        dest="grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a grid axis (repeat)",
+    )
+    sweep.add_argument("--seeds", default="0", help="comma-separated seeds (default: 0)")
+    sweep.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
+    sweep.add_argument("--workers", type=int, default=None, help="processes (default: usable cores)")
+    sweep.add_argument("--backend", choices=("local", "ray"), default="local", help="default: local")
+    sweep.add_argument("--address", default=None, help="with --backend ray: a Ray cluster's address")
+    sweep.add_argument("--metric", default=None, help="the summarized metric (default: per scenario)")
+    sweep.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
+    sweep.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    sweep.add_argument(
+        "--out", type=Path, default=None, help="output directory (default: runs/sweep-SCENARIO)"
+    )
+    sweep.add_argument("--quiet", action="store_true", help="no progress line")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
@@ -245,6 +275,54 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from rollwalk import sweep as sw
+    from rollwalk.runs import import_ray, make_executor, usable_cores
+
+    args.sim = args.seed = args.speed = None
+    scenario, config = resolve_config(args)
+    axes = sw.parse_grid(args.grid, config, scenario)
+    seeds = sw.parse_list(args.seeds, "--seeds", int)
+    sims = sw.parse_list(args.sims, "--sims", str, SIMULATORS)
+    metric = args.metric or sw.default_metric(config)
+    specs = sw.product(axes, seeds, sims)
+    workers = args.workers if args.workers is not None else usable_cores()
+    if workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {workers}")
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError("--address needs --backend ray")
+    if args.backend == "ray":
+        import_ray()  # one line and exit 2 without it, before anything is written
+    workers = min(workers, len(specs))
+    out = args.out if args.out is not None else Path("runs") / f"sweep-{scenario.name}"
+    sw.prepare_out(out)
+    sys.stderr.write(
+        f"rollwalk sweep: {len(specs)} runs of {scenario.name} ({config.duration_s:g} s each) on "
+        f"{workers} {'Ray' if args.backend == 'ray' else 'local'} worker{'s' if workers > 1 else ''}\n"
+    )
+    executor = make_executor(scenario, config, workers, args.backend, args.address)
+    progress = None if args.quiet else sw.Progress(len(specs))
+    try:
+        rows, interrupted = sw.sweep(executor, specs, out, metric, progress)
+    finally:
+        executor.close()
+    if rows:
+        sw.write_csv(out / "results.csv", rows)
+    table = sw.summarize(rows, axes, metric)
+    print(sw.format_summary(table, axes, metric))
+    plots = sw.plot_summary(out, table, axes, metric) if rows else []
+    passed = sum(bool(r["success"]) for r in rows)
+    print(
+        f"{passed} of {len(rows)} runs passed; results in {out}/ (results.jsonl, results.csv"
+        + "".join(f", {p.name}" for p in plots)
+        + ")"
+    )
+    if interrupted:
+        sys.stderr.write(f"rollwalk: interrupted after {len(rows)} of {len(specs)} runs (those are saved)\n")
+        return 130
+    return 0
+
+
 def _read_report(path: Path) -> dict:
     try:
         report = json.loads(path.read_text())
@@ -293,6 +371,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_diagnose(args)
         if args.command == "tune":
             return _cmd_tune(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
         parser.print_help()
         return 0
     except RollwalkError as exc:

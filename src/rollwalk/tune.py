@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rollwalk.config import apply_overrides, get_value, set_value
+from rollwalk.config import get_value
 from rollwalk.errors import ConfigError
 
 
@@ -146,25 +146,11 @@ def _summary(metrics: dict[str, Any]) -> dict[str, Any]:
 
 def scenario_runner(base_config: Any, scenario: Any) -> RunFn:
     """``run(values, sim, seed)`` for :func:`search`: the base config with ``values`` applied,
-    the simulator and the noise seed set, run in closed loop (no files written)."""
-    import copy
+    the simulator and the noise seed set, run in closed loop (no files written) — the run
+    function ``rollwalk sweep`` uses too (:mod:`rollwalk.runs`, in this process)."""
+    from rollwalk.runs import SerialExecutor
 
-    from rollwalk.loop import ClosedLoop, finalize_metrics
-
-    def run(values: dict[str, float], sim: str, seed: int) -> dict[str, Any]:
-        config = copy.deepcopy(base_config)
-        for key, value in values.items():
-            set_value(config, key, value)
-        apply_overrides(config, [f"sim={sim}", f"seed={seed}", f"noise.seed={seed}"])
-        loop = ClosedLoop(config, scenario=scenario)
-        try:
-            log = loop.run()
-            loop.derive_truth(log)
-        finally:
-            loop.close()
-        return finalize_metrics(scenario, loop.config, log, loop)
-
-    return run
+    return SerialExecutor(scenario, base_config).evaluate
 
 
 def write_jsonl(path: Path) -> Callable[[dict[str, Any]], None]:
