@@ -312,11 +312,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(sw.format_summary(table, axes, metric))
     plots = sw.plot_summary(out, table, axes, metric) if rows else []
     passed = sum(bool(r["success"]) for r in rows)
-    print(
-        f"{passed} of {len(rows)} runs passed; results in {out}/ (results.jsonl, results.csv"
-        + "".join(f", {p.name}" for p in plots)
-        + ")"
-    )
+    files = ["results.jsonl"] + (["results.csv"] if rows else []) + [p.name for p in plots]
+    print(f"{passed} of {len(rows)} runs passed; results in {out}/ ({', '.join(files)})")
     if interrupted:
         sys.stderr.write(f"rollwalk: interrupted after {len(rows)} of {len(specs)} runs (those are saved)\n")
         return 130
