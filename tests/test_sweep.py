@@ -157,7 +157,6 @@ def test_cli_bad_input_is_one_line_exit_2(args, fragment, tmp_path):
 
 
 def test_cli_ray_backend_without_ray_says_what_to_install(tmp_path):
-    pytest.importorskip("rollwalk")
     try:
         import ray  # noqa: F401
     except ImportError:
@@ -183,3 +182,20 @@ def test_cli_a_tiny_sweep_end_to_end(tmp_path):
     assert "mean com_drift" in done.stdout and done.stdout.count("100 %") == 2
     assert "2 of 2 runs passed" in done.stdout
     assert "2/2 runs (0 failed)" in done.stderr
+
+
+TIMING = {"wall_time_s", "real_time_factor", "wbc_tick_us_median"}
+
+
+def test_cli_ray_rows_equal_the_local_rows(tmp_path):
+    """Runs are deterministic for a seed: a 2 × 1 grid on Ray gives the local pool's rows (but
+    the timings). Skipped without Ray (the optional extra rollwalk[ray])."""
+    pytest.importorskip("ray")
+    rows = {}
+    for backend in ("local", "ray"):
+        args = ("stand", "--grid", "wbc.posture_kp=20,40", "--duration", "0.5", "--workers", "2")
+        done = _cli(*args, "--backend", backend, "--quiet", "--out", str(tmp_path / backend))
+        assert done.returncode == 0, done.stderr
+        lines = [json.loads(x) for x in (tmp_path / backend / "results.jsonl").read_text().splitlines()]
+        rows[backend] = sorted(({k: v for k, v in r.items() if k not in TIMING} for r in lines), key=str)
+    assert len(rows["ray"]) == 2 and rows["ray"] == rows["local"]
