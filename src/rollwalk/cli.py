@@ -309,6 +309,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if rows:
         sw.write_csv(out / "results.csv", rows)
     table = sw.summarize(rows, axes, metric)
+    if rows and all(r.get(metric) is None for r in rows):
+        sys.stderr.write(f"rollwalk sweep: no run reported a metric {metric!r} (see metrics.json of a run)\n")
     print(sw.format_summary(table, axes, metric))
     plots = sw.plot_summary(out, table, axes, metric) if rows else []
     passed = sum(bool(r["success"]) for r in rows)
