@@ -43,8 +43,10 @@ RANKS = {
     "loop": 6,
     # tools on top of the runner
     "diagnose": 7,
-    "tune": 7,
+    "runs": 7,  # one config in closed loop → its metrics; the executors (serial, process pool, Ray)
     "benchmarks": 7,
+    "tune": 8,
+    "sweep": 8,
     "bench": 8,
     "cli": 9,
 }
