@@ -199,3 +199,17 @@ def test_cli_ray_rows_equal_the_local_rows(tmp_path):
         lines = [json.loads(x) for x in (tmp_path / backend / "results.jsonl").read_text().splitlines()]
         rows[backend] = sorted(({k: v for k, v in r.items() if k not in TIMING} for r in lines), key=str)
     assert len(rows["ray"]) == 2 and rows["ray"] == rows["local"]
+
+
+def test_the_process_pool_records_a_run_that_raises_in_a_worker(stand):
+    scenario, config = stand
+    from rollwalk.runs import ProcessExecutor
+
+    executor = ProcessExecutor(scenario, config, 2)
+    try:
+        specs = [RunSpec(i, {"wbc.posture_kp": "nope"}, "mujoco", i) for i in range(2)]
+        outcomes = sorted(executor.run(specs), key=lambda o: o.spec.index)
+    finally:
+        executor.close()
+    assert [o.spec for o in outcomes] == specs
+    assert all("expected a number" in o.error and not o.metrics for o in outcomes)
