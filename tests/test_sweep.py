@@ -168,13 +168,13 @@ def test_cli_ray_backend_without_ray_says_what_to_install(tmp_path):
 
 def test_cli_a_tiny_sweep_end_to_end(tmp_path):
     out_dir = tmp_path / "sw"
-    args = ("stand", "--grid", "wbc.posture_kp=20,40", "--duration", "0.5", "--workers", "2")
+    args = ("stand", "--grid", "wbc.posture_kp=20,40", "--duration", "1.0", "--workers", "2")
     done = _cli(*args, "--out", str(out_dir))
     assert done.returncode == 0, done.stderr
     rows = [json.loads(x) for x in (out_dir / "results.jsonl").read_text().splitlines()]
     assert sorted(r["wbc.posture_kp"] for r in rows) == [20.0, 40.0]
     assert all(
-        r["success"] and r["sim"] == "mujoco" and r["seed"] == 0 and r["duration_s"] == 0.5 for r in rows
+        r["success"] and r["sim"] == "mujoco" and r["seed"] == 0 and r["duration_s"] == 1.0 for r in rows
     )
     table = list(csv.DictReader(open(out_dir / "results.csv")))
     assert [r["wbc.posture_kp"] for r in table] == ["20.0", "40.0"]
@@ -193,7 +193,7 @@ def test_cli_ray_rows_equal_the_local_rows(tmp_path):
     pytest.importorskip("ray")
     rows = {}
     for backend in ("local", "ray"):
-        args = ("stand", "--grid", "wbc.posture_kp=20,40", "--duration", "0.5", "--workers", "2")
+        args = ("stand", "--grid", "wbc.posture_kp=20,40", "--duration", "1.0", "--workers", "2")
         done = _cli(*args, "--backend", backend, "--quiet", "--out", str(tmp_path / backend))
         assert done.returncode == 0, done.stderr
         lines = [json.loads(x) for x in (tmp_path / backend / "results.jsonl").read_text().splitlines()]

@@ -34,8 +34,11 @@ def test_perturbations_stay_in_range_and_spread_in_log_space():
 
 
 def test_score_counts_success_and_the_completed_fraction():
-    assert score({"success": True, "completed_duration": 9.0, "requested_duration_s": 9.0}) == 20.0
-    assert score({"success": False, "completed_duration": 4.5, "requested_duration_s": 9.0}) == 5.0
+    assert score({"success": True, "duration_s": 9.0, "requested_duration_s": 9.0}) == 20.0
+    assert score({"success": False, "duration_s": 4.5, "requested_duration_s": 9.0}) == 5.0
+    # the shape outputs.finalize_metrics gives: completed_duration is a bool
+    real = {"success": False, "completed_duration": False, "duration_s": 4.5, "requested_duration_s": 9.0}
+    assert score(real) == 5.0
     assert score({"success": False}) == 0.0
 
 
@@ -50,7 +53,7 @@ def test_search_climbs_a_known_objective_and_records_every_candidate():
         d = abs(values["x"] - 0.8)
         return {
             "success": d < 0.05,
-            "completed_duration": 9.0 * max(0.0, 1.0 - d),
+            "duration_s": 9.0 * max(0.0, 1.0 - d),
             "requested_duration_s": 9.0,
         }
 

@@ -87,10 +87,12 @@ def current_value(config: Any, key: str) -> float:
 
 
 def score(metrics: dict[str, Any]) -> float:
-    """``10·passed + 10·(completed fraction of the requested duration)``."""
+    """``10·passed + 10·(fraction of the requested duration that ran)``: the simulated time
+    ``duration_s`` over ``requested_duration_s`` (``completed_duration`` is only whether the
+    run went to the end, a bool)."""
     requested = metrics.get("requested_duration_s") or 0.0
-    completed = metrics.get("completed_duration") or 0.0
-    fraction = min(completed / requested, 1.0) if requested > 0 else 0.0
+    ran = float(metrics.get("duration_s") or 0.0)
+    fraction = min(ran / requested, 1.0) if requested > 0 else 0.0
     return 10.0 * bool(metrics.get("success")) + 10.0 * fraction
 
 
