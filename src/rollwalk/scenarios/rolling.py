@@ -23,7 +23,8 @@ class Rolling(Scenario):
         config.command.start_s = 0.5
         # The paper's Fig. 7 is a step; here the command rises at 2 m/s^2 (1 m/s in 0.5 s). With a
         # true step the LQR saturates the wheel acceleration and PyBullet's wheels slip at
-        # f_x/f_z ≈ 0.5 (MuJoCo holds); `--set command.ramp_acceleration=0` gives the step.
+        # f_x/f_z ≈ 0.5; `--set command.ramp_acceleration=0` gives the step (it falls at 1.10 s in
+        # MuJoCo as well: the paper's step is not reached yet).
         config.command.ramp_acceleration = 2.0
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
