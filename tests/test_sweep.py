@@ -162,7 +162,7 @@ def test_cli_ray_backend_without_ray_says_what_to_install(tmp_path):
     except ImportError:
         out = _cli("stand", "--backend", "ray", "--out", str(tmp_path / "o"))
         assert out.returncode == 2 and 'pip install "rollwalk[ray]"' in out.stderr
-    else:
+    else:  # the message for a missing ray can only be seen where ray is missing (CI: [dev] has no ray)
         pytest.skip("ray is installed")
 
 

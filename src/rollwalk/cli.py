@@ -61,6 +61,24 @@ def _path(text: str) -> Path:
     return Path(text)
 
 
+def _add_config_options(parser: argparse.ArgumentParser, *, batch: bool = False) -> None:
+    """``--config`` and ``--set`` (every command that builds a scenario config); with ``batch``
+    also what ``tune`` and ``sweep`` share: ``--duration``, ``--sims``, ``--seeds``."""
+    if batch:
+        parser.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
+        parser.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
+        parser.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
+    parser.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config field by its dotted key, e.g. terrain.max_height=0.05",
+    )
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="rollwalk", description="Planning and whole-body control for wheeled biped robots.")
     from rollwalk import __version__
@@ -82,15 +100,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
     run.add_argument("--out", type=_path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
-    run.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
-    run.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override any config field by its dotted key, e.g. terrain.max_height=0.05",
-    )
+    _add_config_options(run)
     run.add_argument("--quiet", action="store_true", help="no progress display")
     run.add_argument("--show-config", action="store_true", help="print the resolved config as JSON and exit")
 
@@ -103,8 +113,7 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
-    diag.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
-    diag.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_config_options(diag)
     diag.add_argument("--json", action="store_true", help="print JSON")
 
     tune = sub.add_parser(
@@ -122,15 +131,11 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="KEY=LO:HI[:log]",
         help="a searched config key and its range (repeat)",
     )
-    tune.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
-    tune.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
     tune.add_argument("--budget", type=int, default=30, help="number of candidates (default: 30)")
     tune.add_argument("--scale", type=_finite_float, default=1.0, help="perturbation scale (default: 1)")
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search itself")
     tune.add_argument("--out", type=_path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
-    tune.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    tune.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
-    tune.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_config_options(tune, batch=True)
 
     sweep = sub.add_parser(
         "sweep",
@@ -147,15 +152,11 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="KEY=V1,V2,...",
         help="a grid axis (repeat)",
     )
-    sweep.add_argument("--seeds", default="0", help="comma-separated seeds (default: 0)")
-    sweep.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
     sweep.add_argument("--workers", type=int, default=None, help="processes (default: usable cores)")
     sweep.add_argument("--backend", choices=("local", "ray"), default="local", help="default: local")
     sweep.add_argument("--address", default=None, help="with --backend ray: a Ray cluster's address")
     sweep.add_argument("--metric", default=None, help="the summarized metric (default: per scenario)")
-    sweep.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
-    sweep.add_argument("--config", type=Path, default=None, help="TOML file applied before --set")
-    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_config_options(sweep, batch=True)
     sweep.add_argument(
         "--out", type=Path, default=None, help="output directory (default: runs/sweep-SCENARIO)"
     )
@@ -255,21 +256,15 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     from rollwalk.errors import ConfigError
+    from rollwalk.sweep import parse_list
     from rollwalk.tune import ParameterRange, current_value, scenario_runner, search, set_lines, write_jsonl
 
     args.sim = args.seed = args.speed = None
     scenario, config = resolve_config(args)
     ranges = [ParameterRange.parse(text) for text in args.params]
     start = {r.key: current_value(config, r.key) for r in ranges}
-    sims = [x.strip() for x in args.sims.split(",") if x.strip()]
-    if not sims or any(x not in SIMULATORS for x in sims):
-        raise ConfigError(f"--sims {args.sims!r}: choose from {', '.join(SIMULATORS)}")
-    try:
-        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
-    except ValueError:
-        raise ConfigError(f"--seeds {args.seeds!r}: expected comma-separated integers") from None
-    if not seeds:
-        raise ConfigError("--seeds: give at least one seed")
+    sims = parse_list(args.sims, "--sims", choices=SIMULATORS)
+    seeds = parse_list(args.seeds, "--seeds", kind=int)
     try:  # before the first candidate runs: an unwritable record would lose its result
         with open(args.out, "a"):
             pass
