@@ -38,7 +38,7 @@ class ShuttleCommand(StepCommand):
             return cmd
         c = self.config.command
         v = c.speed - c.ramp_acceleration * (t - self.reverse_s)
-        return np.array([max(v, -c.speed), 0.0])
+        return np.array([max(v, -c.speed), 0.0, 0.0])  # [v_x*, v_y*, ω*]
 
 
 class Shuttle(Scenario):

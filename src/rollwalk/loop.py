@@ -50,7 +50,7 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
     """Every channel a run logs, with its per-tick shape."""
     return {
         "time": 1,
-        "command": 2,
+        "command": 3,  # [v_x*, v_y*] [m/s] (heading frame), ω* [rad/s]
         "phase": 1,
         "mode": 1,
         "q_true": robot.nq,
@@ -231,7 +231,9 @@ class ClosedLoop:
                 wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
                 slip = self.sim.wheel_contact_slip()
             ch["time"][row, 0] = t
-            ch["command"][row] = cmd
+            ch["command"][row, : len(cmd)] = cmd  # a (2,) command: no yaw rate
+            if len(cmd) < 3:
+                ch["command"][row, 2] = 0.0
             ch["phase"][row, 0] = phase_codes[refs.phase]
             ch["mode"][row, 0] = mode_codes[refs.mode]
             ch["q_true"][row] = q_true

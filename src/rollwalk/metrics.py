@@ -28,6 +28,23 @@ def tilt_from_rpy(rpy: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
 
 
+def heading_frame_velocity(log: TickLog, channel: str = "com_velocity_true") -> np.ndarray:
+    """(n, 2) [m/s] a velocity channel's (forward, lateral) components in the robot's heading
+    frame (the base's true yaw): the frame the command [v_x*, v_y*] is given in."""
+    yaw = log["base_rpy_true"][:, 2]
+    v = log[channel]
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+
+
+def yaw_rate(log: TickLog) -> np.ndarray:
+    """(n,) [rad/s] the base's true yaw rate (derivative of the unwrapped yaw)."""
+    t = log["time"].ravel()
+    if t.size < 2:
+        return np.zeros(t.size)
+    return np.gradient(np.unwrap(log["base_rpy_true"][:, 2]), t)
+
+
 def rise_time(
     time: np.ndarray, speed: np.ndarray, target: float, start_s: float, fraction: float = 0.9
 ) -> float:
@@ -69,12 +86,13 @@ def compute_metrics(log: TickLog, *, steady_start_s: float, command_start_s: flo
     steady = t >= steady_start_s
     if not np.any(steady):
         steady = np.ones(n, dtype=bool)
-    speed = v_true[:, 0]
+    speed = heading_frame_velocity(log)[:, 0]  # forward, in the heading frame
     com = log["com_position_true"]
     base_height = log["base_position_true"][:, 2]
     # Ground under the robot may not be at z = 0 (terrain): base height is above the wheels' ground.
     ground = log["ground_height"].ravel() if "ground_height" in log else np.zeros(n)
     tilt = tilt_from_rpy(log["base_rpy_true"])
+    rate = yaw_rate(log)
     est_v_err = log["com_velocity_est"] - v_true
     est_p_err = log["com_position_est"] - com
     base_v_err = log["base_velocity_est"] - log["base_velocity_true"]
@@ -89,6 +107,8 @@ def compute_metrics(log: TickLog, *, steady_start_s: float, command_start_s: flo
         "distance_x": float(com[-1, 0] - com[0, 0]),
         "lateral_shift": float(com[-1, 1] - com[0, 1]),
         "final_yaw_rad": float(log["base_rpy_true"][-1, 2]),
+        "mean_yaw_rate": float(np.mean(rate[steady])),
+        "yaw_rate_error": float(np.sqrt(np.mean((rate[steady] - log["command"][steady, 2]) ** 2))),
         "max_abs_yaw_rad": float(np.max(np.abs(log["base_rpy_true"][:, 2]))),
         "steps": count_steps(log["phase"]),
         "non_wheel_contacts": count_events(log["non_wheel_contact"]),

@@ -67,6 +67,9 @@ class TaskReferences:
     # [rad] (2,) yaw of each wheel's rolling direction in the world (0: along world x, the paper's
     # no-steering assumption); the WBC's wheel-heading task tracks it
     wheel_heading_world: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    # [rad/s] (2,) its rate (steering: the yaw-rate command, rollwalk.planning.heading); a stance
+    # wheel pivoting at this rate meets the tyre's scrub moment (WBCConfig.pivot_scrub_coefficient)
+    wheel_heading_rate_world: np.ndarray = field(default_factory=lambda: np.zeros(2))
     wheels_locked: bool = False  # walking: the wheels must not spin (point feet)
     posture_joint_positions: np.ndarray | None = None  # (12,) [rad]; None: the robot's nominal
     zmp_position_world: np.ndarray = field(default_factory=_zeros3)  # planner's ZMP / wheel-contact target

@@ -63,6 +63,10 @@ class PlannerConfig:
     ground_filter_time: float = 0.1  # low-pass time constant of that ground height [s]
     planner_dt: float = 0.01  # re-planning period [s]
     velocity_max: float = 6.0  # |v*| accepted [m/s]
+    # steering (rollwalk.planning.heading): |ω*| accepted, and how far the reference heading may
+    # lead the estimated yaw while turning (no wind-up when the robot cannot follow)
+    yaw_rate_max: float = 3.0  # [rad/s]
+    heading_leash: float = 0.3  # [rad]
     # single support: "lipm" (CoM velocity, the paper) or "alip" (angular momentum about the
     # stance contact; module docstring)
     stepping_model: str = "lipm"
@@ -87,6 +91,8 @@ class PlannerConfig:
             "ground_filter_time",
             "planner_dt",
             "velocity_max",
+            "yaw_rate_max",
+            "heading_leash",
             "mass",
         )
         for name in positive:

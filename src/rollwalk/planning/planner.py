@@ -58,6 +58,7 @@ from rollwalk.models.lipm import LIPM
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
+from rollwalk.planning.heading import HeadingFrame, ReferenceHeading
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
@@ -76,8 +77,12 @@ if TYPE_CHECKING:
 
 
 class VelocityCommand(NamedTuple):
+    """The planner's input v* = [ẋ*, ẏ*] of the paper, in the robot's heading frame, plus the
+    yaw rate ω* that turns that frame (:mod:`rollwalk.planning.heading`)."""
+
     forward: float = 0.0  # v_x* [m/s]
     lateral: float = 0.0  # v_y* [m/s]
+    yaw_rate: float = 0.0  # ω* [rad/s]
 
 
 class MotionPlanner:
@@ -134,9 +139,16 @@ class MotionPlanner:
         self._command = VelocityCommand()
         self._omega2 = self.lipm.omega**2
         self._ground = GroundHeight(c)
+        self.heading = ReferenceHeading(c.heading_leash)
+        self.frame = HeadingFrame()
 
-    def reset(self) -> None:
-        """Forget all planning state (a new run); failure counters are kept."""
+    def reset(self, heading_rad: float = 0.0) -> None:
+        """Forget all planning state (a new run) and start the reference heading at
+        ``heading_rad`` [rad] (the robot's initial yaw); failure counters are kept."""
+        self.heading.reset(heading_rad)
+        self.frame = HeadingFrame()
+        if heading_rad != 0.0:
+            self.frame.anchor(heading_rad, np.zeros(2))
         self.sagittal.initialized = False
         self._interval = None
         self._next_plan_s = -math.inf
@@ -153,32 +165,83 @@ class MotionPlanner:
 
     # ------------------------------------------------------------------ main entry
     def update(
-        self, state: RobotState, command: VelocityCommand | tuple[float, float], gait: GaitStatus
+        self, state: RobotState, command: VelocityCommand | tuple[float, ...], gait: GaitStatus
     ) -> TaskReferences:
-        """References for ``state.time_s`` given the command and the gait status.
+        """References for ``state.time_s`` given the command ``[ẋ*, ẏ*]`` or ``[ẋ*, ẏ*, ω*]``
+        (heading frame; :class:`VelocityCommand`) and the gait status.
 
         Raises:
             ValueError: a non-finite or out-of-range command.
         """
         vx, vy = float(command[0]), float(command[1])
-        vmax = self.config.velocity_max
+        wz = float(command[2]) if len(command) > 2 else 0.0
+        c = self.config
+        vmax = c.velocity_max
         if not (math.isfinite(vx) and math.isfinite(vy) and abs(vx) <= vmax and abs(vy) <= vmax):
             raise ValueError(f"velocity command must be finite with |v| <= {vmax} m/s, got ({vx}, {vy})")
-        self._command = VelocityCommand(vx, vy)
+        if not (math.isfinite(wz) and abs(wz) <= c.yaw_rate_max):
+            raise ValueError(f"yaw-rate command must be finite with |ω| <= {c.yaw_rate_max} rad/s, got {wz}")
+        self._command = VelocityCommand(vx, vy, wz)
         t = float(state.time_s)
+        psi = self.heading.advance(t, wz, state)
         cur = gait.current
-        if (
+        frame = self.frame
+        new_phase = (
             self._interval is None
             or cur.start_s != self._interval.start_s
             or cur.phase is not self._interval.phase
             or cur.mode is not self._interval.mode
-        ):
-            self._enter_phase(state, gait)
+        )
+        due = t >= self._next_plan_s - 1e-9
+        # re-anchor the heading frame where the plan holds nothing in it: at a phase change, and
+        # while rolling in double support at every re-plan (heading module docstring)
+        rolling = not new_phase and cur.phase is ContactPhase.DS and self._ds is not None and self._ds.curves is None
+        anchored = psi != frame.yaw and (new_phase or (due and rolling))
+        if anchored:
+            wheels = state.wheel_centre_position_world
+            self._reanchor(psi, wheels[:, :2].mean(axis=0))
+        local = state if frame.identity else frame.to_local(state)
+        if new_phase:
+            self._enter_phase(local, gait)
             self._next_plan_s = -math.inf
-        if t >= self._next_plan_s - 1e-9:
-            self._replan(state, gait)
-            self._next_plan_s = t + self.config.planner_dt
-        return self._sample(t, gait)
+            due = True
+        elif anchored:
+            self._refresh_rolling_hold(local)
+        if due:
+            self._replan(local, gait)
+            self._next_plan_s = t + c.planner_dt
+        refs = self._sample(t, gait)
+        if frame.identity and psi == 0.0 and wz == 0.0:
+            return refs  # never steered: the world frame, bitwise
+        return frame.to_world(refs, psi, wz)
+
+    def _reanchor(self, heading_rad: float, origin_xy: np.ndarray) -> None:
+        """Move the heading frame to ``heading_rad`` at ``origin_xy`` (world); the sagittal
+        reference's positions follow (they are re-measured at the re-plan that follows with
+        ``reference_reinit``; without it they are carried over along the old heading)."""
+        frame = self.frame
+        if self.sagittal.initialized and not self.sagittal.reinit:
+            old_c, old_s, old_origin = math.cos(frame.yaw), math.sin(frame.yaw), frame.origin.copy()
+        else:
+            old_origin = None
+        frame.anchor(heading_rad, origin_xy)
+        if old_origin is not None:
+            dx, dy = old_origin - frame.origin
+            # a point at old-frame x along the old heading, in new-frame x: x cos Δψ + offset
+            c, s = math.cos(frame.yaw), math.sin(frame.yaw)
+            self.sagittal.reframe(old_c * c + old_s * s, dx * c + dy * s)
+
+    def _refresh_rolling_hold(self, local: RobotState) -> None:
+        """Rolling in double support across a re-anchoring: what the DS plan holds (the wheels'
+        lateral positions, the midpoint) is re-measured in the new frame."""
+        wheels = np.array(local.wheel_centre_position_world, dtype=float)
+        self._wheel_hold = wheels
+        ds = self._ds
+        mid = wheels[:, :2].mean(axis=0)
+        ds.hold = mid
+        ds.mid_y0 = float(mid[1])
+        ds.y_drift = 0.0
+        ds.wheel_x_offset = wheels[:, 0] - mid[0]
 
     # ------------------------------------------------------------------ phases
     def _enter_phase(self, state: RobotState, gait: GaitStatus) -> None:

@@ -296,6 +296,12 @@ class SagittalReference:
         self._x0 = (x_c, xd_c, x_p, xd_p)
         return self._u
 
+    def reframe(self, scale: float, offset: float) -> None:
+        """Express the held positions in another frame along the robot: ``x ← scale·x + offset``
+        for ``x_c`` and ``x_p`` (a re-anchored heading frame, :mod:`rollwalk.planning.heading`)."""
+        x_c, xd_c, x_p, xd_p = self._x0
+        self._x0 = (scale * x_c + offset, xd_c, scale * x_p + offset, xd_p)
+
     def sample(self, time_s: float) -> SagittalSample:
         """Reference at ``time_s`` (≥ the last re-plan time)."""
         x_c, xd_c, x_p, xd_p = self._x0

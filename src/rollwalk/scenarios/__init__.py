@@ -44,6 +44,7 @@ def _register_builtin() -> None:
     from rollwalk.scenarios.rolling import Rolling
     from rollwalk.scenarios.rolling_terrain import RollingTerrain
     from rollwalk.scenarios.stand import Stand
+    from rollwalk.scenarios.steering import Steering
     from rollwalk.scenarios.walking import Walking
 
     for cls in (
@@ -55,6 +56,7 @@ def _register_builtin() -> None:
         HybridBarrier,
         HybridTrench,
         HybridWalk,
+        Steering,
     ):
         register(cls())
 

@@ -57,7 +57,7 @@ class HybridWalkCommand(parts.StepCommand):
         super().__init__(config)
         self._start_s = stepping_start_s(config)
         self._stepping = False
-        self._command = np.zeros(2)
+        self._command = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         out = self._command

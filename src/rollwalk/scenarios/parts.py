@@ -4,8 +4,8 @@ arena pieces, pass-criteria pieces and the command's nominal kinematics.
 A supervisor plays the role of the operator plus a perception module: it knows the command
 schedule and the obstacle layout of the scenario (never the terrain roughness), looks at the
 *estimated* state, and drives the gait state machine with events (:class:`GaitEvent`) or an
-explicit timetable (:func:`plan_hybrid_window`). It returns the velocity command [v_x*, v_y*]
-that the motion planner tracks this tick.
+explicit timetable (:func:`plan_hybrid_window`). It returns the command [v_x*, v_y*, ω*]
+(m/s in the robot's heading frame, rad/s) that the motion planner tracks this tick.
 """
 
 from __future__ import annotations
@@ -37,18 +37,20 @@ Metrics = dict[str, Any]
 # ------------------------------------------------------------------------------ supervisors
 class Supervisor(Protocol):
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
-        """Velocity command [v_x*, v_y*] (m/s) at ``t``; may send events to ``gait``."""
+        """Command [v_x*, v_y*, ω*] (m/s, m/s, rad/s) at ``t``; may send events to ``gait``."""
 
 
 class StepCommand:
-    """From rest to ``command.speed`` / ``command.lateral_speed`` at ``command.start_s``: a step,
-    or with ``command.ramp_acceleration`` > 0 a ramp of the forward command at that rate."""
+    """From rest to ``command.speed`` / ``command.lateral_speed`` / ``command.yaw_rate`` at
+    ``command.start_s``: a step, or with ``command.ramp_acceleration`` > 0 a ramp of the forward
+    command at that rate."""
 
     def __init__(self, config: ScenarioConfig) -> None:
         self.config = config
-        self._zero = np.zeros(2)
-        self._cmd = np.array([config.command.speed, config.command.lateral_speed])
-        self._out = np.zeros(2)
+        c = config.command
+        self._zero = np.zeros(3)
+        self._cmd = np.array([c.speed, c.lateral_speed, c.yaw_rate])
+        self._out = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         c = self.config.command

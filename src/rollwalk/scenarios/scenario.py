@@ -63,6 +63,7 @@ class TimingConfig:
 class CommandConfig:
     speed: float = 0.0  # forward CoM velocity command v_x* [m/s]
     lateral_speed: float = 0.0  # lateral CoM velocity command v_y* [m/s]
+    yaw_rate: float = 0.0  # ω* [rad/s] about world z; v_x*, v_y* are in the turning heading frame
     start_s: float = 0.5  # time of the step in the command [s]
     ramp_acceleration: float = 0.0  # [m/s^2] forward command ramp rate; 0: a step (the paper's Fig. 7)
     # walking in place: v* − k·(c_xy − c_xy at the walk start), clipped to ±hold_max_speed (the
@@ -137,6 +138,15 @@ class HybridConfig:
 
 
 @dataclass
+class SteeringConfig:
+    """The ``steering`` scenario's command segments (rollwalk.scenarios.steering)."""
+
+    segment_s: float = 3.0  # [s] each segment of the profile
+    settle_s: float = 1.0  # [s] into a segment before it is judged
+    turn_in_place_rate: float = 1.0  # [rad/s] the last segment's yaw rate, at rest
+
+
+@dataclass
 class FallConfig:
     min_base_height: float = 0.45  # [m] above the ground under the robot
     max_tilt_rad: float = 0.8  # [rad] base z axis from vertical
@@ -159,6 +169,7 @@ class CriteriaConfig:
     past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
+    max_yaw_rate_error: float = 0.05  # [rad/s] steering: RMS yaw-rate error per segment
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
@@ -189,6 +200,7 @@ class ScenarioConfig:
     obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
     barrier: BarrierConfig = field(default_factory=BarrierConfig)
     trench: TrenchConfig = field(default_factory=TrenchConfig)
+    steering: SteeringConfig = field(default_factory=SteeringConfig)
     hybrid: HybridConfig = field(default_factory=HybridConfig)
     noise: SensorNoise = field(
         default_factory=lambda: SensorNoise(
@@ -223,12 +235,22 @@ class ScenarioConfig:
         ):
             if abs(value) > MAX_SPEED:
                 raise ConfigError(f"{name}={value} m/s is out of range; allowed |v| ≤ {MAX_SPEED} m/s")
+        if abs(self.command.yaw_rate) > self.planner.yaw_rate_max:
+            raise ConfigError(
+                f"command.yaw_rate={self.command.yaw_rate} rad/s is out of range; allowed |ω| ≤ "
+                f"planner.yaw_rate_max = {self.planner.yaw_rate_max} rad/s"
+            )
         if self.seed < 0:
             raise ConfigError(f"seed must be ≥ 0, got {self.seed}")
         if not 0 < self.friction <= 5:
             raise ConfigError(f"friction must be in (0, 5], got {self.friction}")
         if self.terrain.max_height < 0 or self.terrain.max_height > 0.3:
             raise ConfigError(f"terrain.max_height must be in [0, 0.3] m, got {self.terrain.max_height}")
+        st = self.steering
+        if not (0 < st.segment_s <= 60 and 0 <= st.settle_s):
+            raise ConfigError(
+                f"steering.segment_s must be in (0, 60] s and steering.settle_s ≥ 0, got {st.segment_s}, {st.settle_s}"
+            )
         if self.trench.width <= 0 or self.trench.width > 1.0:
             raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")
         self.timing.ticks(self.planner.planner_dt)

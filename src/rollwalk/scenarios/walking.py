@@ -32,6 +32,7 @@ class WalkCommand(StepCommand):
         self._path_xy = np.zeros(2)  # p* [m]: where the command says the CoM should be
         self._last_t = 0.0
         self._hold = np.zeros(2)
+        self._out3 = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         c = self.config.command
@@ -41,16 +42,20 @@ class WalkCommand(StepCommand):
             self._started = True
             self._path_xy[:] = state.com_position_world[:2]
         elif self._started:
-            self._path_xy += base * (t - self._last_t)
+            self._path_xy += base[:2] * (t - self._last_t)
         self._last_t = t
-        if not self._started or c.hold_position_gain <= 0.0:
+        # the hold is in world axes: not while turning (the command is in the heading frame)
+        if not self._started or c.hold_position_gain <= 0.0 or c.yaw_rate != 0.0:
             return base
         hold = self._hold
         np.subtract(state.com_position_world[:2], self._path_xy, out=hold)
         hold *= -c.hold_position_gain
         np.clip(hold, -c.hold_max_speed, c.hold_max_speed, out=hold)
-        hold += base
-        return hold
+        hold[:] += base[:2]
+        out = self._out3
+        out[:2] = hold
+        out[2] = base[2]
+        return out
 
 
 class Walking(Scenario):
@@ -120,7 +125,7 @@ class Walking(Scenario):
         t = log["time"].ravel()
         com = log["com_position_true"][:, :2]
         nominal = StepCommand(config)
-        v_nominal = np.array([nominal.command(float(x), None, None) for x in t])
+        v_nominal = np.array([nominal.command(float(x), None, None)[:2] for x in t])
         dt = np.diff(t, prepend=t[0])
         path = com[0] + np.cumsum(v_nominal * dt[:, None], axis=0)
         p = config.planner

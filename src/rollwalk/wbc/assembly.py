@@ -184,7 +184,7 @@ class Layout:
         self._gains = np.array(gains, dtype=float).reshape(-1, 6)
         nw = config.num_wheels
         self._wheel_refs = np.zeros((3, nw, 3))  # position, velocity, acceleration references
-        self._heading = np.zeros(nw)
+        self._heading = np.zeros((2, nw))  # wheel-heading references [rad] and rates [rad/s]
         self._com_refs = np.zeros((3, 3))
         self._base_refs = np.zeros((2, 3))  # orientation error log₃(R* Rᵀ), ω* (world)
         self._has_base = bool(np.any(self._ops[:, 0] == kernels.BASE_ORIENTATION))
@@ -226,10 +226,9 @@ class Layout:
         wheel_refs[0] = refs.wheel_centre_position_world
         wheel_refs[1] = refs.wheel_centre_velocity_world
         wheel_refs[2] = refs.wheel_centre_acceleration_world
-        heading = refs.wheel_heading_world
-        if type(heading) is not np.ndarray or len(heading) != len(self._heading):
-            self._heading[:] = heading  # (N,): the kernel does not check bounds
-            heading = self._heading
+        heading = self._heading  # (2, N): the kernel does not check bounds
+        heading[0] = refs.wheel_heading_world
+        heading[1] = refs.wheel_heading_rate_world
         com_refs[0] = refs.com_position_world
         com_refs[1] = refs.com_velocity_world
         com_refs[2] = refs.com_acceleration_world

@@ -110,6 +110,10 @@ class Configuration:
             self._contact_buffer
         )
         self.contact_jacobian = np.zeros((nw, 3, nv))
+        # the Jacobians the contact forces act through in the equation of motion: J_C itself,
+        # unless a pivoting tyre's scrub moment rides on the normal force (set_pivot_scrub)
+        self.force_jacobian = self.contact_jacobian
+        self._scrub_jacobian = np.zeros((nw, 3, nv))
         # moment Jacobians of a line contact (wheel-body angular Jacobian projected on the wheel's
         # heading ĥ = ŷ × n / |ŷ × n| and on the ground normal n): moment_jacobian[i] (2, nv),
         # rows (roll about ĥ, yaw about n)
@@ -223,6 +227,22 @@ class Configuration:
             )
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
+
+    def set_pivot_scrub(self, arms: np.ndarray | None) -> None:
+        """The ground's scrub moment on pivoting tyres, ``μ_n,i = −arms[i] · f_z,i`` about the
+        ground normal (world z) [N m] for wheel ``i``, in the equation of motion: the normal
+        force then acts through ``J_C,z − arms[i] J_ω,z`` (``force_jacobian``). ``arms`` (N,)
+        [m], signed; None or all zero: ``force_jacobian`` is ``contact_jacobian``. Call after
+        :meth:`update`."""
+        if arms is None or not np.any(arms):
+            self.force_jacobian = self.contact_jacobian
+            return
+        out = self._scrub_jacobian
+        np.copyto(out, self.contact_jacobian)
+        for i, arm in enumerate(arms):
+            if arm != 0.0:
+                out[i, 2] -= arm * self.wheel_jacobian[i, 5]
+        self.force_jacobian = out
 
     @property
     def contact_point_velocity(self) -> np.ndarray:

@@ -181,9 +181,9 @@ def motion_task_rows(
       ``u = kp (p* − p) + kd (ṗ* − ṗ) + p̈* − J̇q̇``;
     * ``WHEEL_HEADING`` / ``WHEEL_CAMBER``: one row ``ŷ_z J_ω,y − ŷ_y J_ω,z`` / ``ŷ_y J_ω,x −
       ŷ_x J_ω,y`` and ``u = kp (0 − ŷ_x) − kd (row · q̇) − drift`` (``ŷ_z`` for the camber);
-      for a heading reference ``wheel_heading[i]`` = ψ* ≠ 0 the heading row, drift and value
-      are ``cos ψ*`` times those plus ``sin ψ*`` times the axle y-component's
-      (:class:`rollwalk.wbc.tasks.WheelHeadingTask`);
+      for a heading reference ψ* ≠ 0 (or a rate ψ̇* ≠ 0) the heading row, drift and value are
+      ``cos ψ*`` times those plus ``sin ψ*`` times the axle y-component's, with the turning
+      target's terms (:class:`rollwalk.wbc.wheel_tasks.WheelHeadingTask`);
     * ``COM``: ``U = J_com``, ``u`` as the wheel centre with ``com`` (3, 3) rows position,
       velocity, drift and ``com_refs`` rows position, velocity, acceleration;
     * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
@@ -192,7 +192,7 @@ def motion_task_rows(
       with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*).
 
     ``wheel_refs`` (3, N, 3): the wheel-centre position, velocity, acceleration references;
-    ``wheel_heading`` (N,) [rad] the wheel-heading references.
+    ``wheel_heading`` (2, N): the wheel-heading references [rad] and their rates [rad/s].
     """
     nv = v.shape[0]
     for k in range(ops.shape[0]):
@@ -217,14 +217,22 @@ def motion_task_rows(
                 c0, c1, c2 = w1 * y2 - w2 * y1, w2 * y0 - w0 * y2, w0 * y1 - w1 * y0
                 drift = (a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)
                 error = 0.0 - y0
-                heading = wheel_heading[i]
-                if heading != 0.0:
+                heading, heading_rate = wheel_heading[0, i], wheel_heading[1, i]
+                rate = np.dot(row, v)  # BLAS ddot, as the Python rows' ``row @ v``
+                if heading != 0.0 or heading_rate != 0.0:
                     ch, sh = np.cos(heading), np.sin(heading)
                     for c in range(nv):
                         row_y = wheel_jacobian[i, 5, c] * y0 - y2 * wheel_jacobian[i, 3, c]
                         row[c] = ch * row[c] + sh * row_y
                     drift = ch * drift + sh * ((a2 * y0 - a0 * y2) + (w2 * c0 - w0 * c2))
-                    error = 0.0 - (ch * y0 + sh * y1)
+                    value = ch * y0 + sh * y1
+                    error = 0.0 - value
+                    rate = np.dot(row, v)
+                    if heading_rate != 0.0:  # the target f̂ turns at ψ̇* (WheelHeadingTask)
+                        rate += heading_rate * (ch * y1 - sh * y0)
+                        drift += 2.0 * heading_rate * (ch * c1 - sh * c0) - heading_rate * heading_rate * value
+                u[r] = (kp * error - kd * rate) - drift
+                continue
             else:
                 for c in range(nv):
                     row[c] = wheel_jacobian[i, 3, c] * y1 - y0 * wheel_jacobian[i, 4, c]
@@ -273,7 +281,7 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
         config.wheel_twist,
         config.wheel_drift,
         np.zeros((3, config.num_wheels, 3)),
-        np.zeros(config.num_wheels),
+        np.zeros((2, config.num_wheels)),
         config.com_jacobian,
         config.com_state,
         np.zeros((3, 3)),

@@ -10,7 +10,9 @@ the wheel contact points ``C`` (forces act on the wheel body at ``C``, world-ali
 
 The paper's contact is a point (``μ = 0``, :class:`ZeroMoment`); :class:`LineContact` is the
 contact of a cylindrical tyre of width ``w`` standing on flat ground, which both simulators
-model as two contact points at the tyre's edges.
+model as two contact points at the tyre's edges. A stance tyre that pivots (steering) meets a
+scrub moment from those edges; with ``WBCConfig.pivot_scrub_coefficient`` it rides on the
+normal force (``Configuration.force_jacobian``, :meth:`Configuration.set_pivot_scrub`).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ class FloatingBaseDynamics(StackTask):
     def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
         try:
             self._kernel(
-                config.M, config.h, config.contact_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
+                config.M, config.h, config.force_jacobian, config.moment_jacobian, self._rows, -1.0, A, b
             )
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
@@ -79,7 +81,7 @@ class TorqueLimits(StackTask):
             self._kernel(
                 config.M,
                 config.h,
-                config.contact_jacobian,
+                config.force_jacobian,
                 config.moment_jacobian,
                 self._rows,
                 self.effort_limit,

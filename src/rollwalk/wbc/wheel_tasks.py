@@ -164,6 +164,12 @@ class WheelHeadingTask(_AxleComponentTask):
     ``cos ψ*`` times that plus ``sin ψ*`` times the y-component's terms (computed only when
     ψ* ≠ 0, which keeps the ψ* = 0 floats, signed zeros included, those of ŷ_x alone).
 
+    Steering (``refs.wheel_heading_rate_world`` ψ̇* ≠ 0): the target direction turns,
+    ``d(f̂)/dt = ψ̇* ĝ`` with ``ĝ = (−sin ψ*, cos ψ*, 0)``, so ``e = f̂·ŷ`` has
+    ``ė = f̂·(ω × ŷ) + ψ̇* ĝ·ŷ`` and, at a constant rate, ``ë = f̂·ÿ + 2 ψ̇* ĝ·(ω × ŷ) − ψ̇*² e``:
+    the rate term and the known part of ë join the damping and the drift. Without them the
+    damping pulls the heading rate toward zero and the wheels lag ``k_d ψ̇*/k_p`` behind.
+
     A rolling wheel goes where it heads: at 4.5 m/s a 0.05 rad heading error is 0.22 m/s
     sideways.
     """
@@ -175,6 +181,11 @@ class WheelHeadingTask(_AxleComponentTask):
         return config.base_kp[2], config.base_kd[2]
 
     def terms(self, config: Configuration, refs: TaskReferences | None = None):  # noqa: ANN201
+        return self._terms(config, refs)[:3]
+
+    def _terms(self, config: Configuration, refs: TaskReferences | None = None):  # noqa: ANN202
+        """(row, drift, value, rate offset): the turning target's terms in the last one and in
+        the drift (see :meth:`rows`)."""
         i = self.wheel
         J = config.wheel_jacobian[i]
         y0, y1, y2 = config.wheel_axis[i].tolist()
@@ -184,12 +195,31 @@ class WheelHeadingTask(_AxleComponentTask):
         row = J[4] * y2 - y1 * J[5]
         drift = (a1 * y2 - a2 * y1) + (w1 * c2 - w2 * c1)
         heading = 0.0 if refs is None else float(refs.wheel_heading_world[i])
-        if heading == 0.0:
-            return row, drift, y0
+        rate = 0.0 if refs is None else float(refs.wheel_heading_rate_world[i])
+        if heading == 0.0 and rate == 0.0:
+            return row, drift, y0, None
         c, s = math.cos(heading), math.sin(heading)
         row_y = J[5] * y0 - y2 * J[3]
         drift_y = (a2 * y0 - a0 * y2) + (w2 * c0 - w0 * c2)
-        return c * row + s * row_y, c * drift + s * drift_y, c * y0 + s * y1
+        row, drift, value = c * row + s * row_y, c * drift + s * drift_y, c * y0 + s * y1
+        if rate == 0.0:
+            return row, drift, value, None
+        # f̂ turns: d(f̂)/dt = ψ̇ ĝ, ĝ = (−sin ψ, cos ψ, 0), d(ĝ)/dt = −ψ̇ f̂ (ψ̇ constant)
+        drift += 2.0 * rate * (c * c1 - s * c0) - rate * rate * value
+        return row, drift, value, rate * (c * y1 - s * y0)
+
+    def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
+        row, drift, value, offset = self._terms(config, refs)
+        A[0, : config.nv] = row
+        rate = float(row @ config.v)  # BLAS ddot, as the kernel's np.dot
+        if offset is not None:
+            rate += offset
+        b[0] = (self.kp * (0.0 - value) - self.kd * rate) - drift
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        row, _, value, offset = self._terms(config, refs)
+        rate = float(row @ config.v) + (0.0 if offset is None else offset)
+        return np.array([self.kp * (0.0 - value) - self.kd * rate])
 
 
 class WheelCamberTask(_AxleComponentTask):

@@ -1,0 +1,177 @@
+"""Steering: the reference heading and the heading frame the template models plan in.
+
+The paper's template models (Section III: the Cart-LIPM of eq. (1)–(5) in x, the LIPM and
+footstep MPC of eq. (7)–(12) in y) are planar and assume the robot rolls along world x; steering
+is left as future work. rollwalk steers without touching them:
+
+* the **reference heading** ψ*(t) integrates the yaw-rate command ω* [rad/s]
+  (:class:`ReferenceHeading`); the base-yaw and wheel-heading tasks of the WBC track ψ* and ω*;
+* the planner plans in a **heading frame** H (:class:`HeadingFrame`): its x axis along ψ*, its
+  origin the wheel midpoint when it was anchored. The estimated state is expressed in H on the way
+  in; the references return to the world on the way out. The forward command ẋ* and the lateral
+  command ẏ* are therefore in the robot's heading frame. The planner re-anchors H at every phase
+  change, and while rolling in double support at every re-plan (``planner_dt``): its models never
+  see the rotation, and what they hold between re-plans (a quintic of a weight shift, a swing
+  trajectory) stays in the frame it was planned in;
+* the frame's rotation adds the terms of the turn to the references: a wheel at ``r`` from the
+  wheel midpoint moves at ``ω × r`` and accelerates by ``ω × (ω × r)`` (turning in place: the
+  wheels roll in opposite directions), and a velocity ``v`` that turns at ω accelerates by
+  ``ω × v`` (the centripetal acceleration ``v ω`` of a turn, which the WBC's CoM task must see or
+  the CoM falls out of the turn).
+
+With ω* = 0 from the start the frame is the world (ψ* = 0, origin 0) and nothing is transformed:
+straight runs are bitwise the runs before steering existed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from rollwalk.references import TaskReferences
+from rollwalk.robot.state import RobotState
+
+__all__ = ["HeadingFrame", "ReferenceHeading", "yaw_from_quaternion_xyzw"]
+
+
+def yaw_from_quaternion_xyzw(quat_xyzw: np.ndarray) -> float:
+    """Yaw [rad] (rotation about world z of the base x axis) of an xyzw quaternion."""
+    x, y, z, w = (float(c) for c in quat_xyzw)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` wrapped to [−π, π) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class ReferenceHeading:
+    """ψ*(t) [rad]: the integral of the yaw-rate command, unwrapped (it may pass ±π).
+
+    While turning it is held within ``leash_rad`` of the estimated yaw, so a robot that cannot
+    follow (a wall, a wheel slipping) is not left with a wound-up target; with ω* = 0 it holds
+    its value (the heading the robot was last asked to have)."""
+
+    def __init__(self, leash_rad: float = 0.3) -> None:
+        self.leash_rad = float(leash_rad)
+        self.reset()
+
+    def reset(self, heading_rad: float = 0.0) -> None:
+        self.heading_rad = float(heading_rad)
+        self.yaw_rate = 0.0
+        self._time_s: float | None = None
+
+    def advance(self, time_s: float, yaw_rate: float, state: RobotState) -> float:
+        """ψ* at ``time_s`` after integrating ``yaw_rate`` [rad/s] since the last call."""
+        if self._time_s is not None and yaw_rate != 0.0:
+            dt = max(time_s - self._time_s, 0.0)
+            psi = self.heading_rad + yaw_rate * dt
+            yaw = yaw_from_quaternion_xyzw(state.base_quaternion_xyzw)
+            error = wrap_angle(psi - yaw)
+            if abs(error) > self.leash_rad:
+                psi -= error - math.copysign(self.leash_rad, error)
+            self.heading_rad = psi
+        self._time_s = float(time_s)
+        self.yaw_rate = float(yaw_rate)
+        return self.heading_rad
+
+
+class HeadingFrame:
+    """A frame H rotated by ``yaw`` about world z, origin ``origin`` (x, y) [m] (module docstring).
+
+    ``identity`` is true while H is the world (never anchored away from it): then
+    :meth:`to_local` and :meth:`to_world` are skipped by the planner."""
+
+    def __init__(self) -> None:
+        self.yaw = 0.0
+        self.origin = np.zeros(2)
+        self._c, self._s = 1.0, 0.0
+        self.identity = True
+
+    def anchor(self, yaw: float, origin_xy: np.ndarray) -> None:
+        """Align H with ``yaw`` [rad] at ``origin_xy`` (world, m)."""
+        self.yaw = float(yaw)
+        self.origin = np.array(origin_xy[:2], dtype=float)
+        self._c, self._s = math.cos(self.yaw), math.sin(self.yaw)
+        self.identity = False
+
+    # ------------------------------------------------------------------ world → H
+    def _vectors_to_local(self, v: np.ndarray) -> np.ndarray:
+        out = np.array(v, dtype=float)
+        c, s = self._c, self._s
+        x, y = out[..., 0].copy(), out[..., 1].copy()
+        out[..., 0] = c * x + s * y
+        out[..., 1] = -s * x + c * y
+        return out
+
+    def _points_to_local(self, p: np.ndarray) -> np.ndarray:
+        out = np.array(p, dtype=float)
+        out[..., 0] -= self.origin[0]
+        out[..., 1] -= self.origin[1]
+        return self._vectors_to_local(out)
+
+    def to_local(self, state: RobotState) -> RobotState:
+        """The state's world-frame fields the planner reads, expressed in H (a new object)."""
+        return replace(
+            state,
+            com_position_world=self._points_to_local(state.com_position_world),
+            com_velocity_world=self._vectors_to_local(state.com_velocity_world),
+            base_linear_velocity_world=self._vectors_to_local(state.base_linear_velocity_world),
+            base_angular_velocity_world=self._vectors_to_local(state.base_angular_velocity_world),
+            wheel_centre_position_world=self._points_to_local(state.wheel_centre_position_world),
+            centroidal_angular_momentum_world=self._vectors_to_local(state.centroidal_angular_momentum_world),
+        )
+
+    # ------------------------------------------------------------------ H → world
+    def _vectors_to_world(self, v: np.ndarray) -> np.ndarray:
+        c, s = self._c, self._s
+        x, y = v[..., 0].copy(), v[..., 1].copy()
+        v[..., 0] = c * x - s * y
+        v[..., 1] = s * x + c * y
+        return v
+
+    def _points_to_world(self, p: np.ndarray) -> np.ndarray:
+        self._vectors_to_world(p)
+        p[..., 0] += self.origin[0]
+        p[..., 1] += self.origin[1]
+        return p
+
+    def to_world(self, refs: TaskReferences, heading_rad: float, yaw_rate: float) -> TaskReferences:
+        """``refs`` (planned in H) in the world, in place, with the terms of the turn at
+        ``yaw_rate`` [rad/s] and the base and wheel headings at ``heading_rad`` [rad]."""
+        if not self.identity:
+            self._points_to_world(refs.com_position_world)
+            self._vectors_to_world(refs.com_velocity_world)
+            self._vectors_to_world(refs.com_acceleration_world)
+            self._points_to_world(refs.wheel_centre_position_world)
+            self._vectors_to_world(refs.wheel_centre_velocity_world)
+            self._vectors_to_world(refs.wheel_centre_acceleration_world)
+            self._points_to_world(refs.zmp_position_world)
+        w = yaw_rate
+        if w != 0.0:
+            # ω × v = w (−v_y, v_x): the velocity turns with the heading
+            v = refs.com_velocity_world
+            refs.com_acceleration_world[0] -= w * v[1]
+            refs.com_acceleration_world[1] += w * v[0]
+            p, wv, wa = (
+                refs.wheel_centre_position_world,
+                refs.wheel_centre_velocity_world,
+                refs.wheel_centre_acceleration_world,
+            )
+            mid = p[:, :2].mean(axis=0)
+            vmid = wv[:, :2].mean(axis=0)
+            for i in range(p.shape[0]):
+                rx, ry = p[i, 0] - mid[0], p[i, 1] - mid[1]
+                wv[i, 0] -= w * ry  # ω × r
+                wv[i, 1] += w * rx
+                wa[i, 0] += -w * vmid[1] - w * w * rx  # ω × v_mid + ω × (ω × r)
+                wa[i, 1] += w * vmid[0] - w * w * ry
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        refs.base_rotation_world = np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+        refs.base_angular_velocity_world = np.array((0.0, 0.0, w))
+        n = refs.wheel_centre_position_world.shape[0]
+        refs.wheel_heading_world = np.full(n, float(heading_rad))
+        refs.wheel_heading_rate_world = np.full(n, w)
+        return refs
