@@ -169,11 +169,14 @@ class WBCConfig:
     contact_model: str = "walking"  # "point" | "walking" | "always"
     cop_fraction: float = 0.8  # [-] share of the half width the centre of pressure may use
     torsion_coefficient: float = 0.3  # [-] μ_t of the pivot moment bound μ_t (w/2) f_z
-    # [-] μ_s of the scrub moment μ_s (w/2) f_z a stance tyre pivoting at the planned heading
-    # rate meets (its sign: against the rate, smoothed over pivot_scrub_rate): the model the
-    # torques feed forward when steering (0: none, the paper's point contact)
-    pivot_scrub_coefficient: float = 0.7
-    pivot_scrub_rate: float = 0.05  # [rad/s] tanh(ψ̇*/rate) sets the moment's sign
+    # the scrub moment μ̂_s (w/2) f_z a stance tyre pivoting at the planned heading rate meets
+    # (rollwalk.wbc.scrub): μ̂_s starts at pivot_scrub_initial and is learnt from the heading lag
+    # at pivot_scrub_gain [1/(rad s)] (0: fixed), within [0, pivot_scrub_max]; its sign is
+    # tanh(ψ̇*/pivot_scrub_rate). Nothing of it acts without a yaw-rate command.
+    pivot_scrub_initial: float = 0.0
+    pivot_scrub_gain: float = 15.0
+    pivot_scrub_max: float = 1.5
+    pivot_scrub_rate: float = 0.05  # [rad/s]
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
     # joint position limits as hard q̈ bounds (rollwalk.wbc.joint_limits): stop at the limit
@@ -223,10 +226,14 @@ class WBCConfig:
                 f"wbc.cop_fraction={self.cop_fraction!r} is out of range; allowed: 0 … 1 "
                 "(the share of the tyre's half width the centre of pressure may use)"
             )
-        if not (math.isfinite(self.pivot_scrub_coefficient) and 0.0 <= self.pivot_scrub_coefficient <= 2.0):
+        if not (math.isfinite(self.pivot_scrub_max) and 0.0 <= self.pivot_scrub_max <= 5.0):
+            raise ConfigError(f"wbc.pivot_scrub_max={self.pivot_scrub_max!r} is out of range; allowed: 0 … 5")
+        if not (math.isfinite(self.pivot_scrub_initial) and 0.0 <= self.pivot_scrub_initial <= self.pivot_scrub_max):
             raise ConfigError(
-                f"wbc.pivot_scrub_coefficient={self.pivot_scrub_coefficient!r} is out of range; allowed: 0 … 2"
+                f"wbc.pivot_scrub_initial={self.pivot_scrub_initial!r} is out of range; allowed: 0 … pivot_scrub_max"
             )
+        if not (math.isfinite(self.pivot_scrub_gain) and 0.0 <= self.pivot_scrub_gain <= 1e3):
+            raise ConfigError(f"wbc.pivot_scrub_gain={self.pivot_scrub_gain!r} is out of range; allowed: 0 … 1000")
         if not (math.isfinite(self.pivot_scrub_rate) and self.pivot_scrub_rate > 0.0):
             raise ConfigError(f"wbc.pivot_scrub_rate={self.pivot_scrub_rate!r} is out of range; allowed: > 0 rad/s")
         if not (math.isfinite(self.torsion_coefficient) and self.torsion_coefficient >= 0.0):

@@ -8,7 +8,6 @@ fallback on failure and the safety clip.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
 from rollwalk.wbc.assembly import Assembler
+from rollwalk.wbc.scrub import PivotScrubObserver
 from rollwalk.wbc.config import WBCConfig
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import TorqueLimits
@@ -91,7 +91,15 @@ class WholeBodyController:
         self._rolling_rows: list = []
         self._num_variables = self.nv + 3 * self.num_wheels
         self._no_moments = np.zeros((self.num_wheels, 2))
-        self._scrub = np.zeros(self.num_wheels)  # [m] pivot-scrub arms (_scrub_arms)
+        c = self.config
+        self.scrub = PivotScrubObserver(
+            self.num_wheels,
+            robot.wheel_width,
+            c.pivot_scrub_initial,
+            c.pivot_scrub_gain,
+            c.pivot_scrub_max,
+            c.pivot_scrub_rate,
+        )
         self._no_moments.flags.writeable = False
 
     def task(self, name: str, wheel: int | None = None) -> StackTask:
@@ -128,19 +136,6 @@ class WholeBodyController:
         levels, self._rolling_rows, self._num_variables = self.assembler.reference(self.configuration, refs)
         return levels
 
-    def _scrub_arms(self, refs: TaskReferences) -> np.ndarray | None:
-        """[m] (N,) signed arms of the stance tyres' scrub moments (``μ_n = −arm · f_z``) at the
-        planned heading rates, or None when no stance wheel is to pivot."""
-        rates = refs.wheel_heading_rate_world
-        k = self.config.pivot_scrub_coefficient
-        if k == 0.0 or not np.any(rates):
-            return None
-        arm = k * 0.5 * self.robot.wheel_width
-        arms = self._scrub
-        for i, in_contact in enumerate(refs.wheel_contact):
-            arms[i] = arm * math.tanh(float(rates[i]) / self.config.pivot_scrub_rate) if in_contact else 0.0
-        return arms
-
     # ------------------------------------------------------------------ one tick
     def compute(self, state: RobotState, refs: TaskReferences) -> np.ndarray:
         """Joint torques (12,) [N m] in ``actuated_joint_names`` order, within the limits, finite."""
@@ -159,7 +154,7 @@ class WholeBodyController:
         fallback = False
         try:
             config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
-            config.set_pivot_scrub(self._scrub_arms(refs))
+            config.set_pivot_scrub(self.scrub.arms(state.time_s, refs, config.wheel_axis))
             if refs.wheels_locked and not self._wheels_locked:  # walking begins: hold these angles
                 for lock in self._wheel_locks:
                     lock.hold(config)

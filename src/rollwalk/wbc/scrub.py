@@ -1,0 +1,84 @@
+"""The tyre's pivot scrub: the ground moment that resists a stance wheel turning about the normal.
+
+The paper's contact is a point: a wheel can pivot on it for free. A cylindrical tyre of width
+``w`` touches the ground along a line (both simulators put contact points across it), and to
+turn its heading the edges must slide: the ground answers with a moment ``μ_s (w/2) f_z``
+against the pivot rate. Turning at 0.5 rad/s without a model of it, the hip-yaw torques the
+WBC plans for the lower legs' small yaw inertia cannot move the wheels: the legs twist by
+0.3 rad, the wheels keep their heading and the base turns above them (MuJoCo, measured).
+
+How large ``μ_s`` is depends on the tyre and the ground — and on the simulator: MuJoCo's
+multi-point cylinder contact scrubs with ``μ_s ≈ 0.75`` (a fixed coefficient of 0.45 lagged,
+1.0 led), PyBullet's contact hardly at all (a fixed 0.35 drove its wheels ahead of the base
+until one slipped). So the controller *estimates* it (:class:`PivotScrubObserver`): an adaptive
+Coulomb model. While a stance wheel is planned to pivot, its heading lag behind the target
+(the wheel-heading task's error, as an angle) raises ``μ̂_s`` and a lead lowers it,
+``dμ̂_s/dt = γ δ sign(ψ̇*)``, clipped to ``[0, max]``; the moment ``μ̂_s (w/2) f_z
+tanh(ψ̇*/ε)`` then rides on the normal force in the equation of motion
+(:meth:`Configuration.set_pivot_scrub`). At a constant scrub this is integral action on the
+heading error, scaled by the normal force and signed by the pivot direction; with ψ̇* = 0 (no
+steering) there is no moment and nothing is learnt.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rollwalk.references import TaskReferences
+
+__all__ = ["PivotScrubObserver"]
+
+
+class PivotScrubObserver:
+    """``μ̂_s`` per wheel (module docstring); :meth:`arms` gives the signed moment arms [m]
+    ``μ̂_s (w/2) tanh(ψ̇*/ε)`` of the stance wheels (``μ_n = −arm · f_z``), or None when no
+    stance wheel is to pivot."""
+
+    def __init__(
+        self,
+        num_wheels: int,
+        tyre_width: float,
+        initial: float = 0.0,
+        gain: float = 15.0,
+        maximum: float = 1.5,
+        rate_scale: float = 0.05,
+    ) -> None:
+        self.half_width = 0.5 * float(tyre_width)  # [m]
+        self.initial = float(initial)
+        self.gain = float(gain)  # γ [1/(rad s)]
+        self.maximum = float(maximum)
+        self.rate_scale = float(rate_scale)  # ε [rad/s]
+        self.coefficient = np.full(num_wheels, self.initial)  # μ̂_s per wheel [-]
+        self._arms = np.zeros(num_wheels)
+        self._time_s: float | None = None
+
+    def reset(self) -> None:
+        self.coefficient[:] = self.initial
+        self._time_s = None
+
+    def arms(
+        self, time_s: float, refs: TaskReferences, wheel_axis: np.ndarray
+    ) -> np.ndarray | None:
+        """Update ``μ̂_s`` from the wheels' axes ``wheel_axis`` (N, 3) (world) and return the arms."""
+        rates = refs.wheel_heading_rate_world
+        previous, self._time_s = self._time_s, float(time_s)
+        if not np.any(rates):
+            return None
+        dt = 0.0 if previous is None else min(max(time_s - previous, 0.0), 0.05)
+        headings = refs.wheel_heading_world
+        arms = self._arms
+        for i, in_contact in enumerate(refs.wheel_contact):
+            rate = float(rates[i])
+            if not in_contact or rate == 0.0:
+                arms[i] = 0.0
+                continue
+            c, s = math.cos(headings[i]), math.sin(headings[i])
+            y0, y1 = float(wheel_axis[i, 0]), float(wheel_axis[i, 1])
+            along, across = c * y0 + s * y1, c * y1 - s * y0  # f̂·ŷ, ĝ·ŷ (± 1 for either axle sign)
+            lag = math.atan2(along, abs(across)) * (1.0 if across >= 0.0 else -1.0)  # ψ* − ψ [rad]
+            mu = self.coefficient[i] + self.gain * lag * math.copysign(1.0, rate) * dt
+            self.coefficient[i] = min(max(mu, 0.0), self.maximum)
+            arms[i] = self.coefficient[i] * self.half_width * math.tanh(rate / self.rate_scale)
+        return arms
