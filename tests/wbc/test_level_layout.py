@@ -52,7 +52,10 @@ def _cases(steer: bool):
         if steer:
             rotation = scipy.spatial.transform.Rotation.from_rotvec(rng.uniform(-0.3, 0.3, 3))
             refs = dataclasses.replace(
-                refs, wheel_heading_world=rng.uniform(-0.5, 0.5, 2), base_rotation_world=rotation.as_matrix()
+                refs,
+                wheel_heading_world=rng.uniform(-0.5, 0.5, 2),
+                wheel_heading_rate_world=rng.uniform(-1.0, 1.0, 2) * (k % 2),  # turning, or not
+                base_rotation_world=rotation.as_matrix(),
             )
         yield state, refs
 

@@ -118,6 +118,38 @@ def test_the_heading_terms_at_a_heading_reference(heading, wheel):
     assert task.terms(config, refs)[2] == pytest.approx(np.cos(heading) * y[0] + np.sin(heading) * y[1])
 
 
+@pytest.mark.parametrize("rate", [0.7, -1.3])
+@pytest.mark.parametrize("wheel", [0, 1])
+def test_the_heading_terms_with_a_turning_target(rate, wheel):
+    """Steering: ψ*(t) = ψ0 + ψ̇* t. The value e = f̂(ψ*)·ŷ(q): the task's rate (row·v plus its
+    offset) is de/dt and row·a + drift is d²e/dt², both by central differences along the motion."""
+    task = TASKS[("WheelHeadingTask", f"wheel_heading_{('left', 'right')[wheel]}")]
+    rng = np.random.default_rng(10 + wheel)
+    q, v = random_state(ROBOT, rng)
+    a = rng.normal(size=ROBOT.nv)
+    psi0 = 0.4
+
+    def refs_at(t: float) -> TaskReferences:
+        return dataclasses.replace(
+            TaskReferences(),
+            wheel_heading_world=np.full(2, psi0 + rate * t),
+            wheel_heading_rate_world=np.full(2, rate),
+        )
+
+    def value(t: float) -> float:
+        config = _config_at(*advance(ROBOT, q, v, a, t))
+        return task.terms(config, refs_at(t))[2]
+
+    config = _config_at(q, v)
+    row, drift, e, offset = task._terms(config, refs_at(0.0))
+    assert e == pytest.approx(value(0.0))
+    h = 1e-4
+    rate_fd = (value(h) - value(-h)) / (2 * h)
+    accel_fd = (value(h) - 2 * e + value(-h)) / h**2
+    assert row @ v + offset == pytest.approx(rate_fd, rel=1e-6, abs=1e-7)
+    assert row @ a + drift == pytest.approx(accel_fd, rel=2e-3, abs=2e-3)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_contact_point_geometry(seed):
     """r_WC points down from W, has length r, is perpendicular to the wheel axis, and its rate
