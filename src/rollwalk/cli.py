@@ -97,6 +97,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     run.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     run.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
+    run.add_argument(
+        "--yaw-rate", type=_finite_float, default=None, help="yaw-rate command ω* [rad/s] (steering; left +)"
+    )
     run.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
     run.add_argument("--out", type=_path, default=None, help="output directory (default: runs/SCENARIO-SIM)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 and a snapshot strip")
@@ -113,6 +116,7 @@ def _build_parser() -> argparse.ArgumentParser:
     diag.add_argument("--sim", choices=SIMULATORS, default=None, help="simulator (default: mujoco)")
     diag.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     diag.add_argument("--speed", type=_finite_float, default=None, help="forward speed command v* [m/s]")
+    diag.add_argument("--yaw-rate", type=_finite_float, default=None, help="yaw-rate command ω* [rad/s]")
     _add_config_options(diag)
     diag.add_argument("--json", action="store_true", help="print JSON")
 
@@ -208,6 +212,8 @@ def resolve_config(args: argparse.Namespace):
         config.seed = args.seed
     if args.speed is not None:
         config.command.speed = args.speed
+    if getattr(args, "yaw_rate", None) is not None:
+        config.command.yaw_rate = args.yaw_rate
     if args.duration is not None:
         config.duration_s = args.duration
     apply_overrides(config, args.overrides)

@@ -8,6 +8,7 @@ import numpy as np
 
 from rollwalk.constants import SIDES
 from rollwalk.log import TickLog
+from rollwalk.metrics import heading_frame_velocity, yaw_rate
 
 
 def _pyplot():
@@ -47,12 +48,18 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
         plt.close(fig)
         paths.append(path)
 
-    # Fig. 7: CoM velocity against the reference.
+    # Fig. 7: CoM velocity against the reference, in the heading frame (the command's frame)
+    velocity = {
+        name: heading_frame_velocity(log, name)
+        for name in ("com_velocity_true", "com_velocity_est", "com_velocity_ref")
+    }
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    for ax, k, label in ((axes[0], 0, "x (forward)"), (axes[1], 1, "y (lateral)")):
-        ax.plot(t, log["com_velocity_true"][:, k], label="CoM velocity (true)", color="tab:blue")
-        ax.plot(t, log["com_velocity_est"][:, k], label="CoM velocity (estimated)", color="tab:cyan", lw=0.8)
-        ax.plot(t, log["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
+    for ax, k, label in ((axes[0], 0, "forward"), (axes[1], 1, "lateral")):
+        ax.plot(t, velocity["com_velocity_true"][:, k], label="CoM velocity (true)", color="tab:blue")
+        ax.plot(
+            t, velocity["com_velocity_est"][:, k], label="CoM velocity (estimated)", color="tab:cyan", lw=0.8
+        )
+        ax.plot(t, velocity["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
         ax.plot(t, log["command"][:, k], "--", color="tab:green", label="command")
         _shade_single_support(ax, t, phase)
         ax.set_ylabel(f"CoM velocity {label} [m/s]")
@@ -61,6 +68,28 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     axes[0].set_title(title or "CoM velocity")
     axes[1].set_xlabel("time [s]")
     save(fig, "com_velocity")
+
+    if np.any(log["command"][:, 2] != 0.0):  # steering: the yaw rate and the path from above
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        axes[0].plot(t, yaw_rate(log), label="yaw rate (true)", color="tab:blue")
+        axes[0].plot(t, log["command"][:, 2], "--", color="tab:green", label="command")
+        axes[0].set_xlabel("time [s]")
+        axes[0].set_ylabel("yaw rate [rad/s]")
+        axes[0].legend(loc="lower left", fontsize=8)
+        axes[0].grid(alpha=0.3)
+        com = log["com_position_true"]
+        axes[1].plot(com[:, 0], com[:, 1], color="tab:blue", label="CoM (true)")
+        every = max(1, t.size // 25)
+        yaw = log["base_rpy_true"][::every, 2]
+        axes[1].quiver(
+            com[::every, 0], com[::every, 1], np.cos(yaw), np.sin(yaw), color="tab:gray", width=0.003
+        )
+        axes[1].set_aspect("equal", adjustable="datalim")
+        axes[1].set_xlabel("x [m]")
+        axes[1].set_ylabel("y [m]")
+        axes[1].set_title("path from above (arrows: heading)")
+        axes[1].grid(alpha=0.3)
+        save(fig, "steering")
 
     # Base orientation.
     fig, ax = plt.subplots(figsize=(8, 3.5))

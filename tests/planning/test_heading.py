@@ -57,7 +57,9 @@ def test_the_frame_maps_points_and_vectors_and_back():
     frame.to_world(refs, heading_rad=0.7, yaw_rate=0.0)
     np.testing.assert_allclose(refs.com_position_world, state.com_position_world, atol=1e-12)
     np.testing.assert_allclose(refs.com_velocity_world, state.com_velocity_world, atol=1e-12)
-    np.testing.assert_allclose(refs.wheel_centre_position_world, state.wheel_centre_position_world, atol=1e-12)
+    np.testing.assert_allclose(
+        refs.wheel_centre_position_world, state.wheel_centre_position_world, atol=1e-12
+    )
     np.testing.assert_allclose(refs.base_rotation_world[:2, 0], (c, s))
     np.testing.assert_array_equal(refs.wheel_heading_world, [0.7, 0.7])
 
@@ -73,7 +75,9 @@ def test_the_turn_adds_the_rigid_body_terms():
     HeadingFrame().to_world(refs, heading_rad=0.0, yaw_rate=w)
     np.testing.assert_allclose(refs.com_acceleration_world, [0.0, 2.0 * w, 0.0])
     np.testing.assert_allclose(refs.wheel_centre_velocity_world[:, :2], [[-w * 0.2, 0.0], [w * 0.2, 0.0]])
-    np.testing.assert_allclose(refs.wheel_centre_acceleration_world[:, :2], [[0.0, -w * w * 0.2], [0.0, w * w * 0.2]])
+    np.testing.assert_allclose(
+        refs.wheel_centre_acceleration_world[:, :2], [[0.0, -w * w * 0.2], [0.0, w * w * 0.2]]
+    )
     np.testing.assert_array_equal(refs.base_angular_velocity_world, [0.0, 0.0, w])
     np.testing.assert_array_equal(refs.wheel_heading_rate_world, [w, w])
 

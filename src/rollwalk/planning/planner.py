@@ -195,7 +195,8 @@ class MotionPlanner:
         due = t >= self._next_plan_s - 1e-9
         # re-anchor the heading frame where the plan holds nothing in it: at a phase change, and
         # while rolling in double support at every re-plan (heading module docstring)
-        rolling = not new_phase and cur.phase is ContactPhase.DS and self._ds is not None and self._ds.curves is None
+        ds = self._ds
+        rolling = not new_phase and cur.phase is ContactPhase.DS and ds is not None and ds.curves is None
         anchored = psi != frame.yaw and (new_phase or (due and rolling))
         if anchored:
             wheels = state.wheel_centre_position_world

@@ -249,7 +249,8 @@ class ScenarioConfig:
         st = self.steering
         if not (0 < st.segment_s <= 60 and 0 <= st.settle_s):
             raise ConfigError(
-                f"steering.segment_s must be in (0, 60] s and steering.settle_s ≥ 0, got {st.segment_s}, {st.settle_s}"
+                "steering.segment_s must be in (0, 60] s and steering.settle_s ≥ 0, got "
+                f"{st.segment_s}, {st.settle_s}"
             )
         if self.trench.width <= 0 or self.trench.width > 1.0:
             raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")

@@ -94,9 +94,13 @@ class Steering(Scenario):
     def check(self, config: ScenarioConfig) -> None:
         super().check(config)
         if not config.command.ramp_acceleration > 0:
-            raise ConfigError("steering: command.ramp_acceleration must be > 0 (the speed ramps between segments)")
+            raise ConfigError(
+                "steering: command.ramp_acceleration must be > 0 (the speed ramps between segments)"
+            )
         if not config.steering.settle_s < config.steering.segment_s:
-            raise ConfigError("steering: steering.settle_s must be shorter than steering.segment_s (nothing judged)")
+            raise ConfigError(
+                "steering: steering.settle_s must be shorter than steering.segment_s (nothing judged)"
+            )
         if abs(config.steering.turn_in_place_rate) > config.planner.yaw_rate_max:
             raise ConfigError(
                 f"steering.turn_in_place_rate={config.steering.turn_in_place_rate} rad/s is out of range; "
@@ -132,7 +136,9 @@ class Steering(Scenario):
         judged = [r for r in rows if r["judged"]]
         return {
             "steering_segments": rows,
-            "steering_max_yaw_rate_error": max((r["yaw_rate_rms_error"] for r in judged), default=float("nan")),
+            "steering_max_yaw_rate_error": max(
+                (r["yaw_rate_rms_error"] for r in judged), default=float("nan")
+            ),
             "steering_max_speed_error": max((r["speed_error"] for r in judged), default=float("nan")),
         }
 
@@ -144,8 +150,11 @@ class Steering(Scenario):
                 continue
             if not r["yaw_rate_rms_error"] <= c.max_yaw_rate_error:
                 reasons.append(
-                    f"{r['name']}: RMS yaw-rate error {r['yaw_rate_rms_error']:.3f} rad/s > {c.max_yaw_rate_error} rad/s"
+                    f"{r['name']}: RMS yaw-rate error {r['yaw_rate_rms_error']:.3f} rad/s > "
+                    f"{c.max_yaw_rate_error} rad/s"
                 )
             if not r["speed_error"] <= c.max_speed_error:
-                reasons.append(f"{r['name']}: mean |speed error| {r['speed_error']:.3f} m/s > {c.max_speed_error} m/s")
+                reasons.append(
+                    f"{r['name']}: mean |speed error| {r['speed_error']:.3f} m/s > {c.max_speed_error} m/s"
+                )
         return reasons

@@ -228,14 +228,15 @@ class WBCConfig:
             )
         if not (math.isfinite(self.pivot_scrub_max) and 0.0 <= self.pivot_scrub_max <= 5.0):
             raise ConfigError(f"wbc.pivot_scrub_max={self.pivot_scrub_max!r} is out of range; allowed: 0 … 5")
-        if not (math.isfinite(self.pivot_scrub_initial) and 0.0 <= self.pivot_scrub_initial <= self.pivot_scrub_max):
+        initial, gain, rate = self.pivot_scrub_initial, self.pivot_scrub_gain, self.pivot_scrub_rate
+        if not (math.isfinite(initial) and 0.0 <= initial <= self.pivot_scrub_max):
             raise ConfigError(
-                f"wbc.pivot_scrub_initial={self.pivot_scrub_initial!r} is out of range; allowed: 0 … pivot_scrub_max"
+                f"wbc.pivot_scrub_initial={initial!r} is out of range; allowed: 0 … pivot_scrub_max"
             )
-        if not (math.isfinite(self.pivot_scrub_gain) and 0.0 <= self.pivot_scrub_gain <= 1e3):
-            raise ConfigError(f"wbc.pivot_scrub_gain={self.pivot_scrub_gain!r} is out of range; allowed: 0 … 1000")
-        if not (math.isfinite(self.pivot_scrub_rate) and self.pivot_scrub_rate > 0.0):
-            raise ConfigError(f"wbc.pivot_scrub_rate={self.pivot_scrub_rate!r} is out of range; allowed: > 0 rad/s")
+        if not (math.isfinite(gain) and 0.0 <= gain <= 1e3):
+            raise ConfigError(f"wbc.pivot_scrub_gain={gain!r} is out of range; allowed: 0 … 1000")
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ConfigError(f"wbc.pivot_scrub_rate={rate!r} is out of range; allowed: > 0 rad/s")
         if not (math.isfinite(self.torsion_coefficient) and self.torsion_coefficient >= 0.0):
             raise ConfigError(
                 f"wbc.torsion_coefficient={self.torsion_coefficient!r} is out of range; allowed: ≥ 0"

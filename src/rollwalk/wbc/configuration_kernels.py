@@ -230,7 +230,8 @@ def motion_task_rows(
                     rate = np.dot(row, v)
                     if heading_rate != 0.0:  # the target f̂ turns at ψ̇* (WheelHeadingTask)
                         rate += heading_rate * (ch * y1 - sh * y0)
-                        drift += 2.0 * heading_rate * (ch * c1 - sh * c0) - heading_rate * heading_rate * value
+                        turn = 2.0 * heading_rate * (ch * c1 - sh * c0)
+                        drift += turn - heading_rate * heading_rate * value
                 u[r] = (kp * error - kd * rate) - drift
                 continue
             else:

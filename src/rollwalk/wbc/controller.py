@@ -18,13 +18,13 @@ from rollwalk.references import TaskReferences
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
 from rollwalk.wbc.assembly import Assembler
-from rollwalk.wbc.scrub import PivotScrubObserver
 from rollwalk.wbc.config import WBCConfig
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import TorqueLimits
 from rollwalk.wbc.hqp import CascadeSolver, HQPError, Level
 from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
 from rollwalk.wbc.registry import build_stack
+from rollwalk.wbc.scrub import PivotScrubObserver
 from rollwalk.wbc.stack import StackTask
 from rollwalk.wbc.tasks import WheelLock
 

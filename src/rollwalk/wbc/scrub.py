@@ -58,9 +58,7 @@ class PivotScrubObserver:
         self.coefficient[:] = self.initial
         self._time_s = None
 
-    def arms(
-        self, time_s: float, refs: TaskReferences, wheel_axis: np.ndarray
-    ) -> np.ndarray | None:
+    def arms(self, time_s: float, refs: TaskReferences, wheel_axis: np.ndarray) -> np.ndarray | None:
         """Update ``μ̂_s`` from the wheels' axes ``wheel_axis`` (N, 3) (world) and return the arms."""
         rates = refs.wheel_heading_rate_world
         previous, self._time_s = self._time_s, float(time_s)
