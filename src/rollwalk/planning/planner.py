@@ -214,7 +214,20 @@ class MotionPlanner:
         refs = self._sample(t, gait)
         if frame.identity and psi == 0.0 and wz == 0.0:
             return refs  # never steered: the world frame, bitwise
+        if wz != 0.0 and cur.phase is ContactPhase.DS:
+            self._lean_into_turn(refs, wz)
         return frame.to_world(refs, psi, wz)
+
+    def _lean_into_turn(self, refs: TaskReferences, yaw_rate: float) -> None:
+        """Double support in a turn (heading frame): the CoM accelerates toward the turn's
+        centre at ``a = ω ẋ``; by the LIPM, ``ÿ = ω_0² (y − y_zmp)``, the ZMP then sits ``a/ω_0²``
+        outward of the CoM. Moving the CoM reference inward by that much keeps the ZMP on the
+        wheels' midline (both wheels equally loaded) instead of on the outer wheel: at 3 m/s and
+        0.5 rad/s, 0.08 m of the wheels' ±0.11 m. (The rolling constraints carry the lateral
+        force; the acceleration itself is added with the turn's terms, HeadingFrame.to_world.)"""
+        lean = yaw_rate * float(refs.com_velocity_world[0]) / self._omega2
+        refs.com_position_world[1] += lean
+        refs.zmp_position_world[1] = float(refs.com_position_world[1]) - lean
 
     def _reanchor(self, heading_rad: float, origin_xy: np.ndarray) -> None:
         """Move the heading frame to ``heading_rad`` at ``origin_xy`` (world); the sagittal
