@@ -45,6 +45,24 @@ def yaw_rate(log: TickLog) -> np.ndarray:
     return np.gradient(np.unwrap(log["base_rpy_true"][:, 2]), t)
 
 
+def commanded_yaw_rate(log: TickLog) -> np.ndarray:
+    """(n,) [rad/s] ω*, the command's third column (zeros for a log from before steering)."""
+    command = log["command"]
+    return command[:, 2] if command.shape[1] > 2 else np.zeros(command.shape[0])
+
+
+def heading_error(log: TickLog) -> np.ndarray:
+    """(n,) [rad] the base's true yaw minus the commanded heading ψ* = ∫ ω* dt (the yaw itself
+    when the command never turns)."""
+    t = log["time"].ravel()
+    yaw = np.unwrap(log["base_rpy_true"][:, 2])
+    rate = commanded_yaw_rate(log)
+    if t.size < 2 or not np.any(rate):
+        return yaw
+    dt = np.diff(t, prepend=t[0])
+    return yaw - np.cumsum(rate * dt)
+
+
 def rise_time(
     time: np.ndarray, speed: np.ndarray, target: float, start_s: float, fraction: float = 0.9
 ) -> float:
@@ -108,8 +126,9 @@ def compute_metrics(log: TickLog, *, steady_start_s: float, command_start_s: flo
         "lateral_shift": float(com[-1, 1] - com[0, 1]),
         "final_yaw_rad": float(log["base_rpy_true"][-1, 2]),
         "mean_yaw_rate": float(np.mean(rate[steady])),
-        "yaw_rate_error": float(np.sqrt(np.mean((rate[steady] - log["command"][steady, 2]) ** 2))),
+        "yaw_rate_error": float(np.sqrt(np.mean((rate[steady] - commanded_yaw_rate(log)[steady]) ** 2))),
         "max_abs_yaw_rad": float(np.max(np.abs(log["base_rpy_true"][:, 2]))),
+        "max_heading_error_rad": float(np.max(np.abs(heading_error(log)))),
         "steps": count_steps(log["phase"]),
         "non_wheel_contacts": count_events(log["non_wheel_contact"]),
         "obstacle_contacts": count_events(log["obstacle_contact"]),

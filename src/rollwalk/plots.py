@@ -8,7 +8,7 @@ import numpy as np
 
 from rollwalk.constants import SIDES
 from rollwalk.log import TickLog
-from rollwalk.metrics import heading_frame_velocity, yaw_rate
+from rollwalk.metrics import commanded_yaw_rate, heading_frame_velocity, yaw_rate
 
 
 def _pyplot():
@@ -69,10 +69,10 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     axes[1].set_xlabel("time [s]")
     save(fig, "com_velocity")
 
-    if np.any(log["command"][:, 2] != 0.0):  # steering: the yaw rate and the path from above
+    if np.any(commanded_yaw_rate(log) != 0.0):  # steering: the yaw rate and the path from above
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         axes[0].plot(t, yaw_rate(log), label="yaw rate (true)", color="tab:blue")
-        axes[0].plot(t, log["command"][:, 2], "--", color="tab:green", label="command")
+        axes[0].plot(t, commanded_yaw_rate(log), "--", color="tab:green", label="command")
         axes[0].set_xlabel("time [s]")
         axes[0].set_ylabel("yaw rate [rad/s]")
         axes[0].legend(loc="lower left", fontsize=8)

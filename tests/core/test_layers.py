@@ -29,8 +29,8 @@ RANKS = {
     "robot": 1,
     "models": 2,
     "metrics": 2,
-    "plots": 2,
     "video": 2,
+    "plots": 3,  # figures of a log, in the metrics' frames (heading-frame velocities, yaw rate)
     # the controller's components and the simulator: siblings, none imports another
     "sim": 3,
     "estimation": 3,

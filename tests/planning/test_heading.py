@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from rollwalk.planning.heading import HeadingFrame, ReferenceHeading, wrap_angle, yaw_from_quaternion_xyzw
+from rollwalk.planning.heading import (
+    HeadingFrame,
+    ReferenceHeading,
+    WheelHeadings,
+    wrap_angle,
+    yaw_from_quaternion_xyzw,
+)
 from rollwalk.references import ContactPhase, TaskReferences
 from rollwalk.robot.state import RobotState
 from rollwalk.wbc.scrub import PivotScrubObserver
@@ -54,7 +60,9 @@ def test_the_frame_maps_points_and_vectors_and_back():
         com_velocity_world=local.com_velocity_world.copy(),
         wheel_centre_position_world=local.wheel_centre_position_world.copy(),
     )
-    frame.to_world(refs, heading_rad=0.7, yaw_rate=0.0)
+    wheels = WheelHeadings(2)
+    wheels.double_support(0.7, 0.0)
+    frame.to_world(refs, heading_rad=0.7, yaw_rate=0.0, wheels=wheels)
     np.testing.assert_allclose(refs.com_position_world, state.com_position_world, atol=1e-12)
     np.testing.assert_allclose(refs.com_velocity_world, state.com_velocity_world, atol=1e-12)
     np.testing.assert_allclose(
@@ -72,7 +80,9 @@ def test_the_turn_adds_the_rigid_body_terms():
         com_velocity_world=np.array([2.0, 0.0, 0.0]),
         wheel_centre_position_world=np.array([[0.0, 0.2, 0.08], [0.0, -0.2, 0.08]]),
     )
-    HeadingFrame().to_world(refs, heading_rad=0.0, yaw_rate=w)
+    wheels = WheelHeadings(2)
+    wheels.double_support(0.0, w)
+    HeadingFrame().to_world(refs, heading_rad=0.0, yaw_rate=w, wheels=wheels)
     np.testing.assert_allclose(refs.com_acceleration_world, [0.0, 2.0 * w, 0.0])
     np.testing.assert_allclose(refs.wheel_centre_velocity_world[:, :2], [[-w * 0.2, 0.0], [w * 0.2, 0.0]])
     np.testing.assert_allclose(
@@ -80,6 +90,14 @@ def test_the_turn_adds_the_rigid_body_terms():
     )
     np.testing.assert_array_equal(refs.base_angular_velocity_world, [0.0, 0.0, w])
     np.testing.assert_array_equal(refs.wheel_heading_rate_world, [w, w])
+
+
+def test_in_single_support_the_stance_wheel_keeps_its_heading():
+    wheels = WheelHeadings(2)
+    wheels.double_support(0.2, 0.5)
+    wheels.single_support(0, 0.25, 0.5, lead_s=0.3)  # left stance, 0.3 s: time left + half a step
+    np.testing.assert_allclose(wheels.heading, [0.2, 0.25 + 0.5 * 0.3])
+    np.testing.assert_allclose(wheels.rate, [0.0, 0.5])
 
 
 def test_the_reference_heading_integrates_and_does_not_wind_up():

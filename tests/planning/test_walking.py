@@ -109,7 +109,7 @@ def test_position_hold_follows_the_commanded_path():
     for k in range(201):  # the CoM walks the commanded path exactly for 2 s
         state.com_position_world[1] = 0.1 * k * dt
         v = supervisor.command(k * dt, state, gait)
-        np.testing.assert_allclose(v, (0.0, 0.1), atol=1e-12)
+        np.testing.assert_allclose(v, (0.0, 0.1, 0.0), atol=1e-12)  # [v_x*, v_y*, ω*]
     state.com_position_world[1] = 0.1  # 0.1 m behind the path at t = 2 s
     v = supervisor.command(2.0 + dt, state, gait)
     assert v[1] == pytest.approx(0.1 + 0.5 * (0.201 - 0.1))

@@ -13,11 +13,19 @@ is left as future work. rollwalk steers without touching them:
   change, and while rolling in double support at every re-plan (``planner_dt``): its models never
   see the rotation, and what they hold between re-plans (a quintic of a weight shift, a swing
   trajectory) stays in the frame it was planned in;
-* the frame's rotation adds the terms of the turn to the references: a wheel at ``r`` from the
-  wheel midpoint moves at ``ω × r`` and accelerates by ``ω × (ω × r)`` (turning in place: the
-  wheels roll in opposite directions), and a velocity ``v`` that turns at ω accelerates by
-  ``ω × v`` (the centripetal acceleration ``v ω`` of a turn, which the WBC's CoM task must see or
-  the CoM falls out of the turn).
+* **stepping** (single support, hybrid or walking): the stance wheel keeps the heading it
+  landed with and rolls straight, and H is anchored along it; the swing wheel, in the air, turns
+  to land at the heading ψ* will have half a step after touchdown (:class:`WheelHeadings`); the
+  base turns on at ω*. Pivoting a loaded stance tyre meets the ground's scrub moment
+  (:mod:`rollwalk.wbc.scrub`: μ_s (w/2) m g = 0.75 · 0.02 m · 256 N ≈ 3.8 N m with the whole
+  weight on one tyre), which in single support only a longitudinal force at the one contact,
+  0.11 m beside the CoM, can balance (≈ 35 N, 1.3 m/s² on the sagittal balance): the robot
+  turns step by step, as legged robots do;
+* in double support the frame's rotation adds the terms of the turn to the references: a
+  wheel at ``r`` from the wheel midpoint moves at ``ω × r`` and accelerates by
+  ``ω × (ω × r)`` (turning in place: the wheels roll in opposite directions), and a velocity
+  ``v`` that turns at ω accelerates by ``ω × v`` (the centripetal acceleration ``v ω`` of a
+  turn, which the WBC's CoM task must see or the CoM falls out of the turn).
 
 With ω* = 0 from the start the frame is the world (ψ* = 0, origin 0) and nothing is transformed:
 straight runs are bitwise the runs before steering existed.
@@ -33,7 +41,7 @@ import numpy as np
 from rollwalk.references import TaskReferences
 from rollwalk.robot.state import RobotState
 
-__all__ = ["HeadingFrame", "ReferenceHeading", "yaw_from_quaternion_xyzw"]
+__all__ = ["HeadingFrame", "ReferenceHeading", "WheelHeadings", "yaw_from_quaternion_xyzw"]
 
 
 def yaw_from_quaternion_xyzw(quat_xyzw: np.ndarray) -> float:
@@ -76,6 +84,36 @@ class ReferenceHeading:
         self._time_s = float(time_s)
         self.yaw_rate = float(yaw_rate)
         return self.heading_rad
+
+
+class WheelHeadings:
+    """Each wheel's heading target [rad] and its rate [rad/s] (module docstring, "stepping").
+
+    Double support: both wheels at ψ*, turning at ω*. Single support: the stance wheel keeps the
+    heading it landed with and does not pivot; the swing wheel, in the air, turns to land at the
+    heading ψ* will have half a step after touchdown (so over its next stance the wheel heads
+    where the robot does on average)."""
+
+    def __init__(self, num_wheels: int) -> None:
+        self.heading = np.zeros(num_wheels)
+        self.rate = np.zeros(num_wheels)
+
+    def reset(self, heading_rad: float = 0.0) -> None:
+        self.heading[:] = heading_rad
+        self.rate[:] = 0.0
+
+    def double_support(self, heading_rad: float, yaw_rate: float) -> None:
+        self.heading[:] = heading_rad
+        self.rate[:] = yaw_rate
+
+    def single_support(self, stance: int, heading_rad: float, yaw_rate: float, lead_s: float) -> None:
+        """``lead_s`` [s]: the time left in the step plus half a step."""
+        for i in range(self.heading.shape[0]):
+            if i == stance:
+                self.rate[i] = 0.0
+            else:
+                self.heading[i] = heading_rad + yaw_rate * lead_s
+                self.rate[i] = yaw_rate
 
 
 class HeadingFrame:
@@ -138,9 +176,18 @@ class HeadingFrame:
         p[..., 1] += self.origin[1]
         return p
 
-    def to_world(self, refs: TaskReferences, heading_rad: float, yaw_rate: float) -> TaskReferences:
-        """``refs`` (planned in H) in the world, in place, with the terms of the turn at
-        ``yaw_rate`` [rad/s] and the base and wheel headings at ``heading_rad`` [rad]."""
+    def to_world(
+        self,
+        refs: TaskReferences,
+        heading_rad: float,
+        yaw_rate: float,
+        wheels: WheelHeadings,
+        wheels_turn: bool = True,
+    ) -> TaskReferences:
+        """``refs`` (planned in H) in the world, in place: the base's orientation target at
+        ``heading_rad`` [rad] turning at ``yaw_rate`` [rad/s], the wheels' heading targets from
+        ``wheels``, the CoM's centripetal term, and with ``wheels_turn`` the wheel pair's
+        rigid-body terms (double support; in single support the stance wheel rolls straight)."""
         if not self.identity:
             self._points_to_world(refs.com_position_world)
             self._vectors_to_world(refs.com_velocity_world)
@@ -155,6 +202,7 @@ class HeadingFrame:
             v = refs.com_velocity_world
             refs.com_acceleration_world[0] -= w * v[1]
             refs.com_acceleration_world[1] += w * v[0]
+        if w != 0.0 and wheels_turn:
             p, wv, wa = (
                 refs.wheel_centre_position_world,
                 refs.wheel_centre_velocity_world,
@@ -170,8 +218,7 @@ class HeadingFrame:
                 wa[i, 1] += w * vmid[0] - w * w * ry
         c, s = math.cos(heading_rad), math.sin(heading_rad)
         refs.base_rotation_world = np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
-        refs.base_angular_velocity_world = np.array((0.0, 0.0, w))
-        n = refs.wheel_centre_position_world.shape[0]
-        refs.wheel_heading_world = np.full(n, float(heading_rad))
-        refs.wheel_heading_rate_world = np.full(n, w)
+        refs.base_angular_velocity_world = np.array((0.0, 0.0, yaw_rate))
+        refs.wheel_heading_world = wheels.heading.copy()
+        refs.wheel_heading_rate_world = wheels.rate.copy()
         return refs

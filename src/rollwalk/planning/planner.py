@@ -48,6 +48,7 @@ wheel-centre height references are their measured heights (the contact decides t
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -58,7 +59,7 @@ from rollwalk.models.lipm import LIPM
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
-from rollwalk.planning.heading import HeadingFrame, ReferenceHeading
+from rollwalk.planning.heading import HeadingFrame, ReferenceHeading, WheelHeadings
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
@@ -141,11 +142,13 @@ class MotionPlanner:
         self._ground = GroundHeight(c)
         self.heading = ReferenceHeading(c.heading_leash)
         self.frame = HeadingFrame()
+        self.wheel_headings = WheelHeadings(2)
 
     def reset(self, heading_rad: float = 0.0) -> None:
         """Forget all planning state (a new run) and start the reference heading at
         ``heading_rad`` [rad] (the robot's initial yaw); failure counters are kept."""
         self.heading.reset(heading_rad)
+        self.wheel_headings.reset(heading_rad)
         self.frame = HeadingFrame()
         if heading_rad != 0.0:
             self.frame.anchor(heading_rad, np.zeros(2))
@@ -195,13 +198,22 @@ class MotionPlanner:
         due = t >= self._next_plan_s - 1e-9
         # re-anchor the heading frame where the plan holds nothing in it: at a phase change, and
         # while rolling in double support at every re-plan (heading module docstring)
+        # (in single support along the stance wheel, which rolls straight: heading docstring)
         ds = self._ds
-        rolling = not new_phase and cur.phase is ContactPhase.DS and ds is not None and ds.curves is None
-        anchored = psi != frame.yaw and (new_phase or (due and rolling))
+        single = cur.phase is not ContactPhase.DS
+        stance = 0 if cur.phase is ContactPhase.LS else 1
+        rolling = not new_phase and not single and ds is not None and ds.curves is None
+        anchor_yaw = float(self.wheel_headings.heading[stance]) if single else psi
+        anchored = anchor_yaw != frame.yaw and (new_phase or (due and rolling))
         if anchored:
             wheels = state.wheel_centre_position_world
-            self._reanchor(psi, wheels[:, :2].mean(axis=0))
+            self._reanchor(anchor_yaw, wheels[:, :2].mean(axis=0))
         local = state if frame.identity else frame.to_local(state)
+        lean = 0.0 if single else self._turn_lean(local, wz)
+        if lean:
+            com = np.array(local.com_position_world, dtype=float)  # never the estimator's array
+            com[1] -= lean
+            local = replace(local, com_position_world=com)
         if new_phase:
             self._enter_phase(local, gait)
             self._next_plan_s = -math.inf
@@ -214,20 +226,28 @@ class MotionPlanner:
         refs = self._sample(t, gait)
         if frame.identity and psi == 0.0 and wz == 0.0:
             return refs  # never steered: the world frame, bitwise
-        if wz != 0.0 and cur.phase is ContactPhase.DS:
-            self._lean_into_turn(refs, wz)
-        return frame.to_world(refs, psi, wz)
+        if lean:
+            refs.com_position_world[1] += lean
+        wheels = self.wheel_headings
+        if single:
+            wheels.single_support(stance, psi, wz, gait.time_left_s + 0.5 * c.step_duration)
+        else:
+            wheels.double_support(psi, wz)
+        return frame.to_world(refs, psi, wz, wheels, wheels_turn=not single)
 
-    def _lean_into_turn(self, refs: TaskReferences, yaw_rate: float) -> None:
-        """Double support in a turn (heading frame): the CoM accelerates toward the turn's
-        centre at ``a = ω ẋ``; by the LIPM, ``ÿ = ω_0² (y − y_zmp)``, the ZMP then sits ``a/ω_0²``
-        outward of the CoM. Moving the CoM reference inward by that much keeps the ZMP on the
-        wheels' midline (both wheels equally loaded) instead of on the outer wheel: at 3 m/s and
-        0.5 rad/s, 0.08 m of the wheels' ±0.11 m. (The rolling constraints carry the lateral
-        force; the acceleration itself is added with the turn's terms, HeadingFrame.to_world.)"""
-        lean = yaw_rate * float(refs.com_velocity_world[0]) / self._omega2
-        refs.com_position_world[1] += lean
-        refs.zmp_position_world[1] = float(refs.com_position_world[1]) - lean
+    def _turn_lean(self, local: RobotState, yaw_rate: float) -> float:
+        """[m] How far inside the turn the CoM rides in double support (heading frame, y):
+        turning at ω with the CoM moving forward at ẋ, the CoM accelerates toward the turn's
+        centre at ``a = ω ẋ``; by the LIPM, ``ÿ = ω₀² (y − y_zmp)``, that needs the CoM ``a/ω₀²``
+        inside the ZMP. The lateral models plan the CoM at ``y − lean`` and the reference is
+        shifted back by ``lean``: the ZMP stays on the wheels' midline (both wheels loaded alike,
+        not the outer one). At 3 m/s and 0.5 rad/s, 0.08 m of the wheels' ±0.11 m; without it
+        that turn fell in 2.8 s (MuJoCo). Not in single support, where the robot turns step by
+        step along straight stance-wheel paths: with the lean there too, `hybrid-walk` at 0.15
+        rad/s fell at 8.7 s, without it it passes (MuJoCo)."""
+        if yaw_rate == 0.0:
+            return 0.0
+        return yaw_rate * float(local.com_velocity_world[0]) / self._omega2
 
     def _reanchor(self, heading_rad: float, origin_xy: np.ndarray) -> None:
         """Move the heading frame to ``heading_rad`` at ``origin_xy`` (world); the sagittal

@@ -109,15 +109,21 @@ class HybridWalk(Scenario):
         if np.count_nonzero(window) < 2:
             return {"hybrid_window_s": 0.0}
         tw = t[window]
-        com = log["com_position_true"][window]
         span = float(tw[-1] - tw[0])
+        # in the heading frame (the base's true yaw), as the command is
+        yaw = log["base_rpy_true"][window, 2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        step = np.diff(log["com_position_true"][window, :2], axis=0)
+        forward = float(np.sum(c[:-1] * step[:, 0] + s[:-1] * step[:, 1]))
+        lateral = float(np.sum(-s[:-1] * step[:, 0] + c[:-1] * step[:, 1]))
         wheels = log["wheel_centre_true"][window].reshape(-1, 2, 3)
         stepping = log["phase"].ravel()[window] != 0
-        gap = wheels[stepping, 0, 1] - wheels[stepping, 1, 1]  # left minus right [m]
+        across = wheels[stepping, 0, :2] - wheels[stepping, 1, :2]  # left minus right [m]
+        gap = -s[stepping] * across[:, 0] + c[stepping] * across[:, 1]
         return {
             "hybrid_window_s": span,
-            "hybrid_mean_forward_speed": float((com[-1, 0] - com[0, 0]) / span),
-            "hybrid_mean_lateral_speed": float((com[-1, 1] - com[0, 1]) / span),
+            "hybrid_mean_forward_speed": forward / span,
+            "hybrid_mean_lateral_speed": lateral / span,
             "hybrid_min_wheel_gap_y": float(gap.min()) if gap.size else float("nan"),
         }
 
@@ -139,8 +145,9 @@ class HybridWalk(Scenario):
                 f"mean lateral speed {m['hybrid_mean_lateral_speed']:.3f} m/s, not within "
                 f"{c.max_lateral_speed_error} of {vy:g} m/s"
             )
-        if not m["max_abs_yaw_rad"] <= c.max_abs_yaw_rad:
-            reasons.append(f"yawed {m['max_abs_yaw_rad']:.2f} rad > {c.max_abs_yaw_rad} rad")
+        if not m["max_heading_error_rad"] <= c.max_abs_yaw_rad:  # |yaw − ψ*|; ψ* = 0 without ω*
+            error = m["max_heading_error_rad"]
+            reasons.append(f"yawed {error:.2f} rad off the heading > {c.max_abs_yaw_rad} rad")
         tyre = _wheel_width()
         if not m["hybrid_min_wheel_gap_y"] >= tyre:
             reasons.append(
