@@ -28,13 +28,30 @@ def tilt_from_rpy(rpy: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
 
 
+def commanded_heading(log: TickLog) -> np.ndarray | None:
+    """(n,) [rad] ψ* = ∫ ω* dt from the start (the planner's reference heading, which starts at
+    the initial yaw, 0 in every scenario), or None when the command never turns."""
+    rate = commanded_yaw_rate(log)
+    if not np.any(rate):
+        return None
+    t = log["time"].ravel()
+    return np.cumsum(rate * np.diff(t, prepend=t[0]))
+
+
+def to_heading_frame(log: TickLog, xy: np.ndarray) -> np.ndarray:
+    """(n, 2) world (x, y) vectors of each tick in the commanded heading frame (forward,
+    lateral): the frame the command [v_x*, v_y*] is given in; unchanged when it never turns."""
+    heading = commanded_heading(log)
+    if heading is None:
+        return xy[:, :2]
+    c, s = np.cos(heading), np.sin(heading)
+    return np.stack((c * xy[:, 0] + s * xy[:, 1], -s * xy[:, 0] + c * xy[:, 1]), axis=1)
+
+
 def heading_frame_velocity(log: TickLog, channel: str = "com_velocity_true") -> np.ndarray:
-    """(n, 2) [m/s] a velocity channel's (forward, lateral) components in the robot's heading
-    frame (the base's true yaw): the frame the command [v_x*, v_y*] is given in."""
-    yaw = log["base_rpy_true"][:, 2]
-    v = log[channel]
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+    """(n, 2) [m/s] a velocity channel's (forward, lateral) components in the commanded
+    heading frame (:func:`to_heading_frame`)."""
+    return to_heading_frame(log, log[channel])
 
 
 def yaw_rate(log: TickLog) -> np.ndarray:
@@ -52,15 +69,11 @@ def commanded_yaw_rate(log: TickLog) -> np.ndarray:
 
 
 def heading_error(log: TickLog) -> np.ndarray:
-    """(n,) [rad] the base's true yaw minus the commanded heading ψ* = ∫ ω* dt (the yaw itself
-    when the command never turns)."""
-    t = log["time"].ravel()
+    """(n,) [rad] the base's true yaw minus the commanded heading ψ* (the yaw itself when the
+    command never turns)."""
     yaw = np.unwrap(log["base_rpy_true"][:, 2])
-    rate = commanded_yaw_rate(log)
-    if t.size < 2 or not np.any(rate):
-        return yaw
-    dt = np.diff(t, prepend=t[0])
-    return yaw - np.cumsum(rate * dt)
+    heading = commanded_heading(log)
+    return yaw if heading is None else yaw - heading
 
 
 def rise_time(

@@ -92,6 +92,19 @@ def test_the_turn_adds_the_rigid_body_terms():
     np.testing.assert_array_equal(refs.wheel_heading_rate_world, [w, w])
 
 
+def test_the_reference_yaw_rate_is_slewed():
+    heading = ReferenceHeading(max_acceleration=2.0)
+    state = _state()
+    heading.advance(0.0, 0.0, state)
+    rates = [
+        heading.advance(0.01 * k, 0.5 if k < 50 else -0.5, state) and heading.yaw_rate for k in range(1, 100)
+    ]
+    assert rates[0] == pytest.approx(0.02)  # 2 rad/s² × 10 ms
+    assert max(rates) == pytest.approx(0.5)
+    assert np.all(np.abs(np.diff(rates)) <= 0.02 + 1e-12)
+    assert rates[-1] == pytest.approx(-0.5)
+
+
 def test_in_single_support_the_stance_wheel_keeps_its_heading():
     wheels = WheelHeadings(2)
     wheels.double_support(0.2, 0.5)
@@ -101,7 +114,7 @@ def test_in_single_support_the_stance_wheel_keeps_its_heading():
 
 
 def test_the_reference_heading_integrates_and_does_not_wind_up():
-    heading = ReferenceHeading(leash_rad=0.3)
+    heading = ReferenceHeading(leash_rad=0.3, max_acceleration=math.inf)
     state = _state(yaw=0.0)
     heading.advance(0.0, 0.5, state)
     assert heading.advance(0.2, 0.5, state) == pytest.approx(0.1)

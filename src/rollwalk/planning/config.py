@@ -66,6 +66,7 @@ class PlannerConfig:
     # steering (rollwalk.planning.heading): |ω*| accepted, and how far the reference heading may
     # lead the estimated yaw while turning (no wind-up when the robot cannot follow)
     yaw_rate_max: float = 3.0  # [rad/s]
+    yaw_acceleration_max: float = 2.0  # [rad/s²] the reference's yaw rate follows the command so fast
     heading_leash: float = 0.3  # [rad]
     # single support: "lipm" (CoM velocity, the paper) or "alip" (angular momentum about the
     # stance contact; module docstring)
@@ -92,6 +93,7 @@ class PlannerConfig:
             "planner_dt",
             "velocity_max",
             "yaw_rate_max",
+            "yaw_acceleration_max",
             "heading_leash",
             "mass",
         )

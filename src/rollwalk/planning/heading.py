@@ -58,31 +58,44 @@ def wrap_angle(angle: float) -> float:
 class ReferenceHeading:
     """ψ*(t) [rad]: the integral of the yaw-rate command, unwrapped (it may pass ±π).
 
-    While turning it is held within ``leash_rad`` of the estimated yaw, so a robot that cannot
-    follow (a wall, a wheel slipping) is not left with a wound-up target; with ω* = 0 it holds
-    its value (the heading the robot was last asked to have)."""
+    The rate itself (``yaw_rate``, ``yaw_acceleration``) follows the command at most at
+    ``max_acceleration`` [rad/s²]: a step of the command (0.5 → −0.5 rad/s) would step the
+    turn's lean and centripetal references, which no tracking survives. While turning ψ* is held
+    within ``leash_rad`` of the estimated yaw, so a robot that cannot follow (a wall, a wheel
+    slipping) is not left with a wound-up target; with ω* = 0 it holds its value."""
 
-    def __init__(self, leash_rad: float = 0.3) -> None:
+    def __init__(self, leash_rad: float = 0.3, max_acceleration: float = 2.0) -> None:
         self.leash_rad = float(leash_rad)
+        self.max_acceleration = float(max_acceleration)
         self.reset()
 
     def reset(self, heading_rad: float = 0.0) -> None:
         self.heading_rad = float(heading_rad)
         self.yaw_rate = 0.0
+        self.yaw_acceleration = 0.0
         self._time_s: float | None = None
 
-    def advance(self, time_s: float, yaw_rate: float, state: RobotState) -> float:
-        """ψ* at ``time_s`` after integrating ``yaw_rate`` [rad/s] since the last call."""
-        if self._time_s is not None and yaw_rate != 0.0:
-            dt = max(time_s - self._time_s, 0.0)
-            psi = self.heading_rad + yaw_rate * dt
+    def advance(self, time_s: float, command: float, state: RobotState) -> float:
+        """ψ* at ``time_s`` after following the yaw-rate ``command`` [rad/s] since the last call."""
+        dt = 0.0 if self._time_s is None else max(time_s - self._time_s, 0.0)
+        self._time_s = float(time_s)
+        rate = self.yaw_rate
+        if command == rate:
+            self.yaw_acceleration = 0.0
+            if rate == 0.0:
+                return self.heading_rad  # never steered: nothing changes, not even by a rounding
+        else:
+            step = self.max_acceleration * dt
+            new = min(max(command, rate - step), rate + step)
+            self.yaw_acceleration = (new - rate) / dt if dt > 0.0 else 0.0
+            self.yaw_rate = rate = new
+        if dt > 0.0 and rate != 0.0:
+            psi = self.heading_rad + rate * dt
             yaw = yaw_from_quaternion_xyzw(state.base_quaternion_xyzw)
             error = wrap_angle(psi - yaw)
             if abs(error) > self.leash_rad:
                 psi -= error - math.copysign(self.leash_rad, error)
             self.heading_rad = psi
-        self._time_s = float(time_s)
-        self.yaw_rate = float(yaw_rate)
         return self.heading_rad
 
 

@@ -140,7 +140,7 @@ class MotionPlanner:
         self._command = VelocityCommand()
         self._omega2 = self.lipm.omega**2
         self._ground = GroundHeight(c)
-        self.heading = ReferenceHeading(c.heading_leash)
+        self.heading = ReferenceHeading(c.heading_leash, c.yaw_acceleration_max)
         self.frame = HeadingFrame()
         self.wheel_headings = WheelHeadings(2)
 
@@ -187,6 +187,7 @@ class MotionPlanner:
         self._command = VelocityCommand(vx, vy, wz)
         t = float(state.time_s)
         psi = self.heading.advance(t, wz, state)
+        wz = self.heading.yaw_rate  # the command, slewed (ReferenceHeading)
         cur = gait.current
         frame = self.frame
         new_phase = (
@@ -228,6 +229,8 @@ class MotionPlanner:
             return refs  # never steered: the world frame, bitwise
         if lean:
             refs.com_position_world[1] += lean
+            # the lean's own rate, v ω̇/ω₀² (the forward speed changes slowly by comparison)
+            refs.com_velocity_world[1] += lean * self.heading.yaw_acceleration / wz
         wheels = self.wheel_headings
         if single:
             wheels.single_support(stance, psi, wz, gait.time_left_s + 0.5 * c.step_duration)

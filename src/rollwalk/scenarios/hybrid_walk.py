@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollwalk.metrics import commanded_heading, to_heading_frame
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import parts
@@ -110,16 +111,19 @@ class HybridWalk(Scenario):
             return {"hybrid_window_s": 0.0}
         tw = t[window]
         span = float(tw[-1] - tw[0])
-        # in the heading frame (the base's true yaw), as the command is
-        yaw = log["base_rpy_true"][window, 2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        step = np.diff(log["com_position_true"][window, :2], axis=0)
-        forward = float(np.sum(c[:-1] * step[:, 0] + s[:-1] * step[:, 1]))
-        lateral = float(np.sum(-s[:-1] * step[:, 0] + c[:-1] * step[:, 1]))
-        wheels = log["wheel_centre_true"][window].reshape(-1, 2, 3)
+        # in the commanded heading frame, as the command is (the world when it never turns)
+        p = log["com_position_true"][window, :2]
+        heading = commanded_heading(log)
+        if heading is None:
+            forward, lateral = (float(v) for v in p[-1] - p[0])
+        else:  # the displacement summed tick by tick in the frame of each tick
+            dp, h = np.diff(p, axis=0), heading[window][:-1]
+            forward = float(np.sum(np.cos(h) * dp[:, 0] + np.sin(h) * dp[:, 1]))
+            lateral = float(np.sum(-np.sin(h) * dp[:, 0] + np.cos(h) * dp[:, 1]))
+        wheels = log["wheel_centre_true"]
+        across = to_heading_frame(log, wheels[:, 0, :2] - wheels[:, 1, :2])[window]  # left − right [m]
         stepping = log["phase"].ravel()[window] != 0
-        across = wheels[stepping, 0, :2] - wheels[stepping, 1, :2]  # left minus right [m]
-        gap = -s[stepping] * across[:, 0] + c[stepping] * across[:, 1]
+        gap = across[stepping, 1]
         return {
             "hybrid_window_s": span,
             "hybrid_mean_forward_speed": forward / span,
