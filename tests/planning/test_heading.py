@@ -140,7 +140,8 @@ def test_the_scrub_observer_learns_from_the_heading_lag():
     for k in range(1, 101):
         arms = observer.arms(0.01 * k, _refs(0.5), axes)
     np.testing.assert_allclose(observer.coefficient, 10.0 * lag * 1.0, rtol=1e-9)  # ∫ γ δ dt over 1 s
-    np.testing.assert_allclose(arms, observer.coefficient * 0.02 * math.tanh(0.5 / 0.05))
+    pivot = 0.5 + observer.align_gain * lag  # the target rate plus the rate that closes the lag
+    np.testing.assert_allclose(arms, observer.coefficient * 0.02 * math.tanh(pivot / 0.05))
     # leading a right turn by the same angle (rate < 0, wheels already past): it unlearns
     for k in range(101, 121):
         observer.arms(0.01 * k, _refs(-0.5), axes)

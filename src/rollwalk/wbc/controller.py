@@ -99,6 +99,7 @@ class WholeBodyController:
             c.pivot_scrub_gain,
             c.pivot_scrub_max,
             c.pivot_scrub_rate,
+            align_gain=c.base_kp[2] / c.base_kd[2] if c.base_kd[2] > 0 else 0.0,  # heading task k_p/k_d
         )
         self._no_moments.flags.writeable = False
 

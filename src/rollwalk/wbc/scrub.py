@@ -44,12 +44,14 @@ class PivotScrubObserver:
         gain: float = 15.0,
         maximum: float = 1.5,
         rate_scale: float = 0.05,
+        align_gain: float = 5.0,
     ) -> None:
         self.half_width = 0.5 * float(tyre_width)  # [m]
         self.initial = float(initial)
         self.gain = float(gain)  # γ [1/(rad s)]
         self.maximum = float(maximum)
         self.rate_scale = float(rate_scale)  # ε [rad/s]
+        self.align_gain = float(align_gain)  # k [1/s]: the pivot rate asked for per rad of lag
         self.coefficient = np.full(num_wheels, self.initial)  # μ̂_s per wheel [-]
         self._arms = np.zeros(num_wheels)
         self._time_s: float | None = None
@@ -59,24 +61,34 @@ class PivotScrubObserver:
         self._time_s = None
 
     def arms(self, time_s: float, refs: TaskReferences, wheel_axis: np.ndarray) -> np.ndarray | None:
-        """Update ``μ̂_s`` from the wheels' axes ``wheel_axis`` (N, 3) (world) and return the arms."""
+        """Update ``μ̂_s`` from the wheels' axes ``wheel_axis`` (N, 3) (world) and return the arms.
+
+        The pivot rate a stance wheel is asked for is its target's rate plus ``align_gain``
+        times its lag (the heading task's k_p/k_d: the rate at which it closes an error): once
+        ``μ̂_s`` has been learnt in a turn, a wheel left misaligned after it is pivoted back
+        against the scrub too (without that, 0.03 rad of toe remained after an S-curve at
+        1.5 m/s, the legs spread and the robot fell, MuJoCo). ``μ̂_s`` is learnt only while the
+        command turns: a run that never steers never gets a scrub moment."""
         rates = refs.wheel_heading_rate_world
         previous, self._time_s = self._time_s, float(time_s)
-        if not np.any(rates):
+        turning = bool(np.any(rates))
+        if not turning and not np.any(self.coefficient):
             return None
         dt = 0.0 if previous is None else min(max(time_s - previous, 0.0), 0.05)
         headings = refs.wheel_heading_world
         arms = self._arms
         for i, in_contact in enumerate(refs.wheel_contact):
             rate = float(rates[i])
-            if not in_contact or rate == 0.0:
+            if not in_contact:
                 arms[i] = 0.0
                 continue
             c, s = math.cos(headings[i]), math.sin(headings[i])
             y0, y1 = float(wheel_axis[i, 0]), float(wheel_axis[i, 1])
             along, across = c * y0 + s * y1, c * y1 - s * y0  # f̂·ŷ, ĝ·ŷ (± 1 for either axle sign)
             lag = math.atan2(along, abs(across)) * (1.0 if across >= 0.0 else -1.0)  # ψ* − ψ [rad]
-            mu = self.coefficient[i] + self.gain * lag * math.copysign(1.0, rate) * dt
-            self.coefficient[i] = min(max(mu, 0.0), self.maximum)
-            arms[i] = self.coefficient[i] * self.half_width * math.tanh(rate / self.rate_scale)
+            if rate != 0.0:
+                mu = self.coefficient[i] + self.gain * lag * math.copysign(1.0, rate) * dt
+                self.coefficient[i] = min(max(mu, 0.0), self.maximum)
+            pivot = rate + self.align_gain * lag  # [rad/s] asked of the wheel
+            arms[i] = self.coefficient[i] * self.half_width * math.tanh(pivot / self.rate_scale)
         return arms
