@@ -269,16 +269,20 @@ class MotionPlanner:
             self.sagittal.reframe(old_c * c + old_s * s, dx * c + dy * s)
 
     def _refresh_rolling_hold(self, local: RobotState) -> None:
-        """Rolling in double support across a re-anchoring: what the DS plan holds (the wheels'
-        lateral positions, the midpoint) is re-measured in the new frame."""
+        """Rolling in double support across a re-anchoring: the DS plan's midpoint is
+        re-measured in the new frame, and the wheels' layout about it — their lateral offsets
+        and ``wheel_x_offset``, fixed when the phase began, in a frame along the heading — is
+        kept: the soft stance-wheel task holds the stance width through a turn as it does
+        rolling straight (re-measuring the wheels' positions too let them spread unopposed:
+        after an S-curve at 1.5 m/s one ankle roll sat at its limit and the legs split, MuJoCo)."""
         wheels = np.array(local.wheel_centre_position_world, dtype=float)
-        self._wheel_hold = wheels
         ds = self._ds
         mid = wheels[:, :2].mean(axis=0)
+        wheels[:, 1] = mid[1] + (self._wheel_hold[:, 1] - ds.mid_y0)
+        self._wheel_hold = wheels
         ds.hold = mid
         ds.mid_y0 = float(mid[1])
         ds.y_drift = 0.0
-        ds.wheel_x_offset = wheels[:, 0] - mid[0]
 
     # ------------------------------------------------------------------ phases
     def _enter_phase(self, state: RobotState, gait: GaitStatus) -> None:

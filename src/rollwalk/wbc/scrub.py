@@ -32,7 +32,7 @@ __all__ = ["PivotScrubObserver"]
 
 
 class PivotScrubObserver:
-    """``μ̂_s`` per wheel (module docstring); :meth:`arms` gives the signed moment arms [m]
+    """``μ̂_s`` (one coefficient, kept per wheel for the arms; module docstring); :meth:`arms` gives the signed moment arms [m]
     ``μ̂_s (w/2) tanh(ψ̇*/ε)`` of the stance wheels (``μ_n = −arm · f_z``), or None when no
     stance wheel is to pivot."""
 
@@ -54,6 +54,7 @@ class PivotScrubObserver:
         self.align_gain = float(align_gain)  # k [1/s]: the pivot rate asked for per rad of lag
         self.coefficient = np.full(num_wheels, self.initial)  # μ̂_s per wheel [-]
         self._arms = np.zeros(num_wheels)
+        self._lags = np.zeros(num_wheels)
         self._time_s: float | None = None
 
     def reset(self) -> None:
@@ -77,18 +78,27 @@ class PivotScrubObserver:
         dt = 0.0 if previous is None else min(max(time_s - previous, 0.0), 0.05)
         headings = refs.wheel_heading_world
         arms = self._arms
+        lags = self._lags
+        learn, n = 0.0, 0
         for i, in_contact in enumerate(refs.wheel_contact):
-            rate = float(rates[i])
+            lags[i] = 0.0
             if not in_contact:
-                arms[i] = 0.0
                 continue
             c, s = math.cos(headings[i]), math.sin(headings[i])
             y0, y1 = float(wheel_axis[i, 0]), float(wheel_axis[i, 1])
             along, across = c * y0 + s * y1, c * y1 - s * y0  # f̂·ŷ, ĝ·ŷ (± 1 for either axle sign)
-            lag = math.atan2(along, abs(across)) * (1.0 if across >= 0.0 else -1.0)  # ψ* − ψ [rad]
+            lags[i] = math.atan2(along, abs(across)) * (1.0 if across >= 0.0 else -1.0)  # ψ* − ψ [rad]
+            rate = float(rates[i])
             if rate != 0.0:
-                mu = self.coefficient[i] + self.gain * lag * math.copysign(1.0, rate) * dt
-                self.coefficient[i] = min(max(mu, 0.0), self.maximum)
-            pivot = rate + self.align_gain * lag  # [rad/s] asked of the wheel
+                learn += lags[i] * math.copysign(1.0, rate)
+                n += 1
+        if n:  # one tyre–ground coefficient: the stance wheels' mean lag (a toe-in or -out cancels)
+            mu = self.coefficient[0] + self.gain * (learn / n) * dt
+            self.coefficient[:] = min(max(mu, 0.0), self.maximum)
+        for i, in_contact in enumerate(refs.wheel_contact):
+            if not in_contact:
+                arms[i] = 0.0
+                continue
+            pivot = float(rates[i]) + self.align_gain * lags[i]  # [rad/s] asked of the wheel
             arms[i] = self.coefficient[i] * self.half_width * math.tanh(pivot / self.rate_scale)
         return arms
