@@ -136,14 +136,68 @@ class ClosedLoop:
     # ------------------------------------------------------------------ the run
     def run(self, progress: bool = False, frame_callback=None) -> TickLog:
         """Run the scenario; returns the log (also kept as ``self.log``). Never raises for a
-        controller failure: the run ends, ``fall_reason``/``error`` say why, the log is kept."""
-        cfg, robot = self.config, self.robot
+        controller failure: the run ends, ``fall_reason``/``error`` say why, the log is kept.
+        A driver of :meth:`tick` (:class:`rollwalk.Session` is the other one)."""
+        cfg = self.config
         n_ticks = int(round(cfg.duration_s / cfg.timing.control_dt))
-        log = TickLog(n_ticks, log_channels(robot))
+        log = self.begin(TickLog(n_ticks, log_channels(self.robot)), frame_callback)
+        try:
+            self._run_ticks(n_ticks, progress)
+        except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
+            self._interrupted(log)
+        except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
+            if caused_by_interrupt(exc):  # a Ctrl-C wrapped by a library (numba, compiling or running)
+                self._interrupted(log)
+                return self.finish(progress)
+            self.aborted(exc)
+        return self.finish(progress)
+
+    def aborted(self, exc: Exception) -> None:
+        """Record ``exc`` as the reason the run ended (``self.error``)."""
+        t = self.ticks_done * self.config.timing.control_dt
+        LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
+        self.error = f"{type(exc).__name__}: {exc}"
+
+    def _interrupted(self, log: TickLog) -> None:
+        self.interrupted = True
+        self.error = "interrupted by the user"
+        LOGGER.warning("run interrupted at t = %.3f s", log.size * self.config.timing.control_dt)
+
+    def finish(self, progress: bool = False) -> TickLog:
+        """End the run: drop a partial last row, note the wall time; returns the log."""
+        log = self.log
+        log.size = min(log.size, self._rows_done)  # an interrupted tick leaves a partial row: drop it
+        if progress:
+            write_progress("\n")
+        self.wall_time_s = time.perf_counter() - self._wall_start
+        return log
+
+    def _run_ticks(self, n_ticks: int, progress: bool) -> None:
+        cfg = self.config
+        next_progress = 2.0
+        for _ in range(n_ticks):
+            if self.tick():
+                return
+            t = self.time_s
+            if progress and t >= next_progress:
+                next_progress += 2.0
+                elapsed = time.perf_counter() - self._wall_start
+                progress = write_progress(
+                    f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {self.state.com_velocity_world[0]:5.2f} m/s"
+                    f"   {t / max(elapsed, 1e-9):4.1f}× real time "
+                )
+
+    # ------------------------------------------------------------------ one tick
+    def begin(self, log: TickLog, frame_callback=None) -> TickLog:
+        """Put the robot at rest in its nominal configuration (simulator, estimator, planner)
+        and prepare :meth:`tick` to write into ``log`` (channels of :func:`log_channels`);
+        ``frame_callback(image)`` gets a rendered frame at ``video.fps``. Returns ``log``."""
+        cfg, robot = self.config, self.robot
+        dt = cfg.timing.control_dt
         log.meta.update(
             effort_limit=robot.effort_limit,
             joint_names=np.array(robot.actuated_joint_names),
-            control_dt=cfg.timing.control_dt,
+            control_dt=dt,
             physics_dt=cfg.timing.physics_dt,
             planner_dt=cfg.planner.planner_dt,
             scenario=cfg.scenario,
@@ -151,7 +205,7 @@ class ClosedLoop:
         )
         q0 = robot.nominal_configuration()
         self.sim.reset(q0, np.zeros(robot.nv))
-        self.estimator.reset(q0)
+        self.initial_state = self.estimator.reset(q0)  # the estimator's belief before the first tick
         self.planner.reset()
         self.log = log
         self.fall_reason = ""
@@ -160,129 +214,116 @@ class ClosedLoop:
         self._wall_start = time.perf_counter()
         self.interrupted = False
         self._rows_done = 0  # rows whose every channel was written
-        try:
-            self._run_ticks(log, n_ticks, progress, frame_callback)
-        except KeyboardInterrupt:  # keep what was logged; the caller saves it, then re-raises
-            self._interrupted(log)
-        except Exception as exc:  # keep what was logged; the run ends as a failure, never silently
-            if caused_by_interrupt(exc):  # a Ctrl-C wrapped by a library (numba, compiling or running)
-                self._interrupted(log)
-                return self._finish(log, progress)
-            t = log.size * cfg.timing.control_dt
-            LOGGER.error("run aborted at t = %.3f s: %s: %s", t, type(exc).__name__, exc)
-            self.error = f"{type(exc).__name__}: {exc}"
-        return self._finish(log, progress)
-
-    def _interrupted(self, log: TickLog) -> None:
-        self.interrupted = True
-        self.error = "interrupted by the user"
-        LOGGER.warning("run interrupted at t = %.3f s", log.size * self.config.timing.control_dt)
-
-    def _finish(self, log: TickLog, progress: bool) -> TickLog:
-        log.size = min(log.size, self._rows_done)  # an interrupted tick leaves a partial row: drop it
-        if progress:
-            write_progress("\n")
-        self.wall_time_s = time.perf_counter() - self._wall_start
-        return log
-
-    def _run_ticks(self, log: TickLog, n_ticks: int, progress: bool, frame_callback) -> None:
-        cfg, robot = self.config, self.robot
-        dt = cfg.timing.control_dt
-        frame_every = None if frame_callback is None else max(1, int(round(1.0 / (cfg.video.fps * dt))))
-        referee_every = max(1, int(round(cfg.referee_dt / dt)))
-        wheel_v = robot.actuated_idx_v[list(robot.wheel_joint_indices)]
-        next_progress = 2.0
-        planned_contact: tuple[bool, bool] = (True, True)
-        wheels_on_ground, non_wheel, obstacle = np.ones(2, dtype=bool), False, False
-        slip = np.zeros(2)
-        ch = {name: log.channel(name) for name in log.names}
+        self.ticks_done = 0  # control ticks run (the next tick's index)
+        self.time_s = 0.0  # [s] time of the last tick run
+        self.state = None  # the controller's state of the last tick (RobotState)
+        self.command = None  # (2,) [m/s] the velocity command of the last tick
+        self.refs = None  # the planner's references of the last tick (TaskReferences)
+        self.tau = None  # (num_actuated,) [N m] the torques of the last tick
+        self._frame_callback = frame_callback
+        self._frame_every = None if frame_callback is None else max(1, int(round(1.0 / (cfg.video.fps * dt))))
+        self._referee_every = max(1, int(round(cfg.referee_dt / dt)))
+        self._wheel_v = robot.actuated_idx_v[list(robot.wheel_joint_indices)]
+        self._planned_contact: tuple[bool, bool] = (True, True)
+        self.wheels_on_ground, self._non_wheel, self._obstacle = np.ones(2, dtype=bool), False, False
+        self._slip = np.zeros(2)
+        self._ch = {name: log.channel(name) for name in log.names}
         from rollwalk.references import ContactPhase, LocomotionMode
 
         # codes by enum member: Enum.name is a property lookup, twice a tick
-        phase_codes = {p: PHASE_CODES[p.name] for p in ContactPhase if p.name in PHASE_CODES}
-        mode_codes = {m: MODE_CODES[m.name] for m in LocomotionMode if m.name in MODE_CODES}
-        for k in range(n_ticks):
-            t = k * dt
-            # --- observe and estimate
-            t0 = time.perf_counter()
-            sensors = self.sim.read_sensors()
-            q_true, v_true = self.sim.ground_truth()
-            if cfg.use_ground_truth:
-                state = state_from_qv(robot, t, q_true, v_true, planned_contact)
-            else:
-                state = self.estimator.update(sensors, planned_contact, dt)
-            t1 = time.perf_counter()
-            # --- gait (the supervisor may schedule mode switches) and plan; the planner
-            # re-plans every planner_dt and samples its closed-form plan in between
-            cmd = self.supervisor.command(t, state, self.gait)
-            gait = self.gait.update(t)
-            refs = self.planner.update(state, cmd, gait)
-            planned_contact = refs.wheel_contact
-            t2 = time.perf_counter()
-            # --- whole-body control
-            tau = self.wbc.compute(state, refs)
-            t3 = time.perf_counter()
-            self.sim.set_torques(tau)
-            self.sim.step(self.physics_per_control)
-            t4 = time.perf_counter()
-            # --- log: ground truth at the start of the tick, what the controller used, what it did
-            row = log.row()
-            if k % referee_every == 0:  # the referee's view of the contacts, at its own rate
-                wheels_on_ground, non_wheel, obstacle = self._classify_contacts()
-                slip = self.sim.wheel_contact_slip()
-            ch["time"][row, 0] = t
-            ch["command"][row] = cmd
-            ch["phase"][row, 0] = phase_codes[refs.phase]
-            ch["mode"][row, 0] = mode_codes[refs.mode]
-            ch["q_true"][row] = q_true
-            ch["v_true"][row] = v_true
-            ch["q_est"][row] = state.q
-            ch["v_est"][row] = state.v
-            ch["base_position_true"][row] = q_true[0:3]
-            ch["base_velocity_est"][row] = state.base_linear_velocity_world
-            ch["com_position_est"][row] = state.com_position_world
-            ch["com_velocity_est"][row] = state.com_velocity_world
-            ch["com_position_ref"][row] = refs.com_position_world
-            ch["com_velocity_ref"][row] = refs.com_velocity_world
-            ch["com_acceleration_ref"][row] = refs.com_acceleration_world
-            ch["zmp_ref"][row] = refs.zmp_position_world
-            footholds = refs.footholds_y_world
-            ch["foothold_y_ref"][row, 0] = footholds[0] if footholds.size else math.nan
-            ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
-            ch["wheel_speed"][row] = v_true[wheel_v]
-            ch["wheel_ground_contact"][row] = wheels_on_ground
-            ch["wheel_slip"][row] = slip
-            ground = self.referee.ground_height(q_true[0], q_true[1])
-            ch["non_wheel_contact"][row, 0] = non_wheel
-            ch["obstacle_contact"][row, 0] = obstacle
-            ch["tau"][row] = tau
-            solution = self.wbc.last_solution
-            ch["contact_force"][row] = solution.forces_world
-            ch["contact_moment"][row] = solution.moments
-            ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
-            ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
-            ch["qp_failure"][row, 0] = solution.fallback
-            ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
-            ch["planner_us"][row, 0] = (t2 - t1) * 1e6
-            ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
-            ch["sim_us"][row, 0] = (t4 - t3) * 1e6
-            self._rows_done = row + 1
-            # --- video frames
-            if frame_every is not None and k % frame_every == 0:
-                frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
-            # --- referee
-            reason = self.referee.fall_reason(q_true, ground, non_wheel)
-            if reason:
-                self.fall_reason, self.fall_time_s = reason, t
-                LOGGER.warning("fall at t = %.3f s: %s", t, reason)
-                return
-            if progress and t >= next_progress:
-                next_progress += 2.0
-                elapsed = time.perf_counter() - self._wall_start
-                progress = write_progress(
-                    f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {state.com_velocity_world[0]:5.2f} m/s"
-                    f"   {t / max(elapsed, 1e-9):4.1f}× real time "
-                )
+        self._phase_codes = {p: PHASE_CODES[p.name] for p in ContactPhase if p.name in PHASE_CODES}
+        self._mode_codes = {m: MODE_CODES[m.name] for m in LocomotionMode if m.name in MODE_CODES}
+        return log
+
+    def tick(self, command: np.ndarray | None = None) -> str:
+        """One control tick (after :meth:`begin`): observe → estimate → supervisor → gait → plan
+        → WBC → actuate → log a row → referee. ``command`` (2,) [m/s] replaces the supervisor's
+        velocity command [v_x*, v_y*] this tick (the supervisor still runs: its gait events
+        stand). Returns the fall reason ("" while standing; also kept as ``fall_reason``).
+        Raises what the controller raises (:meth:`run` records it as the run's error)."""
+        cfg, robot, ch = self.config, self.robot, self._ch
+        log = self.log
+        dt = cfg.timing.control_dt
+        k = self.ticks_done
+        t = k * dt
+        # --- observe and estimate
+        t0 = time.perf_counter()
+        sensors = self.sim.read_sensors()
+        q_true, v_true = self.sim.ground_truth()
+        if cfg.use_ground_truth:
+            state = state_from_qv(robot, t, q_true, v_true, self._planned_contact)
+        else:
+            state = self.estimator.update(sensors, self._planned_contact, dt)
+        t1 = time.perf_counter()
+        # --- gait (the supervisor may schedule mode switches) and plan; the planner
+        # re-plans every planner_dt and samples its closed-form plan in between
+        cmd = self.supervisor.command(t, state, self.gait)
+        if command is not None:
+            cmd = command
+        gait = self.gait.update(t)
+        refs = self.planner.update(state, cmd, gait)
+        self._planned_contact = refs.wheel_contact
+        t2 = time.perf_counter()
+        # --- whole-body control
+        tau = self.wbc.compute(state, refs)
+        t3 = time.perf_counter()
+        self.sim.set_torques(tau)
+        self.sim.step(self.physics_per_control)
+        t4 = time.perf_counter()
+        self.ticks_done, self.time_s = k + 1, t
+        self.state, self.command, self.refs, self.tau = state, cmd, refs, tau
+        # --- log: ground truth at the start of the tick, what the controller used, what it did
+        row = log.row()
+        if k % self._referee_every == 0:  # the referee's view of the contacts, at its own rate
+            self.wheels_on_ground, self._non_wheel, self._obstacle = self._classify_contacts()
+            self._slip = self.sim.wheel_contact_slip()
+        non_wheel = self._non_wheel
+        ch["time"][row, 0] = t
+        ch["command"][row] = cmd
+        ch["phase"][row, 0] = self._phase_codes[refs.phase]
+        ch["mode"][row, 0] = self._mode_codes[refs.mode]
+        ch["q_true"][row] = q_true
+        ch["v_true"][row] = v_true
+        ch["q_est"][row] = state.q
+        ch["v_est"][row] = state.v
+        ch["base_position_true"][row] = q_true[0:3]
+        ch["base_velocity_est"][row] = state.base_linear_velocity_world
+        ch["com_position_est"][row] = state.com_position_world
+        ch["com_velocity_est"][row] = state.com_velocity_world
+        ch["com_position_ref"][row] = refs.com_position_world
+        ch["com_velocity_ref"][row] = refs.com_velocity_world
+        ch["com_acceleration_ref"][row] = refs.com_acceleration_world
+        ch["zmp_ref"][row] = refs.zmp_position_world
+        footholds = refs.footholds_y_world
+        ch["foothold_y_ref"][row, 0] = footholds[0] if footholds.size else math.nan
+        ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
+        ch["wheel_speed"][row] = v_true[self._wheel_v]
+        ch["wheel_ground_contact"][row] = self.wheels_on_ground
+        ch["wheel_slip"][row] = self._slip
+        ground = self.referee.ground_height(q_true[0], q_true[1])
+        ch["non_wheel_contact"][row, 0] = non_wheel
+        ch["obstacle_contact"][row, 0] = self._obstacle
+        ch["tau"][row] = tau
+        solution = self.wbc.last_solution
+        ch["contact_force"][row] = solution.forces_world
+        ch["contact_moment"][row] = solution.moments
+        ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
+        ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
+        ch["qp_failure"][row, 0] = solution.fallback
+        ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
+        ch["planner_us"][row, 0] = (t2 - t1) * 1e6
+        ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
+        ch["sim_us"][row, 0] = (t4 - t3) * 1e6
+        self._rows_done = row + 1
+        # --- video frames
+        if self._frame_every is not None and k % self._frame_every == 0:
+            self._frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
+        # --- referee
+        reason = self.referee.fall_reason(q_true, ground, non_wheel)
+        if reason:
+            self.fall_reason, self.fall_time_s = reason, t
+            LOGGER.warning("fall at t = %.3f s: %s", t, reason)
+        return reason
 
     def derive_truth(self, log: TickLog) -> None:
         """Fill the derived ground-truth channels after the run (:meth:`Referee.derive_truth`)."""
