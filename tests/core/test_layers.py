@@ -44,12 +44,19 @@ RANKS = {
     # tools on top of the runner
     "diagnose": 7,
     "runs": 7,  # one config in closed loop → its metrics; the executors (serial, process pool, Ray)
+    "session": 7,  # the runner's tick, stepped by the caller under a command stream
     "benchmarks": 7,
     "tune": 8,
     "sweep": 8,
     "bench": 8,
+    "teleop": 8,  # the keyboard and MuJoCo's viewer around a Session
+    "gym": 8,  # the Gymnasium environment around a Session
     "cli": 9,
 }
+
+# The one import that goes up: the package's PEP 562 ``__getattr__`` hands out ``rollwalk.Session``
+# on first use, so ``import rollwalk`` itself still imports nothing of the package.
+LAZY_REEXPORTS = {("__init__", "session")}
 
 
 def _module_name(path: pathlib.Path) -> str:
@@ -108,7 +115,10 @@ def test_imports_go_down(path):
     bad = sorted(
         imported
         for imported in _imports(path, top_level_only=False)
-        if (there := _top(imported)) != here and there in RANKS and RANKS[there] >= RANKS[here]
+        if (there := _top(imported)) != here
+        and there in RANKS
+        and RANKS[there] >= RANKS[here]
+        and (here, there) not in LAZY_REEXPORTS
     )
     assert not bad, f"{_module_name(path)} (rank {RANKS[here]}) imports from a layer not below it: {bad}"
 

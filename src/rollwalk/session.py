@@ -1,0 +1,337 @@
+"""One closed loop advanced tick by tick under a command stream: :class:`Session`.
+
+A session owns the :class:`rollwalk.loop.ClosedLoop` of a scenario (or of a
+:class:`ScenarioConfig`) and runs its one tick (:meth:`ClosedLoop.tick`, the same function
+``rollwalk run`` drives) each time :meth:`Session.step` is called::
+
+    with Session("rolling", sim="mujoco", duration_s=2.0) as session:
+        obs = session.reset(seed=0)
+        while not obs.done:
+            obs = session.step(Command(vx=0.5))    # None: the scenario supervisor's command
+        session.push(force_world=(60.0, 0.0, 0.0), duration_s=0.1)
+
+Driven by the scenario supervisor alone, a recording session writes the same log as
+``rollwalk run`` (bitwise, tests/test_session.py). An override command replaces the
+supervisor's velocity only: the supervisor still runs, so its gait events (e.g. hybrid-walk's
+switch to stepping) still happen. ``rollwalk teleop`` and :mod:`rollwalk.gym` are sessions.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rollwalk.errors import ConfigError, ScenarioError
+from rollwalk.interrupts import caused_by_interrupt
+from rollwalk.log import TickLog
+from rollwalk.loop import ClosedLoop, log_channels
+from rollwalk.planning.gait import GaitStateMachine, HybridWindow, PhaseInterval, Side
+from rollwalk.references import ContactPhase, LocomotionMode
+from rollwalk.scenarios.scenario import MAX_SPEED, ScenarioConfig
+
+__all__ = ["Command", "Observation", "Session", "MAX_YAW_RATE"]
+
+MAX_YAW_RATE = 3.0  # [rad/s] |yaw rate| a Command accepts
+TIMING_CHANNELS = ("estimator_us", "planner_us", "wbc_us", "sim_us")
+
+
+@dataclass(frozen=True)
+class Command:
+    """A velocity command for the motion planner, world axes at the robot.
+
+    ``yaw_rate`` is carried through for the planner's steering (not in the planner yet: it is
+    accepted, range-checked and ignored)."""
+
+    vx: float = 0.0  # [m/s] forward CoM velocity v_x*
+    vy: float = 0.0  # [m/s] lateral CoM velocity v_y*
+    yaw_rate: float = 0.0  # [rad/s] about world z
+
+    @classmethod
+    def parse(cls, value: Any) -> Command:
+        """A Command from a Command or a sequence [vx, vy] or [vx, vy, yaw_rate].
+
+        Raises:
+            ConfigError: another shape, a non-finite entry, |v| > MAX_SPEED, |yaw rate| > MAX_YAW_RATE.
+        """
+        if isinstance(value, Command):
+            values = (value.vx, value.vy, value.yaw_rate)
+        else:
+            try:
+                values = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"a command is [vx, vy] or [vx, vy, yaw_rate] numbers, got {value!r}") from None
+            if values.shape not in ((2,), (3,)):
+                raise ConfigError(
+                    f"a command is [vx, vy] or [vx, vy, yaw_rate] (shape (2,) or (3,)), got shape {values.shape}"
+                )
+            values = (*values.tolist(), 0.0)[:3]
+        vx, vy, yaw_rate = (float(v) for v in values)
+        if not all(math.isfinite(v) for v in (vx, vy, yaw_rate)):
+            raise ConfigError(f"the command must be finite, got vx={vx}, vy={vy}, yaw_rate={yaw_rate}")
+        if abs(vx) > MAX_SPEED or abs(vy) > MAX_SPEED:
+            raise ConfigError(f"|vx|, |vy| must be ≤ {MAX_SPEED:g} m/s, got vx={vx:g}, vy={vy:g}")
+        if abs(yaw_rate) > MAX_YAW_RATE:
+            raise ConfigError(f"|yaw_rate| must be ≤ {MAX_YAW_RATE:g} rad/s, got {yaw_rate:g}")
+        return cls(vx, vy, yaw_rate)
+
+    def planar(self) -> np.ndarray:
+        """(2,) [v_x*, v_y*] [m/s]: what the planner tracks today."""
+        return np.array([self.vx, self.vy])
+
+
+@dataclass(frozen=True)
+class Observation:
+    """The controller's view after a tick (copies: safe to keep), plus what the referee said.
+
+    ``q``/``v`` follow Pinocchio's conventions (base position, base quaternion xyzw, joints,
+    wheels as (cos, sin); base twist in the base frame): :class:`rollwalk.robot.state.RobotState`.
+    """
+
+    time_s: float  # [s] time of the tick (0 after reset: no tick has run)
+    q: np.ndarray  # (nq,) estimated configuration
+    v: np.ndarray  # (nv,) estimated velocity
+    com_position_world: np.ndarray  # (3,) [m] estimated
+    com_velocity_world: np.ndarray  # (3,) [m/s] estimated
+    base_angular_velocity_world: np.ndarray  # (3,) [rad/s] estimated
+    wheel_contact_planned: np.ndarray  # (2,) bool (left, right): the wheels the estimator was told are down
+    wheel_contact_true: np.ndarray  # (2,) bool (left, right): the simulator's (referee's) contacts
+    command: Command  # the command tracked this tick
+    mode: str  # LocomotionMode name (ROLL, WALK, HYBRID)
+    phase: str  # ContactPhase name (DS, LS, RS)
+    tau: np.ndarray  # (num_actuated,) [N m] the WBC's torques this tick
+    timings_us: Mapping[str, float]  # [µs] estimator_us, planner_us, wbc_us, sim_us of this tick
+    fall_reason: str  # "" unless the robot fell
+    error: str  # "" unless the controller raised (the session ended)
+    done: bool  # fell, raised, or a recording session's log is full: reset() to go on
+
+
+def _as_config(scenario_or_config: Any) -> tuple[Any, ScenarioConfig]:
+    from rollwalk.scenarios import get_scenario
+
+    if isinstance(scenario_or_config, ScenarioConfig):
+        config = copy.deepcopy(scenario_or_config)
+        name = config.scenario
+    elif isinstance(scenario_or_config, str):
+        name, config = scenario_or_config, None
+    else:
+        raise ConfigError(f"Session takes a scenario name or a ScenarioConfig, got {scenario_or_config!r}")
+    try:
+        scenario = get_scenario(name)
+    except ScenarioError as exc:
+        raise ConfigError(str(exc)) from None
+    return scenario, config if config is not None else scenario.defaults()
+
+
+class Session:
+    """The closed loop of a scenario, stepped by the caller (module docstring).
+
+    Args:
+        scenario_or_config: a registered scenario's name (its defaults) or a ScenarioConfig.
+        sim, seed, duration_s: set on the config (``seed`` also seeds the sensor noise).
+        overrides: dotted config keys → values, as ``--set`` (``{"command.speed": 1.0}``).
+        record: keep every tick in :attr:`log` (capacity: the duration; the session is done
+            when it is full). False: the log holds the last tick only and the session runs
+            until it falls (teleop, Gymnasium episodes).
+
+    Raises:
+        ConfigError: an unknown scenario, key or out-of-range value.
+    """
+
+    def __init__(
+        self,
+        scenario_or_config: str | ScenarioConfig,
+        *,
+        sim: str | None = None,
+        seed: int | None = None,
+        duration_s: float | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        record: bool = True,
+    ) -> None:
+        from rollwalk.config import set_value
+
+        self.scenario, base = _as_config(scenario_or_config)
+        for key, value in (("sim", sim), ("seed", seed), ("duration_s", duration_s)):
+            if value is not None:
+                set_value(base, key, value)
+        for key, value in (overrides or {}).items():
+            set_value(base, key, value)
+        self.base_config = self.scenario.prepare(base)  # validated now, before anything is built
+        self.record = bool(record)
+        self.loop: ClosedLoop | None = None
+        self.truncated = False
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self, seed: int | None = None, *, rebuild: bool = True) -> Observation:
+        """Build the closed loop afresh (``seed``: the run's and the noise's seed, else the
+        config's) with the robot at rest; its observation (no tick has run yet). The same seed
+        gives the same trajectory for the same commands.
+
+        ``rebuild=False`` (after a first reset; ``seed`` must then be None) keeps the simulator
+        objects (a viewer showing them keeps working): the robot, estimator, planner, gait and
+        supervisor start over, but not bitwise as a fresh loop would (the WBC's fallback
+        torque and the physics' warm start carry over)."""
+        if not rebuild and self.loop is not None:
+            if seed is not None:
+                raise ConfigError("reset(seed=...) builds a new loop: it cannot keep the simulator")
+            loop = self.loop
+            loop.gait = GaitStateMachine.from_config(loop.config.planner)
+            loop.supervisor = self.scenario.supervisor(loop.config)
+            loop.begin(TickLog(loop.log.capacity, log_channels(loop.robot)))
+            self.truncated = False
+            return self._observation(initial=True)
+        config = copy.deepcopy(self.base_config)
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+                raise ConfigError(f"seed must be an integer, got {seed!r}")
+            config.seed = int(seed)
+        robot = None
+        if self.loop is not None:
+            robot = self.loop.robot
+            self.loop.close()
+        self.loop = loop = ClosedLoop(config, robot=robot, scenario=self.scenario)
+        ticks = int(round(loop.config.duration_s / loop.config.timing.control_dt)) if self.record else 1
+        loop.begin(TickLog(ticks, log_channels(loop.robot)))
+        self.truncated = False
+        return self._observation(initial=True)
+
+    def step(self, command: Command | Sequence[float] | None = None) -> Observation:
+        """Run one control tick; ``command`` (a Command, [vx, vy] or [vx, vy, yaw_rate]) replaces
+        the supervisor's velocity command this tick, None keeps it.
+
+        Raises:
+            ConfigError: a malformed command, no reset() yet, or the session is done.
+        """
+        loop = self._running()
+        override = None if command is None else Command.parse(command)
+        if self.done:
+            raise ConfigError("the session is done (fell, raised or its log is full): call reset()")
+        log = loop.log
+        if not self.record:
+            log.size = 0  # the one row is rewritten every tick
+        try:
+            loop.tick(None if override is None else override.planar())
+        except Exception as exc:  # the session ends as the runner's run would, never silently
+            if caused_by_interrupt(exc):
+                raise KeyboardInterrupt from None
+            loop.aborted(exc)
+            loop.finish()
+        if self.record and log.size >= log.capacity:
+            self.truncated = True
+        return self._observation(override=override)
+
+    def push(self, force_world: Sequence[float], duration_s: float = 0.1, body: str | None = None) -> None:
+        """Push ``body`` (default the base link) with ``force_world`` (3,) [N] at its origin for
+        ``duration_s`` [s] from now (the backend's ``apply_external_force``; a new push replaces
+        one still acting)."""
+        loop = self._running()
+        try:
+            force = np.asarray(force_world, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"force_world must be 3 numbers [N], got {force_world!r}") from None
+        if force.shape != (3,) or not np.isfinite(force).all():
+            raise ConfigError(f"force_world must be 3 finite numbers [N], got {force_world!r}")
+        if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0.0):
+            raise ConfigError(f"duration_s must be a finite number > 0 [s], got {duration_s!r}")
+        name = loop.robot.base_frame_name if body is None else body
+        try:
+            loop.sim.apply_external_force(name, force, float(duration_s))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def hybrid_step(self, side: str) -> bool:
+        """Schedule one hybrid step (a DS weight shift, then ``side``'s wheel — "left" or
+        "right" — swings for one ``planner.step_duration`` while the other rolls, then
+        rolling) from now. False (nothing scheduled) unless the gait is rolling in DS."""
+        loop = self._running()
+        try:
+            swing = Side(side)
+        except ValueError:
+            raise ConfigError(f"side must be 'left' or 'right', got {side!r}") from None
+        gait, t = loop.gait, loop.ticks_done * loop.config.timing.control_dt
+        cur = gait.current
+        if not (cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS and cur.end_s == math.inf):
+            return False
+        shift = loop.config.hybrid.weight_shift_duration
+        step = loop.config.planner.step_duration
+        start = t + shift
+        phases = (
+            PhaseInterval(LocomotionMode.HYBRID, ContactPhase.DS, t, start, weight_shift=True),
+            PhaseInterval(LocomotionMode.HYBRID, swing.stance_phase_when_swinging, start, start + step),
+        )
+        gait.schedule(HybridWindow(swing, t, start, start + step, (math.nan, math.nan), phases), t)
+        return True
+
+    def close(self) -> None:
+        if self.loop is not None:
+            self.loop.close()
+            self.loop = None
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def config(self) -> ScenarioConfig:
+        """The running loop's config (after reset), else the validated base config."""
+        return self.loop.config if self.loop is not None else self.base_config
+
+    @property
+    def log(self) -> TickLog:
+        return self._running().log
+
+    @property
+    def time_s(self) -> float:
+        """[s] the time of the next tick."""
+        loop = self._running()
+        return loop.ticks_done * loop.config.timing.control_dt
+
+    @property
+    def done(self) -> bool:
+        loop = self.loop
+        return loop is not None and bool(loop.fall_reason or loop.error or self.truncated)
+
+    def _running(self) -> ClosedLoop:
+        if self.loop is None:
+            raise ConfigError("the session has not been reset (call reset() first) or is closed")
+        return self.loop
+
+    def _observation(self, initial: bool = False, override: Command | None = None) -> Observation:
+        loop = self.loop
+        state = loop.state if loop.state is not None else loop.initial_state
+        if initial or loop.refs is None:
+            mode, phase = loop.gait.current.mode.name, loop.gait.current.phase.name
+            tau = np.zeros(loop.robot.num_actuated)
+            command = Command()
+            timings = dict.fromkeys(TIMING_CHANNELS, 0.0)
+        else:
+            mode, phase = loop.refs.mode.name, loop.refs.phase.name
+            tau = np.array(loop.tau, dtype=float)
+            command = override if override is not None else Command(float(loop.command[0]), float(loop.command[1]))
+            row = loop.log.size - 1
+            timings = {name: float(loop.log.channel(name)[row, 0]) for name in TIMING_CHANNELS}
+        return Observation(
+            time_s=loop.time_s,
+            q=np.array(state.q),
+            v=np.array(state.v),
+            com_position_world=np.array(state.com_position_world),
+            com_velocity_world=np.array(state.com_velocity_world),
+            base_angular_velocity_world=np.array(state.base_angular_velocity_world),
+            wheel_contact_planned=np.array(state.wheel_contact, dtype=bool),
+            wheel_contact_true=np.array(loop.wheels_on_ground, dtype=bool),
+            command=command,
+            mode=mode,
+            phase=phase,
+            tau=tau,
+            timings_us=timings,
+            fall_reason=loop.fall_reason,
+            error=loop.error,
+            done=self.done,
+        )
