@@ -3,7 +3,7 @@
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
-``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` ·
+``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` · ``rollwalk teleop [--scenario NAME]`` ·
 ``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
@@ -161,6 +161,19 @@ def _build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output directory (default: runs/sweep-SCENARIO)"
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress line")
+
+    teleop = sub.add_parser(
+        "teleop",
+        help="drive a scenario's robot from the keyboard in MuJoCo's viewer, in real time",
+        epilog="keys: up/down forward speed, PageUp/PageDown lateral speed, left/right yaw rate, "
+        "7/9 hybrid step left/right (hybrid-* scenarios), 8 push, 6 zero command, space pause, "
+        "Enter reset. Needs a display (exit 2 without).",
+    )
+    teleop.add_argument("--sim", choices=("mujoco",), default="mujoco", help="simulator (MuJoCo's viewer)")
+    teleop.add_argument("--scenario", default="stand", help="scenario whose arena and setup are used (default: stand)")
+    teleop.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
+    teleop.add_argument("--max-wall-time", type=_finite_float, default=math.inf, help=argparse.SUPPRESS)
+    _add_config_options(teleop)
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
@@ -345,6 +358,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_teleop(args: argparse.Namespace) -> int:
+    from rollwalk.teleop import teleop_main
+
+    args.speed = args.duration = None
+    _, config = resolve_config(args)
+    return teleop_main(config, args.max_wall_time)
+
+
 def _read_report(path: Path) -> dict:
     try:
         report = json.loads(path.read_text())
@@ -423,6 +444,8 @@ def _main(argv: list[str] | None) -> int:
             return _cmd_tune(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "teleop":
+            return _cmd_teleop(args)
         parser.print_help()
         return 0
     except RollwalkError as exc:
