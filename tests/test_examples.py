@@ -48,3 +48,13 @@ def test_custom_task_example_stands_with_the_task_in_its_level(tmp_path):
     assert "angular_momentum" in level_2 and "force_regularization" in level_2
     assert "stand [mujoco] PASSED" in text
     assert (tmp_path / "angular_momentum.png").stat().st_size > 0
+
+
+def test_gym_random_policy_example_runs_an_episode():
+    import pytest
+
+    pytest.importorskip("gymnasium")
+    text = run("gym_random_policy.py", "--seconds", "1")
+    steps = int(re.search(r"; (\d+) steps, return", text).group(1))
+    assert steps == 50 or "fell" in text, text
+    assert float(re.search(r"([0-9.]+) env steps/s", text).group(1)) > 0
