@@ -231,3 +231,15 @@ def test_step_ratios_and_their_targets():
     assert evaluate_targets({})["ratio.loop_tick"]["met"] is None
     text = format_comparison(results, {"machine": {}})
     assert "ratio wbc_tick" in text and "real_time_factor" not in text
+
+
+def test_the_session_step_target_reads_the_session_section():
+    assert evaluate_targets({"session_step": {"ratio": 1.02}})["ratio.session_step"]["met"] is True
+    assert evaluate_targets({"session_step": {"ratio": 1.3}})["ratio.session_step"]["met"] is False
+    assert evaluate_targets({})["ratio.session_step"]["met"] is None
+
+
+def test_quick_report_has_the_session_step_against_the_runner_tick(report):
+    session = report["session_step"]
+    assert len(session["runner_tick_us"]) == len(session["session_step_us"]) == len(session["round_ratios"])
+    assert 0.5 < session["ratio"] < 2.0

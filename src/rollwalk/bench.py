@@ -13,6 +13,10 @@
 * ``sim_io_us`` — ``{sim: {method: stats}}``, the backend's ``read_sensors``, ``ground_truth``,
   ``contacts`` and ``wheel_contact_slip`` timed inside a ``rolling`` run;
 * ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
+* ``session_step`` — one :meth:`rollwalk.Session.step` (the runner's tick plus the observation)
+  against one tick of the runner, both over the same ``rolling`` run in MuJoCo, alternated
+  :data:`SESSION_ROUNDS` times, which goes first alternating (``session_step_us``,
+  ``runner_tick_us``: means per tick of each round; ``ratio``: the median of the rounds' ratios);
 * ``ratios_to_mujoco_step`` — the same figures divided by one MuJoCo step measured in this run
   (machines differ by ~2× in absolute speed, much less in these ratios): the WBC tick and the
   estimator over ``sim_step_us["mujoco"]``, each closed-loop MuJoCo run's mean tick and in-loop WBC
@@ -35,6 +39,8 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from typing import Any
+
+import numpy as np
 
 from rollwalk.benchmarks.report import (  # noqa: F401 (format_comparison: the CLI's)
     TIMING_KEYS,
@@ -64,6 +70,7 @@ TARGETS: dict[str, tuple[dict[str, float], str]] = {
 
 #: targets on :func:`step_ratios` (upper bounds, dimensionless): key → (limit, text)
 RATIO_TARGETS: dict[str, tuple[float, str]] = {
+    "ratio.session_step": (1.1, "Session.step ≤ 1.1 runner ticks (the same tick + an observation)"),
     "ratio.loop_tick": (5.0, "closed-loop tick ≤ 5 MuJoCo steps (every scenario run)"),
     "ratio.wbc_tick": (2.5, "WBC tick (median) ≤ 2.5 MuJoCo steps"),
     "ratio.wbc_tick_p99_over_median": (2.5, "WBC tick p99 ≤ 2.5 × its median"),
@@ -71,6 +78,7 @@ RATIO_TARGETS: dict[str, tuple[float, str]] = {
 
 
 QUICK_S = 0.3  # [s] simulated time of every closed-loop run with --quick
+SESSION_ROUNDS = 4  # rounds of one runner and one session run (the order alternates)
 LOOP_S = 3.0  # [s] simulated time of a real-time-factor run
 MAX_RECORD_S = 10.0  # [s] cap on a WBC state recording (else the scenario's whole duration)
 MAX_REPLAYED_TICKS = 6000  # per scenario and solver: fewer repetitions of long recordings
@@ -247,6 +255,53 @@ def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
     return {"real_time_factor": rtf, "sim_step_us": sim_step}
 
 
+def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
+    """Mean wall time per tick of the runner (``ClosedLoop.run``) and of a recording Session
+    stepped with the supervisor's command, on the same config, in alternated rounds; the median
+    of the rounds' ratios."""
+    from rollwalk.benchmarks import closed_loop
+    from rollwalk.loop import ClosedLoop
+    from rollwalk.session import Session
+
+    loop_s = QUICK_S if quick else LOOP_S
+    config = closed_loop.scenario_config(SIM_STEP_SCENARIO, "mujoco", loop_s)
+    progress(f"session step vs runner tick: {SIM_STEP_SCENARIO} in mujoco ({SESSION_ROUNDS} × 2 × {loop_s:g} s)")
+    def runner() -> float:
+        loop = ClosedLoop(config)
+        try:
+            log = loop.run()
+        finally:
+            loop.close()
+        return loop.wall_time_s / max(log.size, 1) * 1e6
+
+    def session() -> float:
+        with Session(config) as stepped:
+            obs = stepped.reset()
+            ticks, start = 0, time.perf_counter()
+            while not obs.done:
+                obs = stepped.step()
+                ticks += 1
+            return (time.perf_counter() - start) / max(ticks, 1) * 1e6
+
+    runner_us, session_us = [], []
+    for k in range(SESSION_ROUNDS):  # which goes first alternates: neither always gets a warmer machine
+        first, second = (runner, session) if k % 2 == 0 else (session, runner)
+        a, b = first(), second()
+        runner_us.append(a if first is runner else b)
+        session_us.append(b if first is runner else a)
+    return {
+        "session_step": {
+            "scenario": SIM_STEP_SCENARIO,
+            "sim": "mujoco",
+            "simulated_s": loop_s,
+            "runner_tick_us": runner_us,
+            "session_step_us": session_us,
+            "round_ratios": [b / a for a, b in zip(runner_us, session_us)],
+            "ratio": float(np.median([b / a for a, b in zip(runner_us, session_us)])),
+        }
+    }
+
+
 def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
     from rollwalk.benchmarks import closed_loop
     from rollwalk.benchmarks.sim import measure_io
@@ -288,7 +343,11 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
         out[key] = entry
     ratios = results.get("ratios_to_mujoco_step") or step_ratios(results)
     for key, (limit, text) in RATIO_TARGETS.items():
-        value = ratios.get(key.removeprefix("ratio."))
+        if key == "ratio.session_step":  # a ratio to the runner's tick, not to a MuJoCo step
+            session = results.get("session_step")
+            value = session.get("ratio") if isinstance(session, dict) else None
+        else:
+            value = ratios.get(key.removeprefix("ratio."))
         measured = value if isinstance(value, dict) else {key.removeprefix("ratio."): value}
         finite = {k: v for k, v in measured.items() if is_finite_number(v)}
         met = all(v <= limit for v in finite.values()) if finite else None
@@ -316,6 +375,7 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
         _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
         _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
         _guarded(("sim_io_us",), results, lambda: _sim_io(quick, say))
+        _guarded(("session_step",), results, lambda: _session_step(quick, say))
     results["ratios_to_mujoco_step"] = step_ratios(results)
     results["targets"] = evaluate_targets(results)
     results["notes"] = NOTES
@@ -410,6 +470,13 @@ def format_table(results: dict[str, Any]) -> str:
             lines.append(
                 f"  {name}: loop tick {fmt(value, 2)}×, "
                 f"WBC in the loop {fmt(ratios['wbc_in_loop'][name], 2)}×"
+            )
+        session = results.get("session_step", {})
+        if "ratio" in session:
+            lines.append(
+                f"  Session.step {fmt(session['ratio'], 3)}× the runner's tick (median of "
+                f"{len(session['round_ratios'])} rounds: "
+                f"{', '.join(fmt(r, 3) for r in session['round_ratios'])}; {session['scenario']} in {session['sim']})"
             )
         for key in RATIO_TARGETS:
             t = targets.get(key)

@@ -86,7 +86,8 @@ class Command:
 
 @dataclass(frozen=True)
 class Observation:
-    """The controller's view after a tick (copies: safe to keep), plus what the referee said.
+    """The controller's view after a tick (safe to keep: nothing in it is reused), plus what
+    the referee said.
 
     ``q``/``v`` follow Pinocchio's conventions (base position, base quaternion xyzw, joints,
     wheels as (cos, sin); base twist in the base frame): :class:`rollwalk.robot.state.RobotState`.
@@ -317,13 +318,14 @@ class Session:
             command = override if override is not None else Command(float(loop.command[0]), float(loop.command[1]))
             row = loop.log.size - 1
             timings = {name: float(loop.log.channel(name)[row, 0]) for name in TIMING_CHANNELS}
+        # the state's arrays are the estimator's fresh ones each tick (RobotState: safe to keep)
         return Observation(
             time_s=loop.time_s,
-            q=np.array(state.q),
-            v=np.array(state.v),
-            com_position_world=np.array(state.com_position_world),
-            com_velocity_world=np.array(state.com_velocity_world),
-            base_angular_velocity_world=np.array(state.base_angular_velocity_world),
+            q=state.q,
+            v=state.v,
+            com_position_world=state.com_position_world,
+            com_velocity_world=state.com_velocity_world,
+            base_angular_velocity_world=state.base_angular_velocity_world,
             wheel_contact_planned=np.array(state.wheel_contact, dtype=bool),
             wheel_contact_true=np.array(loop.wheels_on_ground, dtype=bool),
             command=command,
