@@ -33,7 +33,8 @@ def main() -> None:
     target = info["target_velocity"]
     how = f"fell: {info['fall_reason']}" if terminated else "truncated"
     print(f"target v = ({target[0]:.2f}, {target[1]:.2f}) m/s; {steps} steps, return {total:.2f} ({how})")
-    print(f"{steps / wall:.1f} env steps/s ({steps * env.unwrapped.ticks_per_step / wall:.0f} control ticks/s)")
+    ticks = steps * env.unwrapped.ticks_per_step
+    print(f"{steps / wall:.1f} env steps/s ({ticks / wall:.0f} control ticks/s)")
 
 
 if __name__ == "__main__":

@@ -83,7 +83,7 @@ def test_a_push_moves_the_robot():
         ([math.nan, 0.0], "finite"),
         ([0.1, 0.2, 0.3, 0.4], "shape"),
         ([[0.1, 0.2]], "shape"),
-        ("fast", "numbers|shape"),
+        ("fast", "a command is"),
         ([9.0, 0.0], "≤ 6"),
         ([0.0, 0.0, 1e9], "yaw_rate"),
     ],

@@ -265,7 +265,9 @@ def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
 
     loop_s = QUICK_S if quick else LOOP_S
     config = closed_loop.scenario_config(SIM_STEP_SCENARIO, "mujoco", loop_s)
-    progress(f"session step vs runner tick: {SIM_STEP_SCENARIO} in mujoco ({SESSION_ROUNDS} × 2 × {loop_s:g} s)")
+    rounds = f"{SESSION_ROUNDS} × 2 × {loop_s:g} s"
+    progress(f"session step vs runner tick: {SIM_STEP_SCENARIO} in mujoco ({rounds})")
+
     def runner() -> float:
         loop = ClosedLoop(config)
         try:
@@ -296,8 +298,8 @@ def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
             "simulated_s": loop_s,
             "runner_tick_us": runner_us,
             "session_step_us": session_us,
-            "round_ratios": [b / a for a, b in zip(runner_us, session_us)],
-            "ratio": float(np.median([b / a for a, b in zip(runner_us, session_us)])),
+            "round_ratios": [b / a for a, b in zip(runner_us, session_us, strict=True)],
+            "ratio": float(np.median([b / a for a, b in zip(runner_us, session_us, strict=True)])),
         }
     }
 
@@ -476,7 +478,8 @@ def format_table(results: dict[str, Any]) -> str:
             lines.append(
                 f"  Session.step {fmt(session['ratio'], 3)}× the runner's tick (median of "
                 f"{len(session['round_ratios'])} rounds: "
-                f"{', '.join(fmt(r, 3) for r in session['round_ratios'])}; {session['scenario']} in {session['sim']})"
+                f"{', '.join(fmt(r, 3) for r in session['round_ratios'])}; "
+                f"{session['scenario']} in {session['sim']})"
             )
         for key in RATIO_TARGETS:
             t = targets.get(key)

@@ -170,7 +170,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "Enter reset. Needs a display (exit 2 without).",
     )
     teleop.add_argument("--sim", choices=("mujoco",), default="mujoco", help="simulator (MuJoCo's viewer)")
-    teleop.add_argument("--scenario", default="stand", help="scenario whose arena and setup are used (default: stand)")
+    teleop.add_argument(
+        "--scenario", default="stand", help="scenario whose arena and setup are used (default: stand)"
+    )
     teleop.add_argument("--seed", type=int, default=None, help="random seed (terrain, sensor noise)")
     teleop.add_argument("--max-wall-time", type=_finite_float, default=math.inf, help=argparse.SUPPRESS)
     _add_config_options(teleop)

@@ -114,9 +114,7 @@ class WheeledBipedEnv(gym.Env):
         dt = self.session.config.timing.control_dt
         ticks = 1.0 / (float(agent_rate_hz) * dt) if agent_rate_hz > 0 else math.nan
         if not (math.isfinite(ticks) and abs(ticks - round(ticks)) < 1e-9 and round(ticks) >= 1):
-            raise ConfigError(
-                f"agent_rate_hz={agent_rate_hz} must divide the control rate {1.0 / dt:g} Hz"
-            )
+            raise ConfigError(f"agent_rate_hz={agent_rate_hz} must divide the control rate {1.0 / dt:g} Hz")
         self.ticks_per_step = int(round(ticks))
         if not (episode_duration_s > 0 and math.isfinite(episode_duration_s)):
             raise ConfigError(f"episode_duration_s must be a finite number > 0, got {episode_duration_s}")
@@ -153,17 +151,18 @@ class WheeledBipedEnv(gym.Env):
         high = self.action_space.high.astype(np.float64)
         command = Command.parse(np.clip(action, -high, high))
         limit = self.session.loop.robot.effort_limit
-        effort = 0.0
-        for tick in range(self.ticks_per_step):
+        effort, ticks = 0.0, 0
+        while ticks < self.ticks_per_step:
             obs = self.session.step(command)
             effort += float(np.mean((obs.tau / limit) ** 2))
+            ticks += 1
             if obs.done:
                 break
         self._obs, self._last_action = obs, np.array([command.vx, command.vy, command.yaw_rate])
         self._steps += 1
         error = obs.com_velocity_world[:2] - self._target
         tracking = math.exp(-float(error @ error) / self.tracking_sigma**2)
-        reward = self.tracking_weight * tracking - self.effort_weight * effort / (tick + 1)
+        reward = self.tracking_weight * tracking - self.effort_weight * effort / ticks
         terminated = bool(obs.done)
         truncated = not terminated and self._steps >= self.max_steps
         return self._vector(obs), float(reward), terminated, truncated, self._info(obs)

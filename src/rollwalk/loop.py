@@ -182,8 +182,9 @@ class ClosedLoop:
             if progress and t >= next_progress:
                 next_progress += 2.0
                 elapsed = time.perf_counter() - self._wall_start
+                v = self.state.com_velocity_world[0]
                 progress = write_progress(
-                    f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {self.state.com_velocity_world[0]:5.2f} m/s"
+                    f"\r  t = {t:5.1f}/{cfg.duration_s:.1f} s   v = {v:5.2f} m/s"
                     f"   {t / max(elapsed, 1e-9):4.1f}× real time "
                 )
 

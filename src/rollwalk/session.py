@@ -64,10 +64,10 @@ class Command:
             try:
                 values = np.asarray(value, dtype=float)
             except (TypeError, ValueError):
-                raise ConfigError(f"a command is [vx, vy] or [vx, vy, yaw_rate] numbers, got {value!r}") from None
+                raise ConfigError(f"a command is [vx, vy] or [vx, vy, yaw_rate], got {value!r}") from None
             if values.shape not in ((2,), (3,)):
                 raise ConfigError(
-                    f"a command is [vx, vy] or [vx, vy, yaw_rate] (shape (2,) or (3,)), got shape {values.shape}"
+                    f"a command is [vx, vy] or [vx, vy, yaw_rate]: shape (2,) or (3,), not {values.shape}"
                 )
             values = (*values.tolist(), 0.0)[:3]
         vx, vy, yaw_rate = (float(v) for v in values)
@@ -315,7 +315,7 @@ class Session:
         else:
             mode, phase = loop.refs.mode.name, loop.refs.phase.name
             tau = np.array(loop.tau, dtype=float)
-            command = override if override is not None else Command(float(loop.command[0]), float(loop.command[1]))
+            command = override or Command(float(loop.command[0]), float(loop.command[1]))
             row = loop.log.size - 1
             timings = {name: float(loop.log.channel(name)[row, 0]) for name in TIMING_CHANNELS}
         # the state's arrays are the estimator's fresh ones each tick (RobotState: safe to keep)

@@ -115,7 +115,12 @@ class TeleopKeys:
 
 
 def overlay(
-    keys: TeleopKeys, speed_world: tuple[float, float], mode: str, phase: str, note: str, time_s: float = 0.0,
+    keys: TeleopKeys,
+    speed_world: tuple[float, float],
+    mode: str,
+    phase: str,
+    note: str,
+    time_s: float = 0.0,
     real_time_factor: float = math.nan,
 ) -> tuple[str, str]:
     """The two text columns shown in the viewer: labels, values (``speed_world``: the estimated
@@ -209,7 +214,8 @@ def run_teleop(session: Session, max_wall_s: float = math.inf) -> None:
             phase = obs.phase if obs is not None else "DS"
             rtf = session.time_s / running_s if running_s > 0 else math.nan
             labels, values = overlay(keys, speed, mode, phase, note, session.time_s, rtf)
-            viewer.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, labels, values))
+            font, where = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
+            viewer.set_texts((font, where, labels, values))
             viewer.sync()
             pause = REAL_TIME_SLICE_S - (time.perf_counter() - now)
             if pause > 0:
