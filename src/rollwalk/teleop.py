@@ -176,47 +176,62 @@ def run_teleop(session: Session, max_wall_s: float = math.inf) -> None:
     session.reset()
     sim = session.loop.sim
     keys = TeleopKeys(stepping=session.scenario.name.startswith("hybrid"))
-    dt = session.config.timing.control_dt
-    obs = None
     note = "7/9 hybrid step" if keys.stepping else ""
     start = time.perf_counter()
+    threads_before = set(threading.enumerate())
     viewer = mujoco.viewer.launch_passive(
         sim.mj_model, sim.mj_data, key_callback=keys.press, show_left_ui=False, show_right_ui=False
     )
-    with viewer:
-        base = mujoco.mj_name2id(sim.mj_model, mujoco.mjtObj.mjOBJ_BODY, session.loop.robot.base_frame_name)
-        with viewer.lock():  # follow the robot, from the same side as the offscreen renders
-            viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            viewer.cam.trackbodyid = base
-            viewer.cam.distance, viewer.cam.azimuth, viewer.cam.elevation = 3.0, 135.0, -15.0
-        clock = time.perf_counter()
-        lag_s = running_s = 0.0  # [s] simulated time owed to the wall clock; wall time run since reset
-        while viewer.is_running() and clock - start < max_wall_s:
-            # no lock while stepping: the passive viewer reads the model and data in sync() only
-            for event in keys.apply(session):
-                note = event.replace("_", " ")
-                if event == "reset":
-                    obs, lag_s, running_s = None, 0.0, 0.0
-            now = time.perf_counter()
-            if not keys.paused and not session.done:
-                lag_s, running_s = lag_s + now - clock, running_s + now - clock
-                # real time: as many ticks as the wall clock advanced, whatever sync() costs
-                for _ in range(min(int(lag_s / dt), MAX_TICKS_PER_SYNC)):
-                    obs = session.step(keys.command)
-                    lag_s -= dt
-                    if obs.done:
-                        note = f"fell: {obs.fall_reason or obs.error} (Enter: reset)"
-                        break
-                lag_s = min(lag_s, MAX_TICKS_PER_SYNC * dt)  # slower than real time: no catching up
-            clock = now
-            speed = (0.0, 0.0) if obs is None else (obs.com_velocity_world[0], obs.com_velocity_world[1])
-            mode = obs.mode if obs is not None else "ROLL"
-            phase = obs.phase if obs is not None else "DS"
-            rtf = session.time_s / running_s if running_s > 0 else math.nan
-            labels, values = overlay(keys, speed, mode, phase, note, session.time_s, rtf)
-            font, where = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
-            viewer.set_texts((font, where, labels, values))
-            viewer.sync()
-            pause = REAL_TIME_SLICE_S - (time.perf_counter() - now)
-            if pause > 0:
-                time.sleep(pause)
+    try:
+        _drive(viewer, session, keys, note, start, max_wall_s)
+    finally:
+        viewer.close()
+        # let the viewer's thread take its window down before the interpreter exits: exiting
+        # while it still swaps buffers crashed under Xvfb (GLXBadDrawable, a segfault)
+        for thread in set(threading.enumerate()) - threads_before:
+            thread.join(timeout=5.0)
+
+
+def _drive(viewer, session: Session, keys: TeleopKeys, note: str, start: float, max_wall_s: float) -> None:
+    """The real-time loop of :func:`run_teleop` until the window closes or ``max_wall_s``."""
+    import mujoco
+
+    sim = session.loop.sim
+    dt = session.config.timing.control_dt
+    obs = None
+    base = mujoco.mj_name2id(sim.mj_model, mujoco.mjtObj.mjOBJ_BODY, session.loop.robot.base_frame_name)
+    with viewer.lock():  # follow the robot, from the same side as the offscreen renders
+        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        viewer.cam.trackbodyid = base
+        viewer.cam.distance, viewer.cam.azimuth, viewer.cam.elevation = 3.0, 135.0, -15.0
+    clock = time.perf_counter()
+    lag_s = running_s = 0.0  # [s] simulated time owed to the wall clock; wall time run since reset
+    while viewer.is_running() and clock - start < max_wall_s:
+        # no lock while stepping: the passive viewer reads the model and data in sync() only
+        for event in keys.apply(session):
+            note = event.replace("_", " ")
+            if event == "reset":
+                obs, lag_s, running_s = None, 0.0, 0.0
+        now = time.perf_counter()
+        if not keys.paused and not session.done:
+            lag_s, running_s = lag_s + now - clock, running_s + now - clock
+            # real time: as many ticks as the wall clock advanced, whatever sync() costs
+            for _ in range(min(int(lag_s / dt), MAX_TICKS_PER_SYNC)):
+                obs = session.step(keys.command)
+                lag_s -= dt
+                if obs.done:
+                    note = f"fell: {obs.fall_reason or obs.error} (Enter: reset)"
+                    break
+            lag_s = min(lag_s, MAX_TICKS_PER_SYNC * dt)  # slower than real time: no catching up
+        clock = now
+        speed = (0.0, 0.0) if obs is None else (obs.com_velocity_world[0], obs.com_velocity_world[1])
+        mode = obs.mode if obs is not None else "ROLL"
+        phase = obs.phase if obs is not None else "DS"
+        rtf = session.time_s / running_s if running_s > 0 else math.nan
+        labels, values = overlay(keys, speed, mode, phase, note, session.time_s, rtf)
+        font, where = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
+        viewer.set_texts((font, where, labels, values))
+        viewer.sync()
+        pause = REAL_TIME_SLICE_S - (time.perf_counter() - now)
+        if pause > 0:
+            time.sleep(pause)
