@@ -32,8 +32,8 @@ __all__ = ["PivotScrubObserver"]
 
 
 class PivotScrubObserver:
-    """``μ̂_s`` (one coefficient, kept per wheel for the arms; module docstring); :meth:`arms` gives the signed moment arms [m]
-    ``μ̂_s (w/2) tanh(ψ̇*/ε)`` of the stance wheels (``μ_n = −arm · f_z``), or None when no
+    """``μ̂_s``, one tyre–ground coefficient (module docstring); :meth:`arms` gives the signed
+    moment arms [m] ``μ̂_s (w/2) tanh(ψ̇*/ε)`` of the stance wheels (``μ_n = −arm · f_z``), or None when no
     stance wheel is to pivot."""
 
     def __init__(
