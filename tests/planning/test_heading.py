@@ -146,6 +146,5 @@ def test_the_scrub_observer_learns_from_the_heading_lag():
     for k in range(101, 121):
         observer.arms(0.01 * k, _refs(-0.5), axes)
     assert np.all(observer.coefficient < 10.0 * lag * 1.0)
-    # a swing wheel carries no scrub
-    arms = observer.arms(1.3, _refs(0.5, phase=ContactPhase.LS), axes)
-    assert arms[1] == 0.0 and arms[0] > 0.0
+    # single support: no scrub moment (the stance wheel rolls straight)
+    assert observer.arms(1.3, _refs(0.5, phase=ContactPhase.LS), axes) is None

@@ -75,6 +75,11 @@ class PivotScrubObserver:
         turning = bool(np.any(rates))
         if not turning and not np.any(self.coefficient):
             return None
+        if not all(refs.wheel_contact):
+            # single support: the stance wheel is not to pivot (it rolls straight, the robot
+            # turns step by step, rollwalk.planning.heading); a scrub moment fed forward there
+            # pivoted it toward its held heading and the hybrid gait fell (MuJoCo, 0.15 rad/s)
+            return None
         dt = 0.0 if previous is None else min(max(time_s - previous, 0.0), 0.05)
         headings = refs.wheel_heading_world
         arms = self._arms
