@@ -56,6 +56,8 @@ def _parse(value: Any, annotation: Any, key: str) -> Any:
         if not isinstance(items, (list, tuple)):
             raise ConfigError(f"{key}: expected a list, got {value!r}")
         inner = args[0] if args else str
+        if dataclasses.is_dataclass(inner):  # a list of sections: [[pushes]] in TOML
+            return _parse_sections(value, inner, key)
         parsed = [_parse(v.strip() if isinstance(v, str) else v, inner, key) for v in items]
         if origin is tuple and args and args[-1] is not Ellipsis and len(args) != len(parsed):
             raise ConfigError(f"{key}: expected {len(args)} values, got {len(parsed)}")
@@ -92,6 +94,28 @@ def _parse(value: Any, annotation: Any, key: str) -> Any:
     if isinstance(annotation, type) and issubclass(annotation, Path):
         return Path(value)
     return value
+
+
+def _parse_sections(value: Any, section: type, key: str) -> list[Any]:
+    """A list of config sections (``list[SomeConfig]``) from a list of TOML tables: each table
+    is applied onto the section's defaults (unknown keys rejected like anywhere else, named
+    ``key[i].name``); "none" or an empty list: no entries."""
+    if isinstance(value, str):
+        if value.strip().lower() in ("none", "null", "[]", ""):
+            return []
+        raise ConfigError(
+            f"{key}: a list of tables; give it in a TOML file as [[{key}]] entries (or {key}=none)"
+        )
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{key}: expected a list of tables ([[{key}]] in TOML), got {value!r}")
+    out = []
+    for i, item in enumerate(value):
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"{key}[{i}]: expected a table of fields, got {item!r}")
+        entry = section()
+        apply_mapping(entry, item, prefix=f"{key}[{i}].")
+        out.append(entry)
+    return out
 
 
 def field_paths(obj: Any, prefix: str = "") -> list[str]:

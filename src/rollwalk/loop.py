@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from rollwalk.disturbances import Disturbances
 from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES
@@ -32,6 +33,7 @@ from rollwalk.scenarios.base import Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
+from rollwalk.sim.mismatch import simulated_mass
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
@@ -88,6 +90,7 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "planner_us": 1,
         "estimator_us": 1,
         "sim_us": 1,
+        "external_force": 3,  # [N] world push force applied during the tick (rollwalk.disturbances)
     }
 
 
@@ -120,8 +123,10 @@ class ClosedLoop:
                 friction=config.friction,
                 noise=config.noise,
                 render_size=(config.video.width, config.video.height),
+                mismatch=config.mismatch,
             ),
         )
+        self.disturbances = Disturbances(config, self.sim, self.robot, simulated_mass(self.robot, config.mismatch))
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)
@@ -153,6 +158,7 @@ class ClosedLoop:
         self.sim.reset(q0, np.zeros(robot.nv))
         self.estimator.reset(q0)
         self.planner.reset()
+        self.disturbances.reset()
         self.log = log
         self.fall_reason = ""
         self.fall_time_s = math.nan
@@ -222,7 +228,8 @@ class ClosedLoop:
             # --- whole-body control
             tau = self.wbc.compute(state, refs)
             t3 = time.perf_counter()
-            self.sim.set_torques(tau)
+            tau_sent, push_force = self.disturbances.tick(t, tau)  # pushes start, delayed torques
+            self.sim.set_torques(tau_sent)
             self.sim.step(self.physics_per_control)
             t4 = time.perf_counter()
             # --- log: ground truth at the start of the tick, what the controller used, what it did
@@ -256,6 +263,7 @@ class ClosedLoop:
             ch["non_wheel_contact"][row, 0] = non_wheel
             ch["obstacle_contact"][row, 0] = obstacle
             ch["tau"][row] = tau
+            ch["external_force"][row] = push_force
             solution = self.wbc.last_solution
             ch["contact_force"][row] = solution.forces_world
             ch["contact_moment"][row] = solution.moments

@@ -40,6 +40,11 @@ class PlannerConfig:
     wheel_acceleration_max: float = 20.0  # |ẍ_p| [m/s^2] (MPC hard limit; LQR saturation)
     friction_coefficient: float = 0.8  # μ [-]: |ẍ_c| ≤ μ g
     reference_reinit: bool = True  # re-initialise x_c, ẋ_c, x_p from the estimate every re-plan
+    # Cart-LIPM offset observer (rollwalk.planning.offset_observer): estimates the wheel-contact
+    # velocity and a constant CoM offset so model error leaves no steady speed error
+    offset_observer: bool = True
+    offset_time_constant_s: float = 5.0  # [s] how slowly the CoM offset estimate d̂ moves
+    bias_time_constant_s: float = 5.0  # [s] how slowly the wheel-acceleration bias b̂ moves
     # stepping (walking and hybrid)
     step_duration: float = 0.3  # T_s [s]
     weight_shift_duration: float = 0.4  # DS before the first single support [s]
@@ -88,6 +93,8 @@ class PlannerConfig:
             "planner_dt",
             "velocity_max",
             "mass",
+            "offset_time_constant_s",
+            "bias_time_constant_s",
         )
         for name in positive:
             value = getattr(self, name)

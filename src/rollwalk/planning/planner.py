@@ -58,6 +58,7 @@ from rollwalk.models.lipm import LIPM
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
+from rollwalk.planning.offset_observer import make_sagittal_reference
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
@@ -102,7 +103,7 @@ class MotionPlanner:
         self.controller: SagittalController = (
             self.lqr if self.mpc is None else MPCWithFallback(self.mpc, self.lqr)
         )
-        self.sagittal = SagittalReference(self.cart, self.controller, reinit=c.reference_reinit)
+        self.sagittal = make_sagittal_reference(self.cart, self.controller, c)  # offset observer or not
         self.walking = WalkingPlanner3D(
             WalkingParams(
                 com_height=c.com_height,

@@ -14,11 +14,19 @@ from functools import lru_cache
 from typing import Literal
 
 from rollwalk.constants import SIDES, SIMULATORS
+from rollwalk.disturbances import PushConfig
+from rollwalk.disturbances import validate as validate_disturbances
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.sim.backend import SensorNoise, checked_physics_dt
+from rollwalk.sim.mismatch import ModelMismatch, link_names
 from rollwalk.wbc import WBCConfig
+
+
+@lru_cache(maxsize=1)
+def _link_names() -> list[str]:
+    return link_names(_robot().urdf_path.read_text(encoding="utf-8"))
 
 
 @lru_cache(maxsize=1)
@@ -41,6 +49,8 @@ class TimingConfig:
 
     physics_dt: float = 0.001  # [s]
     control_dt: float = 0.001  # [s] WBC rate (1 kHz)
+    # [s] torques reach the motors this much later (a FIFO of control ticks; rollwalk.disturbances)
+    actuation_delay_s: float = 0.0
 
     def ticks(self, planner_dt: float) -> tuple[int, int]:
         """(physics steps per control tick, control ticks per planner tick); checks divisibility."""
@@ -201,6 +211,10 @@ class ScenarioConfig:
     planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.from_robot_model(_robot()))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    # disturbances and model error, the controller not told (rollwalk.disturbances, docs/robustness.md)
+    push: PushConfig = field(default_factory=PushConfig)  # one push, from --set push.time_s=…
+    pushes: list[PushConfig] = field(default_factory=list)  # more: [[pushes]] in a TOML file
+    mismatch: ModelMismatch = field(default_factory=ModelMismatch)  # of the simulated robot only
 
     def validate(self) -> None:
         """Range checks that the type parser cannot do (NaN, out-of-range values, names that
@@ -233,6 +247,7 @@ class ScenarioConfig:
             raise ConfigError(f"trench.width must be in (0, 1] m, got {self.trench.width}")
         self.timing.ticks(self.planner.planner_dt)
         self._validate_ranges()
+        validate_disturbances(self, _link_names())
         # Re-run the component configs' own checks (``--set`` assigns fields in place).
         for section in ("planner", "wbc", "estimator"):
             try:
@@ -386,6 +401,10 @@ def _check_finite(obj: object, prefix: str = "") -> None:
         key = f"{prefix}{f.name}"
         if is_dataclass(value) and not isinstance(value, type):
             _check_finite(value, key + ".")
+            continue
+        if isinstance(value, list) and value and all(is_dataclass(v) for v in value):
+            for i, item in enumerate(value):  # e.g. [[pushes]]
+                _check_finite(item, f"{key}[{i}].")
             continue
         items = value.items() if isinstance(value, dict) else [(None, value)]
         for sub, item in items:

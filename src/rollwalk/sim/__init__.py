@@ -158,12 +158,13 @@ class SensorNoiseModel:
         """:meth:`apply` from the clean values themselves (not modified; every field of the
         result is a new array), without building the clean readings first."""
         n = self.noise
+        k = n.scale
         key = (
-            n.orientation,
-            n.gyro,
-            n.accelerometer,
-            n.joint_position,
-            n.joint_velocity,
+            n.orientation * k,
+            n.gyro * k,
+            n.accelerometer * k,
+            n.joint_position * k,
+            n.joint_velocity * k,
             joint_position.shape[0],
         )
         if key != self._key:

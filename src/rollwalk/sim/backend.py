@@ -14,6 +14,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from rollwalk.robot.sensors import SensorReadings  # the robot's sensors; re-exported here
+from rollwalk.sim.mismatch import ModelMismatch
 
 
 @dataclass
@@ -36,6 +37,7 @@ class SensorNoise:
     joint_position: float = 0.0  # [rad]
     joint_velocity: float = 0.0  # [rad/s]
     seed: int = 0
+    scale: float = 1.0  # every σ above × this (noise.scale=0: perfect sensors, 2: twice as noisy)
 
 
 MIN_PHYSICS_DT = 1e-4  # [s] below this a run of seconds takes hours in Python
@@ -72,6 +74,8 @@ class SimConfig:
     # Largest image render() will be asked for; MuJoCo sizes its offscreen buffer by it (a
     # 1920 × 1080 buffer costs ≈ 100 MB more resident memory than 640 × 480 with Mesa/EGL).
     render_size: tuple[int, int] = (640, 480)  # (width, height) [px]
+    # the simulated robot's masses / base CoM differ from the URDF's (rollwalk.sim.mismatch)
+    mismatch: ModelMismatch = field(default_factory=ModelMismatch)
 
 
 @runtime_checkable

@@ -43,6 +43,7 @@ from rollwalk.sim import (
     motor_torques,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
+from rollwalk.sim.mismatch import mismatched_urdf
 from rollwalk.sim.terrain import Terrain
 
 #: Contact model (the world geoms' values win through ``priority``). Elliptic friction cones with
@@ -89,7 +90,9 @@ class MujocoBackend:
     # ------------------------------------------------------------------ building
     def _build_model(self) -> mujoco.MjModel:
         robot, terrain = self.robot, self.terrain
-        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        spec = mujoco.MjSpec.from_file(
+            str(mismatched_urdf(robot.urdf_path, self.config.mismatch, robot.base_frame_name))
+        )
         # The URDF parser already dropped the visual geoms; keep what we add (sky, floor texture).
         spec.compiler.discardvisual = False
         spec.option.timestep = self.physics_dt

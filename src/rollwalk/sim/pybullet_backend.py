@@ -46,6 +46,7 @@ from rollwalk.sim import (
     motor_torques,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
+from rollwalk.sim.mismatch import mismatched_urdf
 from rollwalk.sim.terrain import Terrain
 
 GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])  # [m/s^2]
@@ -80,7 +81,7 @@ class PybulletBackend:
             self._world_label: dict[int, str] = {}
             self._build_terrain()
             self.robot_id = p.loadURDF(
-                str(robot.urdf_path),
+                str(mismatched_urdf(robot.urdf_path, self.config.mismatch, robot.base_frame_name)),
                 basePosition=[0, 0, 1],
                 useFixedBase=False,
                 flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
