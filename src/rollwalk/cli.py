@@ -53,6 +53,23 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _int_at_least(low: int):  # noqa: ANN202 - an argparse type
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer ≥ {low}, got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1)
+_non_negative_int = _int_at_least(0)
+
+
 def _path(text: str) -> Path:
     # Path("") is Path("."): an empty --out (e.g. an unset shell variable) would write into,
     # and clear the previous outputs from, the current directory
@@ -161,6 +178,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output directory (default: runs/sweep-SCENARIO)"
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress line")
+
+    fuzz = sub.add_parser(
+        "fuzz", help="random, extreme and non-finite inputs through the WBC: torques finite and in limits"
+    )
+    fuzz.add_argument("--n", type=_positive_int, default=100_000, help="inputs (default 100000)")
+    fuzz.add_argument("--seed", type=_non_negative_int, default=0, help="random seed (default 0)")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
@@ -369,6 +392,22 @@ def _compare(old: dict, new: dict, paths: str) -> str:
         ) from None
 
 
+def _cmd_fuzz(args: argparse.Namespace) -> int:
+    """Exit 0 when every input gave finite torques within the limits and nothing escaped, else 1."""
+    from rollwalk.loop import write_progress
+    from rollwalk.wbc.fuzz import fuzz
+
+    def progress(done: int, report) -> None:  # noqa: ANN001 - FuzzReport
+        write_progress(f"\r  {done}/{args.n} inputs, {report.rate:.0f}/s, {report.failure_count} violation(s) ")
+
+    report = fuzz(args.n, seed=args.seed, progress=progress)
+    write_progress("\n")
+    print(f"rollwalk fuzz (seed {args.seed}): {report.summary()}")
+    for line in report.failures:
+        print(f"  {line}")
+    return 1 if report.failure_count else 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from rollwalk.bench import run_benchmarks
 
@@ -417,6 +456,8 @@ def _main(argv: list[str] | None) -> int:
             return _cmd_run(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "fuzz":
+            return _cmd_fuzz(args)
         if args.command == "diagnose":
             return _cmd_diagnose(args)
         if args.command == "tune":

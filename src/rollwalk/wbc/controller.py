@@ -143,6 +143,10 @@ class WholeBodyController:
         nv, nw = self.nv, self.num_wheels
         fallback = False
         try:
+            # a diverged estimate or a corrupted sensor (NaN/inf): the fallback, before any
+            # arithmetic on it (found by rollwalk.wbc.fuzz; h below catches the rest)
+            if not (_all(_isfinite(state.q)) and _all(_isfinite(state.v))):
+                raise HQPError("non-finite state")
             config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
             if refs.wheels_locked and not self._wheels_locked:  # walking begins: hold these angles
                 for lock in self._wheel_locks:
