@@ -31,6 +31,24 @@ def _shade_single_support(ax, t: np.ndarray, phase: np.ndarray) -> None:
             ax.axvspan(t[s], t[e], color=colours[phase[s]][0], alpha=0.12, lw=0)
 
 
+def push_intervals(t: np.ndarray, force: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) [s] of the ticks on which an external push force was applied."""
+    pushed = np.linalg.norm(force, axis=1) > 0
+    if not pushed.any():
+        return []
+    edges = np.flatnonzero(np.diff(pushed.astype(int)) != 0) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [pushed.size]])
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    return [(float(t[s]), float(t[e - 1]) + dt) for s, e in zip(starts, ends, strict=True) if pushed[s]]
+
+
+def _mark_pushes(ax, pushes: list[tuple[float, float]], label: bool) -> None:
+    """Pushes (rollwalk.disturbances): a red band over each push's duration."""
+    for i, (start, end) in enumerate(pushes):
+        ax.axvspan(start, end, color="tab:red", alpha=0.25, lw=0, label="push" if label and i == 0 else None)
+
+
 def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     """Write every plot of the run into ``out_dir``; returns the paths."""
     plt = _pyplot()
@@ -47,6 +65,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
         plt.close(fig)
         paths.append(path)
 
+    pushes = push_intervals(t, log["external_force"]) if "external_force" in log.names else []
     # Fig. 7: CoM velocity against the reference.
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for ax, k, label in ((axes[0], 0, "x (forward)"), (axes[1], 1, "y (lateral)")):
@@ -55,6 +74,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
         ax.plot(t, log["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
         ax.plot(t, log["command"][:, k], "--", color="tab:green", label="command")
         _shade_single_support(ax, t, phase)
+        _mark_pushes(ax, pushes, label=k == 0)
         ax.set_ylabel(f"CoM velocity {label} [m/s]")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right", fontsize=8)

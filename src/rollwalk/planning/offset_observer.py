@@ -80,6 +80,9 @@ class OffsetObserver:
         offset_time_constant_s: float = 5.0,
         velocity_time_constant_s: float = 0.1,
         bias_time_constant_s: float = 5.0,
+        transient_input: float = 5.0,
+        transient_velocity_error: float = 0.1,
+        transient_hold_s: float = 0.5,
     ) -> None:
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0 [s], got {dt!r}")
@@ -102,11 +105,28 @@ class OffsetObserver:
         self.s = np.zeros(6)
         self.time_s = -math.inf
         self.initialized = False
+        # Transients freeze d̂ and b̂ (anti-windup): a held input beyond ``transient_input``
+        # [m/s^2] (the WBC may not realise it: torque limits, slip) or a CoM velocity
+        # innovation beyond ``transient_velocity_error`` [m/s] (a push, an impact); they stay
+        # frozen ``transient_hold_s`` [s] after the last such re-plan. Only the constants are
+        # frozen: the positions and ẋ_p are corrected as always.
+        self.transient_input = float(transient_input)
+        self.transient_velocity_error = float(transient_velocity_error)
+        self.transient_hold_s = float(transient_hold_s)
+        self._frozen_until = -math.inf
+        self.frozen_updates = 0  # re-plans whose bias update was skipped
 
     @property
     def offset(self) -> float:
         """``d̂`` [m]: the CoM offset estimate (the robot balances over ``x_p + d̂``)."""
         return float(self.s[4])
+
+    def trust(self, time_s: float) -> float:
+        """Weight 0 … 1 of the estimated ``ẋ̂_p`` against the plan's integrated one: 0 in a
+        transient (while d̂, b̂ are frozen), rising to 1 over ``transient_hold_s`` after it."""
+        if time_s < self._frozen_until:
+            return 0.0
+        return min(1.0, (time_s - self._frozen_until) / self.transient_hold_s)
 
     @property
     def input_bias(self) -> float:
@@ -137,7 +157,13 @@ class OffsetObserver:
             return self.s
         predicted = Ad @ self.s + Bd * u
         innovation = np.asarray(y, dtype=float) - predicted[:3]
-        s = predicted + self.L @ innovation
+        correction = self.L @ innovation
+        if abs(u) > self.transient_input or abs(innovation[1]) > self.transient_velocity_error:
+            self._frozen_until = time_s + self.transient_hold_s
+        if time_s < self._frozen_until:
+            correction[4:] = 0.0
+            self.frozen_updates += 1
+        s = predicted + correction
         if np.all(np.isfinite(s)):
             self.s = s
         else:  # a non-finite estimate: start over from the measurement
@@ -166,9 +192,11 @@ class ObservedSagittalReference(SagittalReference):
     def replan(self, time_s: float, com_x: float, com_vx: float, zmp_x: float, velocity_ref: float) -> float:
         if not self.initialized:
             self.reset(time_s, (com_x, com_vx, zmp_x, com_vx))
+        integrated = self.internal_state(time_s)[3]  # ẋ_p of the held plan: the plain reference's
         s = self.observer.update(time_s, (com_x, com_vx, zmp_x), self._u)
         self._d = float(s[4])
-        state = np.array((com_x, com_vx, zmp_x + self._d, float(s[3])))
+        w = self.observer.trust(time_s)  # in a transient, ẋ_p as the plain reference has it
+        state = np.array((com_x, com_vx, zmp_x + self._d, integrated + w * (float(s[3]) - integrated)))
         self._u = self.controller.input(state, velocity_ref) - float(s[5])  # ẍ_p = u + b̂ realised
         self._t0 = float(time_s)
         self._x0 = tuple(float(v) for v in state)
