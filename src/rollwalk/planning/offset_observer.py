@@ -82,7 +82,7 @@ class OffsetObserver:
         bias_time_constant_s: float = 5.0,
         transient_input: float = 5.0,
         transient_velocity_error: float = 0.1,
-        transient_hold_s: float = 0.5,
+        transient_hold_s: float = 0.2,
     ) -> None:
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0 [s], got {dt!r}")
