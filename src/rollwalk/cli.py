@@ -398,7 +398,9 @@ def _cmd_fuzz(args: argparse.Namespace) -> int:
     from rollwalk.wbc.fuzz import fuzz
 
     def progress(done: int, report) -> None:  # noqa: ANN001 - FuzzReport
-        write_progress(f"\r  {done}/{args.n} inputs, {report.rate:.0f}/s, {report.failure_count} violation(s) ")
+        write_progress(
+            f"\r  {done}/{args.n} inputs, {report.rate:.0f}/s, {report.failure_count} violation(s) "
+        )
 
     report = fuzz(args.n, seed=args.seed, progress=progress)
     write_progress("\n")

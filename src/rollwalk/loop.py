@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from rollwalk.disturbances import Disturbances
 from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES
@@ -33,7 +32,7 @@ from rollwalk.scenarios.base import Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
-from rollwalk.sim.mismatch import simulated_mass
+from rollwalk.sim.disturbances import Disturbances
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
@@ -90,7 +89,7 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "planner_us": 1,
         "estimator_us": 1,
         "sim_us": 1,
-        "external_force": 3,  # [N] world push force applied during the tick (rollwalk.disturbances)
+        "external_force": 3,  # [N] world push force applied during the tick (rollwalk.sim.disturbances)
     }
 
 
@@ -126,7 +125,7 @@ class ClosedLoop:
                 mismatch=config.mismatch,
             ),
         )
-        self.disturbances = Disturbances(config, self.sim, self.robot, simulated_mass(self.robot, config.mismatch))
+        self.disturbances = Disturbances(config, self.sim, self.robot)  # pushes, actuation delay
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)

@@ -89,7 +89,7 @@ def finalize_metrics(
         real_time_factor=float(m["duration_s"] / max(loop.wall_time_s, 1e-9)),
         used_ground_truth=config.use_ground_truth,
     )
-    disturbances = getattr(loop, "disturbances", None)  # rollwalk.disturbances: what was applied
+    disturbances = getattr(loop, "disturbances", None)  # rollwalk.sim.disturbances: what was applied
     if disturbances is not None:
         m["disturbances"] = disturbances.summary()
     m.update(locomotion_figures(config, log))

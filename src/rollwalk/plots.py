@@ -44,7 +44,7 @@ def push_intervals(t: np.ndarray, force: np.ndarray) -> list[tuple[float, float]
 
 
 def _mark_pushes(ax, pushes: list[tuple[float, float]], label: bool) -> None:
-    """Pushes (rollwalk.disturbances): a red band over each push's duration."""
+    """Pushes (rollwalk.sim.disturbances): a red band over each push's duration."""
     for i, (start, end) in enumerate(pushes):
         ax.axvspan(start, end, color="tab:red", alpha=0.25, lw=0, label="push" if label and i == 0 else None)
 

@@ -10,7 +10,11 @@ import pytest
 
 from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.planning.config import PlannerConfig
-from rollwalk.planning.offset_observer import OffsetObserver, ObservedSagittalReference, make_sagittal_reference
+from rollwalk.planning.offset_observer import (
+    ObservedSagittalReference,
+    OffsetObserver,
+    make_sagittal_reference,
+)
 from rollwalk.planning.rolling import RollingLQR, SagittalReference
 
 V_REF = 1.0
@@ -55,7 +59,9 @@ def test_observer_removes_the_steady_speed_error(d: float, b: float) -> None:
 def test_no_model_error_no_change() -> None:
     model = CartLIPM(0.54)
     plain = _roll(SagittalReference(model, _controller(model)), 0.0, 0.0, seconds=6.0)
-    observed = _roll(make_sagittal_reference(model, _controller(model), PlannerConfig()), 0.0, 0.0, seconds=6.0)
+    observed = _roll(
+        make_sagittal_reference(model, _controller(model), PlannerConfig()), 0.0, 0.0, seconds=6.0
+    )
     np.testing.assert_allclose(observed, plain, atol=0.02)
     assert abs(observed[-50:].mean() - V_REF) < 1e-3
 

@@ -11,13 +11,13 @@ import pinocchio as pin
 import pytest
 
 from rollwalk.config import apply_overrides, load_toml
-from rollwalk.disturbances import Disturbances, PushConfig, actuation_delay_ticks
 from rollwalk.errors import ConfigError
 from rollwalk.robot import RobotModel
 from rollwalk.scenarios import get_scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
+from rollwalk.sim.disturbances import Disturbances, PushConfig, actuation_delay_ticks
 from rollwalk.sim.mismatch import ModelMismatch, mismatched_urdf, simulated_mass, urdf_total_mass
 
 SIMS = ["mujoco", "pybullet"]
@@ -125,7 +125,7 @@ def test_actuation_delay_in_the_closed_loop(robot: RobotModel) -> None:
 
 
 def test_a_delay_off_the_control_grid_is_rounded_with_a_note(caplog: pytest.LogCaptureFixture) -> None:
-    with caplog.at_level(logging.WARNING, logger="rollwalk.disturbances"):
+    with caplog.at_level(logging.WARNING, logger="rollwalk.sim.disturbances"):
         assert actuation_delay_ticks(0.0026, 0.001) == 3
     assert "rounded to 3 tick" in caplog.text
     assert actuation_delay_ticks(0.004, 0.001) == 4
@@ -172,7 +172,7 @@ def test_pushes_from_a_toml_list(tmp_path) -> None:  # noqa: ANN001
     path = tmp_path / "pushes.toml"
     path.write_text(
         "[[pushes]]\ntime_s = 1.0\ndelta_v = [0.3, 0.0, 0.0]\n\n"
-        "[[pushes]]\ntime_s = 2.0\ndelta_v = [0.0, -0.2, 0.0]\nduration_s = 0.05\nbody = \"left_shank\"\n\n"
+        '[[pushes]]\ntime_s = 2.0\ndelta_v = [0.0, -0.2, 0.0]\nduration_s = 0.05\nbody = "left_shank"\n\n'
         "[mismatch]\nmass_scale = 1.2\ncom_offset = [0.01, 0.0, 0.0]\n"
         "[mismatch.body_mass_scale]\npelvis = 0.9\n"
     )
@@ -193,7 +193,7 @@ def test_pushes_from_a_toml_list(tmp_path) -> None:  # noqa: ANN001
         ("pushes = 3\n", "list of tables"),
         ("[[pushes]]\ntime_s = 1.0\n[[pushes]]\ntime_s = 1.05\n", "pushes overlap"),
         ("[[pushes]]\ntime_s = nan\n", "finite"),
-        ("[[pushes]]\ntime_s = 1.0\nbody = \"tail\"\n", "not a robot link"),
+        ('[[pushes]]\ntime_s = 1.0\nbody = "tail"\n', "not a robot link"),
     ],
 )
 def test_bad_push_lists_are_one_line_errors(tmp_path, text: str, message: str) -> None:  # noqa: ANN001
@@ -235,11 +235,13 @@ def test_bad_disturbance_settings_are_one_line_errors(override: str, message: st
 
 
 def test_noise_scale_scales_every_sigma() -> None:
+    from rollwalk.robot.sensors import SensorReadings
     from rollwalk.sim import SensorNoiseModel
     from rollwalk.sim.backend import SensorNoise
-    from rollwalk.robot.sensors import SensorReadings
 
-    clean = SensorReadings(0.0, np.array([0, 0, 0, 1.0]), np.zeros(3), np.zeros(3), np.zeros(4), np.zeros(4), np.zeros(4))
+    clean = SensorReadings(
+        0.0, np.array([0, 0, 0, 1.0]), np.zeros(3), np.zeros(3), np.zeros(4), np.zeros(4), np.zeros(4)
+    )
     spread = []
     for scale in (1.0, 3.0, 0.0):
         model = SensorNoiseModel(SensorNoise(gyro=0.01, joint_velocity=0.1, seed=4, scale=scale))

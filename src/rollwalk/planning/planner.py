@@ -65,7 +65,6 @@ from rollwalk.planning.rolling import (
     RollingLQR,
     RollingMPC,
     SagittalController,
-    SagittalReference,
 )
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D

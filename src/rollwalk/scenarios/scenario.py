@@ -14,12 +14,12 @@ from functools import lru_cache
 from typing import Literal
 
 from rollwalk.constants import SIDES, SIMULATORS
-from rollwalk.disturbances import PushConfig
-from rollwalk.disturbances import validate as validate_disturbances
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.sim.backend import SensorNoise, checked_physics_dt
+from rollwalk.sim.disturbances import PushConfig
+from rollwalk.sim.disturbances import validate as validate_disturbances
 from rollwalk.sim.mismatch import ModelMismatch, link_names
 from rollwalk.wbc import WBCConfig
 
@@ -49,7 +49,7 @@ class TimingConfig:
 
     physics_dt: float = 0.001  # [s]
     control_dt: float = 0.001  # [s] WBC rate (1 kHz)
-    # [s] torques reach the motors this much later (a FIFO of control ticks; rollwalk.disturbances)
+    # [s] torques reach the motors this much later (a FIFO of control ticks; rollwalk.sim.disturbances)
     actuation_delay_s: float = 0.0
 
     def ticks(self, planner_dt: float) -> tuple[int, int]:
@@ -211,7 +211,7 @@ class ScenarioConfig:
     planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.from_robot_model(_robot()))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
-    # disturbances and model error, the controller not told (rollwalk.disturbances, docs/robustness.md)
+    # disturbances and model error, the controller not told (rollwalk.sim.disturbances, docs/robustness.md)
     push: PushConfig = field(default_factory=PushConfig)  # one push, from --set push.time_s=…
     pushes: list[PushConfig] = field(default_factory=list)  # more: [[pushes]] in a TOML file
     mismatch: ModelMismatch = field(default_factory=ModelMismatch)  # of the simulated robot only

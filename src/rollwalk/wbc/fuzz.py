@@ -207,7 +207,9 @@ def fuzz(
             if problem:
                 report.failure_count += 1
                 if len(report.failures) < max_failures_kept:
-                    report.failures.append(f"input {i} ({kind}, {refs.mode.name}/{refs.phase.name}): {problem}")
+                    report.failures.append(
+                        f"input {i} ({kind}, {refs.mode.name}/{refs.phase.name}): {problem}"
+                    )
             if progress is not None and (i + 1) % 5000 == 0:
                 report.seconds = time.perf_counter() - start
                 progress(i + 1, report)

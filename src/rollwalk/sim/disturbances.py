@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-LOGGER = logging.getLogger("rollwalk.disturbances")
+LOGGER = logging.getLogger("rollwalk.sim.disturbances")
 
 MAX_PUSH_DELTA_V = 5.0  # [m/s] per axis
 MAX_PUSH_DURATION = 2.0  # [s]
@@ -60,7 +60,11 @@ class Disturbances:
     """The run's pushes and actuation delay (module doc). ``tick(t, tau)`` returns the torques
     to send to the simulator now and the external force [N] (3,) applied during this tick."""
 
-    def __init__(self, config: Any, sim: Any, robot: Any, simulated_mass: float) -> None:
+    def __init__(self, config: Any, sim: Any, robot: Any, simulated_mass: float | None = None) -> None:
+        if simulated_mass is None:  # the simulated robot's, model error included
+            from rollwalk.sim.mismatch import simulated_mass as mass_of
+
+            simulated_mass = mass_of(robot, config.mismatch)
         timing = config.timing
         self.sim = sim
         self.control_dt = timing.control_dt
@@ -76,9 +80,7 @@ class Disturbances:
         self._next = 0
         self._active: ScheduledPush | None = None
         self.delay_ticks = actuation_delay_ticks(timing.actuation_delay_s, self.control_dt)
-        self._fifo: deque[np.ndarray] = deque(
-            np.zeros(robot.num_actuated) for _ in range(self.delay_ticks)
-        )
+        self._fifo: deque[np.ndarray] = deque(np.zeros(robot.num_actuated) for _ in range(self.delay_ticks))
         self._no_force = np.zeros(3)
 
     def reset(self) -> None:
@@ -179,9 +181,16 @@ def validate(config: Any, link_names: list[str]) -> None:
             p.delta_v,
             f"|each| ≤ {MAX_PUSH_DELTA_V} m/s",
         )
-        need(0.0 < p.duration_s <= MAX_PUSH_DURATION, f"{key}.duration_s", p.duration_s, f"(0, {MAX_PUSH_DURATION}] s")
+        need(
+            0.0 < p.duration_s <= MAX_PUSH_DURATION,
+            f"{key}.duration_s",
+            p.duration_s,
+            f"(0, {MAX_PUSH_DURATION}] s",
+        )
         if p.body and p.body not in link_names:
-            raise ConfigError(f"{key}.body={p.body!r} is not a robot link; choose one of {', '.join(link_names)}")
+            raise ConfigError(
+                f"{key}.body={p.body!r} is not a robot link; choose one of {', '.join(link_names)}"
+            )
         need(
             p.duration_s >= config.timing.physics_dt,
             f"{key}.duration_s",
@@ -189,7 +198,7 @@ def validate(config: Any, link_names: list[str]) -> None:
             f"≥ timing.physics_dt ({config.timing.physics_dt} s)",
         )
     pushes = configured_pushes(config.push, config.pushes)
-    for a, b in zip(pushes, pushes[1:]):
+    for a, b in zip(pushes, pushes[1:], strict=False):
         if b.time_s < a.time_s + a.duration_s:
             raise ConfigError(
                 f"pushes overlap: one at {a.time_s:g} s lasts {a.duration_s:g} s, the next starts at "
