@@ -82,6 +82,13 @@ class Disturbances:
         self.delay_ticks = actuation_delay_ticks(timing.actuation_delay_s, self.control_dt)
         self._fifo: deque[np.ndarray] = deque(np.zeros(robot.num_actuated) for _ in range(self.delay_ticks))
         self._no_force = np.zeros(3)
+        mismatch = config.mismatch
+        self._settings = {  # for metrics.json, beside what was applied
+            "mass_scale": mismatch.mass_scale,
+            "body_mass_scale": dict(mismatch.body_mass_scale),
+            "com_offset": list(mismatch.com_offset),
+            "noise_scale": config.noise.scale,
+        }
 
     def reset(self) -> None:
         self._next = 0
@@ -120,6 +127,7 @@ class Disturbances:
     def summary(self) -> dict[str, Any]:
         """The applied disturbances, for metrics.json."""
         return {
+            **self._settings,
             "simulated_mass_kg": self.simulated_mass,
             "actuation_delay_ticks": self.delay_ticks,
             "actuation_delay_s": self.delay_ticks * self.control_dt,
