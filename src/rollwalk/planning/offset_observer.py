@@ -121,6 +121,10 @@ class OffsetObserver:
         """``d̂`` [m]: the CoM offset estimate (the robot balances over ``x_p + d̂``)."""
         return float(self.s[4])
 
+    def hold(self, time_s: float) -> None:
+        """Treat ``time_s`` as a transient (freeze d̂, b̂ from now on, as after a push)."""
+        self._frozen_until = max(self._frozen_until, time_s + self.transient_hold_s)
+
     def trust(self, time_s: float) -> float:
         """Weight 0 … 1 of the estimated ``ẋ̂_p`` against the plan's integrated one: 0 in a
         transient (while d̂, b̂ are frozen), rising to 1 over ``transient_hold_s`` after it."""
@@ -180,6 +184,7 @@ class ObservedSagittalReference(SagittalReference):
         super().__init__(model, controller, reinit=True)
         self.observer = observer
         self._d = 0.0
+        self._velocity_ref = 0.0  # v* of the last re-plan
 
     def reset(self, time_s: float, state: np.ndarray) -> None:
         keep = self.initialized  # leaving walking: the model error is the same robot's
@@ -193,6 +198,9 @@ class ObservedSagittalReference(SagittalReference):
         if not self.initialized:
             self.reset(time_s, (com_x, com_vx, zmp_x, com_vx))
         integrated = self.internal_state(time_s)[3]  # ẋ_p of the held plan: the plain reference's
+        if velocity_ref != self._velocity_ref:  # the command moves: not a steady roll
+            self.observer.hold(time_s)
+            self._velocity_ref = velocity_ref
         s = self.observer.update(time_s, (com_x, com_vx, zmp_x), self._u)
         self._d = float(s[4])
         w = self.observer.trust(time_s)  # in a transient, ẋ_p as the plain reference has it

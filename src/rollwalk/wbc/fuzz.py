@@ -32,6 +32,7 @@ class FuzzReport:
     failure_count: int = 0
     seconds: float = 0.0
     kinds: dict[str, int] = field(default_factory=dict)  # inputs per corruption kind
+    fallback_kinds: dict[str, int] = field(default_factory=dict)  # fallbacks per kind
 
     @property
     def rate(self) -> float:
@@ -39,7 +40,9 @@ class FuzzReport:
         return self.inputs / self.seconds if self.seconds > 0 else math.nan
 
     def summary(self) -> str:
-        kinds = ", ".join(f"{k} {v}" for k, v in sorted(self.kinds.items()))
+        kinds = ", ".join(
+            f"{k} {v} ({self.fallback_kinds.get(k, 0)} fell back)" for k, v in sorted(self.kinds.items())
+        )
         return (
             f"{self.inputs} inputs in {self.seconds:.1f} s ({self.rate:.0f}/s): {self.failure_count} "
             f"violation(s), {self.fallbacks} fallback(s); kinds: {kinds}"
@@ -187,6 +190,9 @@ def fuzz(
     wbc_logger.setLevel(logging.ERROR)  # every fallback is expected here: keep the output short
     wbc = None
     start = time.perf_counter()
+    # NaN/inf inputs make numpy warn on every such input: expected here, so not shown
+    quiet = np.errstate(all="ignore")
+    quiet.__enter__()
     try:
         for i in range(int(n)):
             if wbc is None or i % restart_every == 0:
@@ -198,6 +204,7 @@ def fuzz(
                 problem = check_torques(tau, robot.effort_limit)
                 if wbc.last_solution is not None and wbc.last_solution.fallback:
                     report.fallbacks += 1
+                    report.fallback_kinds[kind] = report.fallback_kinds.get(kind, 0) + 1
             except KeyboardInterrupt:
                 raise
             except Exception as exc:  # noqa: BLE001 - what the fuzzer looks for
@@ -214,6 +221,7 @@ def fuzz(
                 report.seconds = time.perf_counter() - start
                 progress(i + 1, report)
     finally:
+        quiet.__exit__(None, None, None)
         wbc_logger.setLevel(level)
         report.seconds = time.perf_counter() - start
     return report
