@@ -26,8 +26,13 @@ measured ``x_c − x_p`` (``ẋ_c`` stays constant as predicted); then the condi
 sampled references are those of the shifted model (CoM acceleration ``ω² (x_c − x_p − d̂)``,
 zero at that steady roll) with the wheel-contact reference shifted back by ``d̂``.
 
-A push is not a constant: ``d`` is estimated slowly (``offset_time_constant_s``), so the
-observer does not pull a pushed robot back to where it was (it tracks velocity, like the LQR).
+A push is not a constant. ``d`` and ``b`` are estimated slowly (``offset_time_constant_s``,
+``bias_time_constant_s``, 5 s each), and they are frozen in transients (:class:`OffsetObserver`):
+a held input the WBC may not realise (saturation, slip), a push's CoM-velocity innovation, or
+a moving command. In a transient the controller gets the plan's own integrated ``ẋ_p``, as
+without the observer. Without that anti-windup, a 0.5 m/s push wound ``b̂`` up to ±2 m/s² and the
+robot fell (MuJoCo, measured). Like the LQR, the observer tracks velocity, so it does not pull
+a pushed robot back to where it was.
 """
 
 from __future__ import annotations
