@@ -41,9 +41,10 @@ def test_check_torques_catches_what_it_should() -> None:
 
 
 def test_a_nan_state_when_walking_begins_does_not_latch_the_wheel_locks(robot: RobotModel) -> None:
-    """Found by the fuzzer: the wheel locks latch the wheel angles on the tick walking begins;
-    a NaN state on that tick latched NaN angles and every later walking tick fell back. A
-    non-finite state now goes to the fallback before anything reads it."""
+    """Found while reading what a non-finite state does (the fuzzer's property does not catch
+    it: the torques stay finite): the wheel locks latch the wheel angles on the tick walking
+    begins; a NaN state on that tick latched NaN angles and every later walking tick fell back.
+    A non-finite state now goes to the fallback before anything reads it."""
     wbc = WholeBodyController(robot)
     q = robot.nominal_configuration()
     state = state_from_qv(robot, 0.0, q, np.zeros(robot.nv))

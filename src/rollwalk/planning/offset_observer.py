@@ -185,6 +185,13 @@ class ObservedSagittalReference(SagittalReference):
     """:class:`SagittalReference` whose re-plans see the :class:`OffsetObserver`'s estimate:
     the controller gets ``[x_c, ẋ_c, x_p + d̂, ẋ̂_p]`` (module doc)."""
 
+    # The planner sets it before each re-plan: True when rolling somewhere (ROLL mode, v* ≠ 0).
+    # Otherwise the reference is exactly the plain one and the observer only follows. In hybrid
+    # stepping the wheel-contact point jumps from wheel to wheel and the CoM is not at a steady
+    # roll; standing still has no speed to keep. With the observer on everywhere, hybrid-barrier
+    # (MuJoCo), hybrid-walk and lateral walking (PyBullet) lost their margins and failed.
+    rolling: bool = True
+
     def __init__(self, model: CartLIPM, controller: SagittalController, observer: OffsetObserver) -> None:
         super().__init__(model, controller, reinit=True)
         self.observer = observer
@@ -207,10 +214,16 @@ class ObservedSagittalReference(SagittalReference):
             self.observer.hold(time_s)
             self._velocity_ref = velocity_ref
         s = self.observer.update(time_s, (com_x, com_vx, zmp_x), self._u)
-        self._d = float(s[4])
-        w = self.observer.trust(time_s)  # in a transient, ẋ_p as the plain reference has it
-        state = np.array((com_x, com_vx, zmp_x + self._d, integrated + w * (float(s[3]) - integrated)))
-        self._u = self.controller.input(state, velocity_ref) - float(s[5])  # ẍ_p = u + b̂ realised
+        if not self.rolling:  # stepping: exactly the plain reference; the observer only follows
+            self.observer.hold(time_s)
+            self._d = 0.0
+            state = np.array((com_x, com_vx, zmp_x, integrated))
+            self._u = self.controller.input(state, velocity_ref)
+        else:
+            self._d = float(s[4])
+            w = self.observer.trust(time_s)  # in a transient, ẋ_p as the plain reference has it
+            state = np.array((com_x, com_vx, zmp_x + self._d, integrated + w * (float(s[3]) - integrated)))
+            self._u = self.controller.input(state, velocity_ref) - float(s[5])  # ẍ_p = u + b̂ realised
         self._t0 = float(time_s)
         self._x0 = tuple(float(v) for v in state)
         return self._u

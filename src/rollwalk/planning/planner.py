@@ -341,6 +341,8 @@ class MotionPlanner:
                 x_p = 0.5 * (wheels[0, 0] + wheels[1, 0])
             else:
                 x_p = wheels[self._stance, 0]
+            # the offset observer acts only when rolling somewhere (ROLL mode, v* ≠ 0)
+            self.sagittal.rolling = mode is LocomotionMode.ROLL and self._command.forward != 0.0
             self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
         if cur.phase is ContactPhase.DS:
             ds = self._ds

@@ -144,7 +144,7 @@ class WholeBodyController:
         fallback = False
         try:
             # a diverged estimate or a corrupted sensor (NaN/inf): the fallback, before any
-            # arithmetic on it (found by rollwalk.wbc.fuzz; h below catches the rest)
+            # arithmetic on it (a NaN state used to latch NaN wheel-lock angles; h below catches the rest)
             if not (_all(_isfinite(state.q)) and _all(_isfinite(state.v))):
                 raise HQPError("non-finite state")
             config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
