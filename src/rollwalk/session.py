@@ -237,8 +237,10 @@ class Session:
         if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0.0):
             raise ConfigError(f"duration_s must be a finite number > 0 [s], got {duration_s!r}")
         name = loop.robot.base_frame_name if body is None else body
-        try:
-            loop.sim.apply_external_force(name, force, float(duration_s))
+        try:  # through the run's disturbances: logged (external_force) and plotted like a configured push
+            loop.disturbances.push_now(
+                loop.ticks_done * loop.config.timing.control_dt, name, force, float(duration_s)
+            )
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 

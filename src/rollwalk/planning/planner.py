@@ -60,13 +60,13 @@ from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.heading import HeadingFrame, ReferenceHeading, WheelHeadings
+from rollwalk.planning.offset_observer import make_sagittal_reference
 from rollwalk.planning.rolling import (
     MPCWithFallback,
     RollingLimits,
     RollingLQR,
     RollingMPC,
     SagittalController,
-    SagittalReference,
 )
 from rollwalk.planning.swing import Quintic, SwingTrajectory
 from rollwalk.planning.walking import WalkingParams, WalkingPlanner3D
@@ -108,7 +108,7 @@ class MotionPlanner:
         self.controller: SagittalController = (
             self.lqr if self.mpc is None else MPCWithFallback(self.mpc, self.lqr)
         )
-        self.sagittal = SagittalReference(self.cart, self.controller, reinit=c.reference_reinit)
+        self.sagittal = make_sagittal_reference(self.cart, self.controller, c)  # offset observer or not
         self.walking = WalkingPlanner3D(
             WalkingParams(
                 com_height=c.com_height,
@@ -254,10 +254,11 @@ class MotionPlanner:
 
     def _reanchor(self, heading_rad: float, origin_xy: np.ndarray) -> None:
         """Move the heading frame to ``heading_rad`` at ``origin_xy`` (world); the sagittal
-        reference's positions follow (they are re-measured at the re-plan that follows with
-        ``reference_reinit``; without it they are carried over along the old heading)."""
+        reference's held positions (and its offset observer's) follow, carried over along the
+        old heading (with ``reference_reinit`` the re-plan that follows re-measures them; the
+        observer predicts from them, so a frame jump would read as a model error)."""
         frame = self.frame
-        if self.sagittal.initialized and not self.sagittal.reinit:
+        if self.sagittal.initialized:
             old_c, old_s, old_origin = math.cos(frame.yaw), math.sin(frame.yaw), frame.origin.copy()
         else:
             old_origin = None
@@ -445,6 +446,8 @@ class MotionPlanner:
                 x_p = 0.5 * (wheels[0, 0] + wheels[1, 0])
             else:
                 x_p = wheels[self._stance, 0]
+            # the offset observer acts only when rolling somewhere (ROLL mode, v* ≠ 0)
+            self.sagittal.rolling = mode is LocomotionMode.ROLL and self._command.forward != 0.0
             self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
         if cur.phase is ContactPhase.DS:
             ds = self._ds

@@ -154,6 +154,10 @@ class WholeBodyController:
         nv, nw = self.nv, self.num_wheels
         fallback = False
         try:
+            # a diverged estimate or a corrupted sensor (NaN/inf): the fallback, before any
+            # arithmetic on it (a NaN state used to latch NaN wheel-lock angles; h below catches the rest)
+            if not (_all(_isfinite(state.q)) and _all(_isfinite(state.v))):
+                raise HQPError("non-finite state")
             config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
             config.set_pivot_scrub(self.scrub.arms(state.time_s, refs, config.wheel_axis))
             if refs.wheels_locked and not self._wheels_locked:  # walking begins: hold these angles
