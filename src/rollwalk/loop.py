@@ -26,6 +26,7 @@ from rollwalk.metrics import MODE_CODES, PHASE_CODES
 from rollwalk.outputs import finalize_metrics, prepare_output_dir, write_outputs
 from rollwalk.referee import Referee
 from rollwalk.robot import RobotModel
+from rollwalk.robot.layer import robot_model
 from rollwalk.robot.state import state_from_qv
 from rollwalk.scenarios import get_scenario
 from rollwalk.scenarios.base import Scenario
@@ -107,7 +108,7 @@ class ClosedLoop:
 
         self.scenario = scenario if scenario is not None else get_scenario(config.scenario)
         self.config = config = self.scenario.prepare(config)
-        self.robot = robot or RobotModel.default()
+        self.robot = robot or robot_model(config.robot)
         self.physics_per_control, self.control_per_planner = config.timing.ticks(config.planner.planner_dt)
         self.terrain = self.scenario.arena(config)
         self.referee = Referee(self.robot, self.terrain, config.fall)
@@ -148,6 +149,7 @@ class ClosedLoop:
             planner_dt=cfg.planner.planner_dt,
             scenario=cfg.scenario,
             sim=cfg.sim,
+            robot=cfg.robot,
         )
         q0 = robot.nominal_configuration()
         self.sim.reset(q0, np.zeros(robot.nv))

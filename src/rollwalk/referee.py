@@ -42,7 +42,7 @@ class Referee:
         wheels = np.zeros(2, dtype=bool)
         non_wheel = False
         obstacle = False
-        wheel_links = self.robot.wheel_frame_names
+        wheel_links = self.robot.wheel_body_names
         for contact in contacts:
             on_ground = contact.other in GROUND_NAMES
             if contact.robot_body in wheel_links:

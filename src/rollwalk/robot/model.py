@@ -6,8 +6,8 @@ Conventions (docs/architecture.md, "Conventions"):
   world frame, then the actuated joints in :attr:`RobotModel.actuated_joint_names` order, each
   revolute joint as one angle and each continuous wheel joint as ``(cos θ, sin θ)``.
 * Pinocchio velocity ``v`` (nv = 18): base linear and angular velocity **in the base frame**,
-  then the 12 joint velocities.
-* "Joint vectors" (shape (12,)) always follow :attr:`RobotModel.actuated_joint_names`; wheel
+  then the joint velocities (12 for the shipped robot).
+* "Joint vectors" (shape (n_a,), 12 for the shipped robot) always follow :attr:`RobotModel.actuated_joint_names`; wheel
   angles in joint vectors are plain (unwrapped) angles [rad].
 """
 
@@ -16,11 +16,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from rollwalk.constants import SIDES
+from rollwalk.errors import ConfigError
+from rollwalk.robot.spec import RobotSpec
 
 ASSETS_DIR = Path(__file__).resolve().parent / "assets"
 DEFAULT_URDF = ASSETS_DIR / "wheeled_biped.urdf"
@@ -53,24 +56,33 @@ class JointIndex:
 class RobotModel:
     """The robot: Pinocchio model, joint/frame names, limits and wheel geometry.
 
-    Build it with :meth:`default` (the shipped URDF) or :meth:`from_urdf`.
+    Build it with :meth:`from_spec` (a :class:`~rollwalk.robot.spec.RobotSpec`, or a known
+    robot's name), :meth:`default` (the shipped robot) or :meth:`from_urdf`.
     """
 
-    urdf_path: Path
+    urdf_path: Path  # the URDF every loader reads (a patched copy for third-party URDFs)
     pin_model: pin.Model
     wheel_radius: float  # [m]
     actuated_joint_names: tuple[str, ...]
     joints: tuple[JointIndex, ...]
-    effort_limit: np.ndarray  # (12,) [N m]
-    velocity_limit: np.ndarray  # (12,) [rad/s]
-    position_lower: np.ndarray  # (12,) [rad], -inf for wheels
-    position_upper: np.ndarray  # (12,) [rad], +inf for wheels
+    effort_limit: np.ndarray  # (n_a,) [N m]
+    velocity_limit: np.ndarray  # (n_a,) [rad/s]
+    position_lower: np.ndarray  # (n_a,) [rad], -inf for wheels
+    position_upper: np.ndarray  # (n_a,) [rad], +inf for wheels
     base_frame_name: str = "pelvis"
-    imu_frame_name: str = "pelvis"  # the IMU sits at the pelvis origin, axes aligned with it
+    imu_frame_name: str = "pelvis"  # the IMU sits at the base origin, axes aligned with it
+    # Pinocchio frames at the wheel centres with the wheel axis along local y (the joint's
+    # positive axis); the shipped URDF's wheel links are such frames, others get added ones
     wheel_frame_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
     wheel_joint_names: tuple[str, str] = ("left_wheel", "right_wheel")
     wheel_width: float = 0.04  # [m] tyre width: the collision cylinder's length (both simulators
     # model its contact as two points at the tyre's edges; the WBC's line contact spans it)
+    # the links (simulator bodies) whose collision shape is the tyre
+    wheel_body_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
+    nominal_posture: dict[str, float] = field(default_factory=dict)  # [rad] joint → angle; others 0
+    name: str = "wheeled-biped"
+    modes: tuple[str, ...] = ("roll", "step")
+    source_urdf_path: Path | None = None  # the URDF as shipped by its package
     _data: pin.Data | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ construction
@@ -85,23 +97,70 @@ class RobotModel:
         urdf_path = Path(urdf_path)
         if not urdf_path.is_file():
             raise FileNotFoundError(f"URDF not found: {urdf_path}")
-        model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
         names = tuple(f"{leg}_{j}" for leg in LEGS for j in LEG_JOINTS)
+        nominal = {n: NOMINAL_LEG_POSTURE[n.split("_", 1)[1]] for n in names}
+        return cls._build(urdf_path, names, wheel_radius, nominal_posture=nominal)
+
+    @classmethod
+    def from_spec(cls, spec: RobotSpec | str | Path) -> RobotModel:
+        """A robot from its spec (or a known robot's name, or a spec file's path)."""
+        from rollwalk.robot.spec import load_spec
+        from rollwalk.robot.urdf_prep import prepared_urdf
+
+        if not isinstance(spec, RobotSpec):
+            spec = load_spec(spec)
+        source = spec.urdf_path()
+        urdf = prepared_urdf(source, spec.wheel_joint_names)
+        try:
+            return cls._build(
+                urdf,
+                spec.actuated_joint_names,
+                spec.wheel_radius,
+                nominal_posture=spec.nominal,
+                base_frame_name=spec.base_link,
+                imu_frame_name=spec.base_link,
+                wheel_joint_names=spec.wheel_joint_names,
+                wheel_body_names=spec.wheel_links,
+                wheel_width=spec.wheel_width,
+                name=spec.name,
+                modes=spec.modes,
+                source_urdf_path=source,
+            )
+        except ValueError as exc:  # a name the URDF does not have
+            raise ConfigError(f"robot {spec.name!r}: {exc}") from None
+
+    @classmethod
+    def _build(
+        cls, urdf_path: Path, names: tuple[str, ...], wheel_radius: float, **kwargs: Any
+    ) -> RobotModel:
+        try:
+            model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
+        except (RuntimeError, ValueError) as exc:
+            raise ConfigError(f"Pinocchio cannot load {urdf_path}: {exc}") from None
         joints = []
         for name in names:
             if not model.existJointName(name):
                 raise ValueError(f"URDF {urdf_path} has no joint named {name!r}")
             jid = model.getJointId(name)
             joints.append(JointIndex(name, model.idx_qs[jid], model.nqs[jid], model.idx_vs[jid]))
+        n = len(names)
         idx_v = np.array([j.idx_v for j in joints])
         continuous = np.array([j.nq == 2 for j in joints])
-        lower = np.full(12, -np.inf)
-        upper = np.full(12, np.inf)
+        lower = np.full(n, -np.inf)
+        upper = np.full(n, np.inf)
         for k, j in enumerate(joints):
             if j.nq == 1:
                 lower[k] = model.lowerPositionLimit[j.idx_q]
                 upper[k] = model.upperPositionLimit[j.idx_q]
         assert not np.any(np.isinf(lower[~continuous]))
+        base = kwargs.get("base_frame_name", "pelvis")
+        if not model.existBodyName(base):
+            raise ValueError(f"URDF {urdf_path} has no link named {base!r}")
+        bodies = kwargs.get("wheel_body_names", ("left_wheel_link", "right_wheel_link"))
+        wheel_joints = kwargs.get("wheel_joint_names", ("left_wheel", "right_wheel"))
+        kwargs["wheel_frame_names"] = tuple(
+            _wheel_axle_frame(model, body, joint) for body, joint in zip(bodies, wheel_joints, strict=True)
+        )
         return cls(
             urdf_path=urdf_path,
             pin_model=model,
@@ -112,6 +171,7 @@ class RobotModel:
             velocity_limit=np.array(model.velocityLimit[idx_v]),
             position_lower=lower,
             position_upper=upper,
+            **kwargs,
         )
 
     # ------------------------------------------------------------------ sizes and indices
@@ -139,12 +199,12 @@ class RobotModel:
 
     @cached_property
     def actuated_idx_v(self) -> np.ndarray:
-        """(12,) indices of the actuated joints in ``v``."""
+        """(n_a,) indices of the actuated joints in ``v``."""
         return np.array([j.idx_v for j in self.joints])
 
     @cached_property
     def wheel_joint_indices(self) -> tuple[int, int]:
-        """Positions of the two wheel joints in joint vectors (12,)."""
+        """Positions of the two wheel joints in joint vectors (n_a,)."""
         return tuple(self.actuated_joint_names.index(n) for n in self.wheel_joint_names)  # type: ignore[return-value]
 
     @cached_property
@@ -156,7 +216,7 @@ class RobotModel:
         return self.pin_model.getFrameId(self.base_frame_name)
 
     def joint_index(self, name: str) -> int:
-        """Position of joint ``name`` in joint vectors (12,)."""
+        """Position of joint ``name`` in joint vectors (n_a,)."""
         return self.actuated_joint_names.index(name)
 
     # ------------------------------------------------------------------ q <-> joint vectors
@@ -166,7 +226,7 @@ class RobotModel:
         base_quaternion_xyzw: np.ndarray,
         joint_positions: np.ndarray,
     ) -> np.ndarray:
-        """Pinocchio ``q`` (nq,) from a base pose and joint angles (12,) [rad]."""
+        """Pinocchio ``q`` (nq,) from a base pose and joint angles (n_a,) [rad]."""
         q = np.empty(self.nq)
         q[0:3] = base_position_world
         q[3:7] = np.asarray(base_quaternion_xyzw) / np.linalg.norm(base_quaternion_xyzw)
@@ -179,7 +239,7 @@ class RobotModel:
         return q
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
-        """Joint angles (12,) [rad] from Pinocchio ``q``; wheel angles wrapped to (-π, π]."""
+        """Joint angles (n_a,) [rad] from Pinocchio ``q``; wheel angles wrapped to (-π, π]."""
         out = np.empty(self.num_actuated)
         for k, j in enumerate(self.joints):
             out[k] = np.arctan2(q[j.idx_q + 1], q[j.idx_q]) if j.nq == 2 else q[j.idx_q]
@@ -187,8 +247,8 @@ class RobotModel:
 
     # ------------------------------------------------------------------ nominal pose
     def nominal_joint_positions(self) -> np.ndarray:
-        """The nominal rolling posture (12,) [rad]."""
-        return np.array([NOMINAL_LEG_POSTURE[n.split("_", 1)[1]] for n in self.actuated_joint_names])
+        """The nominal rolling posture (n_a,) [rad]."""
+        return np.array([self.nominal_posture.get(n, 0.0) for n in self.actuated_joint_names])
 
     def nominal_configuration(
         self, joint_positions: np.ndarray | None = None, x: float = 0.0, y: float = 0.0
@@ -240,3 +300,40 @@ class RobotModel:
         """(2, 3) [m] wheel-centre positions, rows (left, right)."""
         pin.framesForwardKinematics(self.pin_model, self.data, q)
         return np.array([self.data.oMf[f].translation for f in self.wheel_frame_ids])
+
+
+def _wheel_axle_frame(model: pin.Model, body: str, joint: str) -> str:
+    """The Pinocchio frame at the wheel centre (the tyre link's origin) with local y along the
+    wheel joint's positive axis: the tyre link itself when it is one (the shipped URDF), else a
+    frame ``<body>_axle`` added to the model."""
+    if not model.existBodyName(body):
+        raise ValueError(f"URDF has no link named {body!r}")
+    frame = model.frames[model.getFrameId(body)]
+    jid = model.getJointId(joint)
+    if frame.parentJoint != jid:
+        raise ValueError(f"link {body!r} does not turn with wheel joint {joint!r}")
+    axis = _joint_axis(model, jid)
+    rotation = frame.placement.rotation
+    if np.allclose(rotation[:, 1], axis, atol=1e-9):
+        return body
+    # x: the link's x axis made orthogonal to the axle; z completes the right-handed frame
+    x = rotation[:, 0] - axis * float(axis @ rotation[:, 0])
+    if np.linalg.norm(x) < 1e-6:
+        x = rotation[:, 2] - axis * float(axis @ rotation[:, 2])
+    x /= np.linalg.norm(x)
+    placement = pin.SE3(np.column_stack([x, axis, np.cross(x, axis)]), frame.placement.translation)
+    name = f"{body}_axle"
+    model.addFrame(pin.Frame(name, jid, frame.parentFrame, placement, pin.FrameType.OP_FRAME))
+    return name
+
+
+def _joint_axis(model: pin.Model, jid: int) -> np.ndarray:
+    """Unit rotation axis (3,) of a 1-DoF joint, in its joint frame."""
+    joint = model.joints[jid]
+    q = pin.neutral(model)
+    v = np.zeros(model.nv)
+    v[joint.idx_v] = 1.0
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    omega = data.v[jid].angular  # in the joint frame
+    return omega / np.linalg.norm(omega)

@@ -44,6 +44,8 @@ class Scenario:
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
     duration_s: ClassVar[float] = 5.0  # [s] default duration (see default_duration)
+    # locomotion modes the scenario needs of the robot (RobotSpec.modes): "step" lifts a wheel
+    modes: ClassVar[tuple[str, ...]] = ("roll",)
 
     # ------------------------------------------------------------------ configuration
     def configure(self, config: ScenarioConfig) -> None:
@@ -72,11 +74,30 @@ class Scenario:
                 f"scenario={config.scenario!r}: the scenario is chosen by the SCENARIO argument "
                 f"({self.name!r}), not by --set or the config file"
             )
+        self._apply_robot(config)
         if config.duration_s is None:
             config.duration_s = float(self.default_duration(config))
         config.noise.seed = config.seed
         config.validate()
         return config
+
+    def _apply_robot(self, config: ScenarioConfig) -> None:
+        """The robot's size-dependent values (:func:`rollwalk.robot.layer.apply_robot`) where
+        ``config`` holds the shipped defaults; ConfigError when the robot cannot do this scenario."""
+        from rollwalk.robot.spec import DEFAULT_ROBOT, load_spec
+
+        if config.robot == DEFAULT_ROBOT:
+            return
+        spec = load_spec(config.robot)
+        missing = [m for m in self.modes if not spec.supports(m)]
+        if missing:
+            raise ConfigError(
+                f"robot {spec.name!r} cannot run {self.name!r}: it needs mode(s) {missing} (stepping "
+                f"needs a lateral leg joint); the robot's modes: {list(spec.modes)}"
+            )
+        from rollwalk.robot.layer import apply_robot
+
+        apply_robot(config, self.defaults())
 
     def check(self, config: ScenarioConfig) -> None:
         """Raise ConfigError when a judged run of ``config`` could not show what the criteria

@@ -174,6 +174,7 @@ class HybridBarrier(Scenario):
     (a faster shift) falls after a few steps in this WBC (docs/architecture.md, "Known limits")."""
 
     name = "hybrid-barrier"
+    modes = ("roll", "step")
     summary = "step sideways past a high wall while rolling, no steering (Fig. 9)"
     duration_s = 26.0
 

@@ -21,6 +21,7 @@ class HybridObstacle(Scenario):
     distance (the nominal passage of the box plus ``criteria.past_obstacle_s``, at least 5 s)."""
 
     name = "hybrid-obstacle"
+    modes = ("roll", "step")
     summary = "roll at 4.5 m/s, step one wheel over a 0.5×0.5×0.08 m box (Fig. 8)"
     duration_s = 5.0
 

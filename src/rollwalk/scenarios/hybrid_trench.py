@@ -24,6 +24,7 @@ class HybridTrench(Scenario):
     figure: ``trench_drops``, how often a wheel centre was over the trench and below the rim."""
 
     name = "hybrid-trench"
+    modes = ("roll", "step")
     summary = "one wheel steps over a trench while the other rolls on"
     duration_s = 5.0
 

@@ -79,6 +79,7 @@ class HybridWalk(Scenario):
     tyre width (the robot's ``wheel_width``: the tyres touch, the legs cross)."""
 
     name = "hybrid-walk"
+    modes = ("roll", "step")
     summary = "roll at 1 m/s while stepping LS/RS continuously (Fig. 3), footsteps from v_y*"
     duration_s = 10.0
 

@@ -62,6 +62,7 @@ class Walking(Scenario):
     point foot corrects the CoM only through foot placement)."""
 
     name = "walking"
+    modes = ("roll", "step")
     summary = "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)"
     duration_s = 9.0
 

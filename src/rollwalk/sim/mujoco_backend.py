@@ -238,7 +238,7 @@ class MujocoBackend:
                     mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g), "world"
                 )
         self._wheel_body_ids = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in self.robot.wheel_frame_names
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in self.robot.wheel_body_names
         ]
         # read paths: sensor addresses as ints, and qpos → Pinocchio q gathers
         self._quat_adr = int(self._sensor_adr["imu_quat"])
@@ -270,7 +270,7 @@ class MujocoBackend:
             )
         )
         self.ground_truth()  # compile (or load from the cache) now, not in the first tick
-        # geom id → index of its wheel in wheel_frame_names (−1: not a wheel), for wheel_contact_slip
+        # geom id → index of its wheel in wheel_body_names (−1: not a wheel), for wheel_contact_slip
         wheel_of_body = {bid: k for k, bid in enumerate(self._wheel_body_ids)}
         self._wheel_of_geom = [wheel_of_body.get(int(b), -1) for b in m.geom_bodyid]
         self._wheel_of_geom_array = np.array(self._wheel_of_geom, dtype=np.int64)

@@ -175,7 +175,7 @@ class PybulletBackend:
             raise ValueError(f"PyBullet did not load joints {missing}")
         self._joint_ids = [by_name[n] for n in self.robot.actuated_joint_names]
         self._link_index = {name: j for j, name in self._link_names.items()}
-        self._wheel_links = [self._link_index[n] for n in self.robot.wheel_frame_names]
+        self._wheel_links = [self._link_index[n] for n in self.robot.wheel_body_names]
 
     def _configure_dynamics(self) -> None:
         c, rid = self.client, self.robot_id

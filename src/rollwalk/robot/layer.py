@@ -1,0 +1,112 @@
+"""The robot's layer of a scenario configuration: the values that follow from the robot's size.
+
+A configuration names its robot (``robot = "upkie"``, ``--robot``, ``--set robot=…``). The
+defaults of every scenario are the shipped robot's; for another robot :func:`apply_robot`
+replaces each robot-dependent value that still has the shipped default by the robot's own:
+
+* ``planner.com_height``, ``wheel_radius``, ``clearance``, ``mass``: measured on the model at
+  the nominal pose (:meth:`PlannerConfig.from_robot_model`);
+* ``planner.wheel_acceleration_max`` (the LQR's saturation): half of what the wheel torques can
+  give the whole mass, ``0.5 Σ τ_max / (r m)``, at most the shipped 20 m/s²;
+* ``planner.zmp_offset_max``: the shipped lean ratio (0.25 m at 0.542 m) times the CoM height;
+* ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
+* ``terrain.max_height``: half the wheel radius;
+* ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
+* then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.
+
+A value the user set (TOML file, ``--set``) differs from the default and is kept; a value set
+to exactly the shipped default is taken for the default (the one case this cannot tell apart).
+The shipped robot's layer is empty: its runs are unchanged.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from rollwalk.config import get_value, set_value
+from rollwalk.errors import ConfigError
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.spec import DEFAULT_ROBOT, RobotSpec, load_spec
+
+SHIPPED_COM_HEIGHT = 0.542  # [m] docs/robot.md
+SHIPPED_ZMP_OFFSET_MAX = 0.25  # [m]
+MAX_WHEEL_ACCELERATION = 20.0  # [m/s²] the shipped default
+MAX_SPEED = 6.0  # [m/s]
+
+
+def robot_model(name: str) -> RobotModel:
+    """A fresh :class:`RobotModel` of the robot ``name`` (a known name or a spec path)."""
+    if name == DEFAULT_ROBOT:
+        return RobotModel.default()
+    return RobotModel.from_spec(load_spec(name))
+
+
+def figures(robot: RobotModel) -> dict[str, float]:
+    """Sizes of a robot at its nominal pose: mass [kg], wheel radius [m], CoM and base heights
+    [m], wheel track [m], wheel torque limit [N m]."""
+    q = robot.nominal_configuration()
+    wheels = robot.wheel_centre_positions_world(q)
+    wheel_v = list(robot.wheel_joint_indices)
+    return {
+        "mass": robot.total_mass,
+        "wheel_radius": robot.wheel_radius,
+        "wheel_width": robot.wheel_width,
+        "com_height": float(robot.com_position_world(q)[2]),
+        "base_height": float(q[2]),
+        "track": float(abs(wheels[0, 1] - wheels[1, 1])),
+        "wheel_torque_limit": float(min(robot.effort_limit[wheel_v])),
+        "actuated_joints": robot.num_actuated,
+    }
+
+
+def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
+    """Dotted config key → value for ``robot`` (module docstring); {} for the shipped robot."""
+    if spec.is_default:
+        return {}
+    f = figures(robot)
+    wheel_v = list(robot.wheel_joint_indices)
+    wheel_force = float(sum(robot.effort_limit[wheel_v])) / robot.wheel_radius  # [N]
+    speed = float(min(robot.velocity_limit[wheel_v])) * robot.wheel_radius  # [m/s]
+    layer: dict[str, Any] = {
+        "planner.com_height": f["com_height"],
+        "planner.wheel_radius": robot.wheel_radius,
+        "planner.clearance": f["track"],
+        "planner.mass": f["mass"],
+        "planner.wheel_acceleration_max": min(MAX_WHEEL_ACCELERATION, 0.5 * wheel_force / f["mass"]),
+        "planner.zmp_offset_max": SHIPPED_ZMP_OFFSET_MAX * f["com_height"] / SHIPPED_COM_HEIGHT,
+        "planner.velocity_max": min(MAX_SPEED, speed),
+        "terrain.max_height": 0.5 * robot.wheel_radius,
+        "fall.min_base_height": 0.5 * f["base_height"],
+    }
+    for section in ("planner", "wbc", "fall"):
+        for key, value in getattr(spec, section).items():
+            layer[f"{section}.{key}"] = value
+    return layer
+
+
+def apply_robot(config: Any, reference: Any) -> Any:
+    """``config`` with its robot's layer applied where it still holds ``reference``'s value
+    (``reference``: the same scenario's defaults for the shipped robot). Changes ``config`` in
+    place and returns it; ConfigError for an unknown robot, a spec key that is not a config key,
+    or a scenario the robot's kinematics cannot do (checked by the caller)."""
+    spec = load_spec(config.robot)
+    if spec.is_default:
+        return config
+    robot = robot_model(config.robot)
+    for key, value in robot_layer(spec, robot).items():
+        try:
+            default = get_value(reference, key)
+        except ConfigError:
+            raise ConfigError(f"robot {spec.name!r}: spec key {key!r} is not a config key") from None
+        current = get_value(config, key)
+        if current == default:
+            if isinstance(default, dict):
+                merged = copy.deepcopy(current)
+                merged.update(value)
+                value = merged
+            try:
+                set_value(config, key, value)
+            except ConfigError as exc:
+                raise ConfigError(f"robot {spec.name!r} spec: {exc}") from None
+    return config

@@ -1,0 +1,196 @@
+"""Robot specs: what the controller must know of a robot beyond its URDF, in one small TOML file.
+
+A spec names the URDF, the base link, the actuated joints of each leg (the wheel last), the
+links whose collision shape is the tyre, the wheel radius and tyre width, the nominal posture
+and the locomotion modes the kinematics allow (``"roll"``; ``"step"`` needs a lateral leg DOF).
+Optional ``[planner]``, ``[wbc]`` and ``[fall]`` tables override the values derived from the
+robot's size (:func:`rollwalk.robot.layer.robot_layer`). The known robots are the files in
+``rollwalk/robot/specs/`` (docs/robots.md); ``--robot PATH`` takes any other file.
+
+``urdf`` is a path relative to the spec file, or ``package:MODULE`` for the ``URDF_PATH`` of an
+installed Python package (``upkie_description``, ``cookie_description``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rollwalk.constants import SIDES
+from rollwalk.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SPECS_DIR = Path(__file__).resolve().parent / "specs"
+DEFAULT_ROBOT = "wheeled-biped"
+MODES = ("roll", "step")
+_KEYS = {
+    "name", "summary", "urdf", "base_link", "modes", "wheel_radius", "wheel_width",
+    "joints", "wheels", "nominal", "planner", "wbc", "fall",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot: its URDF and what the controller must know of it (module docstring)."""
+
+    name: str
+    urdf: str  # a path (relative to ``source``'s folder) or "package:MODULE"
+    base_link: str
+    leg_joints: tuple[tuple[str, ...], tuple[str, ...]]  # (left, right), each from the waist, wheel last
+    wheel_links: tuple[str, str]  # (left, right) links whose collision is the tyre
+    wheel_radius: float  # [m]
+    wheel_width: float  # [m] tyre width
+    nominal: dict[str, float] = field(default_factory=dict)  # [rad] joint → angle; others 0
+    modes: tuple[str, ...] = ("roll",)
+    summary: str = ""
+    planner: dict[str, Any] = field(default_factory=dict)  # overrides of the derived values
+    wbc: dict[str, Any] = field(default_factory=dict)
+    fall: dict[str, Any] = field(default_factory=dict)
+    source: Path | None = None  # the TOML file it came from
+
+    @property
+    def actuated_joint_names(self) -> tuple[str, ...]:
+        return (*self.leg_joints[0], *self.leg_joints[1])
+
+    @property
+    def wheel_joint_names(self) -> tuple[str, str]:
+        return (self.leg_joints[0][-1], self.leg_joints[1][-1])
+
+    @property
+    def is_default(self) -> bool:
+        return self.name == DEFAULT_ROBOT
+
+    def urdf_path(self) -> Path:
+        """The URDF file; ConfigError when it (or its package) is missing."""
+        if self.urdf.startswith("package:"):
+            module = self.urdf.split(":", 1)[1]
+            try:
+                path = Path(importlib.import_module(module).URDF_PATH)
+            except ImportError:
+                dist = module.replace("_", "-")
+                raise ConfigError(
+                    f"robot {self.name!r} needs the Python package {dist!r}: pip install {dist} "
+                    "(or pip install 'rollwalk[robots]')"
+                ) from None
+            except AttributeError:
+                raise ConfigError(f"robot {self.name!r}: package {module!r} has no URDF_PATH") from None
+        else:
+            path = Path(self.urdf)
+            if not path.is_absolute() and self.source is not None:
+                path = self.source.parent / path
+        if not path.is_file():
+            raise ConfigError(f"robot {self.name!r}: URDF not found: {path}")
+        return path.resolve()
+
+    def supports(self, mode: str) -> bool:
+        return mode in self.modes
+
+
+def known_robots() -> dict[str, Path]:
+    """Name → spec file of the shipped specs."""
+    return {p.stem: p for p in sorted(SPECS_DIR.glob("*.toml"))}
+
+
+def load_spec(name_or_path: str | Path) -> RobotSpec:
+    """A known robot by name, or a spec TOML file by path; ConfigError for anything else."""
+    text = str(name_or_path)
+    known = known_robots()
+    if text in known:
+        path = known[text]
+    elif text.endswith(".toml") or "/" in text:
+        path = Path(text)
+        if not path.is_file():
+            raise ConfigError(f"robot spec not found: {path}")
+    else:
+        raise ConfigError(f"unknown robot {text!r}; known: {', '.join(known)} (or a spec .toml path)")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"malformed robot spec {path}: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read robot spec {path}: {exc.strerror or exc}") from None
+    return spec_from_mapping(data, source=path.resolve())
+
+
+def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> RobotSpec:
+    """Validate a parsed spec; every problem is one ConfigError naming the key."""
+    where = f"robot spec {source}" if source else "robot spec"
+    unknown = set(data) - _KEYS
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(_KEYS)}")
+    for key in ("name", "urdf", "base_link", "wheel_radius", "wheel_width", "joints", "wheels"):
+        if key not in data:
+            raise ConfigError(f"{where}: missing key {key!r}")
+
+    def text(key: str, value: Any) -> str:
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{where}: {key} must be a non-empty string, got {value!r}")
+        return value
+
+    def length(key: str) -> float:
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"{where}: {key} must be a number > 0 [m], got {value!r}")
+        return float(value)
+
+    def names(key: str, value: Any, count: int | None = None) -> tuple[str, ...]:
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
+            raise ConfigError(f"{where}: {key} must be a list of names, got {value!r}")
+        if count is not None and len(value) != count:
+            raise ConfigError(f"{where}: {key} must name {count}, got {len(value)}")
+        return tuple(value)
+
+    def table(key: str, allowed: set[str] | None = None) -> dict[str, Any]:
+        value = data.get(key, {})
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: [{key}] must be a table, got {value!r}")
+        if allowed is not None and set(value) - allowed:
+            raise ConfigError(f"{where}: [{key}] unknown key(s) {sorted(set(value) - allowed)}; allowed: {sorted(allowed)}")
+        return dict(value)
+
+    joints = table("joints", set(SIDES))
+    if set(joints) != set(SIDES):
+        raise ConfigError(f"{where}: [joints] must list both legs: {', '.join(SIDES)}")
+    legs = tuple(names(f"joints.{side}", joints[side]) for side in SIDES)
+    if len(legs[0]) != len(legs[1]):
+        raise ConfigError(f"{where}: the legs have {len(legs[0])} and {len(legs[1])} joints (must match)")
+    all_joints = (*legs[0], *legs[1])
+    if len(set(all_joints)) != len(all_joints):
+        raise ConfigError(f"{where}: a joint is listed twice in [joints]")
+    wheels = table("wheels", {"links"})
+    if "links" not in wheels:
+        raise ConfigError(f"{where}: missing key 'wheels.links'")
+    nominal = table("nominal")
+    for joint, angle in nominal.items():
+        if joint not in all_joints:
+            raise ConfigError(f"{where}: nominal.{joint}: not a joint of [joints]")
+        if isinstance(angle, bool) or not isinstance(angle, int | float) or not math.isfinite(angle):
+            raise ConfigError(f"{where}: nominal.{joint} must be an angle [rad], got {angle!r}")
+    modes = names("modes", data.get("modes", ["roll"]))
+    bad = set(modes) - set(MODES)
+    if bad or "roll" not in modes:
+        raise ConfigError(f"{where}: modes must include 'roll' and be among {list(MODES)}, got {list(modes)}")
+    return RobotSpec(
+        name=text("name", data["name"]),
+        urdf=text("urdf", data["urdf"]),
+        base_link=text("base_link", data["base_link"]),
+        leg_joints=legs,  # type: ignore[arg-type]
+        wheel_links=names("wheels.links", wheels["links"], 2),  # type: ignore[arg-type]
+        wheel_radius=length("wheel_radius"),
+        wheel_width=length("wheel_width"),
+        nominal={k: float(v) for k, v in nominal.items()},
+        modes=modes,
+        summary=str(data.get("summary", "")),
+        planner=table("planner"),
+        wbc=table("wbc"),
+        fall=table("fall"),
+        source=source,
+    )

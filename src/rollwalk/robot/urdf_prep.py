@@ -1,0 +1,74 @@
+"""A URDF as all three loaders (Pinocchio, MuJoCo's MjSpec, PyBullet) need it, written once to a cache.
+
+Third-party URDFs differ from the shipped one in three ways that matter here:
+
+* wheel joints declared ``revolute`` without position limits (Upkie, Cookie): Pinocchio reads
+  zero limits (``lower = upper = 0``) and MuJoCo/PyBullet would lock or limit them; they become
+  ``continuous`` (as the shipped wheels are; Pinocchio then stores them as (cos θ, sin θ));
+* links fixed to the root: MuJoCo's URDF importer fuses static bodies into the world when the
+  root has no joint yet (Upkie lost 2.8 of its 5.34 kg); ``<mujoco><compiler
+  fusestatic="false"/></mujoco>`` keeps them as bodies (the free joint is added afterwards);
+* visual meshes under ``package://`` paths that no loader here can resolve: those visuals are
+  dropped (both simulators draw the collision geometry).
+
+A URDF that needs none of this (the shipped one) is used as it is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+from rollwalk.errors import ConfigError
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "rollwalk" / "urdf"
+
+
+def prepared_urdf(path: Path, wheel_joints: Sequence[str]) -> Path:
+    """``path`` itself when it needs no change, else the path of the patched copy."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ConfigError(f"malformed URDF {path}: {exc}") from None
+    changed = False
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    for name in wheel_joints:
+        joint = joints.get(name)
+        if joint is None:
+            raise ConfigError(f"URDF {path} has no joint named {name!r}")
+        if joint.get("type") == "revolute":
+            joint.set("type", "continuous")
+            limit = joint.find("limit")
+            if limit is not None:
+                limit.attrib.pop("lower", None)
+                limit.attrib.pop("upper", None)
+            changed = True
+    if any(j.get("type") == "fixed" for j in joints.values()) and root.find("mujoco") is None:
+        mujoco = ET.Element("mujoco")
+        ET.SubElement(mujoco, "compiler", fusestatic="false")
+        root.insert(0, mujoco)
+        changed = True
+    for link in root.iter("link"):
+        for visual in link.findall("visual"):
+            if visual.find("geometry/mesh") is not None:
+                link.remove(visual)
+                changed = True
+    if not changed:
+        return path
+    text = ET.tostring(root, encoding="unicode")
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    out = cache_dir() / f"{path.stem}-{digest}.urdf"
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")  # atomic: parallel sweep workers
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, out)
+    return out
