@@ -68,6 +68,9 @@ def _add_config_options(parser: argparse.ArgumentParser, *, batch: bool = False)
         parser.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
         parser.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
         parser.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
+    parser.add_argument(
+        "--robot", default=None, metavar="NAME|PATH", help="robot: a name from 'rollwalk robots' or a spec .toml"
+    )
     parser.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     parser.add_argument(
         "--set",
@@ -86,6 +89,8 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rollwalk {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.add_parser("list", help="list the scenarios and what each shows")
+    robots = sub.add_parser("robots", help="list the known robots with their figures")
+    robots.add_argument("--json", action="store_true", help="print JSON")
 
     run = sub.add_parser(
         "run",
@@ -191,6 +196,26 @@ def _cmd_list() -> int:
     return 0
 
 
+def _cmd_robots(args: argparse.Namespace) -> int:
+    from rollwalk.robot.layer import robot_figures_table
+
+    rows = robot_figures_table()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    header = f"{'robot':<14} {'mass':>7} {'wheel r':>8} {'CoM z':>6} {'joints':>6}  modes       summary"
+    print(header)
+    for r in rows:
+        if "error" in r:
+            print(f"{r['name']:<14} {'-':>7} {'-':>8} {'-':>6} {'-':>6}  {'-':<11} {r['error']}")
+            continue
+        print(
+            f"{r['name']:<14} {r['mass']:5.2f} kg {r['wheel_radius']:6.3f} m {r['com_height']:5.3f}"
+            f" {r['actuated_joints']:>6}  {','.join(r['modes']):<11} {r['summary']}"
+        )
+    return 0
+
+
 def resolve_config(args: argparse.Namespace):
     """Scenario defaults → TOML file → CLI flags → ``--set`` overrides, then
     :meth:`Scenario.prepare` (a validated copy; the scenario's default duration unless one was
@@ -202,6 +227,8 @@ def resolve_config(args: argparse.Namespace):
     config = scenario.defaults()
     if args.config is not None:
         load_toml(config, args.config)
+    if args.robot is not None:
+        config.robot = args.robot
     if args.sim is not None:
         config.sim = args.sim
     if args.seed is not None:
@@ -413,6 +440,8 @@ def _main(argv: list[str] | None) -> int:
     try:
         if args.command == "list":
             return _cmd_list()
+        if args.command == "robots":
+            return _cmd_robots(args)
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "bench":

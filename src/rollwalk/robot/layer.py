@@ -60,6 +60,23 @@ def figures(robot: RobotModel) -> dict[str, float]:
     }
 
 
+def robot_figures_table() -> list[dict[str, Any]]:
+    """One row per known robot: name, summary, modes and :func:`figures`; a robot whose URDF
+    cannot be loaded (its package not installed) gets an ``error`` instead of figures."""
+    from rollwalk.robot.spec import known_robots
+
+    rows = []
+    for name in known_robots():
+        spec = load_spec(name)
+        row: dict[str, Any] = {"name": name, "summary": spec.summary, "modes": list(spec.modes)}
+        try:
+            row.update(figures(robot_model(name)))
+        except ConfigError as exc:
+            row["error"] = str(exc)
+        rows.append(row)
+    return rows
+
+
 def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
     """Dotted config key → value for ``robot`` (module docstring); {} for the shipped robot."""
     if spec.is_default:
@@ -86,27 +103,29 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
 
 
 def apply_robot(config: Any, reference: Any) -> Any:
-    """``config`` with its robot's layer applied where it still holds ``reference``'s value
-    (``reference``: the same scenario's defaults for the shipped robot). Changes ``config`` in
-    place and returns it; ConfigError for an unknown robot, a spec key that is not a config key,
-    or a scenario the robot's kinematics cannot do (checked by the caller)."""
+    """``config`` with its robot's layer applied where it still holds the default: ``reference``'s
+    value (the same scenario's defaults for the shipped robot), or the value a previous call put
+    there for another robot (a sweep's ``--grid robot=…`` on a prepared config). Changes
+    ``config`` in place and returns it; ConfigError for an unknown robot or a spec key that is
+    not a config key. The layer applied is kept as ``config._robot_layer`` (not a config key)."""
     spec = load_spec(config.robot)
-    if spec.is_default:
-        return config
-    robot = robot_model(config.robot)
-    for key, value in robot_layer(spec, robot).items():
+    previous: dict[str, Any] = getattr(config, "_robot_layer", {})
+    layer = {} if spec.is_default else robot_layer(spec, robot_model(config.robot))
+    for key in set(previous) - set(layer):  # back to the shipped default
+        if get_value(config, key) == previous[key]:
+            set_value(config, key, copy.deepcopy(get_value(reference, key)))
+    for key, value in layer.items():
         try:
-            default = get_value(reference, key)
+            default = previous[key] if key in previous else get_value(reference, key)
         except ConfigError:
             raise ConfigError(f"robot {spec.name!r}: spec key {key!r} is not a config key") from None
-        current = get_value(config, key)
-        if current == default:
-            if isinstance(default, dict):
-                merged = copy.deepcopy(current)
-                merged.update(value)
-                value = merged
+        if get_value(config, key) == default:
+            if isinstance(value, dict):  # a map (wbc.weights): the spec's entries over the defaults
+                value = {**get_value(reference, key), **value}
             try:
                 set_value(config, key, value)
             except ConfigError as exc:
                 raise ConfigError(f"robot {spec.name!r} spec: {exc}") from None
+            layer[key] = get_value(config, key)
+    object.__setattr__(config, "_robot_layer", layer)
     return config

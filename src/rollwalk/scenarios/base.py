@@ -86,8 +86,8 @@ class Scenario:
         ``config`` holds the shipped defaults; ConfigError when the robot cannot do this scenario."""
         from rollwalk.robot.spec import DEFAULT_ROBOT, load_spec
 
-        if config.robot == DEFAULT_ROBOT:
-            return
+        if config.robot == DEFAULT_ROBOT and not getattr(config, "_robot_layer", None):
+            return  # the shipped robot: the defaults are its own
         spec = load_spec(config.robot)
         missing = [m for m in self.modes if not spec.supports(m)]
         if missing:
