@@ -1,4 +1,8 @@
-"""Pinocchio, MuJoCo and PyBullet load the same URDF: same mass, mass matrix and gravity.
+"""Pinocchio, MuJoCo and PyBullet load the same URDF: same mass, mass matrix and gravity, for
+every known robot (the shipped one; Upkie and Cookie when their description packages are
+installed: ``pip install 'rollwalk[robots]'``, else skipped). The third-party URDFs are read as
+:mod:`rollwalk.robot.urdf_prep` prepares them (continuous wheels, MuJoCo's static-body fusion
+off: without it MuJoCo drops 2.8 of Upkie's 5.34 kg).
 
 Velocity conventions (all compared in Pinocchio's, ``v = [v_base, ω_base, q̇_joints]``):
 
@@ -22,15 +26,23 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from rollwalk.errors import ConfigError
+from rollwalk.robot.layer import robot_model
 from rollwalk.robot.model import RobotModel
+from rollwalk.robot.spec import known_robots
 from rollwalk.sim.terrain import Terrain
 
 RELATIVE_TOLERANCE = 1e-10
+# [kg] total masses of the URDFs as published (Upkie: the colleague's and upkie_description's figure)
+EXPECTED_MASS = {"wheeled-biped": 26.1, "upkie": 5.33922, "cookie": 6.3455344}
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.default()
+@pytest.fixture(scope="module", params=sorted(known_robots()))
+def robot(request) -> RobotModel:
+    try:
+        return robot_model(request.param)
+    except ConfigError as exc:  # its description package is not installed
+        pytest.skip(str(exc))
 
 
 def random_configurations(robot: RobotModel, count: int = 5) -> list[np.ndarray]:
@@ -65,7 +77,8 @@ def test_mujoco_total_mass(robot: RobotModel) -> None:
 
     sim = MujocoBackend(robot, Terrain.flat())
     assert sim.mj_model.body_mass.sum() == pytest.approx(robot.total_mass, rel=1e-12)
-    assert robot.total_mass == pytest.approx(26.1, abs=1e-9)  # docs/robot.md: 3.5 + 2 x 11.3 kg
+    # docs/robot.md: 3.5 + 2 x 11.3 kg for the shipped robot
+    assert robot.total_mass == pytest.approx(EXPECTED_MASS[robot.name], abs=1e-6)
 
 
 def test_mujoco_mass_matrix_and_gravity(robot: RobotModel) -> None:
@@ -117,7 +130,7 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
     transform = np.zeros((robot.nv, robot.nv))
     transform[0:3, 3:6] = np.eye(3)
     transform[3:6, 0:3] = np.eye(3)
-    transform[6 + np.arange(12), idx] = 1.0
+    transform[6 + np.arange(robot.num_actuated), idx] = 1.0
     for q in random_configurations(robot):
         joints = robot.joint_positions(q).tolist()
         for body in (floating, fixed):
@@ -130,7 +143,7 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
         rotation = pin.Quaternion(q[3:7]).toRotationMatrix()  # pin.Quaternion(xyzw coeffs)
         p.setGravity(*(rotation.T @ [0.0, 0.0, -9.81]), physicsClientId=client)
         gravity_joints = np.array(
-            p.calculateInverseDynamics(fixed, joints, [0.0] * 12, [0.0] * 12, physicsClientId=client)
+            p.calculateInverseDynamics(fixed, joints, [0.0] * robot.num_actuated, [0.0] * robot.num_actuated, physicsClientId=client)
         )
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         assert_close(gravity_joints, gravity_pin[idx], "PyBullet joint gravity torques")
