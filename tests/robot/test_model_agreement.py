@@ -100,6 +100,9 @@ def bullet(robot: RobotModel):
 
     client = p.connect(p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=client)
+    # the URDF as it is (fixed links kept apart: the base's CoM stays at its origin, which the
+    # velocity permutation below assumes); the backend merges them, and
+    # test_backends_agree_on_a_wheel_torque checks that the merged model moves as MuJoCo's does
     floating = p.loadURDF(str(robot.urdf_path), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
     fixed = p.loadURDF(
         str(robot.urdf_path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client
@@ -147,3 +150,41 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
         )
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         assert_close(gravity_joints, gravity_pin[idx], "PyBullet joint gravity torques")
+
+
+# ---------------------------------------------------------------------- both backends
+def test_backends_agree_on_a_wheel_torque(robot: RobotModel) -> None:
+    """The simulators' own models (MuJoCo without static-body fusion, PyBullet with its fixed
+    links merged) move alike: from the nominal pose, the legs held by a PD, 0.1 N m on each
+    wheel for 0.15 s spins the wheels and pitches the robot over by nearly the same amounts.
+    Measured: the shipped robot and Upkie within 5 %; Cookie's PyBullet run spins 13 % faster
+    (6.36 vs 5.63 rad/s; the contact models differ, the mass matrices agree), hence 15 %. Before
+    PyBullet merged the fixed links, Upkie's wheels reached 0.25 rad/s there against 28 in MuJoCo."""
+    from rollwalk.sim import make_backend
+    from rollwalk.sim.backend import SensorNoise, SimConfig
+
+    wheels = list(robot.wheel_joint_indices)
+    nominal = robot.nominal_joint_positions()
+    q0 = robot.nominal_configuration()
+    # the same forward sense on both wheels: the sign of each wheel joint's axis along world y
+    data = robot.pin_model.createData()
+    pin.framesForwardKinematics(robot.pin_model, data, q0)
+    signs = [np.sign(data.oMf[f].rotation[1, 1]) for f in robot.wheel_frame_ids]
+    results = {}
+    for name in ("mujoco", "pybullet"):
+        sim = make_backend(name, robot, Terrain.flat(), SimConfig(physics_dt=0.001, noise=SensorNoise()))
+        try:
+            sim.reset(q0, np.zeros(robot.nv))
+            for _ in range(150):
+                q, v = sim.ground_truth()
+                joints, rates = robot.joint_positions(q), v[robot.actuated_idx_v]
+                tau = -50.0 * (joints - nominal) - 2.0 * rates
+                tau[wheels] = [0.1 * s for s in signs]
+                sim.set_torques(tau)
+                sim.step(1)
+            q, v = sim.ground_truth()
+            results[name] = np.array([*v[robot.actuated_idx_v][wheels], v[4]])  # wheel rates, pitch rate
+        finally:
+            sim.close()
+    assert np.abs(results["mujoco"]).min() > 0.3  # it did spin and tip
+    np.testing.assert_allclose(results["pybullet"], results["mujoco"], rtol=0.15)

@@ -193,6 +193,12 @@ class RobotModel:
         return len(self.actuated_joint_names)
 
     @cached_property
+    def has_fixed_links(self) -> bool:
+        """Whether the URDF has links welded to others by fixed joints (Pinocchio keeps them as
+        frames; the simulators need telling: MuJoCo not to fuse them, PyBullet to merge them)."""
+        return any(f.type == pin.FrameType.FIXED_JOINT for f in self.pin_model.frames)
+
+    @cached_property
     def total_mass(self) -> float:
         """Total mass [kg]."""
         return float(sum(inertia.mass for inertia in self.pin_model.inertias))

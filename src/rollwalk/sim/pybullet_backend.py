@@ -53,6 +53,41 @@ SOLVER_ITERATIONS = 100
 MAX_JOINT_VELOCITY = 100.0  # [rad/s] PyBullet's own cap (its default is 100 as well)
 
 
+def urdf_flags(robot: RobotModel) -> int:
+    """``loadURDF`` flags: inertias from the file, implicit cylinders, and for a URDF with fixed
+    joints (Upkie, Cookie) ``URDF_MERGE_FIXED_LINKS``: with its fixed-joint links kept apart,
+    PyBullet held Upkie's wheels nearly still on the ground (0.1 N m spun a wheel to 0.25 rad/s
+    in 0.3 s, where MuJoCo and the merged model reach 28–30 rad/s, the robot pitching over)."""
+    flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER
+    if robot.has_fixed_links:
+        flags |= p.URDF_MERGE_FIXED_LINKS
+    return flags
+
+
+def load_urdf(robot: RobotModel, client: int, fixed_base: bool = False) -> int:
+    """``p.loadURDF`` of the robot with :func:`urdf_flags`; the merge's report, which PyBullet's C
+    code prints on stdout line by line, is silenced (stdout may be a JSON report)."""
+    import os
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        return p.loadURDF(
+            str(robot.urdf_path),
+            basePosition=[0, 0, 1],
+            useFixedBase=fixed_base,
+            flags=urdf_flags(robot),
+            physicsClientId=client,
+        )
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class PybulletBackend:
     """The robot on a :class:`~rollwalk.sim.terrain.Terrain` in PyBullet (implements ``SimBackend``).
 
@@ -79,13 +114,7 @@ class PybulletBackend:
             )
             self._world_label: dict[int, str] = {}
             self._build_terrain()
-            self.robot_id = p.loadURDF(
-                str(robot.urdf_path),
-                basePosition=[0, 0, 1],
-                useFixedBase=False,
-                flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
-                physicsClientId=c,
-            )
+            self.robot_id = load_urdf(robot, c)
             self._index_joints()
             self._configure_dynamics()
             self._noise = SensorNoiseModel(self.config.noise)
@@ -174,6 +203,10 @@ class PybulletBackend:
         if missing:
             raise ValueError(f"PyBullet did not load joints {missing}")
         self._joint_ids = [by_name[n] for n in self.robot.actuated_joint_names]
+        # with merged fixed links the tyre belongs to the wheel joint's child link: that link
+        # reports contacts under the tyre link's name (the shipped URDF: the same link)
+        for name, body in zip(self.robot.wheel_joint_names, self.robot.wheel_body_names, strict=True):
+            self._link_names[by_name[name]] = body
         self._link_index = {name: j for j, name in self._link_names.items()}
         self._wheel_links = [self._link_index[n] for n in self.robot.wheel_body_names]
 
