@@ -1,0 +1,143 @@
+"""Robot specs: loading, validation (one ConfigError naming the key), the robot's config layer,
+and the scenarios a robot's modes refuse. No simulation runs here."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rollwalk.errors import ConfigError
+from rollwalk.robot.layer import figures, robot_layer, robot_model
+from rollwalk.robot.model import RobotModel
+from rollwalk.robot.spec import DEFAULT_ROBOT, known_robots, load_spec
+from rollwalk.scenarios import get_scenario
+
+SHIPPED_SPEC = Path(load_spec(DEFAULT_ROBOT).source)
+
+
+def third_party(name: str) -> RobotModel:
+    try:
+        return robot_model(name)
+    except ConfigError as exc:  # pip install 'rollwalk[robots]'
+        pytest.skip(str(exc))
+
+
+def test_known_robots() -> None:
+    assert {"wheeled-biped", "upkie", "cookie"} <= set(known_robots())
+
+
+def test_the_shipped_spec_builds_the_default_model() -> None:
+    default, from_spec = RobotModel.default(), RobotModel.from_spec(DEFAULT_ROBOT)
+    assert from_spec.urdf_path == default.urdf_path  # the shipped URDF is used as it is
+    assert from_spec.actuated_joint_names == default.actuated_joint_names
+    assert from_spec.wheel_frame_names == default.wheel_frame_names == default.wheel_body_names
+    np.testing.assert_array_equal(from_spec.nominal_configuration(), default.nominal_configuration())
+    assert robot_layer(load_spec(DEFAULT_ROBOT), default) == {}
+
+
+@pytest.mark.parametrize("name", ["upkie", "cookie"])
+def test_third_party_robot(name: str) -> None:
+    robot = third_party(name)
+    assert robot.num_actuated == 6 and robot.nv == 12 and robot.nq == 15  # wheels as (cos, sin)
+    assert all(j.nq == 2 for j in robot.joints if j.name.endswith("wheel"))
+    assert np.all(np.isinf(robot.position_lower[list(robot.wheel_joint_indices)]))
+    q = robot.nominal_configuration()
+    # the added axle frames: at the tyre centres, local y along the wheel joint's axis (± world y)
+    robot.wheel_centre_positions_world(q)
+    for f in robot.wheel_frame_ids:
+        assert abs(abs(robot.data.oMf[f].rotation[1, 1]) - 1.0) < 0.01
+    np.testing.assert_allclose(robot.wheel_centre_positions_world(q)[:, 2].min(), robot.wheel_radius)
+    com = robot.com_position_world(q)
+    wheels = robot.wheel_centre_positions_world(q)
+    assert abs(com[0] - wheels[:, 0].mean()) < 1e-6  # balanced over the axles
+
+
+def test_layer_scales_with_the_robot() -> None:
+    robot = third_party("upkie")
+    layer = robot_layer(load_spec("upkie"), robot)
+    f = figures(robot)
+    assert layer["planner.com_height"] == pytest.approx(f["com_height"])
+    assert layer["terrain.max_height"] == pytest.approx(0.5 * 0.05)
+    # half of 2 × 1.7 N m / 0.05 m over 5.34 kg
+    assert layer["planner.wheel_acceleration_max"] == pytest.approx(0.5 * 68.0 / 5.33922, rel=1e-3)
+    assert layer["fall.min_base_height"] == pytest.approx(0.5 * f["base_height"])
+
+
+def test_prepare_applies_the_layer_and_keeps_user_values() -> None:
+    third_party("upkie")
+    scenario = get_scenario("rolling-terrain")
+    config = scenario.defaults()
+    config.robot = "upkie"
+    config.planner = type(config.planner)(**{**config.planner.__dict__, "lqr_r": 20.0})
+    config.fall.max_tilt_rad = 0.7
+    prepared = scenario.prepare(config)
+    assert prepared.terrain.max_height == pytest.approx(0.025)
+    assert prepared.planner.com_height < 0.4 and prepared.planner.lqr_r == 20.0
+    assert prepared.fall.max_tilt_rad == 0.7
+    again = scenario.prepare(prepared)  # idempotent
+    assert again.planner == prepared.planner and again.terrain == prepared.terrain
+    back = prepared
+    back.robot = DEFAULT_ROBOT  # a sweep's grid switching back: the shipped defaults return
+    shipped = scenario.prepare(back)
+    assert shipped.terrain.max_height == scenario.defaults().terrain.max_height
+    assert shipped.planner.com_height == scenario.defaults().planner.com_height
+
+
+@pytest.mark.parametrize("scenario", ["walking", "hybrid-obstacle", "hybrid-walk"])
+def test_stepping_is_refused_without_a_lateral_joint(scenario: str) -> None:
+    config = get_scenario(scenario).defaults()
+    config.robot = "upkie"
+    with pytest.raises(ConfigError, match="needs mode"):
+        get_scenario(scenario).prepare(config)
+
+
+def write_spec(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    return path
+
+
+GOOD = SHIPPED_SPEC.read_text().replace('"../assets/', f'"{SHIPPED_SPEC.parent.parent}/assets/')
+
+
+@pytest.mark.parametrize(
+    "edit, fragment",
+    [
+        (lambda s: s.replace("wheel_radius = 0.08", "wheel_radus = 0.08"), "unknown key"),
+        (lambda s: s.replace("wheel_radius = 0.08", "wheel_radius = -1"), "wheel_radius must be"),
+        (lambda s: s.replace('modes = ["roll", "step"]', 'modes = ["fly"]'), "modes must"),
+        (lambda s: s.replace("left_knee = 0.9", "left_kne = 0.9"), "not a joint"),
+        (lambda s: s.replace("wheeled_biped.urdf", "missing.urdf"), "URDF not found"),
+        (lambda s: s.replace('"left_hip_roll",', '"left_hip_rol",', 1), "no joint named"),
+        (lambda s: s.replace("[nominal]", "[nominal\n"), "malformed"),
+    ],
+)
+def test_bad_specs_are_one_config_error(tmp_path: Path, edit, fragment: str) -> None:
+    path = write_spec(tmp_path, edit(GOOD))
+    with pytest.raises(ConfigError, match=fragment):
+        RobotModel.from_spec(load_spec(path))
+
+
+def test_a_spec_config_key_typo_is_a_config_error(tmp_path: Path) -> None:
+    text = GOOD.replace('name = "wheeled-biped"', 'name = "copy"') + "\n[planner]\nlqr_rr = 1.0\n"
+    scenario = get_scenario("stand")
+    config = scenario.defaults()
+    config.robot = str(write_spec(tmp_path, text))
+    with pytest.raises(ConfigError, match="not a config key"):
+        scenario.prepare(config)
+
+
+def test_unknown_robot_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="unknown robot 'nosuch'"):
+        load_spec("nosuch")
+    with pytest.raises(ConfigError, match="not found"):
+        load_spec("/no/such/robot.toml")
+
+
+def test_figures_are_finite() -> None:
+    f = figures(RobotModel.default())
+    assert f["mass"] == pytest.approx(26.1) and f["com_height"] == pytest.approx(0.542, abs=1e-3)
+    assert all(math.isfinite(v) for v in f.values())
