@@ -12,6 +12,8 @@ replaces each robot-dependent value that still has the shipped default by the ro
 * ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
 * ``terrain.max_height``: half the wheel radius;
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
+* ``wbc.stance_wheel_axes = 1`` for a robot that cannot step (modes without ``"step"``: no
+  lateral leg joint, the wheel centres' y follows the base);
 * then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.
 
 A value the user set (TOML file, ``--set``) differs from the default and is kept; a value set
@@ -96,6 +98,10 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         "terrain.max_height": 0.5 * robot.wheel_radius,
         "fall.min_base_height": 0.5 * f["base_height"],
     }
+    if not spec.supports("step"):
+        # no lateral leg joint: a wheel centre's y is the base's y (and roll), so the stance
+        # wheel-centre task keeps its x row only (its y rows would fight the CoM and base tasks)
+        layer["wbc.stance_wheel_axes"] = 1
     for section in ("planner", "wbc", "fall"):
         for key, value in getattr(spec, section).items():
             layer[f"{section}.{key}"] = value
