@@ -373,6 +373,10 @@ class PybulletBackend:
             other = self._world_label.get(point[2])
             if other is None:
                 continue  # robot-robot (self-collision is off anyway)
+            if point[8] > 0.0 and point[9] <= 0.0:
+                # not touching: PyBullet also reports points up to its contact-breaking
+                # threshold away (Upkie's ankle housing, 8 mm above the floor, counted as a fall)
+                continue
             out.append(Contact(self._link_names[point[3]], other, np.array(point[5]), float(point[9])))
         return out
 
