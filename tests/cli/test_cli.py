@@ -105,6 +105,13 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("run", "stand", "--duration", "0.002"), "too short to judge"),  # passed after 2 ticks
         (("run", "stand", "--out", ""), "--out: expected a path"),  # wrote into the current directory
         (("tune", "stand", "--param", "wbc.posture_kp=20:80", "--out", "/"), "cannot write the tune record"),
+        (("run", "stand", "--robot", "nosuch"), "unknown robot 'nosuch'; known:"),
+        (("run", "stand", "--set", "robot=nosuch"), "unknown robot 'nosuch'"),
+        (("run", "stand", "--robot", "/no/such/robot.toml"), "robot spec not found"),
+        (("run", "stand", "--robot", "/dev/null/x.toml"), "robot spec not found"),
+        (("run", "walking", "--robot", "upkie"), "cannot run 'walking': it needs mode(s) ['step']"),
+        (("run", "hybrid-obstacle", "--robot", "cookie"), "cannot run 'hybrid-obstacle'"),
+        (("sweep", "stand", "--robot", "nosuch", "--duration", "1"), "unknown robot"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
@@ -322,3 +329,23 @@ def test_a_bench_report_of_the_wrong_shape_is_bad_input(tmp_path):
     out = run("bench", "--compare", str(report), "--input", str(report))
     assert out.returncode == 2 and "not a `rollwalk bench --json` report" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_robots_lists_the_known_robots_with_their_figures():
+    out = run("robots", "--json")
+    assert out.returncode == 0, out.stderr
+    rows = {r["name"]: r for r in json.loads(out.stdout)}
+    shipped = rows["wheeled-biped"]
+    assert shipped["mass"] == pytest.approx(26.1) and shipped["modes"] == ["roll", "step"]
+    for name in ("upkie", "cookie"):
+        assert name in rows and (rows[name].get("error") or rows[name]["modes"] == ["roll"])
+    table = run("robots")
+    assert table.returncode == 0 and "wheeled-biped" in table.stdout and "modes" in table.stdout
+
+
+def test_a_malformed_robot_spec_is_one_line(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('name = "bad"\nurdf = "x.urdf"\nbase_link = "b"\nwheel_radius = 0.1\n')
+    out = run("run", "stand", "--robot", str(spec))
+    assert out.returncode == 2 and "missing key 'wheel_width'" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr

@@ -1,0 +1,45 @@
+"""Upkie and Cookie in closed loop (MuJoCo), judged from the log: they stand and roll. Skipped
+when their description packages are not installed (``pip install 'rollwalk[robots]'``).
+PyBullet is not tested here: neither robot stands there yet (docs/robots.md, "Measured")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollwalk.errors import ConfigError
+from rollwalk.robot.layer import robot_model
+from rollwalk.runs import run_config
+from rollwalk.scenarios import get_scenario
+
+pytestmark = pytest.mark.slow
+
+
+def needs(name: str) -> None:
+    try:
+        robot_model(name)
+    except ConfigError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.mark.parametrize("name", ["upkie", "cookie"])
+def test_stands(name: str) -> None:
+    needs(name)
+    scenario = get_scenario("stand")
+    config = scenario.defaults()
+    config.robot, config.duration_s = name, 2.0
+    metrics = run_config(scenario, config)
+    assert not metrics["fell"] and metrics["non_wheel_contacts"] == 0
+    assert metrics["com_drift"] < 0.05  # [m]
+    assert metrics["max_tilt_rad"] < 0.15
+
+
+def test_upkie_rolls_to_1_m_s() -> None:
+    needs("upkie")
+    scenario = get_scenario("rolling")
+    config = scenario.defaults()
+    config.robot, config.duration_s = "upkie", 4.5
+    metrics = run_config(scenario, config)
+    assert metrics["success"], metrics["failure_reasons"]
+    assert metrics["rise_time_s"] <= 1.5 and metrics["speed_error"] <= 0.03
+    assert np.isfinite(metrics["mean_speed"])
