@@ -12,8 +12,9 @@ replaces each robot-dependent value that still has the shipped default by the ro
 * ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
 * ``terrain.max_height``: half the wheel radius;
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
-* ``wbc.stance_wheel_axes = 1`` for a robot that cannot step (modes without ``"step"``: no
-  lateral leg joint, the wheel centres' y follows the base);
+* for a robot that cannot step (modes without ``"step"``: no lateral leg joint, no lateral
+  wheel slip) the rows its kinematics cannot serve: ``wbc.stance_wheel_axes = 1`` (a wheel
+  centre's y follows the base) and no feedback on the CoM's y (``wbc.com_kp``/``com_kd`` y = 0);
 * then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.
 
 A value the user set (TOML file, ``--set``) differs from the default and is kept; a value set
@@ -102,10 +103,25 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         # no lateral leg joint: a wheel centre's y is the base's y (and roll), so the stance
         # wheel-centre task keeps its x row only (its y rows would fight the CoM and base tasks)
         layer["wbc.stance_wheel_axes"] = 1
+        # nor can it push its CoM sideways (the wheels do not slip sideways, the legs have no
+        # lateral joint): the CoM task's y row gets no feedback, only the planned acceleration
+        # (with feedback it shifted the weight from wheel to wheel: Upkie fell in PyBullet's
+        # `rolling` at 3.5 s, and passed without it)
+        kp, kd = reference_gains()
+        layer["wbc.com_kp"] = (kp[0], 0.0, kp[2])
+        layer["wbc.com_kd"] = (kd[0], 0.0, kd[2])
     for section in ("planner", "wbc", "fall"):
         for key, value in getattr(spec, section).items():
             layer[f"{section}.{key}"] = value
     return layer
+
+
+def reference_gains() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The shipped WBC's CoM gains (kp [1/s²], kd [1/s]) per world axis."""
+    from rollwalk.wbc import WBCConfig
+
+    wbc = WBCConfig()
+    return tuple(wbc.com_kp), tuple(wbc.com_kd)
 
 
 def apply_robot(config: Any, reference: Any) -> Any:
