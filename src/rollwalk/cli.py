@@ -69,7 +69,10 @@ def _add_config_options(parser: argparse.ArgumentParser, *, batch: bool = False)
         parser.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
         parser.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
     parser.add_argument(
-        "--robot", default=None, metavar="NAME|PATH", help="robot: a name from 'rollwalk robots' or a spec .toml"
+        "--robot",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot: a name from 'rollwalk robots' or a spec .toml",
     )
     parser.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     parser.add_argument(
@@ -197,7 +200,7 @@ def _cmd_list() -> int:
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from rollwalk.robot.layer import robot_figures_table
+    from rollwalk.robot.catalog import robot_figures_table
 
     rows = robot_figures_table()
     if args.json:

@@ -26,7 +26,7 @@ from rollwalk.metrics import MODE_CODES, PHASE_CODES
 from rollwalk.outputs import finalize_metrics, prepare_output_dir, write_outputs
 from rollwalk.referee import Referee
 from rollwalk.robot import RobotModel
-from rollwalk.robot.layer import robot_model
+from rollwalk.robot.catalog import robot_model
 from rollwalk.robot.state import state_from_qv
 from rollwalk.scenarios import get_scenario
 from rollwalk.scenarios.base import Scenario

@@ -27,7 +27,7 @@ import pinocchio as pin
 import pytest
 
 from rollwalk.errors import ConfigError
-from rollwalk.robot.layer import robot_model
+from rollwalk.robot.catalog import robot_model
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.spec import known_robots
 from rollwalk.sim.terrain import Terrain
@@ -146,7 +146,9 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
         rotation = pin.Quaternion(q[3:7]).toRotationMatrix()  # pin.Quaternion(xyzw coeffs)
         p.setGravity(*(rotation.T @ [0.0, 0.0, -9.81]), physicsClientId=client)
         gravity_joints = np.array(
-            p.calculateInverseDynamics(fixed, joints, [0.0] * robot.num_actuated, [0.0] * robot.num_actuated, physicsClientId=client)
+            p.calculateInverseDynamics(
+                fixed, joints, [0.0] * robot.num_actuated, [0.0] * robot.num_actuated, physicsClientId=client
+            )
         )
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         assert_close(gravity_joints, gravity_pin[idx], "PyBullet joint gravity torques")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rollwalk.errors import ConfigError
-from rollwalk.robot.layer import robot_model
+from rollwalk.robot.catalog import robot_model
 from rollwalk.runs import run_config
 from rollwalk.scenarios import get_scenario
 

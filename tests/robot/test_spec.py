@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from rollwalk.errors import ConfigError
-from rollwalk.robot.layer import figures, robot_layer, robot_model
+from rollwalk.robot.catalog import figures, robot_model
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.spec import DEFAULT_ROBOT, known_robots, load_spec
 from rollwalk.scenarios import get_scenario
+from rollwalk.scenarios.robot_layer import robot_layer
 
 SHIPPED_SPEC = Path(load_spec(DEFAULT_ROBOT).source)
 

@@ -1,14 +1,16 @@
-"""The wheeled-biped robot model: one URDF, loaded by Pinocchio with a floating base.
+"""The wheeled-biped robot model: one URDF, loaded by Pinocchio with a floating base
+(the shipped robot, or any robot spec: :mod:`rollwalk.robot.spec`, docs/robots.md).
 
 Conventions (docs/architecture.md, "Conventions"):
 
-* Pinocchio configuration ``q`` (nq = 21): ``[x, y, z, qx, qy, qz, qw]`` of the base in the
+* Pinocchio configuration ``q`` (nq = 21 for the shipped robot): ``[x, y, z, qx, qy, qz, qw]`` of the base in the
   world frame, then the actuated joints in :attr:`RobotModel.actuated_joint_names` order, each
   revolute joint as one angle and each continuous wheel joint as ``(cos θ, sin θ)``.
-* Pinocchio velocity ``v`` (nv = 18): base linear and angular velocity **in the base frame**,
+* Pinocchio velocity ``v`` (nv = 18 for the shipped robot): base linear and angular velocity **in the base frame**,
   then the joint velocities (12 for the shipped robot).
-* "Joint vectors" (shape (n_a,), 12 for the shipped robot) always follow :attr:`RobotModel.actuated_joint_names`; wheel
-  angles in joint vectors are plain (unwrapped) angles [rad].
+* "Joint vectors" (shape (n_a,), 12 for the shipped robot) always follow
+  :attr:`RobotModel.actuated_joint_names`; wheel angles in joint vectors are plain (unwrapped)
+  angles [rad].
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ A spec names the URDF, the base link, the actuated joints of each leg (the wheel
 links whose collision shape is the tyre, the wheel radius and tyre width, the nominal posture
 and the locomotion modes the kinematics allow (``"roll"``; ``"step"`` needs a lateral leg DOF).
 Optional ``[planner]``, ``[wbc]`` and ``[fall]`` tables override the values derived from the
-robot's size (:func:`rollwalk.robot.layer.robot_layer`). The known robots are the files in
+robot's size (:func:`rollwalk.scenarios.robot_layer.robot_layer`). The known robots are the files in
 ``rollwalk/robot/specs/`` (docs/robots.md); ``--robot PATH`` takes any other file.
 
 ``urdf`` is a path relative to the spec file, or ``package:MODULE`` for the ``URDF_PATH`` of an
@@ -137,7 +137,11 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
 
     def length(key: str) -> float:
         value = data[key]
-        if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not (math.isfinite(value) and value > 0)
+        ):
             raise ConfigError(f"{where}: {key} must be a number > 0 [m], got {value!r}")
         return float(value)
 
@@ -153,7 +157,9 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: [{key}] must be a table, got {value!r}")
         if allowed is not None and set(value) - allowed:
-            raise ConfigError(f"{where}: [{key}] unknown key(s) {sorted(set(value) - allowed)}; allowed: {sorted(allowed)}")
+            raise ConfigError(
+                f"{where}: [{key}] unknown key(s) {sorted(set(value) - allowed)}; allowed: {sorted(allowed)}"
+            )
         return dict(value)
 
     joints = table("joints", set(SIDES))

@@ -82,7 +82,7 @@ class Scenario:
         return config
 
     def _apply_robot(self, config: ScenarioConfig) -> None:
-        """The robot's size-dependent values (:func:`rollwalk.robot.layer.apply_robot`) where
+        """The robot's size-dependent values (:func:`rollwalk.scenarios.robot_layer.apply_robot`) where
         ``config`` holds the shipped defaults; ConfigError when the robot cannot do this scenario."""
         from rollwalk.robot.spec import DEFAULT_ROBOT, load_spec
 
@@ -95,7 +95,7 @@ class Scenario:
                 f"robot {spec.name!r} cannot run {self.name!r}: it needs mode(s) {missing} (stepping "
                 f"needs a lateral leg joint); the robot's modes: {list(spec.modes)}"
             )
-        from rollwalk.robot.layer import apply_robot
+        from rollwalk.scenarios.robot_layer import apply_robot
 
         apply_robot(config, self.defaults())
 

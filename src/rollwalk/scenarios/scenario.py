@@ -178,7 +178,7 @@ class ScenarioConfig:
     scenario: str = "stand"
     sim: str = SIMULATORS[0]  # one of rollwalk.constants.SIMULATORS
     # a known robot (`rollwalk robots`) or a spec .toml path; its size-dependent values replace
-    # the shipped defaults in Scenario.prepare (rollwalk.robot.layer)
+    # the shipped defaults in Scenario.prepare (rollwalk.scenarios.robot_layer)
     robot: str = "wheeled-biped"
     seed: int = 0
     # [s]; None: the scenario's default for its command and layout (Scenario.default_duration)

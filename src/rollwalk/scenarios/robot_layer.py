@@ -29,55 +29,14 @@ from typing import Any
 
 from rollwalk.config import get_value, set_value
 from rollwalk.errors import ConfigError
+from rollwalk.robot.catalog import figures, robot_model
 from rollwalk.robot.model import RobotModel
-from rollwalk.robot.spec import DEFAULT_ROBOT, RobotSpec, load_spec
+from rollwalk.robot.spec import RobotSpec, load_spec
 
 SHIPPED_COM_HEIGHT = 0.542  # [m] docs/robot.md
 SHIPPED_ZMP_OFFSET_MAX = 0.25  # [m]
 MAX_WHEEL_ACCELERATION = 20.0  # [m/s²] the shipped default
 MAX_SPEED = 6.0  # [m/s]
-
-
-def robot_model(name: str) -> RobotModel:
-    """A fresh :class:`RobotModel` of the robot ``name`` (a known name or a spec path)."""
-    if name == DEFAULT_ROBOT:
-        return RobotModel.default()
-    return RobotModel.from_spec(load_spec(name))
-
-
-def figures(robot: RobotModel) -> dict[str, float]:
-    """Sizes of a robot at its nominal pose: mass [kg], wheel radius [m], CoM and base heights
-    [m], wheel track [m], wheel torque limit [N m]."""
-    q = robot.nominal_configuration()
-    wheels = robot.wheel_centre_positions_world(q)
-    wheel_v = list(robot.wheel_joint_indices)
-    return {
-        "mass": robot.total_mass,
-        "wheel_radius": robot.wheel_radius,
-        "wheel_width": robot.wheel_width,
-        "com_height": float(robot.com_position_world(q)[2]),
-        "base_height": float(q[2]),
-        "track": float(abs(wheels[0, 1] - wheels[1, 1])),
-        "wheel_torque_limit": float(min(robot.effort_limit[wheel_v])),
-        "actuated_joints": robot.num_actuated,
-    }
-
-
-def robot_figures_table() -> list[dict[str, Any]]:
-    """One row per known robot: name, summary, modes and :func:`figures`; a robot whose URDF
-    cannot be loaded (its package not installed) gets an ``error`` instead of figures."""
-    from rollwalk.robot.spec import known_robots
-
-    rows = []
-    for name in known_robots():
-        spec = load_spec(name)
-        row: dict[str, Any] = {"name": name, "summary": spec.summary, "modes": list(spec.modes)}
-        try:
-            row.update(figures(robot_model(name)))
-        except ConfigError as exc:
-            row["error"] = str(exc)
-        rows.append(row)
-    return rows
 
 
 def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
