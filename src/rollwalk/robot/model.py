@@ -3,11 +3,12 @@
 
 Conventions (docs/architecture.md, "Conventions"):
 
-* Pinocchio configuration ``q`` (nq = 21 for the shipped robot): ``[x, y, z, qx, qy, qz, qw]`` of the base in the
-  world frame, then the actuated joints in :attr:`RobotModel.actuated_joint_names` order, each
-  revolute joint as one angle and each continuous wheel joint as ``(cos θ, sin θ)``.
-* Pinocchio velocity ``v`` (nv = 18 for the shipped robot): base linear and angular velocity **in the base frame**,
-  then the joint velocities (12 for the shipped robot).
+* Pinocchio configuration ``q`` (nq = 21 for the shipped robot, 15 for Upkie and Cookie):
+  ``[x, y, z, qx, qy, qz, qw]`` of the base in the world frame, then the actuated joints in
+  :attr:`RobotModel.actuated_joint_names` order, each revolute joint as one angle and each
+  continuous wheel joint as ``(cos θ, sin θ)``.
+* Pinocchio velocity ``v`` (nv = 18 for the shipped robot, 12 for Upkie and Cookie): base
+  linear and angular velocity **in the base frame**, then the joint velocities.
 * "Joint vectors" (shape (n_a,), 12 for the shipped robot) always follow
   :attr:`RobotModel.actuated_joint_names`; wheel angles in joint vectors are plain (unwrapped)
   angles [rad].
