@@ -1,6 +1,6 @@
 """Upkie and Cookie in closed loop (MuJoCo), judged from the log: they stand and roll. Skipped
 when their description packages are not installed (``pip install 'rollwalk[robots]'``).
-PyBullet is not tested here: neither robot stands there yet (docs/robots.md, "Measured")."""
+PyBullet is not tested here: neither robot stands there for 10 s yet (docs/robots.md, "Measured")."""
 
 from __future__ import annotations
 
