@@ -1,4 +1,8 @@
-"""Pinocchio, MuJoCo and PyBullet load the same URDF: same mass, mass matrix and gravity.
+"""Pinocchio, MuJoCo and PyBullet load the same URDF: same mass, mass matrix and gravity, for
+every known robot (the shipped one; Upkie and Cookie when their description packages are
+installed: ``pip install 'rollwalk[robots]'``, else skipped). The third-party URDFs are read as
+:mod:`rollwalk.robot.urdf_prep` prepares them (continuous wheels, MuJoCo's static-body fusion
+off: without it MuJoCo drops 2.8 of Upkie's 5.34 kg).
 
 Velocity conventions (all compared in Pinocchio's, ``v = [v_base, ω_base, q̇_joints]``):
 
@@ -22,15 +26,23 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from rollwalk.errors import ConfigError
+from rollwalk.robot.catalog import robot_model
 from rollwalk.robot.model import RobotModel
+from rollwalk.robot.spec import known_robots
 from rollwalk.sim.terrain import Terrain
 
 RELATIVE_TOLERANCE = 1e-10
+# [kg] total masses of the URDFs as published (Upkie: the colleague's and upkie_description's figure)
+EXPECTED_MASS = {"wheeled-biped": 26.1, "upkie": 5.33922, "cookie": 6.3455344}
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.default()
+@pytest.fixture(scope="module", params=sorted(known_robots()))
+def robot(request) -> RobotModel:
+    try:
+        return robot_model(request.param)
+    except ConfigError as exc:  # its description package is not installed
+        pytest.skip(str(exc))
 
 
 def random_configurations(robot: RobotModel, count: int = 5) -> list[np.ndarray]:
@@ -65,7 +77,8 @@ def test_mujoco_total_mass(robot: RobotModel) -> None:
 
     sim = MujocoBackend(robot, Terrain.flat())
     assert sim.mj_model.body_mass.sum() == pytest.approx(robot.total_mass, rel=1e-12)
-    assert robot.total_mass == pytest.approx(26.1, abs=1e-9)  # docs/robot.md: 3.5 + 2 x 11.3 kg
+    # docs/robot.md: 3.5 + 2 x 11.3 kg for the shipped robot
+    assert robot.total_mass == pytest.approx(EXPECTED_MASS[robot.name], abs=1e-6)
 
 
 def test_mujoco_mass_matrix_and_gravity(robot: RobotModel) -> None:
@@ -87,6 +100,9 @@ def bullet(robot: RobotModel):
 
     client = p.connect(p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=client)
+    # the URDF as it is (fixed links kept apart: the base's CoM stays at its origin, which the
+    # velocity permutation below assumes); the backend merges them, and
+    # test_backends_agree_on_a_wheel_torque checks that the merged model moves as MuJoCo's does
     floating = p.loadURDF(str(robot.urdf_path), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
     fixed = p.loadURDF(
         str(robot.urdf_path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client
@@ -117,7 +133,7 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
     transform = np.zeros((robot.nv, robot.nv))
     transform[0:3, 3:6] = np.eye(3)
     transform[3:6, 0:3] = np.eye(3)
-    transform[6 + np.arange(12), idx] = 1.0
+    transform[6 + np.arange(robot.num_actuated), idx] = 1.0
     for q in random_configurations(robot):
         joints = robot.joint_positions(q).tolist()
         for body in (floating, fixed):
@@ -130,7 +146,47 @@ def test_pybullet_mass_matrix_and_gravity(robot: RobotModel, bullet) -> None:
         rotation = pin.Quaternion(q[3:7]).toRotationMatrix()  # pin.Quaternion(xyzw coeffs)
         p.setGravity(*(rotation.T @ [0.0, 0.0, -9.81]), physicsClientId=client)
         gravity_joints = np.array(
-            p.calculateInverseDynamics(fixed, joints, [0.0] * 12, [0.0] * 12, physicsClientId=client)
+            p.calculateInverseDynamics(
+                fixed, joints, [0.0] * robot.num_actuated, [0.0] * robot.num_actuated, physicsClientId=client
+            )
         )
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         assert_close(gravity_joints, gravity_pin[idx], "PyBullet joint gravity torques")
+
+
+# ---------------------------------------------------------------------- both backends
+def test_backends_agree_on_a_wheel_torque(robot: RobotModel) -> None:
+    """The simulators' own models (MuJoCo without static-body fusion, PyBullet with its fixed
+    links merged) move alike: from the nominal pose, the legs held by a PD, 0.1 N m on each
+    wheel for 0.15 s spins the wheels and pitches the robot over by nearly the same amounts.
+    Measured: the shipped robot and Upkie within 5 %; Cookie's PyBullet run spins 13 % faster
+    (6.36 vs 5.63 rad/s; the contact models differ, the mass matrices agree), hence 15 %. Before
+    PyBullet merged the fixed links, Upkie's wheels reached 0.25 rad/s there against 28 in MuJoCo."""
+    from rollwalk.sim import make_backend
+    from rollwalk.sim.backend import SensorNoise, SimConfig
+
+    wheels = list(robot.wheel_joint_indices)
+    nominal = robot.nominal_joint_positions()
+    q0 = robot.nominal_configuration()
+    # the same forward sense on both wheels: the sign of each wheel joint's axis along world y
+    data = robot.pin_model.createData()
+    pin.framesForwardKinematics(robot.pin_model, data, q0)
+    signs = [np.sign(data.oMf[f].rotation[1, 1]) for f in robot.wheel_frame_ids]
+    results = {}
+    for name in ("mujoco", "pybullet"):
+        sim = make_backend(name, robot, Terrain.flat(), SimConfig(physics_dt=0.001, noise=SensorNoise()))
+        try:
+            sim.reset(q0, np.zeros(robot.nv))
+            for _ in range(150):
+                q, v = sim.ground_truth()
+                joints, rates = robot.joint_positions(q), v[robot.actuated_idx_v]
+                tau = -50.0 * (joints - nominal) - 2.0 * rates
+                tau[wheels] = [0.1 * s for s in signs]
+                sim.set_torques(tau)
+                sim.step(1)
+            q, v = sim.ground_truth()
+            results[name] = np.array([*v[robot.actuated_idx_v][wheels], v[4]])  # wheel rates, pitch rate
+        finally:
+            sim.close()
+    assert np.abs(results["mujoco"]).min() > 0.3  # it did spin and tip
+    np.testing.assert_allclose(results["pybullet"], results["mujoco"], rtol=0.15)
