@@ -225,7 +225,8 @@ class ClosedLoop:
         self.ticks_done = 0  # control ticks run (the next tick's index)
         self.time_s = 0.0  # [s] time of the last tick run
         self.state = None  # the controller's state of the last tick (RobotState)
-        self.command = None  # (2,) [m/s] the velocity command of the last tick
+        self.timings_us = (0.0, 0.0, 0.0, 0.0)  # [µs] estimator, planner, WBC, simulator of the last tick
+        self.command = None  # (3,) [m/s, m/s, rad/s] the command of the last tick
         self.refs = None  # the planner's references of the last tick (TaskReferences)
         self.tau = None  # (num_actuated,) [N m] the torques of the last tick
         self._frame_callback = frame_callback
@@ -322,10 +323,12 @@ class ClosedLoop:
         ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
         ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
         ch["qp_failure"][row, 0] = solution.fallback
-        ch["estimator_us"][row, 0] = (t1 - t0) * 1e6
-        ch["planner_us"][row, 0] = (t2 - t1) * 1e6
-        ch["wbc_us"][row, 0] = (t3 - t2) * 1e6
-        ch["sim_us"][row, 0] = (t4 - t3) * 1e6
+        # [µs] estimator, planner, WBC, simulator of this tick (also kept: Session's observation)
+        self.timings_us = timings = ((t1 - t0) * 1e6, (t2 - t1) * 1e6, (t3 - t2) * 1e6, (t4 - t3) * 1e6)
+        ch["estimator_us"][row, 0] = timings[0]
+        ch["planner_us"][row, 0] = timings[1]
+        ch["wbc_us"][row, 0] = timings[2]
+        ch["sim_us"][row, 0] = timings[3]
         self._rows_done = row + 1
         # --- video frames
         if self._frame_every is not None and k % self._frame_every == 0:

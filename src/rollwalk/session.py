@@ -109,6 +109,10 @@ class Observation:
     done: bool  # fell, raised, or a recording session's log is full: reset() to go on
 
 
+# enum member → name (Enum.name is a property lookup; the observation reads two a tick)
+_NAMES = {member: member.name for enum in (ContactPhase, LocomotionMode) for member in enum}
+
+
 def _as_config(scenario_or_config: Any) -> tuple[Any, ScenarioConfig]:
     from rollwalk.scenarios import get_scenario
 
@@ -313,11 +317,14 @@ class Session:
             command = Command()
             timings = dict.fromkeys(TIMING_CHANNELS, 0.0)
         else:
-            mode, phase = loop.refs.mode.name, loop.refs.phase.name
+            refs = loop.refs
+            mode, phase = _NAMES[refs.mode], _NAMES[refs.phase]
             tau = np.array(loop.tau, dtype=float)
-            command = override or Command(float(loop.command[0]), float(loop.command[1]))
-            row = loop.log.size - 1
-            timings = {name: float(loop.log.channel(name)[row, 0]) for name in TIMING_CHANNELS}
+            if override is None:
+                cmd = loop.command
+                override = Command(float(cmd[0]), float(cmd[1]), float(cmd[2]) if len(cmd) > 2 else 0.0)
+            command = override
+            timings = dict(zip(TIMING_CHANNELS, loop.timings_us, strict=True))
         # the state's arrays are the estimator's fresh ones each tick (RobotState: safe to keep)
         return Observation(
             time_s=loop.time_s,
