@@ -27,6 +27,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 from rollwalk.errors import DependencyError
+from rollwalk.planning.heading import yaw_from_quaternion_xyzw
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.session import MAX_YAW_RATE, Command, Session
 
@@ -114,6 +115,15 @@ class TeleopKeys:
         return done
 
 
+def heading_velocity(obs) -> tuple[float, float]:  # noqa: ANN001 - an Observation
+    """The estimated CoM velocity (forward, lateral) [m/s] in the frame of the base's yaw: the
+    frame the command is in."""
+    yaw = yaw_from_quaternion_xyzw(obs.q[3:7])
+    c, s = math.cos(yaw), math.sin(yaw)
+    vx, vy = float(obs.com_velocity_world[0]), float(obs.com_velocity_world[1])
+    return c * vx + s * vy, -s * vx + c * vy
+
+
 def overlay(
     keys: TeleopKeys,
     speed_world: tuple[float, float],
@@ -124,7 +134,8 @@ def overlay(
     real_time_factor: float = math.nan,
 ) -> tuple[str, str]:
     """The two text columns shown in the viewer: labels, values (``speed_world``: the estimated
-    CoM velocity [m/s]; ``real_time_factor``: simulated over wall time since the last reset)."""
+    CoM velocity [m/s], forward and lateral in the heading frame; ``real_time_factor``:
+    simulated over wall time since the last reset)."""
     c = keys.command
     labels = "command v_x, v_y [m/s]\nyaw rate [rad/s]\nestimated v_x, v_y [m/s]\ngait\ntime [s]\n"
     values = (
@@ -224,7 +235,7 @@ def _drive(viewer, session: Session, keys: TeleopKeys, note: str, start: float, 
                     break
             lag_s = min(lag_s, MAX_TICKS_PER_SYNC * dt)  # slower than real time: no catching up
         clock = now
-        speed = (0.0, 0.0) if obs is None else (obs.com_velocity_world[0], obs.com_velocity_world[1])
+        speed = (0.0, 0.0) if obs is None else heading_velocity(obs)
         mode = obs.mode if obs is not None else "ROLL"
         phase = obs.phase if obs is not None else "DS"
         rtf = session.time_s / running_s if running_s > 0 else math.nan
