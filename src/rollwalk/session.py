@@ -82,31 +82,78 @@ class Command:
         return np.array([self.vx, self.vy, self.yaw_rate])
 
 
-@dataclass(frozen=True)
 class Observation:
-    """The controller's view after a tick (safe to keep: nothing in it is reused), plus what
-    the referee said.
+    """The controller's view after a tick, plus what the referee said. Safe to keep: it holds the
+    tick's own values (the estimator makes a fresh state each tick; the command, torques and
+    contacts are copied), and what is derived from them (``command``, ``mode``, ``phase``,
+    ``timings_us``, the contact arrays) is made when read, so a step pays for what is used
+    (built eagerly, the observation cost 16 µs a step, 3.5 % of a tick).
 
     ``q``/``v`` follow Pinocchio's conventions (base position, base quaternion xyzw, joints,
     wheels as (cos, sin); base twist in the base frame): :class:`rollwalk.robot.state.RobotState`.
+
+    Fields: ``time_s`` [s] (0 after reset: no tick has run); ``q`` (nq,), ``v`` (nv,),
+    ``com_position_world`` (3,) [m], ``com_velocity_world`` (3,) [m/s],
+    ``base_angular_velocity_world`` (3,) [rad/s], all estimated; ``wheel_contact_planned`` (2,)
+    bool (left, right: the wheels the estimator was told are down); ``wheel_contact_true`` (2,)
+    bool (the simulator's, the referee's); ``command`` (the :class:`Command` tracked this tick);
+    ``mode`` (LocomotionMode name: ROLL, WALK, HYBRID); ``phase`` (ContactPhase name: DS, LS,
+    RS); ``tau`` (num_actuated,) [N m] the WBC's torques; ``timings_us`` [µs] estimator_us,
+    planner_us, wbc_us, sim_us of this tick; ``fall_reason`` ("" unless the robot fell);
+    ``error`` ("" unless the controller raised: the session ended); ``done`` (fell, raised, or a
+    recording session's log is full: reset() to go on).
     """
 
-    time_s: float  # [s] time of the tick (0 after reset: no tick has run)
-    q: np.ndarray  # (nq,) estimated configuration
-    v: np.ndarray  # (nv,) estimated velocity
-    com_position_world: np.ndarray  # (3,) [m] estimated
-    com_velocity_world: np.ndarray  # (3,) [m/s] estimated
-    base_angular_velocity_world: np.ndarray  # (3,) [rad/s] estimated
-    wheel_contact_planned: np.ndarray  # (2,) bool (left, right): the wheels the estimator was told are down
-    wheel_contact_true: np.ndarray  # (2,) bool (left, right): the simulator's (referee's) contacts
-    command: Command  # the command tracked this tick
-    mode: str  # LocomotionMode name (ROLL, WALK, HYBRID)
-    phase: str  # ContactPhase name (DS, LS, RS)
-    tau: np.ndarray  # (num_actuated,) [N m] the WBC's torques this tick
-    timings_us: Mapping[str, float]  # [µs] estimator_us, planner_us, wbc_us, sim_us of this tick
-    fall_reason: str  # "" unless the robot fell
-    error: str  # "" unless the controller raised (the session ended)
-    done: bool  # fell, raised, or a recording session's log is full: reset() to go on
+    __slots__ = (
+        "time_s", "_state", "_command", "_mode", "_phase", "tau", "_timings", "_wheels_true",
+        "fall_reason", "error", "done",
+    )  # fmt: skip
+
+    def __init__(
+        self, time_s, state, command, mode, phase, tau, timings, wheels_true, fall_reason, error, done
+    ):  # noqa: ANN001, PLR0913
+        self.time_s, self._state, self._command = time_s, state, command
+        self._mode, self._phase, self.tau, self._timings = mode, phase, tau, timings
+        self._wheels_true, self.fall_reason, self.error, self.done = wheels_true, fall_reason, error, done
+
+    q = property(lambda self: self._state.q)
+    v = property(lambda self: self._state.v)
+    com_position_world = property(lambda self: self._state.com_position_world)
+    com_velocity_world = property(lambda self: self._state.com_velocity_world)
+    base_angular_velocity_world = property(lambda self: self._state.base_angular_velocity_world)
+
+    @property
+    def wheel_contact_planned(self) -> np.ndarray:
+        return np.array(self._state.wheel_contact, dtype=bool)
+
+    @property
+    def wheel_contact_true(self) -> np.ndarray:
+        return np.array(self._wheels_true, dtype=bool)
+
+    @property
+    def command(self) -> Command:
+        c = self._command
+        return c if isinstance(c, Command) else Command(*c)
+
+    @property
+    def mode(self) -> str:
+        m = self._mode
+        return m if isinstance(m, str) else _NAMES[m]
+
+    @property
+    def phase(self) -> str:
+        p = self._phase
+        return p if isinstance(p, str) else _NAMES[p]
+
+    @property
+    def timings_us(self) -> Mapping[str, float]:
+        return dict(zip(TIMING_CHANNELS, self._timings, strict=True))
+
+    def __repr__(self) -> str:
+        return (
+            f"Observation(time_s={self.time_s:g}, mode={self.mode}, phase={self.phase}, "
+            f"command={self.command}, done={self.done})"
+        )
 
 
 # enum member → name (Enum.name is a property lookup; the observation reads two a tick)
@@ -312,35 +359,31 @@ class Session:
         loop = self.loop
         state = loop.state if loop.state is not None else loop.initial_state
         if initial or loop.refs is None:
-            mode, phase = loop.gait.current.mode.name, loop.gait.current.phase.name
+            current = loop.gait.current
+            mode, phase = current.mode, current.phase
             tau = np.zeros(loop.robot.num_actuated)
             command = Command()
-            timings = dict.fromkeys(TIMING_CHANNELS, 0.0)
+            timings = (0.0, 0.0, 0.0, 0.0)
         else:
             refs = loop.refs
-            mode, phase = _NAMES[refs.mode], _NAMES[refs.phase]
+            mode, phase = refs.mode, refs.phase
             tau = np.array(loop.tau, dtype=float)
-            if override is None:
+            if override is not None:
+                command = override
+            else:  # the supervisor's buffer: its values, taken now
                 cmd = loop.command
-                override = Command(float(cmd[0]), float(cmd[1]), float(cmd[2]) if len(cmd) > 2 else 0.0)
-            command = override
-            timings = dict(zip(TIMING_CHANNELS, loop.timings_us, strict=True))
-        # the state's arrays are the estimator's fresh ones each tick (RobotState: safe to keep)
+                command = (float(cmd[0]), float(cmd[1]), float(cmd[2]) if len(cmd) > 2 else 0.0)
+            timings = loop.timings_us
         return Observation(
-            time_s=loop.time_s,
-            q=state.q,
-            v=state.v,
-            com_position_world=state.com_position_world,
-            com_velocity_world=state.com_velocity_world,
-            base_angular_velocity_world=state.base_angular_velocity_world,
-            wheel_contact_planned=np.array(state.wheel_contact, dtype=bool),
-            wheel_contact_true=np.array(loop.wheels_on_ground, dtype=bool),
-            command=command,
-            mode=mode,
-            phase=phase,
-            tau=tau,
-            timings_us=timings,
-            fall_reason=loop.fall_reason,
-            error=loop.error,
-            done=self.done,
+            loop.time_s,
+            state,
+            command,
+            mode,
+            phase,
+            tau,
+            timings,
+            tuple(bool(w) for w in loop.wheels_on_ground),
+            loop.fall_reason,
+            loop.error,
+            self.done,
         )
