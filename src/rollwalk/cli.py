@@ -191,10 +191,11 @@ def _cmd_list() -> int:
     return 0
 
 
-def resolve_config(args: argparse.Namespace):
+def resolve_config(args: argparse.Namespace, per_run_duration: bool = False):
     """Scenario defaults → TOML file → CLI flags → ``--set`` overrides, then
     :meth:`Scenario.prepare` (a validated copy; the scenario's default duration unless one was
-    set)."""
+    set). ``per_run_duration``: an unset duration stays unset (validated on a prepared copy),
+    so that each run of a sweep gets the default of its own command and layout."""
     from rollwalk.config import apply_overrides, load_toml
     from rollwalk.scenarios import get_scenario
 
@@ -211,7 +212,10 @@ def resolve_config(args: argparse.Namespace):
     if args.duration is not None:
         config.duration_s = args.duration
     apply_overrides(config, args.overrides)
-    return scenario, scenario.prepare(config)
+    prepared = scenario.prepare(config)
+    if per_run_duration and config.duration_s is None:
+        prepared.duration_s = None
+    return scenario, prepared
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -303,7 +307,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from rollwalk.runs import import_ray, make_executor, usable_cores
 
     args.sim = args.seed = args.speed = None
-    scenario, config = resolve_config(args)
+    scenario, config = resolve_config(args, per_run_duration=True)
     axes = sw.parse_grid(args.grid, config, scenario)
     seeds = sw.parse_list(args.seeds, "--seeds", int)
     sims = sw.parse_list(args.sims, "--sims", str, SIMULATORS)
@@ -320,7 +324,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("runs") / f"sweep-{scenario.name}"
     sw.prepare_out(out)
     sys.stderr.write(
-        f"rollwalk sweep: {len(specs)} runs of {scenario.name} ({config.duration_s:g} s each) on "
+        f"rollwalk sweep: {len(specs)} runs of {scenario.name} "
+        f"({'the default duration of each' if config.duration_s is None else f'{config.duration_s:g} s each'}) on "
         f"{workers} {'Ray' if args.backend == 'ray' else 'local'} worker{'s' if workers > 1 else ''}\n"
     )
     executor = make_executor(scenario, config, workers, args.backend, args.address)

@@ -91,6 +91,9 @@ def finalize_metrics(
     )
     m.update(locomotion_figures(config, log))
     m.update(scenario.figures(config, log))
+    report = getattr(getattr(loop, "supervisor", None), "report", None)
+    if callable(report):  # what the supervisor decided (e.g. why it braked before an obstacle)
+        m.update(report())
     reasons = scenario.judge(m, config)
     m["success"] = not reasons
     m["failure_reasons"] = reasons

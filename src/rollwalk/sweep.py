@@ -41,6 +41,15 @@ ROW_METRICS = (
     "qp_failures",
     "steps",
 )
+# copied only when the run has them (the obstacle scenarios' own figures)
+OPTIONAL_ROW_METRICS = (
+    "obstacle_contacts",
+    "obstacle_abort_reason",
+    "obstacle_gap_min",
+    "hybrid_window_speed",
+    "hybrid_swing_duration_s",
+    "min_speed_after_reaching",
+)
 RESERVED_KEYS = ("sim", "seed", "noise.seed", "scenario")
 
 
@@ -156,6 +165,9 @@ def make_row(outcome: Outcome, metric: str) -> dict[str, Any]:
     row: dict[str, Any] = {"run": spec.index, **dict(spec.values), "sim": spec.sim, "seed": spec.seed}
     for key in dict.fromkeys((*ROW_METRICS, metric)):
         row[key] = _scalar(m.get(key)) if key in m else None
+    for key in OPTIONAL_ROW_METRICS:
+        if key in m and key not in row:
+            row[key] = _scalar(m[key])
     row["success"] = bool(m.get("success")) and outcome.error is None
     if isinstance(m.get("wbc_tick_us"), dict):
         row["wbc_tick_us_median"] = _scalar(m["wbc_tick_us"].get("median"))

@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from rollwalk.scenarios import parts
-from rollwalk.scenarios.base import Metrics, Scenario, ceil_to
+from rollwalk.scenarios.base import Metrics, Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Box
 
 if TYPE_CHECKING:
+    from rollwalk.log import TickLog
     from rollwalk.sim.terrain import Terrain
 
 
 class HybridObstacle(Scenario):
     """A 0.5 × 0.5 × 0.08 m box at ``obstacle.distance`` on ``obstacle.side``; the supervisor
     (:class:`parts.SwingOverInterval`) times one hybrid episode so that the blocked wheel is
-    in the air over it. The speed kept after first reaching v* is judged against
-    ``v* − criteria.speed_margin``; the default duration follows the command and the box
-    distance (the nominal passage of the box plus ``criteria.past_obstacle_s``, at least 5 s)."""
+    in the air over it, at the speed the robot has then (held through the episode), or brakes
+    to a stop before the box when it cannot (the run then fails with
+    ``obstacle_abort_reason``). The speed kept after last reaching v* is judged against
+    ``v* − criteria.speed_margin``; the default duration follows the command and the layout
+    (the supervisor rehearsed on the nominal command kinematics, :func:`parts.rehearse`: the
+    passage of the box and the return to v*, plus ``criteria.past_obstacle_s``, at least 5 s)."""
 
     name = "hybrid-obstacle"
     summary = "roll at 4.5 m/s, step one wheel over a 0.5×0.5×0.08 m box (Fig. 8)"
@@ -36,11 +41,11 @@ class HybridObstacle(Scenario):
         return config.obstacle.distance + config.obstacle.size_x
 
     def default_duration(self, config: ScenarioConfig) -> float:
-        passed = parts.command_time_to(config, self.far_face(config))
-        return max(self.duration_s, ceil_to(passed + config.criteria.past_obstacle_s))
+        parts.validate_before_rehearsal(config, self.duration_s)
+        return parts.rehearsed_duration(config, self.supervisor(config), self.far_face(config), self.duration_s)
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
-        return parts.passage(config, self.far_face(config), "box")
+        return parts.rehearsed_passage(config, self.supervisor(config), self.far_face(config), "box")
 
     def check(self, config: ScenarioConfig) -> None:
         super().check(config)
@@ -59,17 +64,31 @@ class HybridObstacle(Scenario):
 
     def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
         o = config.obstacle
-        return parts.SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height)
+        return parts.SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height, what="box")
 
     def min_speed(self, config: ScenarioConfig) -> float:
-        """[m/s] the lowest speed allowed once v* is reached."""
+        """[m/s] the lowest speed allowed once v* is reached (after the episode, if it was held)."""
         return config.command.speed - config.criteria.speed_margin
+
+    def figures(self, config: ScenarioConfig, log: TickLog) -> Metrics:
+        """``obstacle_gap_min``: the least x gap [m] from the blocked wheel's front to the box's
+        near face while that wheel was on the ground before the box (its lift-off margin, or
+        where it stopped; negative: it rolled into the box)."""
+        o = config.obstacle
+        wheel = 0 if o.side == "left" else 1
+        x = log["wheel_centre_true"][:, wheel, 0]
+        front = x + config.planner.wheel_radius
+        rolling = (x < o.distance) & (log["wheel_ground_contact"][:, wheel] > 0.5)
+        gap = float(o.distance - front[rolling].max()) if rolling.any() else math.nan
+        return {"obstacle_gap_min": gap, "final_speed": float(log["com_velocity_true"][-1, 0])}
 
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
         m = metrics
         reasons = super().judge(m, config)
         if m["obstacle_contacts"]:
             reasons.append(f"{m['obstacle_contacts']} contact(s) with the obstacle")
+        if m.get("obstacle_abort_reason"):  # it stopped before the box: the one reason that matters
+            return [f"stopped before the box: {m['obstacle_abort_reason']}", *reasons]
         if not m["steps"]:
             reasons.append("no step was taken (the hybrid episode was never scheduled)")
         low, floor = m["min_speed_after_reaching"], self.min_speed(config)

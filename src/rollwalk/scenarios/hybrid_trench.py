@@ -8,7 +8,7 @@ import numpy as np
 
 from rollwalk.metrics import count_events
 from rollwalk.scenarios import parts
-from rollwalk.scenarios.base import Metrics, Scenario, ceil_to
+from rollwalk.scenarios.base import Metrics, Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Trench
 
@@ -40,11 +40,11 @@ class HybridTrench(Scenario):
         return config.trench.distance + config.trench.width
 
     def default_duration(self, config: ScenarioConfig) -> float:
-        passed = parts.command_time_to(config, self.far_edge(config))
-        return max(self.duration_s, ceil_to(passed + config.criteria.past_obstacle_s))
+        parts.validate_before_rehearsal(config, self.duration_s)
+        return parts.rehearsed_duration(config, self.supervisor(config), self.far_edge(config), self.duration_s)
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
-        return parts.passage(config, self.far_edge(config), "trench")
+        return parts.rehearsed_passage(config, self.supervisor(config), self.far_edge(config), "trench")
 
     def check(self, config: ScenarioConfig) -> None:
         super().check(config)
@@ -60,7 +60,9 @@ class HybridTrench(Scenario):
 
     def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
         tr = config.trench
-        return parts.SwingOverInterval(config, tr.distance, tr.distance + tr.width, tr.side, 0.0, gap=True)
+        return parts.SwingOverInterval(
+            config, tr.distance, tr.distance + tr.width, tr.side, 0.0, gap=True, what="trench"
+        )
 
     def figures(self, config: ScenarioConfig, log: TickLog) -> Metrics:
         wheels = log["wheel_centre_true"]
@@ -74,6 +76,8 @@ class HybridTrench(Scenario):
         reasons = super().judge(m, config)
         if m["trench_drops"]:
             reasons.append(f"a wheel dropped into the trench ({m['trench_drops']} time(s))")
+        if m.get("obstacle_abort_reason"):
+            return [f"stopped before the trench: {m['obstacle_abort_reason']}", *reasons]
         if not m["steps"]:
             reasons.append("no step was taken (the hybrid episode was never scheduled)")
         return reasons + parts.past(m, self.far_edge(config), "trench")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -66,11 +66,32 @@ class StepCommand:
 
 class SwingOverInterval(StepCommand):
     """Roll at the commanded speed and, by itself, time one hybrid episode so that the wheel on
-    ``side`` is in the air while it passes world x ∈ [x_start, x_end] (a box or a trench).
+    ``side`` is in the air while it passes world x ∈ [x_start, x_end] (a box or a trench); or,
+    when that cannot be done in time, brake to a stop before it.
 
-    Every tick while rolling it re-times the episode from the estimated wheel position and
-    speed (:func:`plan_hybrid_window`) and schedules it once the switch is less than
-    ``hybrid.schedule_lookahead_s`` ahead.
+    Every planner tick while rolling it re-times the episode from the estimated wheel position
+    and speed (:func:`plan_hybrid_window`, constant speed) and schedules it once the switch is
+    less than ``hybrid.schedule_lookahead_s`` ahead. Three rules make the timing hold for any
+    placement and speed:
+
+    * **A constant speed for the episode.** The window assumes one speed from the switch to
+      touchdown. Once the switch is less than ``hybrid.settle_s`` ahead (≈ 3 time constants of
+      the rolling LQR's velocity response) the command is held where it is, so the robot has
+      settled on it by the switch; the ramp to v* resumes when the episode ends. A box close to
+      the start is therefore stepped over at the speed the robot has reached, not at v*.
+    * **The swing covers the box at the current speed.** The wheel rises (and descends) in a
+      fixed time ``hybrid.swing_rise_fraction · planner.step_duration``; a swing of ``T_s`` is
+      clear of the box for ``T_s − 2·t_up``, while the wheel travels ``v·T_s``. The shortest
+      ``T_s`` (≥ the planner's, 10 ms steps) with ``v·(T_s − 2 t_up) ≥ box + 2·(r + margin)``
+      is used, up to ``hybrid.max_swing_duration``: a slow robot needs a longer swing at the
+      apex, not a slower rise.
+    * **Never into the obstacle.** Each tick it compares the gap from the blocked wheel's front
+      to the obstacle with the stopping distance ``v²/(2 a) + v·τ + margin`` (``a`` =
+      ``hybrid.brake_deceleration``, ``τ`` = ``hybrid.brake_lag_s``, the robot's lag behind the
+      command, margin ``hybrid.brake_margin``). Once the gap is that short and no window can be
+      planned (too late, a swing too short for the box at this speed, the gait not rolling), it
+      ramps the command to 0 at ``a`` and records why (:meth:`report`:
+      ``obstacle_abort_reason``); with a window it is committed (the command held).
     """
 
     def __init__(
@@ -80,103 +101,174 @@ class SwingOverInterval(StepCommand):
         x_end: float,
         side: str,
         obstacle_height: float,
-        min_speed_fraction: float = 0.8,
         gap: bool = False,
+        what: str = "obstacle",
     ) -> None:
         super().__init__(config)
+        h, p = config.hybrid, config.planner
         self.x_start, self.x_end = x_start, x_end
         self.side = Side(side)
         self.obstacle_height = obstacle_height
-        self.min_speed = min_speed_fraction * max(config.command.speed, 1e-9)
+        self.what = what
         # apex above the obstacle top by the clearance plus a little (obstacle_margin needs > )
-        self.lift_height = obstacle_height + config.hybrid.lift_clearance + config.hybrid.apex_extra
-        self.rise_fraction = config.hybrid.swing_rise_fraction
+        self.lift_height = obstacle_height + h.lift_clearance + h.apex_extra
+        # the rise (and descent) takes a fixed time: the nominal step's share
+        self.rise_time = h.swing_rise_fraction * p.step_duration
         # a gap (trench) only needs the wheel centre off the ground over it: no wheel-radius term
         self.gap = gap
+        if gap:
+            self.t_up = obstacle_margin(1.0, p.step_duration, self.lift_height, h.swing_rise_fraction, 0.0, 0.0,
+                                        clearance=h.gap_clearance)
+            self.fixed_margin = h.extra_margin
+        else:
+            self.t_up = obstacle_margin(
+                1.0, p.step_duration, self.lift_height, h.swing_rise_fraction, obstacle_height, 0.0,
+                clearance=h.lift_clearance,
+            )  # [s]: at 1 m/s the margin beyond the radius is t_up metres
+            self.fixed_margin = p.wheel_radius + h.extra_margin
         self._next_plan_s = -math.inf
         self.scheduled = False
         self.window = None
-        self.failure = ""
+        self.window_speed = math.nan  # [m/s] the speed the scheduled window was timed for
+        self.failure = ""  # the latest reason no window could be planned
+        self.hold_speed: float | None = None  # [m/s] command held (episode at a constant speed)
+        self.hold_since_s = math.nan
+        self.hold_until_s = math.inf
+        self.brake_since_s: float | None = None
+        self.brake_from = 0.0  # [m/s] the command when braking began
+        self.abort_reason = ""
+        self.abort_gap = math.nan  # [m] wheel front to obstacle when braking began
+        self.abort_speed = math.nan  # [m/s] estimated speed then
+
+    # ------------------------------------------------------------------ kinematics
+    def stopping_distance(self, v: float) -> float:
+        """[m] travel from a brake command at speed ``v`` to rest, plus the margin."""
+        h = self.config.hybrid
+        v = max(v, 0.0)
+        return v * v / (2.0 * h.brake_deceleration) + v * h.brake_lag_s + h.brake_margin
+
+    def swing_duration(self, v: float) -> float:
+        """[s] the shortest swing (≥ ``planner.step_duration``, 10 ms steps) that keeps the wheel
+        clear over the interval at ``v``; inf when none up to ``hybrid.max_swing_duration``."""
+        T0, h = self.config.planner.step_duration, self.config.hybrid
+        need = (self.x_end - self.x_start + 2.0 * self.fixed_margin) / v + 2.0 * self.t_up
+        Ts = T0 if need <= T0 else T0 + 0.01 * math.ceil((need - T0) / 0.01 - 1e-9)
+        return Ts if Ts <= h.max_swing_duration + 1e-9 else math.inf
+
+    # ------------------------------------------------------------------ the command
+    def _shaped(self, t: float, cmd: np.ndarray) -> np.ndarray:
+        if self.brake_since_s is None and self.hold_speed is None:
+            return cmd
+        out = np.array(cmd, dtype=float)
+        if self.brake_since_s is not None:
+            out[0] = max(0.0, self.brake_from - self.config.hybrid.brake_deceleration * (t - self.brake_since_s))
+            out[1:] = 0.0
+        elif t < self.hold_until_s:
+            out[0] = min(out[0], self.hold_speed)
+        else:  # the episode is over: the ramp resumes from the held speed
+            a = self.config.command.ramp_acceleration
+            if a > 0.0:
+                out[0] = min(out[0], self.hold_speed + a * (t - self.hold_until_s))
+        return out
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
-        cmd = super().command(t, state, gait)
-        if self.scheduled or t < self.config.command.start_s:
+        cmd = self._shaped(t, super().command(t, state, gait))
+        if self.scheduled or self.brake_since_s is not None or t < self.config.command.start_s:
             return cmd
-        cur = gait.current
-        if cur.mode is not LocomotionMode.ROLL or cur.phase is not ContactPhase.DS:
-            return cmd
-        v = float(state.com_velocity_world[0])
-        if v < self.min_speed:
-            return cmd
-        h = self.config.hybrid
         if t < self._next_plan_s:  # re-time every planner tick (well inside the look-ahead)
             return cmd
         self._next_plan_s = t + self.config.planner.planner_dt - 1e-9
+        h = self.config.hybrid
+        v = float(state.com_velocity_world[0])
         x_wheel = float(state.wheel_centre_position_world[self.side.index, 0])
-        window = self._plan(t, x_wheel, v)
+        gap = self.x_start - (x_wheel + self.config.planner.wheel_radius)
+        cur = gait.current
+        window = None
+        if cur.mode is not LocomotionMode.ROLL or cur.phase is not ContactPhase.DS:
+            self.failure = f"the gait is in {cur.mode.name}/{cur.phase.name}, not rolling"
+        elif v <= 0.05:
+            self.failure = f"the robot is not moving forward (v = {v:.2f} m/s)"
+        else:
+            window = self._plan(t, x_wheel, v)
+        if gap <= self.stopping_distance(v) and window is None:
+            self._brake(t, float(cmd[0]), v, gap)
+            return self._shaped(t, cmd)
         if window is None:
             return cmd
+        if self.hold_speed is None and (
+            window.switch_time_s <= t + h.settle_s or gap <= self.stopping_distance(v)
+        ):
+            self.hold_speed, self.hold_since_s = float(cmd[0]), t
+            LOGGER.info("command held at %.2f m/s from t = %.3f s (episode ahead)", self.hold_speed, t)
         # fix the timetable a little ahead of the switch: re-timing up to the last tick lets
         # the estimate's noise move the switch from just ahead of now to just behind it
         if window.switch_time_s <= t + max(h.schedule_lookahead_s, self.config.timing.control_dt):
             gait.schedule(window, t)
-            self.scheduled, self.window = True, window
+            self.scheduled, self.window, self.window_speed = True, window, v
+            if self.hold_speed is None:
+                self.hold_speed, self.hold_since_s = float(cmd[0]), t
+            self.hold_until_s = window.end_s
             LOGGER.info(
-                "hybrid episode scheduled at t = %.3f s: %s wheel swings over x ∈ [%.2f, %.2f] m",
+                "hybrid episode scheduled at t = %.3f s at %.2f m/s: %s wheel swings %.2f s over x ∈ [%.2f, %.2f] m",
                 t,
+                v,
                 self.side.value,
+                window.swing_end_s - window.swing_start_s,
                 *window.swing_x_interval,
             )
         return cmd
 
+    def _brake(self, t: float, command_now: float, v: float, gap: float) -> None:
+        self.brake_since_s, self.brake_from = t, max(command_now, 0.0)
+        self.abort_gap, self.abort_speed = gap, v
+        self.abort_reason = (
+            f"braked at t = {t:.2f} s, {gap:.2f} m before the {self.what} at {v:.2f} m/s "
+            f"(stopping distance {self.stopping_distance(v):.2f} m): {self.failure or 'no hybrid window'}"
+        )
+        LOGGER.warning("cannot clear the %s: %s", self.what, self.abort_reason)
+
     def _plan(self, t: float, x_wheel: float, v: float):
-        """The hybrid window from now, or None. The swing lasts ``T_s`` if that covers the
-        interval at ``v``, else the shortest longer duration (steps of 10 ms) up to
-        ``hybrid.max_swing_duration``: the hybrid "step length" is speed × swing time, so a slow
-        robot needs a longer swing (the planner's weight shift adapts to it)."""
+        """The hybrid window from now at speed ``v``, or None (``self.failure`` says why)."""
         p, h = self.config.planner, self.config.hybrid
-        Ts = p.step_duration
-        while True:
-            try:
-                if self.gap:
-                    margin = obstacle_margin(
-                        v, Ts, self.lift_height, self.rise_fraction, 0.0, 0.0, clearance=h.gap_clearance
-                    )
-                else:
-                    margin = obstacle_margin(
-                        v,
-                        Ts,
-                        self.lift_height,
-                        self.rise_fraction,
-                        self.obstacle_height,
-                        p.wheel_radius,
-                        clearance=h.lift_clearance,
-                    )
-                return plan_hybrid_window(
-                    x_wheel,
-                    v,
-                    self.x_start,
-                    self.x_end,
-                    self.side,
-                    Ts,
-                    margin + h.extra_margin,
-                    t_now=t,
-                    weight_shift_duration=h.weight_shift_duration,
-                    lead_steps=h.lead_steps,
-                    trail_steps=h.trail_steps,
-                    first_step_fraction=p.first_step_fraction,
-                    lift_height=self.lift_height,
-                    rise_fraction=self.rise_fraction,
-                )
-            except InfeasibleProblemError as exc:
-                if "too late" in str(exc):
-                    if not self.failure:
-                        self.failure = str(exc)
-                        LOGGER.warning("cannot time the hybrid episode: %s", exc)
-                    return None
-                if Ts + 0.01 > h.max_swing_duration + 1e-9:
-                    return None
-                Ts += 0.01
+        Ts = self.swing_duration(v)
+        if not math.isfinite(Ts):
+            L = self.x_end - self.x_start
+            self.failure = (
+                f"at {v:.2f} m/s a swing over the {L:g} m {self.what} would last longer than "
+                f"hybrid.max_swing_duration = {h.max_swing_duration:g} s"
+            )
+            return None
+        try:
+            return plan_hybrid_window(
+                x_wheel,
+                v,
+                self.x_start,
+                self.x_end,
+                self.side,
+                Ts,
+                self.fixed_margin + v * self.t_up,
+                t_now=t,
+                weight_shift_duration=h.weight_shift_duration,
+                lead_steps=h.lead_steps,
+                trail_steps=h.trail_steps,
+                first_step_fraction=p.first_step_fraction,
+                lift_height=self.lift_height,
+                rise_fraction=min(0.5, self.rise_time / Ts),
+            )
+        except InfeasibleProblemError as exc:
+            self.failure = str(exc)
+            return None
+
+    def report(self) -> dict[str, Any]:
+        """Figures of the supervisor for the metrics (``rollwalk.outputs.finalize_metrics``)."""
+        w = self.window
+        return {
+            "obstacle_abort_reason": self.abort_reason or None,
+            "obstacle_abort_gap_m": None if math.isnan(self.abort_gap) else self.abort_gap,
+            "hybrid_window_speed": None if w is None else self.window_speed,
+            "hybrid_swing_duration_s": None if w is None else w.swing_end_s - w.swing_start_s,
+            "command_held_at": self.hold_speed,
+        }
 
 
 def across_wheel_path(config: ScenarioConfig, inner: float, outer: float, side: str, what: str) -> None:
@@ -310,6 +402,114 @@ def command_time_at_speed(config: ScenarioConfig) -> float:
     """[s] when the forward command reaches ``command.speed``."""
     c = config.command
     return c.start_s + (abs(c.speed) / c.ramp_acceleration if c.ramp_acceleration > 0.0 else 0.0)
+
+
+@dataclass(frozen=True)
+class Rehearsal:
+    """What a supervisor does to a point that moves exactly with its command (no lag, no noise):
+    the nominal kinematics of a scenario whose command the supervisor shapes (held speed during
+    a hybrid episode, braking). Times [s]; None: it did not happen."""
+
+    passed_s: float | None  # the point passed ``x_end``
+    speed_reached_s: float | None  # the command last came back to ``command.speed``
+    stopped_s: float | None  # the command came to rest after braking
+    abort_reason: str  # why the supervisor braked ("" if it did not)
+    episode_speed: float | None  # [m/s] the speed the hybrid episode was timed for
+
+
+class _PointState:
+    """The two estimated quantities the obstacle supervisors read, for a point at ``x``."""
+
+    def __init__(self) -> None:
+        self.com_velocity_world = np.zeros(3)
+        self.com_position_world = np.zeros(3)
+        self.wheel_centre_position_world = np.zeros((2, 3))
+
+    def at(self, x: float, v: float) -> _PointState:
+        self.com_velocity_world[0] = v
+        self.com_position_world[0] = x
+        self.wheel_centre_position_world[:, 0] = x
+        return self
+
+
+def rehearse(config: ScenarioConfig, supervisor: Supervisor, x_end: float) -> Rehearsal:
+    """Run ``supervisor`` (fresh) on a point moving with its forward command from x = 0 at rest,
+    every ``planner.planner_dt``, until it has passed ``x_end`` [m] with the command back at
+    ``command.speed``, or braked to rest. The obstacle scenarios' durations follow from it."""
+    v_star = config.command.speed
+    dt = config.planner.planner_dt
+    gait = GaitStateMachine.from_config(config.planner)
+    point = _PointState()
+    horizon = 3.0 * command_time_to(config, x_end) + 30.0
+    quiet, LOGGER.disabled = LOGGER.disabled, True  # a rehearsal, not the run: nothing to report
+    try:
+        return _rehearse(config, supervisor, x_end, gait, point, horizon, dt, v_star)
+    finally:
+        LOGGER.disabled = quiet
+
+
+def _rehearse(config, supervisor, x_end, gait, point, horizon, dt, v_star) -> Rehearsal:
+    x = v = 0.0
+    passed = reached = stopped = None
+    t = 0.0
+    while t < horizon:
+        cmd = supervisor.command(t, point.at(x, v), gait)
+        gait.update(t)
+        v_cmd = float(cmd[0])
+        if v_cmd >= v_star - 1e-9 and (reached is None or v < v_star - 1e-9):
+            reached = t
+        v = v_cmd
+        x += v * dt
+        if passed is None and x > x_end:
+            passed = t
+        braking = getattr(supervisor, "brake_since_s", None) is not None
+        if braking and v <= 0.0:
+            stopped = t
+            break
+        if passed is not None and reached is not None and v >= v_star - 1e-9 and t > reached:
+            break
+        t += dt
+    return Rehearsal(
+        passed,
+        reached,
+        stopped,
+        getattr(supervisor, "abort_reason", ""),
+        getattr(supervisor, "window_speed", None) if getattr(supervisor, "scheduled", False) else None,
+    )
+
+
+def validate_before_rehearsal(config: ScenarioConfig, duration_s: float) -> None:
+    """Raise the one-line ConfigError of :meth:`ScenarioConfig.validate` before a rehearsal
+    (which runs before ``Scenario.prepare`` validates) could fail on bad input in its own way."""
+    if config.duration_s is None:
+        import copy
+
+        probe = copy.deepcopy(config)
+        probe.duration_s = duration_s
+        probe.validate()
+
+
+def rehearsed_duration(config: ScenarioConfig, supervisor: Supervisor, x_end: float, minimum: float) -> float:
+    """[s] default duration of an obstacle scenario: the rehearsal (:func:`rehearse`) until the
+    point has passed ``x_end`` and is back at v* (or has stopped), plus ``criteria.past_obstacle_s``."""
+    r = rehearse(config, supervisor, x_end)
+    if r.stopped_s is not None:
+        end = r.stopped_s
+    else:
+        end = max(r.passed_s or 0.0, r.speed_reached_s or 0.0)
+    return max(minimum, math.ceil((end + config.criteria.past_obstacle_s) / 0.5 - 1e-9) * 0.5)
+
+
+def rehearsed_passage(config: ScenarioConfig, supervisor: Supervisor, x_end: float, what: str) -> tuple[float, str]:
+    """As :func:`passage` on the rehearsal: ([s], why) for ``Scenario.required_duration``."""
+    r = rehearse(config, supervisor, x_end)
+    v = config.command.speed
+    if r.stopped_s is not None:
+        return r.stopped_s, f"at {v:g} m/s the supervisor brakes before the {what} and stops at ≈ {r.stopped_s:.2f} s"
+    if r.passed_s is None:
+        return passage(config, x_end, what)
+    need = r.passed_s + ARRIVAL_MARGIN_S
+    return need, f"at {v:g} m/s the robot passes the {what} (x = {x_end:g} m) at ≈ {need:.2f} s"
 
 
 def stepping_planner(config: ScenarioConfig) -> None:

@@ -128,6 +128,15 @@ class HybridConfig:
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
     lead_steps: int = 0  # single-support steps before the obstacle step
     trail_steps: int = 0  # after it
+    # the command is held from this long before the switch to the end of the episode (the
+    # window assumes one speed): ≈ 3 time constants of the rolling LQR's velocity response
+    # (the robot lags the command's position by v·τ, τ ≈ 0.3 s measured)
+    settle_s: float = 1.0  # [s]
+    # braking before an obstacle the supervisor cannot clear (parts.SwingOverInterval,
+    # hybrid_barrier.SidestepPastWall): stopping distance v²/(2a) + v·brake_lag_s + brake_margin
+    brake_deceleration: float = 2.5  # [m/s^2] a: the acceleration ramp both simulators hold
+    brake_lag_s: float = 0.3  # [s] τ: the robot's lag behind the command
+    brake_margin: float = 0.3  # [m] left between the robot's front and the obstacle
     # barrier: sidestep by single-step episodes (SidestepPastWall): one wheel steps out by up to
     # sidestep_step, rolling DS, the other steps in by as much, rolling DS; net shift per pair
     sidestep_step: float = 0.12  # [m] lateral landing offset per episode (d + it ≤ d_max)
@@ -335,10 +344,16 @@ class ScenarioConfig:
         for name in ("weight_shift_duration", "max_swing_duration"):
             value = getattr(h, name)
             need(0.0 < value <= 10.0, f"hybrid.{name}", value, "(0, 10] s")
-        for name in ("schedule_lookahead_s", "sidestep_lead_s"):
+        need(
+            0.1 <= h.brake_deceleration <= 10.0,
+            "hybrid.brake_deceleration",
+            h.brake_deceleration,
+            "0.1 … 10 m/s^2",
+        )
+        for name in ("schedule_lookahead_s", "sidestep_lead_s", "settle_s", "brake_lag_s"):
             value = getattr(h, name)
             need(0.0 <= value <= 60.0, f"hybrid.{name}", value, "0 … 60 s")
-        for name in ("lift_clearance", "apex_extra", "gap_clearance", "extra_margin", "wall_margin"):
+        for name in ("lift_clearance", "apex_extra", "gap_clearance", "extra_margin", "wall_margin", "brake_margin"):
             value = getattr(h, name)
             need(0.0 <= value <= 1.0, f"hybrid.{name}", value, "0 … 1 m")
         need(0.0 < h.sidestep_step <= 0.5, "hybrid.sidestep_step", h.sidestep_step, "(0, 0.5] m")
