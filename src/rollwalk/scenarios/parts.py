@@ -90,8 +90,8 @@ class SwingOverInterval(StepCommand):
       ``hybrid.brake_deceleration``, ``τ`` = ``hybrid.brake_lag_s``, the robot's lag behind the
       command, margin ``hybrid.brake_margin``). Once the gap is that short and no window can be
       planned (too late, a swing too short for the box at this speed, the gait not rolling), it
-      ramps the command to 0 at ``a`` and records why (:meth:`report`:
-      ``obstacle_abort_reason``); with a window it is committed (the command held).
+      ramps the command from the robot's speed to 0 at ``a`` and records why (:meth:`report`:
+      ``obstacle_abort_reason``); with a window it is committed.
     """
 
     def __init__(
@@ -110,22 +110,21 @@ class SwingOverInterval(StepCommand):
         self.side = Side(side)
         self.obstacle_height = obstacle_height
         self.what = what
-        # apex above the obstacle top by the clearance plus a little (obstacle_margin needs > )
-        self.lift_height = obstacle_height + h.lift_clearance + h.apex_extra
+        # the swing wheel reaches only hybrid.swing_tracking of the reference lift (the WBC's
+        # swing task gives way to the CoM's): the reference asks need / tracking, so that the
+        # wheel achieves the obstacle top + clearance, and the apex a little more
+        k = h.swing_tracking
+        # a gap (trench) only needs the wheel centre off the ground over it: no wheel-radius term
+        need = h.gap_clearance if gap else obstacle_height + h.lift_clearance
+        self.lift_height = need / k + h.apex_extra
         # the rise (and descent) takes a fixed time: the nominal step's share
         self.rise_time = h.swing_rise_fraction * p.step_duration
-        # a gap (trench) only needs the wheel centre off the ground over it: no wheel-radius term
         self.gap = gap
-        if gap:
-            self.t_up = obstacle_margin(1.0, p.step_duration, self.lift_height, h.swing_rise_fraction, 0.0, 0.0,
-                                        clearance=h.gap_clearance)
-            self.fixed_margin = h.extra_margin
-        else:
-            self.t_up = obstacle_margin(
-                1.0, p.step_duration, self.lift_height, h.swing_rise_fraction, obstacle_height, 0.0,
-                clearance=h.lift_clearance,
-            )  # [s]: at 1 m/s the margin beyond the radius is t_up metres
-            self.fixed_margin = p.wheel_radius + h.extra_margin
+        # [s] from lift-off until the wheel is clear (at 1 m/s the margin is t_up metres)
+        self.t_up = obstacle_margin(
+            1.0, p.step_duration, self.lift_height, h.swing_rise_fraction, need / k, 0.0, clearance=0.0
+        )
+        self.fixed_margin = h.extra_margin + (0.0 if gap else p.wheel_radius)
         self._next_plan_s = -math.inf
         self.scheduled = False
         self.window = None
@@ -142,10 +141,14 @@ class SwingOverInterval(StepCommand):
 
     # ------------------------------------------------------------------ kinematics
     def stopping_distance(self, v: float) -> float:
-        """[m] travel from a brake command at speed ``v`` to rest, plus the margin."""
-        h = self.config.hybrid
-        v = max(v, 0.0)
-        return v * v / (2.0 * h.brake_deceleration) + v * h.brake_lag_s + h.brake_margin
+        """[m] the wheel's travel from a brake command at speed ``v`` to rest, plus the margin:
+        the command's ``v²/(2a)``, the robot's lag ``v·τ``, and the Cart-LIPM's lean: to
+        decelerate at ``a`` the wheel runs ``a·z_c/g`` ahead of the CoM, and while the command
+        ramps up it is as far behind it (``2·a·z_c/g`` in all)."""
+        h, p = self.config.hybrid, self.config.planner
+        v, a = max(v, 0.0), h.brake_deceleration
+        lean = 2.0 * a * p.com_height / p.gravity
+        return v * v / (2.0 * a) + v * h.brake_lag_s + lean + h.brake_margin
 
     def swing_duration(self, v: float) -> float:
         """[s] the shortest swing (≥ ``planner.step_duration``, 10 ms steps) that keeps the wheel
@@ -195,9 +198,9 @@ class SwingOverInterval(StepCommand):
             return self._shaped(t, cmd)
         if window is None:
             return cmd
-        if self.hold_speed is None and (
-            window.switch_time_s <= t + h.settle_s or gap <= self.stopping_distance(v)
-        ):
+        # (inside the stopping distance with a window it is committed; the ramp may go on until
+        # the hold: re-timed every tick, the switch moves by < 0.02 s a tick, never into the past)
+        if self.hold_speed is None and window.switch_time_s <= t + h.settle_s:
             self.hold_speed, self.hold_since_s = float(cmd[0]), t
             LOGGER.info("command held at %.2f m/s from t = %.3f s (episode ahead)", self.hold_speed, t)
         # fix the timetable a little ahead of the switch: re-timing up to the last tick lets
@@ -207,7 +210,8 @@ class SwingOverInterval(StepCommand):
             self.scheduled, self.window, self.window_speed = True, window, v
             if self.hold_speed is None:
                 self.hold_speed, self.hold_since_s = float(cmd[0]), t
-            self.hold_until_s = window.end_s
+            # the ramp resumes once the planner has recentred the CoM between the wheels
+            self.hold_until_s = window.end_s + self.config.planner.ds_settle_duration
             LOGGER.info(
                 "hybrid episode scheduled at t = %.3f s at %.2f m/s: %s wheel swings %.2f s over x ∈ [%.2f, %.2f] m",
                 t,
@@ -219,7 +223,8 @@ class SwingOverInterval(StepCommand):
         return cmd
 
     def _brake(self, t: float, command_now: float, v: float, gap: float) -> None:
-        self.brake_since_s, self.brake_from = t, max(command_now, 0.0)
+        # from the robot's speed (it lags a ramping command): never ask for more than it has
+        self.brake_since_s, self.brake_from = t, max(min(command_now, v), 0.0)
         self.abort_gap, self.abort_speed = gap, v
         self.abort_reason = (
             f"braked at t = {t:.2f} s, {gap:.2f} m before the {self.what} at {v:.2f} m/s "

@@ -118,6 +118,9 @@ class HybridConfig:
 
     lift_clearance: float = 0.04  # [m] wheel bottom above the obstacle top while over it
     apex_extra: float = 0.02  # [m] swing apex above obstacle top + lift_clearance
+    # [-] the share of the reference lift the swing wheel achieves in a hybrid step (measured,
+    # MuJoCo: 0.64-0.67 at 1.5-4.5 m/s, apex 0.14-0.22 m): the supervisors' reference is scaled
+    swing_tracking: float = 0.65
     max_swing_duration: float = 0.7  # [s] longest swing the supervisor times (slow speeds)
     schedule_lookahead_s: float = 0.05  # [s] the timetable is fixed this long before the switch
     gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
@@ -134,7 +137,9 @@ class HybridConfig:
     settle_s: float = 1.0  # [s]
     # braking before an obstacle the supervisor cannot clear (parts.SwingOverInterval,
     # hybrid_barrier.SidestepPastWall): stopping distance v²/(2a) + v·brake_lag_s + brake_margin
-    brake_deceleration: float = 2.5  # [m/s^2] a: the acceleration ramp both simulators hold
+    # [m/s^2] a: from an accelerating robot (box at 1.5 m, 4.5 m/s, MuJoCo) 1.5 stops in place,
+    # 2.5 (the acceleration ramp) overshoots backwards to −2.5 m/s and falls
+    brake_deceleration: float = 1.5
     brake_lag_s: float = 0.3  # [s] τ: the robot's lag behind the command
     brake_margin: float = 0.3  # [m] left between the robot's front and the obstacle
     # barrier: sidestep by single-step episodes (SidestepPastWall): one wheel steps out by up to
@@ -344,6 +349,7 @@ class ScenarioConfig:
         for name in ("weight_shift_duration", "max_swing_duration"):
             value = getattr(h, name)
             need(0.0 < value <= 10.0, f"hybrid.{name}", value, "(0, 10] s")
+        need(0.1 <= h.swing_tracking <= 1.0, "hybrid.swing_tracking", h.swing_tracking, "0.1 … 1")
         need(
             0.1 <= h.brake_deceleration <= 10.0,
             "hybrid.brake_deceleration",
