@@ -87,6 +87,12 @@ class SidestepPastWall(parts.StepCommand):
     sequence starts far before the wall (at the commanded speed, the time it needs plus
     ``hybrid.sidestep_lead_s``). Each episode's swing wheel lands at an explicit lateral offset
     from where it lifted off (:attr:`PhaseInterval.landing_y_offset`, a general planner input).
+
+    Never into the wall: in rolling DS, while the shift is not done, it brakes (the command
+    ramps from the robot's speed to 0, :func:`parts.brake_command`) once the gap from the
+    robot's front (the base's, or a wheel's, whichever is ahead) to the wall, less the travel of
+    one more episode, is within :func:`parts.stopping_distance`; :meth:`report` gives the
+    reason (``obstacle_abort_reason``).
     """
 
     def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
@@ -98,6 +104,10 @@ class SidestepPastWall(parts.StepCommand):
         self.width0 = math.nan  # wheel distance at the start [m]
         self._next_episode_s = -math.inf
         self.episodes: list = []  # the scheduled HybridWindows
+        self.brake_since_s: float | None = None
+        self.brake_from = 0.0
+        self.abort_reason = ""
+        self.abort_gap = math.nan
 
     def _episode_period(self) -> float:
         h = self.config.hybrid
@@ -109,8 +119,16 @@ class SidestepPastWall(parts.StepCommand):
         pairs = math.ceil(abs(self.required_shift) / h.sidestep_step - 1e-9)
         return 2 * pairs * self._episode_period() + h.sidestep_lead_s
 
+    def front_gap(self, state: RobotState) -> float:
+        """[m] from the robot's front (the base's or a wheel's, whichever is ahead) to the wall."""
+        base = float(state.base_position_world[0]) + parts.base_half_length()
+        wheels = float(np.max(state.wheel_centre_position_world[:, 0])) + self.config.planner.wheel_radius
+        return self.wall_x - max(base, wheels)
+
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         cmd = super().command(t, state, gait)
+        if self.brake_since_s is not None:
+            return parts.brake_command(cmd, self.config, self.brake_since_s, self.brake_from, t)
         if t < self.config.command.start_s:
             return cmd
         h = self.config.hybrid
@@ -119,6 +137,22 @@ class SidestepPastWall(parts.StepCommand):
         if math.isnan(self.mid0):
             self.mid0, self.width0 = 0.5 * (yl + yr), yl - yr
         x = float(state.com_position_world[0])
+        cur = gait.current
+        if self.phase != "done" and cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS:
+            v_est = float(state.com_velocity_world[0])
+            episode = h.weight_shift_duration + self.config.planner.step_duration
+            gap = self.front_gap(state)
+            if gap - max(v_est, 0.0) * episode <= parts.stopping_distance(self.config, v_est):
+                done = abs(0.5 * (yl + yr) - self.mid0)
+                self.brake_since_s, self.brake_from = t, max(min(float(cmd[0]), v_est), 0.0)
+                self.abort_gap, self.phase = gap, "braking"
+                self.abort_reason = (
+                    f"braked at t = {t:.2f} s, {gap:.2f} m before the wall at {v_est:.2f} m/s: the sidestep "
+                    f"had shifted {done:.2f} of {abs(self.required_shift):.2f} m (one more episode and the "
+                    f"stopping distance {parts.stopping_distance(self.config, v_est):.2f} m do not fit)"
+                )
+                LOGGER.warning("cannot clear the wall: %s", self.abort_reason)
+                return parts.brake_command(cmd, self.config, t, self.brake_from, t)
         # time to the wall at the commanded speed (the estimate swings while the LQR accelerates)
         v = max(float(cmd[0]), 0.1)
         if self.phase == "approach" and (self.wall_x - x) / v <= self.time_needed():
@@ -126,7 +160,6 @@ class SidestepPastWall(parts.StepCommand):
             LOGGER.info("sidestep sequence starts at t = %.3f s, %.2f m before the wall", t, self.wall_x - x)
         if self.phase != "shift" or t < self._next_episode_s:
             return cmd
-        cur = gait.current
         if cur.mode is not LocomotionMode.ROLL or cur.phase is not ContactPhase.DS:
             return cmd
         sign = math.copysign(1.0, self.required_shift)
@@ -163,6 +196,15 @@ class SidestepPastWall(parts.StepCommand):
             y_shift,
         )
         return cmd
+
+
+    def report(self) -> dict:
+        """Figures of the supervisor for the metrics (``rollwalk.outputs.finalize_metrics``)."""
+        return {
+            "obstacle_abort_reason": self.abort_reason or None,
+            "obstacle_abort_gap_m": None if math.isnan(self.abort_gap) else self.abort_gap,
+            "sidestep_episodes": len(self.episodes),
+        }
 
 
 class HybridBarrier(Scenario):
@@ -230,6 +272,8 @@ class HybridBarrier(Scenario):
         reasons = super().judge(m, c)
         if m["obstacle_contacts"]:
             reasons.append(f"{m['obstacle_contacts']} contact(s) with the barrier")
+        if m.get("obstacle_abort_reason"):  # it stopped before the wall: the one reason that matters
+            return [f"stopped before the barrier: {m['obstacle_abort_reason']}", *reasons]
         if m["max_abs_yaw_rad"] > c.criteria.max_abs_yaw_rad:
             reasons.append(f"|yaw| reached {m['max_abs_yaw_rad']:.2f} rad > {c.criteria.max_abs_yaw_rad} rad")
         need = c.barrier.overlap + parts.base_half_width()

@@ -64,6 +64,28 @@ class StepCommand:
         return out
 
 
+def stopping_distance(config: ScenarioConfig, v: float) -> float:
+    """[m] how far the robot's front travels from a brake command at speed ``v`` [m/s] (a ramp
+    to 0 at ``a`` = ``hybrid.brake_deceleration`` from the robot's speed) to rest, plus
+    ``hybrid.brake_margin``: the command's ``v²/(2a)``, the robot's lag ``v·τ``
+    (``hybrid.brake_lag_s``), and the Cart-LIPM's lean: to decelerate at ``a`` the wheel runs
+    ``a·z_c/g`` ahead of the CoM, and while the command ramps up it is as far behind it
+    (``2·a·z_c/g`` in all)."""
+    h, p = config.hybrid, config.planner
+    v, a = max(v, 0.0), h.brake_deceleration
+    lean = 2.0 * a * p.com_height / p.gravity
+    return v * v / (2.0 * a) + v * h.brake_lag_s + lean + h.brake_margin
+
+
+def brake_command(cmd: np.ndarray, config: ScenarioConfig, since_s: float, from_speed: float, t: float) -> np.ndarray:
+    """A copy of ``cmd`` braking: the forward command ramps from ``from_speed`` [m/s] at
+    ``since_s`` to 0 at ``hybrid.brake_deceleration``; the other components 0."""
+    out = np.array(cmd, dtype=float)
+    out[0] = max(0.0, from_speed - config.hybrid.brake_deceleration * (t - since_s))
+    out[1:] = 0.0
+    return out
+
+
 class SwingOverInterval(StepCommand):
     """Roll at the commanded speed and, by itself, time one hybrid episode so that the wheel on
     ``side`` is in the air while it passes world x ∈ [x_start, x_end] (a box or a trench); or,
@@ -141,14 +163,8 @@ class SwingOverInterval(StepCommand):
 
     # ------------------------------------------------------------------ kinematics
     def stopping_distance(self, v: float) -> float:
-        """[m] the wheel's travel from a brake command at speed ``v`` to rest, plus the margin:
-        the command's ``v²/(2a)``, the robot's lag ``v·τ``, and the Cart-LIPM's lean: to
-        decelerate at ``a`` the wheel runs ``a·z_c/g`` ahead of the CoM, and while the command
-        ramps up it is as far behind it (``2·a·z_c/g`` in all)."""
-        h, p = self.config.hybrid, self.config.planner
-        v, a = max(v, 0.0), h.brake_deceleration
-        lean = 2.0 * a * p.com_height / p.gravity
-        return v * v / (2.0 * a) + v * h.brake_lag_s + lean + h.brake_margin
+        """[m] :func:`stopping_distance` for this supervisor's config."""
+        return stopping_distance(self.config, v)
 
     def swing_duration(self, v: float) -> float:
         """[s] the shortest swing (≥ ``planner.step_duration``, 10 ms steps) that keeps the wheel
@@ -162,11 +178,10 @@ class SwingOverInterval(StepCommand):
     def _shaped(self, t: float, cmd: np.ndarray) -> np.ndarray:
         if self.brake_since_s is None and self.hold_speed is None:
             return cmd
-        out = np.array(cmd, dtype=float)
         if self.brake_since_s is not None:
-            out[0] = max(0.0, self.brake_from - self.config.hybrid.brake_deceleration * (t - self.brake_since_s))
-            out[1:] = 0.0
-        elif t < self.hold_until_s:
+            return brake_command(cmd, self.config, self.brake_since_s, self.brake_from, t)
+        out = np.array(cmd, dtype=float)
+        if t < self.hold_until_s:
             out[0] = min(out[0], self.hold_speed)
         else:  # the episode is over: the ramp resumes from the held speed
             a = self.config.command.ramp_acceleration
@@ -325,18 +340,28 @@ def ground(config: ScenarioConfig, boxes: tuple[Box, ...] = (), trench: Trench |
     return Terrain(friction=config.friction, heightfield=heightfield, boxes=tuple(boxes), trench=trench)
 
 
+def base_half_length(robot: RobotModel | None = None) -> float:
+    """[m] half the forward length of the base link's collision boxes (from the URDF, as
+    :func:`base_half_width`): how far the base reaches ahead of its origin."""
+    return _base_half_extent(robot, 0)
+
+
 def base_half_width(robot: RobotModel | None = None) -> float:
     """[m] half the lateral width of the base link's collision boxes (the pelvis of the shipped
     robot, 0.15 m): what must clear a wall beside the path. From the robot's URDF (the default
     robot's is computed once)."""
+    return _base_half_extent(robot, 1)
+
+
+def _base_half_extent(robot: RobotModel | None, axis: int) -> float:
     if robot is None:
-        return _default_base_half_width()
+        return _default_base_half_extent(axis)
     import pinocchio as pin
 
     geometry = pin.buildGeomFromUrdf(robot.pin_model, str(robot.urdf_path), pin.GeometryType.COLLISION)
     base = robot.pin_model.getFrameId(robot.base_frame_name)
     widths = [
-        float(obj.geometry.halfSide[1])
+        float(obj.geometry.halfSide[axis])
         for obj in geometry.geometryObjects
         if obj.parentFrame == base and hasattr(obj.geometry, "halfSide")
     ]
@@ -345,11 +370,11 @@ def base_half_width(robot: RobotModel | None = None) -> float:
     return max(widths)
 
 
-@lru_cache(maxsize=1)
-def _default_base_half_width() -> float:
+@lru_cache(maxsize=2)
+def _default_base_half_extent(axis: int) -> float:
     from rollwalk.robot import RobotModel
 
-    return base_half_width(RobotModel.default())
+    return _base_half_extent(RobotModel.default(), axis)
 
 
 # ---------------------------------------------------------------------------- criteria parts
@@ -420,6 +445,7 @@ class Rehearsal:
     stopped_s: float | None  # the command came to rest after braking
     abort_reason: str  # why the supervisor braked ("" if it did not)
     episode_speed: float | None  # [m/s] the speed the hybrid episode was timed for
+    final_x: float  # [m] where the point ended
 
 
 class _PointState:
@@ -428,11 +454,13 @@ class _PointState:
     def __init__(self) -> None:
         self.com_velocity_world = np.zeros(3)
         self.com_position_world = np.zeros(3)
+        self.base_position_world = np.zeros(3)
         self.wheel_centre_position_world = np.zeros((2, 3))
 
     def at(self, x: float, v: float) -> _PointState:
         self.com_velocity_world[0] = v
         self.com_position_world[0] = x
+        self.base_position_world[0] = x
         self.wheel_centre_position_world[:, 0] = x
         return self
 
@@ -480,6 +508,7 @@ def _rehearse(config, supervisor, x_end, gait, point, horizon, dt, v_star) -> Re
         stopped,
         getattr(supervisor, "abort_reason", ""),
         getattr(supervisor, "window_speed", None) if getattr(supervisor, "scheduled", False) else None,
+        x,
     )
 
 

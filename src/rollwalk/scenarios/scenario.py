@@ -121,7 +121,10 @@ class HybridConfig:
     # [-] the share of the reference lift the swing wheel achieves in a hybrid step (measured,
     # MuJoCo: 0.64-0.67 at 1.5-4.5 m/s, apex 0.14-0.22 m): the supervisors' reference is scaled
     swing_tracking: float = 0.65
-    max_swing_duration: float = 0.7  # [s] longest swing the supervisor times (slow speeds)
+    # [s] longest swing the supervisor times (slow speeds need longer ones); beyond it, it
+    # brakes. Measured (MuJoCo, 0.5 m box): 0.48-0.51 s swings at 2.5 m/s pass, 0.7 s at
+    # 1.5 m/s clear the box and fall 0.35 s after the landing (the base sinks below 0.45 m)
+    max_swing_duration: float = 0.55
     schedule_lookahead_s: float = 0.05  # [s] the timetable is fixed this long before the switch
     gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
     # share of T_s rising (and descending) for obstacle steps; 0.3 landed too hard in PyBullet

@@ -1,0 +1,151 @@
+"""Issue 13, items 4 and 5: the obstacle supervisors never drive into an obstacle they know.
+
+``parts.SwingOverInterval`` (box, trench) times one hybrid episode at the speed the robot has
+(the command held through it) or brakes before the obstacle; ``SidestepPastWall`` (barrier)
+brakes when the sidestep cannot finish before the wall. The fast tests run the supervisors on
+a point moving with their command (``parts.rehearse``); the closed-loop ones are judged from
+the log.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rollwalk.errors import ConfigError
+from rollwalk.loop import run_scenario
+from rollwalk.scenarios import get_scenario, parts
+
+
+def _config(name: str, **changes):
+    scenario = get_scenario(name)
+    config = scenario.defaults()
+    for key, value in changes.items():
+        section, field = key.split("__")
+        setattr(getattr(config, section) if section != "config" else config, field, value)
+    return scenario, config
+
+
+def _rehearse(name: str, **changes):
+    scenario, config = _config(name, **changes)
+    far = {"hybrid-obstacle": "far_face", "hybrid-trench": "far_edge", "hybrid-barrier": "far_face"}[name]
+    return parts.rehearse(config, scenario.supervisor(config), getattr(scenario, far)(config)), config
+
+
+def test_the_swing_lengthens_at_the_apex_as_the_speed_falls():
+    _, config = _config("hybrid-obstacle")
+    sup = get_scenario("hybrid-obstacle").supervisor(config)
+    T0 = config.planner.step_duration
+    assert sup.swing_duration(4.5) == T0  # the default: the planner's step
+    slow = [sup.swing_duration(v) for v in (3.5, 3.0, 2.5, 2.0)]
+    assert all(a <= b for a, b in zip(slow, slow[1:])) and slow[-1] > T0
+    # clear of the box for T_s − 2 t_up while travelling v·T_s: covers box + 2 (r + margin)
+    for v, Ts in zip((3.5, 3.0, 2.5, 2.0), slow):
+        if math.isfinite(Ts):
+            assert v * (Ts - 2 * sup.t_up) >= 0.5 + 2 * sup.fixed_margin - 1e-9
+    assert sup.swing_duration(1.0) == math.inf  # longer than hybrid.max_swing_duration
+
+
+def test_the_stopping_distance_is_the_command_the_lag_and_the_lean():
+    _, config = _config("hybrid-obstacle")
+    h, p = config.hybrid, config.planner
+    v = 4.5
+    lean = 2 * h.brake_deceleration * p.com_height / p.gravity
+    expected = v**2 / (2 * h.brake_deceleration) + v * h.brake_lag_s + lean + h.brake_margin
+    assert parts.stopping_distance(config, v) == pytest.approx(expected)
+    assert parts.stopping_distance(config, 0.0) == pytest.approx(lean + h.brake_margin)
+
+
+def test_a_box_too_close_to_the_start_is_braked_for():
+    r, config = _rehearse("hybrid-obstacle", obstacle__distance=1.5)
+    assert r.stopped_s is not None and r.passed_s is None and r.episode_speed is None
+    assert "braked" in r.abort_reason and "before the box" in r.abort_reason
+    assert r.final_x + config.planner.wheel_radius < 1.5
+
+
+def test_a_box_too_long_for_the_swing_is_braked_for():
+    r, config = _rehearse("hybrid-obstacle", obstacle__size_x=3.0)
+    assert r.stopped_s is not None and "longer than hybrid.max_swing_duration" in r.abort_reason
+    assert r.final_x + config.planner.wheel_radius < config.obstacle.distance
+
+
+@pytest.mark.parametrize("distance", [4.0, 6.0, 9.0, 15.0])
+def test_a_box_before_v_star_is_stepped_over_at_the_speed_reached(distance):
+    """At 5.5 m/s the ramp (2.5 m/s²) needs 6 m: a nearer box is passed at the held speed,
+    and the ramp to v* resumes after the episode; the duration covers that return."""
+    scenario, config = _config("hybrid-obstacle", command__speed=5.5, obstacle__distance=distance)
+    r = parts.rehearse(config, scenario.supervisor(config), scenario.far_face(config))
+    assert r.stopped_s is None and r.episode_speed is not None and r.passed_s is not None
+    assert r.episode_speed <= 5.5 and (distance > 12 or r.episode_speed < 5.0)
+    prepared = scenario.prepare(config)
+    assert prepared.duration_s >= max(r.passed_s, r.speed_reached_s) + config.criteria.past_obstacle_s - 1e-9
+    scenario.check(prepared)
+
+
+def test_the_trench_supervisor_brakes_too():
+    r, config = _rehearse("hybrid-trench", trench__distance=0.5)
+    assert r.stopped_s is not None and "before the trench" in r.abort_reason
+    assert r.final_x + config.planner.wheel_radius < 0.5
+
+
+def test_the_barrier_supervisor_brakes_when_the_sidestep_cannot_finish():
+    r, config = _rehearse("hybrid-barrier", barrier__distance=4.0)
+    assert r.stopped_s is not None and "the sidestep had shifted" in r.abort_reason
+    assert r.final_x + parts.base_half_length() < 4.0
+    # the default wall (22 m): a point does not move sideways, so the shift never completes,
+    # and the supervisor stops it before the wall too (in the simulators the robot shifts)
+    stuck, config = _rehearse("hybrid-barrier")
+    assert stuck.stopped_s is not None and stuck.final_x + parts.base_half_length() < config.barrier.distance
+
+
+def test_the_abort_is_the_first_failure_reason():
+    scenario, config = _config("hybrid-obstacle", obstacle__distance=1.5)
+    config = scenario.prepare(config)
+    m = {
+        "fell": False, "fall_reason": "", "fall_time_s": None, "non_wheel_contacts": 0, "qp_failures": 0,
+        "duration_s": config.duration_s, "error": None, "obstacle_contacts": 0, "steps": 0,
+        "min_speed_after_reaching": None, "stance_wheel_lifted": False, "final_x": 1.2,
+        "obstacle_abort_reason": "braked at t = 1.04 s, 1.26 m before the box at 1.17 m/s",
+    }
+    reasons = scenario.judge(m, config)
+    assert reasons == ["stopped before the box: braked at t = 1.04 s, 1.26 m before the box at 1.17 m/s"]
+
+
+def test_bad_brake_settings_are_one_config_error():
+    scenario, config = _config("hybrid-obstacle")
+    config.hybrid.brake_deceleration = 0.0
+    with pytest.raises(ConfigError, match="hybrid.brake_deceleration"):
+        scenario.prepare(config)
+    config.hybrid.brake_deceleration, config.hybrid.swing_tracking = 1.5, 0.0
+    with pytest.raises(ConfigError, match="hybrid.swing_tracking"):
+        scenario.prepare(config)
+
+
+# ------------------------------------------------------------------------------ closed loop
+@pytest.mark.slow
+@pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
+def test_a_box_it_cannot_clear_stops_the_robot_before_it(sim):
+    """Box at 1.5 m, 4.5 m/s: no window fits before it; the robot brakes and stands still
+    before the box (no fall, no contact), and the run fails with that reason."""
+    scenario, config = _config("hybrid-obstacle", obstacle__distance=1.5, config__sim=sim)
+    result = run_scenario(scenario, config)
+    m, log = result.metrics, result.log
+    assert not m["fell"] and m["obstacle_contacts"] == 0, m["failure_reasons"]
+    assert m["failure_reasons"][0].startswith("stopped before the box: braked")
+    assert m["steps"] == 0 and m["obstacle_gap_min"] > 0.0
+    wheel_front = log["wheel_centre_true"][:, 0, 0] + config.planner.wheel_radius
+    assert wheel_front.max() < 1.5
+    assert abs(log["com_velocity_true"][-1, 0]) < 0.05  # at rest at the end
+    assert not np.any(log["obstacle_contact"] > 0.5)
+
+
+@pytest.mark.slow
+def test_a_wall_the_sidestep_cannot_pass_stops_the_robot_before_it():
+    scenario, config = _config("hybrid-barrier", barrier__distance=4.0, config__duration_s=6.0)
+    result = run_scenario(scenario, config)
+    m = result.metrics
+    assert not m["fell"] and m["obstacle_contacts"] == 0, m["failure_reasons"]
+    assert m["failure_reasons"][0].startswith("stopped before the barrier: braked")
+    assert m["final_x"] < 4.0 and abs(result.log["com_velocity_true"][-1, 0]) < 0.05
