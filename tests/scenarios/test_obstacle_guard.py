@@ -113,13 +113,17 @@ def test_the_abort_is_the_first_failure_reason():
     assert reasons == ["stopped before the box: braked at t = 1.04 s, 1.26 m before the box at 1.17 m/s"]
 
 
-def test_bad_brake_settings_are_one_config_error():
+def test_bad_guard_settings_are_one_config_error():
     scenario, config = _config("hybrid-obstacle")
     config.hybrid.brake_deceleration = 0.0
     with pytest.raises(ConfigError, match="hybrid.brake_deceleration"):
         scenario.prepare(config)
     config.hybrid.brake_deceleration, config.hybrid.swing_tracking = 1.5, 0.0
     with pytest.raises(ConfigError, match="hybrid.swing_tracking"):
+        scenario.prepare(config)
+    # no apex above the clearance height: the rise never clears (was an internal ValueError)
+    config.hybrid.swing_tracking, config.hybrid.apex_extra = 0.65, 0.0
+    with pytest.raises(ConfigError, match="hybrid.apex_extra"):
         scenario.prepare(config)
 
 

@@ -362,7 +362,13 @@ class ScenarioConfig:
         for name in ("schedule_lookahead_s", "sidestep_lead_s", "settle_s", "brake_lag_s"):
             value = getattr(h, name)
             need(0.0 <= value <= 60.0, f"hybrid.{name}", value, "0 … 60 s")
-        for name in ("lift_clearance", "apex_extra", "gap_clearance", "extra_margin", "wall_margin", "brake_margin"):
+        need(
+            0.0 < h.apex_extra <= 1.0,
+            "hybrid.apex_extra",
+            h.apex_extra,
+            "(0, 1] m (the swing apex must be above the clearance height it holds over the obstacle)",
+        )
+        for name in ("lift_clearance", "gap_clearance", "extra_margin", "wall_margin", "brake_margin"):
             value = getattr(h, name)
             need(0.0 <= value <= 1.0, f"hybrid.{name}", value, "0 … 1 m")
         need(0.0 < h.sidestep_step <= 0.5, "hybrid.sidestep_step", h.sidestep_step, "(0, 0.5] m")
