@@ -95,8 +95,9 @@ def test_prepare_copies_the_config_and_fills_the_default_duration():
     prepared = scenario.prepare(config)
     assert prepared is not config and config.duration_s is None and config.noise.seed == before.noise.seed
     # the rehearsed nominal run (parts.rehearse): the command held from 1 s before the switch
-    # (4.33 m/s, the ramp's end) to the episode's end, back at 4.5 m/s at 4.28 s, + 1 s
-    assert prepared.duration_s == 5.5 and prepared.noise.seed == 4
+    # (4.33 m/s, the ramp's end) to the episode's end plus the DS recentring (1.2 s), back at
+    # 4.5 m/s at 5.48 s, + 1 s
+    assert prepared.duration_s == 6.5 and prepared.noise.seed == 4
     config.duration_s = 7.25  # a duration the user set is kept
     assert scenario.prepare(config).duration_s == 7.25
 
@@ -119,8 +120,8 @@ def test_closed_loop_does_not_change_the_callers_config():
 def test_the_default_duration_follows_the_speed_and_the_obstacle_distance(name):
     scenario = get_scenario(name)
     base = _prepared(name).duration_s
-    # the shipped defaults: hybrid-obstacle's episode is rehearsed at the ramp's end (5.5 s)
-    assert base == {"hybrid-obstacle": 5.5}.get(name, scenario.duration_s)
+    # the shipped defaults: hybrid-obstacle's episode is rehearsed at the ramp's end (6.5 s)
+    assert base == {"hybrid-obstacle": 6.5}.get(name, scenario.duration_s)
     slow = _prepared(name, speed=0.5 * scenario.defaults().command.speed)
     assert slow.duration_s > base
     # long enough to judge, and to reach the obstacle at the nominal command kinematics
