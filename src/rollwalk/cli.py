@@ -323,9 +323,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     workers = min(workers, len(specs))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{scenario.name}"
     sw.prepare_out(out)
+    each = "the default duration of each" if config.duration_s is None else f"{config.duration_s:g} s each"
     sys.stderr.write(
-        f"rollwalk sweep: {len(specs)} runs of {scenario.name} "
-        f"({'the default duration of each' if config.duration_s is None else f'{config.duration_s:g} s each'}) on "
+        f"rollwalk sweep: {len(specs)} runs of {scenario.name} ({each}) on "
         f"{workers} {'Ray' if args.backend == 'ray' else 'local'} worker{'s' if workers > 1 else ''}\n"
     )
     executor = make_executor(scenario, config, workers, args.backend, args.address)

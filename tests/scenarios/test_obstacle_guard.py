@@ -40,9 +40,9 @@ def test_the_swing_lengthens_at_the_apex_as_the_speed_falls():
     T0 = config.planner.step_duration
     assert sup.swing_duration(4.5) == T0  # the default: the planner's step
     slow = [sup.swing_duration(v) for v in (3.5, 3.0, 2.5, 2.0)]
-    assert all(a <= b for a, b in zip(slow, slow[1:])) and slow[-1] > T0
+    assert all(a <= b for a, b in zip(slow, slow[1:], strict=False)) and slow[-1] > T0
     # clear of the box for T_s − 2 t_up while travelling v·T_s: covers box + 2 (r + margin)
-    for v, Ts in zip((3.5, 3.0, 2.5, 2.0), slow):
+    for v, Ts in zip((3.5, 3.0, 2.5, 2.0), slow, strict=True):
         if math.isfinite(Ts):
             assert v * (Ts - 2 * sup.t_up) >= 0.5 + 2 * sup.fixed_margin - 1e-9
     assert sup.swing_duration(1.0) == math.inf  # longer than hybrid.max_swing_duration
@@ -104,9 +104,18 @@ def test_the_abort_is_the_first_failure_reason():
     scenario, config = _config("hybrid-obstacle", obstacle__distance=1.5)
     config = scenario.prepare(config)
     m = {
-        "fell": False, "fall_reason": "", "fall_time_s": None, "non_wheel_contacts": 0, "qp_failures": 0,
-        "duration_s": config.duration_s, "error": None, "obstacle_contacts": 0, "steps": 0,
-        "min_speed_after_reaching": None, "stance_wheel_lifted": False, "final_x": 1.2,
+        "fell": False,
+        "fall_reason": "",
+        "fall_time_s": None,
+        "non_wheel_contacts": 0,
+        "qp_failures": 0,
+        "duration_s": config.duration_s,
+        "error": None,
+        "obstacle_contacts": 0,
+        "steps": 0,
+        "min_speed_after_reaching": None,
+        "stance_wheel_lifted": False,
+        "final_x": 1.2,
         "obstacle_abort_reason": "braked at t = 1.04 s, 1.26 m before the box at 1.17 m/s",
     }
     reasons = scenario.judge(m, config)

@@ -197,7 +197,6 @@ class SidestepPastWall(parts.StepCommand):
         )
         return cmd
 
-
     def report(self) -> dict:
         """Figures of the supervisor for the metrics (``rollwalk.outputs.finalize_metrics``)."""
         return {

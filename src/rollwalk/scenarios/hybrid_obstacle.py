@@ -42,7 +42,9 @@ class HybridObstacle(Scenario):
 
     def default_duration(self, config: ScenarioConfig) -> float:
         parts.validate_before_rehearsal(config, self.duration_s)
-        return parts.rehearsed_duration(config, self.supervisor(config), self.far_face(config), self.duration_s)
+        return parts.rehearsed_duration(
+            config, self.supervisor(config), self.far_face(config), self.duration_s
+        )
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         return parts.rehearsed_passage(config, self.supervisor(config), self.far_face(config), "box")
@@ -64,7 +66,9 @@ class HybridObstacle(Scenario):
 
     def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
         o = config.obstacle
-        return parts.SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height, what="box")
+        return parts.SwingOverInterval(
+            config, o.distance, o.distance + o.size_x, o.side, o.height, what="box"
+        )
 
     def min_speed(self, config: ScenarioConfig) -> float:
         """[m/s] the lowest speed allowed once v* is reached (after the episode, if it was held)."""

@@ -41,7 +41,9 @@ class HybridTrench(Scenario):
 
     def default_duration(self, config: ScenarioConfig) -> float:
         parts.validate_before_rehearsal(config, self.duration_s)
-        return parts.rehearsed_duration(config, self.supervisor(config), self.far_edge(config), self.duration_s)
+        return parts.rehearsed_duration(
+            config, self.supervisor(config), self.far_edge(config), self.duration_s
+        )
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         return parts.rehearsed_passage(config, self.supervisor(config), self.far_edge(config), "trench")

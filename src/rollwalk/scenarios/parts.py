@@ -77,7 +77,9 @@ def stopping_distance(config: ScenarioConfig, v: float) -> float:
     return v * v / (2.0 * a) + v * h.brake_lag_s + lean + h.brake_margin
 
 
-def brake_command(cmd: np.ndarray, config: ScenarioConfig, since_s: float, from_speed: float, t: float) -> np.ndarray:
+def brake_command(
+    cmd: np.ndarray, config: ScenarioConfig, since_s: float, from_speed: float, t: float
+) -> np.ndarray:
     """A copy of ``cmd`` braking: the forward command ramps from ``from_speed`` [m/s] at
     ``since_s`` to 0 at ``hybrid.brake_deceleration``; the other components 0."""
     out = np.array(cmd, dtype=float)
@@ -228,7 +230,8 @@ class SwingOverInterval(StepCommand):
             # the ramp resumes once the planner has recentred the CoM between the wheels
             self.hold_until_s = window.end_s + self.config.planner.ds_settle_duration
             LOGGER.info(
-                "hybrid episode scheduled at t = %.3f s at %.2f m/s: %s wheel swings %.2f s over x ∈ [%.2f, %.2f] m",
+                "hybrid episode scheduled at t = %.3f s at %.2f m/s: %s wheel swings %.2f s "
+                "over x ∈ [%.2f, %.2f] m",
                 t,
                 v,
                 self.side.value,
@@ -534,12 +537,17 @@ def rehearsed_duration(config: ScenarioConfig, supervisor: Supervisor, x_end: fl
     return max(minimum, math.ceil((end + config.criteria.past_obstacle_s) / 0.5 - 1e-9) * 0.5)
 
 
-def rehearsed_passage(config: ScenarioConfig, supervisor: Supervisor, x_end: float, what: str) -> tuple[float, str]:
+def rehearsed_passage(
+    config: ScenarioConfig, supervisor: Supervisor, x_end: float, what: str
+) -> tuple[float, str]:
     """As :func:`passage` on the rehearsal: ([s], why) for ``Scenario.required_duration``."""
     r = rehearse(config, supervisor, x_end)
     v = config.command.speed
     if r.stopped_s is not None:
-        return r.stopped_s, f"at {v:g} m/s the supervisor brakes before the {what} and stops at ≈ {r.stopped_s:.2f} s"
+        return (
+            r.stopped_s,
+            f"at {v:g} m/s the supervisor brakes before the {what} and stops at ≈ {r.stopped_s:.2f} s",
+        )
     if r.passed_s is None:
         return passage(config, x_end, what)
     need = r.passed_s + ARRIVAL_MARGIN_S
