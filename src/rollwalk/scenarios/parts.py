@@ -452,7 +452,7 @@ class Rehearsal:
 
 
 class _PointState:
-    """The two estimated quantities the obstacle supervisors read, for a point at ``x``."""
+    """The estimated quantities the obstacle supervisors read (CoM, base, wheels), for a point at ``x``."""
 
     def __init__(self) -> None:
         self.com_velocity_world = np.zeros(3)
