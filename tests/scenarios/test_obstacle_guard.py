@@ -162,3 +162,13 @@ def test_a_wall_the_sidestep_cannot_pass_stops_the_robot_before_it():
     assert not m["fell"] and m["obstacle_contacts"] == 0, m["failure_reasons"]
     assert m["failure_reasons"][0].startswith("stopped before the barrier: braked")
     assert m["final_x"] < 4.0 and abs(result.log["com_velocity_true"][-1, 0]) < 0.05
+
+
+def test_below_the_slowest_episode_speed_it_brakes():
+    """hybrid.min_episode_speed (1.8 m/s): a trench at 1 m/s (a 0.54 s swing would fit; such
+    episodes fell after the landing) is braked for, not stepped over."""
+    r, config = _rehearse("hybrid-trench", command__speed=1.0, trench__distance=3.0)
+    assert r.stopped_s is not None and "hybrid.min_episode_speed" in r.abort_reason
+    assert r.final_x + config.planner.wheel_radius < 3.0
+    ok, _ = _rehearse("hybrid-trench")  # the default, 2 m/s: stepped over
+    assert ok.stopped_s is None and ok.episode_speed == pytest.approx(2.0, abs=0.05)

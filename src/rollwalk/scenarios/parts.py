@@ -253,6 +253,12 @@ class SwingOverInterval(StepCommand):
     def _plan(self, t: float, x_wheel: float, v: float):
         """The hybrid window from now at speed ``v``, or None (``self.failure`` says why)."""
         p, h = self.config.planner, self.config.hybrid
+        if v < h.min_episode_speed:
+            self.failure = (
+                f"at {v:.2f} m/s, below hybrid.min_episode_speed = {h.min_episode_speed:g} m/s "
+                "(single hybrid episodes at 1.0-1.5 m/s fell after the landing)"
+            )
+            return None
         Ts = self.swing_duration(v)
         if not math.isfinite(Ts):
             L = self.x_end - self.x_start

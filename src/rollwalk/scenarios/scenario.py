@@ -138,6 +138,11 @@ class HybridConfig:
     # window assumes one speed): ≈ 3 time constants of the rolling LQR's velocity response
     # (the robot lags the command's position by v·τ, τ ≈ 0.3 s measured)
     settle_s: float = 1.0  # [s]
+    # [m/s] slowest speed at which the supervisors time a hybrid episode (below it they brake):
+    # measured, both simulators, single episodes at 1.0 m/s (trench, 0.54 s swing; also before
+    # the swing sizing of issue 13) and 1.5 m/s (box, 0.7 s) fell after the landing; 2.0 m/s (the
+    # trench's default) passes; 10 % below that for the speed's ripple about the command
+    min_episode_speed: float = 1.8
     # braking before an obstacle the supervisor cannot clear (parts.SwingOverInterval,
     # hybrid_barrier.SidestepPastWall): stopping distance v²/(2a) + v·brake_lag_s + brake_margin
     # [m/s^2] a: from an accelerating robot (box at 1.5 m, 4.5 m/s, MuJoCo) 1.5 stops in place,
@@ -353,6 +358,7 @@ class ScenarioConfig:
             value = getattr(h, name)
             need(0.0 < value <= 10.0, f"hybrid.{name}", value, "(0, 10] s")
         need(0.1 <= h.swing_tracking <= 1.0, "hybrid.swing_tracking", h.swing_tracking, "0.1 … 1")
+        need(0.0 <= h.min_episode_speed <= 6.0, "hybrid.min_episode_speed", h.min_episode_speed, "0 … 6 m/s")
         need(
             0.1 <= h.brake_deceleration <= 10.0,
             "hybrid.brake_deceleration",
