@@ -129,7 +129,13 @@ class HybridConfig:
 
     lift_clearance: float = 0.04  # [m] wheel bottom above the obstacle top while over it
     apex_extra: float = 0.02  # [m] swing apex above obstacle top + lift_clearance
-    max_swing_duration: float = 0.7  # [s] longest swing the supervisor times (slow speeds)
+    # [-] the share of the reference lift the swing wheel achieves in a hybrid step (measured,
+    # MuJoCo: 0.64-0.67 at 1.5-4.5 m/s, apex 0.14-0.22 m): the supervisors' reference is scaled
+    swing_tracking: float = 0.65
+    # [s] longest swing the supervisor times (slow speeds need longer ones); beyond it, it
+    # brakes. Measured (MuJoCo, 0.5 m box): 0.48-0.51 s swings at 2.5 m/s pass, 0.7 s at
+    # 1.5 m/s clear the box and fall 0.35 s after the landing (the base sinks below 0.45 m)
+    max_swing_duration: float = 0.55
     schedule_lookahead_s: float = 0.05  # [s] the timetable is fixed this long before the switch
     gap_clearance: float = 0.03  # [m] trench: wheel-centre lift reached before the near edge
     # share of T_s rising (and descending) for obstacle steps; 0.3 landed too hard in PyBullet
@@ -139,6 +145,22 @@ class HybridConfig:
     weight_shift_duration: float = 0.8  # [s] DS shift before the first single support
     lead_steps: int = 0  # single-support steps before the obstacle step
     trail_steps: int = 0  # after it
+    # the command is held from this long before the switch to the end of the episode (the
+    # window assumes one speed): ≈ 3 time constants of the rolling LQR's velocity response
+    # (the robot lags the command's position by v·τ, τ ≈ 0.3 s measured)
+    settle_s: float = 1.0  # [s]
+    # [m/s] slowest speed at which the supervisors time a hybrid episode (below it they brake):
+    # measured, both simulators, single episodes at 1.0 m/s (trench, 0.54 s swing; also before
+    # the swing sizing of issue 13) and 1.5 m/s (box, 0.7 s) fell after the landing; 2.0 m/s (the
+    # trench's default) passes; 10 % below that for the speed's ripple about the command
+    min_episode_speed: float = 1.8
+    # braking before an obstacle the supervisor cannot clear (parts.SwingOverInterval,
+    # hybrid_barrier.SidestepPastWall): stopping distance v²/(2a) + v·brake_lag_s + brake_margin
+    # [m/s^2] a: from an accelerating robot (box at 1.5 m, 4.5 m/s, MuJoCo) 1.5 stops in place,
+    # 2.5 (the acceleration ramp) overshoots backwards to −2.5 m/s and falls
+    brake_deceleration: float = 1.5
+    brake_lag_s: float = 0.3  # [s] τ: the robot's lag behind the command
+    brake_margin: float = 0.3  # [m] left between the robot's front and the obstacle
     # barrier: sidestep by single-step episodes (SidestepPastWall): one wheel steps out by up to
     # sidestep_step, rolling DS, the other steps in by as much, rolling DS; net shift per pair
     sidestep_step: float = 0.12  # [m] lateral landing offset per episode (d + it ≤ d_max)
@@ -376,10 +398,24 @@ class ScenarioConfig:
         for name in ("weight_shift_duration", "max_swing_duration"):
             value = getattr(h, name)
             need(0.0 < value <= 10.0, f"hybrid.{name}", value, "(0, 10] s")
-        for name in ("schedule_lookahead_s", "sidestep_lead_s"):
+        need(0.1 <= h.swing_tracking <= 1.0, "hybrid.swing_tracking", h.swing_tracking, "0.1 … 1")
+        need(0.0 <= h.min_episode_speed <= 6.0, "hybrid.min_episode_speed", h.min_episode_speed, "0 … 6 m/s")
+        need(
+            0.1 <= h.brake_deceleration <= 10.0,
+            "hybrid.brake_deceleration",
+            h.brake_deceleration,
+            "0.1 … 10 m/s^2",
+        )
+        for name in ("schedule_lookahead_s", "sidestep_lead_s", "settle_s", "brake_lag_s"):
             value = getattr(h, name)
             need(0.0 <= value <= 60.0, f"hybrid.{name}", value, "0 … 60 s")
-        for name in ("lift_clearance", "apex_extra", "gap_clearance", "extra_margin", "wall_margin"):
+        need(
+            0.0 < h.apex_extra <= 1.0,
+            "hybrid.apex_extra",
+            h.apex_extra,
+            "(0, 1] m (the swing apex must be above the clearance height it holds over the obstacle)",
+        )
+        for name in ("lift_clearance", "gap_clearance", "extra_margin", "wall_margin", "brake_margin"):
             value = getattr(h, name)
             need(0.0 <= value <= 1.0, f"hybrid.{name}", value, "0 … 1 m")
         need(0.0 < h.sidestep_step <= 0.5, "hybrid.sidestep_step", h.sidestep_step, "(0, 0.5] m")
