@@ -24,6 +24,7 @@ BUILTIN = (
     "hybrid-barrier",
     "hybrid-trench",
     "hybrid-walk",
+    "steering",
 )
 
 
