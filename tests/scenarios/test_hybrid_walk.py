@@ -55,6 +55,7 @@ def _metrics(**changes):
         "hybrid_mean_lateral_speed": 0.0,
         "hybrid_min_wheel_gap_y": 0.15,
         "max_abs_yaw_rad": 0.1,
+        "max_heading_error_rad": 0.1,  # |yaw − ψ*| (ψ* = 0 without a yaw-rate command)
     }
     m.update(changes)
     return m
@@ -68,7 +69,7 @@ def _metrics(**changes):
         ({"hybrid_mean_forward_speed": 0.85}, "forward speed"),
         ({"hybrid_mean_lateral_speed": 0.031}, "lateral speed"),
         ({"hybrid_mean_lateral_speed": float("nan")}, "lateral speed"),
-        ({"max_abs_yaw_rad": 0.31}, "yawed"),
+        ({"max_heading_error_rad": 0.31}, "yawed"),
         ({"hybrid_min_wheel_gap_y": 0.039}, "crossed"),
         ({"hybrid_window_s": 0.0}, "window"),
     ],
