@@ -8,7 +8,7 @@ the letters and 0–5 toggle the viewer's own rendering flags, so the keys are t
 =================  ===============================================================
 ↑ / ↓              forward speed v_x* ± 0.1 m/s
 PageUp / PageDown  lateral speed v_y* ± 0.05 m/s (left / right)
-← / →              yaw rate ± 0.2 rad/s (shown; the planner does not steer yet)
+← / →              yaw rate ± 0.2 rad/s
 7 / 9              one hybrid step of the left / right wheel (hybrid-* scenarios)
 8                  push the base forward (80 N for 0.1 s)
 6                  zero the command

@@ -148,3 +148,12 @@ def test_the_scrub_observer_learns_from_the_heading_lag():
     assert np.all(observer.coefficient < 10.0 * lag * 1.0)
     # single support: no scrub moment (the stance wheel rolls straight)
     assert observer.arms(1.3, _refs(0.5, phase=ContactPhase.LS), axes) is None
+
+
+def test_a_non_finite_reference_does_not_poison_the_scrub_coefficient():
+    observer = PivotScrubObserver(2, tyre_width=0.04, initial=0.5)
+    axes = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+    observer.arms(0.0, _refs(0.5), axes)
+    observer.arms(0.01, _refs(0.5, heading=math.nan), axes)
+    assert np.all(np.isfinite(observer.coefficient))
+    assert np.all(np.isfinite(observer.arms(0.02, _refs(0.5), axes)))

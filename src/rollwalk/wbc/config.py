@@ -119,8 +119,8 @@ class WBCConfig:
     tracking when level 1 is saturated. (No push is claimed survived: push recovery is not
     measured yet.)
 
-    Both wheels' headings (axles perpendicular to the world x axis, the paper's no-steering
-    assumption) are tracked at level 1: nothing else holds them, and a rolling wheel goes
+    Both wheels' headings (toward ``refs.wheel_heading_world``: axles perpendicular to the
+    world x axis without steering, the paper's assumption) are tracked at level 1: nothing else holds them, and a rolling wheel goes
     where it heads. After a hybrid step the robot rolls on with a lateral CoM velocity; without
     the heading task the wheels toe out under it and the legs split (PyBullet, 4.5 m/s).
 

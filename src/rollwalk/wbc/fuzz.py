@@ -117,6 +117,7 @@ class InputGenerator:
             wheel_centre_velocity_world=self._scaled((2, 3), 1.0),
             wheel_centre_acceleration_world=self._scaled((2, 3), 2.0),
             wheel_heading_world=self._scaled(2, 0.3),
+            wheel_heading_rate_world=self._scaled(2, 0.5) if rng.random() < 0.3 else np.zeros(2),
             wheels_locked=bool(rng.random() < 0.3),
             posture_joint_positions=None if rng.random() < 0.5 else joints + self._scaled(n_act, 0.1),
             zmp_position_world=self._scaled(3, 0.5),
@@ -144,6 +145,7 @@ class InputGenerator:
                             "wheel_centre_velocity_world",
                             "wheel_centre_acceleration_world",
                             "wheel_heading_world",
+                            "wheel_heading_rate_world",
                             "zmp_position_world",
                         ]
                     )

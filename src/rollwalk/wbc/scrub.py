@@ -99,7 +99,8 @@ class PivotScrubObserver:
                 n += 1
         if n:  # one tyre–ground coefficient: the stance wheels' mean lag (a toe-in or -out cancels)
             mu = self.coefficient[0] + self.gain * (learn / n) * dt
-            self.coefficient[:] = min(max(mu, 0.0), self.maximum)
+            if math.isfinite(mu):  # a non-finite reference teaches nothing (and is not kept)
+                self.coefficient[:] = min(max(mu, 0.0), self.maximum)
         for i, in_contact in enumerate(refs.wheel_contact):
             if not in_contact:
                 arms[i] = 0.0
