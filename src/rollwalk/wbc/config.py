@@ -121,8 +121,9 @@ class WBCConfig:
 
     Both wheels' headings (toward ``refs.wheel_heading_world``: axles perpendicular to the
     world x axis without steering, the paper's assumption) are tracked at level 1: nothing
-    else holds them, and a rolling wheel goes where it heads. After a hybrid step the robot rolls on with a lateral CoM velocity; without
-    the heading task the wheels toe out under it and the legs split (PyBullet, 4.5 m/s).
+    else holds them, and a rolling wheel goes where it heads. After a hybrid step the robot
+    rolls on with a lateral CoM velocity; without the heading task the wheels toe out under it
+    and the legs split (PyBullet, 4.5 m/s).
 
     ``single_support_levels``/``single_support_weights`` replace ``levels``/``weights`` when
     exactly one wheel is in contact. There the CoM weighs 10× the other level-1 tasks: with
