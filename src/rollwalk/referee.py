@@ -58,11 +58,13 @@ class Referee:
         """Why the run counts as a fall ("" if it does not): base height above the ground under
         it, tilt of the base z axis from the vertical, or a non-wheel body on the ground."""
         f = self.fall
-        if not np.isfinite(q).all():
+        # q·q is finite only if every entry is (it overflows for |q| > 1e154: then ask each)
+        if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
             return "simulation state is not finite"
-        if q[2] - ground < f.min_base_height:
-            return f"base height {q[2] - ground:.3f} m < {f.min_base_height} m"
-        qx, qy = q[3], q[4]  # xyzw: the base z axis' world z component is 1 − 2(qx² + qy²)
+        z, qx, qy = q[2:5].tolist()  # Python floats: the same arithmetic as on NumPy scalars
+        if z - ground < f.min_base_height:
+            return f"base height {z - ground:.3f} m < {f.min_base_height} m"
+        # xyzw: the base z axis' world z component is 1 − 2(qx² + qy²)
         tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
         if tilt > f.max_tilt_rad:
             return f"tilt {tilt:.2f} rad > {f.max_tilt_rad} rad"

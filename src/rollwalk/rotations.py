@@ -33,14 +33,33 @@ def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
 
 def world_to_base(quat_xyzw: np.ndarray, vector_world) -> np.ndarray:
     """``Rᵀ v`` (3,): a world vector in the base frame, ``R`` of the normalised xyzw quaternion."""
+    r = _rows_of_normalised(quat_xyzw)
+    return np.array(_rotate_transposed(r, vector_world))
+
+
+def world_to_base_pair(quat_xyzw: np.ndarray, a_world, b_world) -> tuple[np.ndarray, np.ndarray]:
+    """``(Rᵀ a, Rᵀ b)``: :func:`world_to_base` of two vectors, the rotation built once."""
+    r = _rows_of_normalised(quat_xyzw)
+    return np.array(_rotate_transposed(r, a_world)), np.array(_rotate_transposed(r, b_world))
+
+
+def world_to_base_floats(quat_xyzw: np.ndarray, a_world, b_world) -> tuple[float, ...]:
+    """``(*Rᵀ a, *Rᵀ b)`` as six Python floats (the same floats as :func:`world_to_base`)."""
+    r = _rows_of_normalised(quat_xyzw)
+    return _rotate_transposed(r, a_world) + _rotate_transposed(r, b_world)
+
+
+def _rows_of_normalised(quat_xyzw: np.ndarray) -> tuple[float, ...]:
     x, y, z, w = quat_xyzw.tolist()
     s = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
-    r = rotation_rows_from_quaternion(x * s, y * s, z * s, w * s)
-    v0, v1, v2 = vector_world
-    return np.array(
-        (
-            r[0] * v0 + r[3] * v1 + r[6] * v2,
-            r[1] * v0 + r[4] * v1 + r[7] * v2,
-            r[2] * v0 + r[5] * v1 + r[8] * v2,
-        )
+    return rotation_rows_from_quaternion(x * s, y * s, z * s, w * s)
+
+
+def _rotate_transposed(r: tuple[float, ...], vector) -> tuple[float, float, float]:  # noqa: ANN001
+    # Python floats: the same IEEE products and sums as on NumPy scalars, ~10× cheaper
+    v0, v1, v2 = vector.tolist() if isinstance(vector, np.ndarray) else vector
+    return (
+        r[0] * v0 + r[3] * v1 + r[6] * v2,
+        r[1] * v0 + r[4] * v1 + r[7] * v2,
+        r[2] * v0 + r[5] * v1 + r[8] * v2,
     )

@@ -101,6 +101,21 @@ def motor_torques(
     return np.where(too_fast, 0.0, tau)
 
 
+def at_speed_limit(joint_velocity: np.ndarray, velocity_limit: np.ndarray) -> bool:
+    """``(|joint_velocity| >= velocity_limit).any()`` (the test before :func:`motor_torques`), on
+    Python floats: ~1 µs instead of ~2.3 µs of small NumPy calls, every physics step."""
+    for w, limit in zip(joint_velocity.tolist(), velocity_limit.tolist()):
+        if abs(w) >= limit:
+            return True
+    return False
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """``np.isfinite(x).all()`` for a 1-D float array: ``x·x`` is finite only if every entry is
+    (it overflows for entries > 1e154: then each is asked)."""
+    return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())
+
+
 class SensorNoiseModel:
     """White noise on the sensors, drawn from a generator seeded with ``SensorNoise.seed``.
 

@@ -40,6 +40,8 @@ from rollwalk.rotations import rotation_from_quat_xyzw
 from rollwalk.sim import (
     ConfigurationPacker,
     SensorNoiseModel,
+    all_finite,
+    at_speed_limit,
     motor_torques,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
@@ -344,7 +346,7 @@ class MujocoBackend:
 
     def set_torques(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, float)
-        if tau.shape != (self.robot.num_actuated,) or not np.isfinite(tau).all():
+        if tau.shape != (self.robot.num_actuated,) or not all_finite(tau):
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
         # = np.clip(tau, −τ_max, τ_max) for finite values, without np.clip's Python overhead
         self._tau_command = np.minimum(np.maximum(tau, self._negative_effort_limit), self.robot.effort_limit)
@@ -355,7 +357,7 @@ class MujocoBackend:
         velocity_limit = robot.velocity_limit
         for _ in range(int(n)):
             joint_velocity = d.qvel[self._vadr]
-            if (np.abs(joint_velocity) >= velocity_limit).any():
+            if at_speed_limit(joint_velocity, velocity_limit):
                 self._tau = motor_torques(
                     self._tau_command, joint_velocity, robot.effort_limit, velocity_limit
                 )

@@ -39,10 +39,12 @@ import pybullet as p
 
 from rollwalk.constants import GRAVITY
 from rollwalk.robot.model import RobotModel
-from rollwalk.rotations import rotation_from_quat_xyzw, world_to_base
+from rollwalk.rotations import rotation_from_quat_xyzw, world_to_base_floats, world_to_base_pair
 from rollwalk.sim import (
     ConfigurationPacker,
     SensorNoiseModel,
+    all_finite,
+    at_speed_limit,
     motor_torques,
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
@@ -316,7 +318,7 @@ class PybulletBackend:
 
     def set_torques(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, float)
-        if tau.shape != (self.robot.num_actuated,) or not np.isfinite(tau).all():
+        if tau.shape != (self.robot.num_actuated,) or not all_finite(tau):
             raise ValueError(f"torques must be finite, shape ({self.robot.num_actuated},)")
         # = np.clip(tau, −τ_max, τ_max) for finite values, without np.clip's Python overhead
         limit = self.robot.effort_limit
@@ -327,7 +329,7 @@ class PybulletBackend:
         velocity_limit = robot.velocity_limit
         for _ in range(int(n)):
             joint_velocity = self._joint_states()[1]
-            if (np.abs(joint_velocity) >= velocity_limit).any():
+            if at_speed_limit(joint_velocity, velocity_limit):
                 self._tau = motor_torques(
                     self._tau_command, joint_velocity, robot.effort_limit, velocity_limit
                 )
@@ -349,12 +351,13 @@ class PybulletBackend:
         _, orn, _, ang = self._base_state()
         joint_position, joint_velocity = self._joint_states()
         acc_world = self._acc_world - GRAVITY_WORLD
+        gyro, acc = world_to_base_pair(orn, ang, acc_world)
         # the noise model returns new arrays for every field: the cached ones are not copied
         return self._noise.readings(
             self._time,
             orn.tolist(),
-            world_to_base(orn, ang),
-            world_to_base(orn, acc_world),
+            gyro,
+            acc,
             joint_position,
             joint_velocity,
             self._tau,
@@ -365,8 +368,7 @@ class PybulletBackend:
         joint_position, joint_velocity = self._joint_states()
         q = self._pack_configuration(pos, orn, joint_position)
         v = np.empty(self.robot.nv)
-        v[0:3] = world_to_base(orn, lin)
-        v[3:6] = world_to_base(orn, ang)
+        v[0:6] = world_to_base_floats(orn, lin, ang)
         v[self.robot.actuated_idx_v] = joint_velocity
         return q, v
 

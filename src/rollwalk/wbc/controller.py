@@ -8,6 +8,7 @@ fallback on failure and the safety clip.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 
@@ -156,7 +157,7 @@ class WholeBodyController:
         try:
             # a diverged estimate or a corrupted sensor (NaN/inf): the fallback, before any
             # arithmetic on it (a NaN state used to latch NaN wheel-lock angles; h below catches the rest)
-            if not (_all(_isfinite(state.q)) and _all(_isfinite(state.v))):
+            if not (_finite(state.q) and _finite(state.v)):
                 raise HQPError("non-finite state")
             config.update(state.q, state.v, moments=self.assembler.line_contact(refs))
             config.set_pivot_scrub(self.scrub.arms(state.time_s, refs, config.wheel_axis))
@@ -164,7 +165,7 @@ class WholeBodyController:
                 for lock in self._wheel_locks:
                     lock.hold(config)
             self._wheels_locked = refs.wheels_locked
-            if not _all(_isfinite(config.h)):  # h depends on q and v: catches NaN/inf input
+            if not _finite(config.h):  # h depends on q and v: catches NaN/inf input
                 raise HQPError("non-finite state")
             lap("configuration")
             levels = self.build_levels(refs)
@@ -174,7 +175,7 @@ class WholeBodyController:
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
-            if not _all(_isfinite(tau)):
+            if not _finite(tau):
                 raise HQPError("non-finite torques")
             qdd = x[:nv]
             forces = x[nv : nv + 3 * nw].reshape(nw, 3)
@@ -235,3 +236,10 @@ class WholeBodyController:
 _all = np.logical_and.reduce
 _max = np.maximum.reduce
 _isfinite = np.isfinite
+_isfinite_float = math.isfinite
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Every entry of the 1-D ``x`` is finite: ``x·x`` is finite only if every entry is (~0.5 µs
+    against ~1 µs for the ufunc and its reduction); it overflows beyond 1e154: then each is asked."""
+    return _isfinite_float(x.dot(x)) or bool(_all(_isfinite(x)))
