@@ -97,3 +97,26 @@ def test_invalid_settings_are_rejected():
         WBCConfig(joint_limit_horizon=-1.0)
     with pytest.raises(ValueError, match="joint_limit_margin"):
         WBCConfig(joint_limit_margin=-0.1)
+
+
+def test_the_kernel_gives_the_bounds_of_the_python_implementation():
+    """rows() writes its bounds with one compiled call: bit for bit JointPositionLimits.bounds,
+    within the limits, beyond them (clipped at max_recovery) and with a NaN state."""
+    limits = JointPositionLimits(ROBOT, horizon_s=0.05, max_recovery=40.0)
+    rng = np.random.default_rng(3)
+    clipped = 0
+    for trial in range(60):
+        q = ROBOT.nominal_configuration().copy()
+        q[limits.idx_q] += rng.normal(0.0, 0.4 if trial % 2 else 0.05, limits.size)
+        v = rng.normal(0.0, 3.0, ROBOT.nv)
+        config = Configuration(ROBOT)
+        config.update(q, v)
+        if trial == 59:
+            config.v[limits.idx_v[3]] = np.nan
+        expected = np.empty((2, limits.size))
+        limits.bounds(config, expected[0], expected[1])
+        got = np.full((2, limits.size), -7.0)
+        limits.rows(config, TaskReferences(), None, (got[0], got[1]))
+        np.testing.assert_array_equal(got, expected)
+        clipped += int(np.any(np.abs(expected) == 40.0))
+    assert clipped > 5  # the clipping branches ran

@@ -8,6 +8,7 @@ floats and NumPy calls cost several times their arithmetic in call overhead:
   :meth:`Configuration._update_contacts`, whose docstring derives them;
 * :func:`equation_of_motion_rows`, :func:`torque_rows` — rows of eq. (13) over ξ for the
   floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`);
+* :func:`joint_limit_bounds` — the joint-position-limit bounds (:mod:`rollwalk.wbc.joint_limits`);
 * :func:`motion_task_rows` — the rows of the motion tasks with a kernel and the weighting of
   every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`).
 
@@ -116,6 +117,26 @@ def torque_rows(M, h, contact_jacobian, moment_jacobian, rows, effort_limit, C, 
         lower[k] = -effort_limit[k] - t0[k]
 
 
+@njit(cache=True)
+def joint_limit_bounds(q, v, idx_q, idx_v, upper_position, lower_position, horizon, gain, max_recovery, upper, lower):
+    """The ``q̈`` bounds of :meth:`rollwalk.wbc.joint_limits.JointPositionLimits.bounds` (its
+    Python implementation, which documents them) into ``upper``, ``lower`` (k,): the same
+    operations in the same order, and NumPy's ``maximum``/``minimum`` (a NaN propagates). Ten
+    small NumPy calls, ~5 µs a tick, as one call."""
+    for k in range(idx_q.shape[0]):
+        drift = q[idx_q[k]] + v[idx_v[k]] * horizon
+        u = (upper_position[k] - drift) * gain
+        lo = (lower_position[k] - drift) * gain
+        if not (u >= -max_recovery or u != u):  # np.maximum(u, −max_recovery)
+            u = -max_recovery
+        if not (lo <= max_recovery or lo != lo):  # np.minimum(lo, max_recovery)
+            lo = max_recovery
+        if u != u or (lo == lo and u < lo):  # np.minimum(lo, u)
+            lo = u
+        upper[k] = u
+        lower[k] = lo
+
+
 def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     """Compile the row kernels, or load them from the cache, for these arrays of a
     ``Configuration`` (their memory layouts decide the compiled variant: M is Fortran-ordered
@@ -127,6 +148,9 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, rows, -1.0, A, out)
     C = np.zeros((1, nv + 3 * num_wheels))
     torque_rows(M, h, contact_jacobian, moment_jacobian, rows, out, C, out, out.copy(), out.copy())
+    q = np.zeros(nv + 1)
+    bounds = np.zeros((2, 1))
+    joint_limit_bounds(q, q[:nv], rows, rows, out, out, 0.1, 1.0, 1.0, bounds[0, 0:1], bounds[1, 0:1])
 
 
 @njit(cache=True)

@@ -86,4 +86,14 @@ class JointPositionLimits(StackTask):
     def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
         if A is not None:
             A[np.arange(self.size), self.idx_v] = 1.0
-        self.bounds(config, b[0], b[1])
+        # :meth:`bounds` as one compiled call (tests/wbc/test_joint_limits.py checks they agree)
+        _kernels().joint_limit_bounds(
+            config.q, config.v, self.idx_q, self.idx_v, self.upper_position, self.lower_position,
+            self.horizon_s, self._gain, self.max_recovery, b[0], b[1],
+        )  # fmt: skip
+
+
+def _kernels():  # noqa: ANN202
+    from rollwalk.wbc import configuration_kernels  # numba: imported late
+
+    return configuration_kernels
