@@ -104,7 +104,7 @@ def motor_torques(
 def at_speed_limit(joint_velocity: np.ndarray, velocity_limit: np.ndarray) -> bool:
     """``(|joint_velocity| >= velocity_limit).any()`` (the test before :func:`motor_torques`), on
     Python floats: ~1 µs instead of ~2.3 µs of small NumPy calls, every physics step."""
-    for w, limit in zip(joint_velocity.tolist(), velocity_limit.tolist()):
+    for w, limit in zip(joint_velocity.tolist(), velocity_limit.tolist(), strict=True):
         if abs(w) >= limit:
             return True
     return False

@@ -118,7 +118,9 @@ def torque_rows(M, h, contact_jacobian, moment_jacobian, rows, effort_limit, C, 
 
 
 @njit(cache=True)
-def joint_limit_bounds(q, v, idx_q, idx_v, upper_position, lower_position, horizon, gain, max_recovery, upper, lower):
+def joint_limit_bounds(
+    q, v, idx_q, idx_v, upper_position, lower_position, horizon, gain, max_recovery, upper, lower
+):
     """The ``q̈`` bounds of :meth:`rollwalk.wbc.joint_limits.JointPositionLimits.bounds` (its
     Python implementation, which documents them) into ``upper``, ``lower`` (k,): the same
     operations in the same order, and NumPy's ``maximum``/``minimum`` (a NaN propagates). Ten

@@ -64,6 +64,7 @@ class JointPositionLimits(StackTask):
         self.max_recovery = float(max_recovery)
         self._gain = 2.0 / self.horizon_s**2
         self.size = len(self.idx_v)
+        self._bounds_kernel = _kernels().joint_limit_bounds
 
     @classmethod
     def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
@@ -87,7 +88,7 @@ class JointPositionLimits(StackTask):
         if A is not None:
             A[np.arange(self.size), self.idx_v] = 1.0
         # :meth:`bounds` as one compiled call (tests/wbc/test_joint_limits.py checks they agree)
-        _kernels().joint_limit_bounds(
+        self._bounds_kernel(
             config.q, config.v, self.idx_q, self.idx_v, self.upper_position, self.lower_position,
             self.horizon_s, self._gain, self.max_recovery, b[0], b[1],
         )  # fmt: skip

@@ -72,8 +72,9 @@ class PivotScrubObserver:
         command turns: a run that never steers never gets a scrub moment."""
         rates = refs.wheel_heading_rate_world
         previous, self._time_s = self._time_s, float(time_s)
-        turning = bool(np.any(rates))
-        if not turning and not np.any(self.coefficient):
+        # any() on Python floats: np.any's truth (a NaN counts) without its ~2 µs wrapper, twice a tick
+        turning = any(rates.tolist())
+        if not turning and not any(self.coefficient.tolist()):
             return None
         if not all(refs.wheel_contact):
             # single support: the stance wheel is not to pivot (it rolls straight, the robot
