@@ -57,17 +57,8 @@ try:
 except ImportError:  # pragma: no cover - the optional extra
     raise DependencyError('the Gymnasium environment needs gymnasium: pip install "rollwalk[gym]"') from None
 
-from rollwalk.planning.heading import yaw_from_quaternion_xyzw
+from rollwalk.rotations import to_yaw_frame
 from rollwalk.session import Command, Observation, Session
-
-
-def _heading_frame(quat_xyzw: np.ndarray, velocity_world: np.ndarray) -> np.ndarray:
-    """(2,) (forward, lateral) [m/s] of a world velocity, in the frame of the base's yaw."""
-    yaw = yaw_from_quaternion_xyzw(quat_xyzw)
-    c, s = math.cos(yaw), math.sin(yaw)
-    vx, vy = float(velocity_world[0]), float(velocity_world[1])
-    return np.array((c * vx + s * vy, -s * vx + c * vy))
-
 
 ENV_ID = "rollwalk/WheeledBiped-v0"
 
@@ -171,7 +162,7 @@ class WheeledBipedEnv(gym.Env):
                 break
         self._obs, self._last_action = obs, np.array([command.vx, command.vy, command.yaw_rate])
         self._steps += 1
-        error = _heading_frame(obs.q[3:7], obs.com_velocity_world) - self._target
+        error = np.array(to_yaw_frame(obs.q[3:7], obs.com_velocity_world)) - self._target
         tracking = math.exp(-float(error @ error) / self.tracking_sigma**2)
         reward = self.tracking_weight * tracking - self.effort_weight * effort / ticks
         terminated = bool(obs.done)

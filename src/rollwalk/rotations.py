@@ -63,3 +63,23 @@ def _rotate_transposed(r: tuple[float, ...], vector) -> tuple[float, float, floa
         r[1] * v0 + r[4] * v1 + r[7] * v2,
         r[2] * v0 + r[5] * v1 + r[8] * v2,
     )
+
+
+def yaw_from_quaternion_xyzw(quat_xyzw) -> float:  # noqa: ANN001
+    """Yaw [rad] (rotation about world z of the body x axis) of an xyzw quaternion."""
+    x, y, z, w = (float(c) for c in quat_xyzw)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` wrapped to [−π, π) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def to_yaw_frame(quat_xyzw, vector_world) -> tuple[float, float]:  # noqa: ANN001
+    """(forward, lateral) of a world vector's horizontal part in the frame of the body's yaw
+    (the frame a velocity command is given in)."""
+    yaw = yaw_from_quaternion_xyzw(quat_xyzw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    vx, vy = float(vector_world[0]), float(vector_world[1])
+    return c * vx + s * vy, -s * vx + c * vy

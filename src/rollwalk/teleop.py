@@ -27,7 +27,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 from rollwalk.errors import DependencyError
-from rollwalk.planning.heading import yaw_from_quaternion_xyzw
+from rollwalk.rotations import to_yaw_frame
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.session import MAX_YAW_RATE, Command, Session
 
@@ -113,15 +113,6 @@ class TeleopKeys:
             elif session.hybrid_step("left" if event == "step_left" else "right"):
                 done.append(event)
         return done
-
-
-def heading_velocity(obs) -> tuple[float, float]:  # noqa: ANN001 - an Observation
-    """The estimated CoM velocity (forward, lateral) [m/s] in the frame of the base's yaw: the
-    frame the command is in."""
-    yaw = yaw_from_quaternion_xyzw(obs.q[3:7])
-    c, s = math.cos(yaw), math.sin(yaw)
-    vx, vy = float(obs.com_velocity_world[0]), float(obs.com_velocity_world[1])
-    return c * vx + s * vy, -s * vx + c * vy
 
 
 def overlay(
@@ -235,7 +226,7 @@ def _drive(viewer, session: Session, keys: TeleopKeys, note: str, start: float, 
                     break
             lag_s = min(lag_s, MAX_TICKS_PER_SYNC * dt)  # slower than real time: no catching up
         clock = now
-        speed = (0.0, 0.0) if obs is None else heading_velocity(obs)
+        speed = (0.0, 0.0) if obs is None else to_yaw_frame(obs.q[3:7], obs.com_velocity_world)
         mode = obs.mode if obs is not None else "ROLL"
         phase = obs.phase if obs is not None else "DS"
         rtf = session.time_s / running_s if running_s > 0 else math.nan

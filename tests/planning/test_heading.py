@@ -12,11 +12,10 @@ from rollwalk.planning.heading import (
     HeadingFrame,
     ReferenceHeading,
     WheelHeadings,
-    wrap_angle,
-    yaw_from_quaternion_xyzw,
 )
 from rollwalk.references import ContactPhase, TaskReferences
 from rollwalk.robot.state import RobotState
+from rollwalk.rotations import wrap_angle, yaw_from_quaternion_xyzw
 from rollwalk.wbc.scrub import PivotScrubObserver
 
 

@@ -25,9 +25,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from robot_helpers import load_or_skip
 
-from rollwalk.errors import ConfigError
-from rollwalk.robot.catalog import robot_model
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.spec import known_robots
 from rollwalk.sim.terrain import Terrain
@@ -39,10 +38,7 @@ EXPECTED_MASS = {"wheeled-biped": 26.1, "upkie": 5.33922, "cookie": 6.3455344}
 
 @pytest.fixture(scope="module", params=sorted(known_robots()))
 def robot(request) -> RobotModel:
-    try:
-        return robot_model(request.param)
-    except ConfigError as exc:  # its description package is not installed
-        pytest.skip(str(exc))
+    return load_or_skip(request.param)
 
 
 def random_configurations(robot: RobotModel, count: int = 5) -> list[np.ndarray]:

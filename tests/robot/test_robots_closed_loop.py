@@ -6,25 +6,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from robot_helpers import load_or_skip
 
-from rollwalk.errors import ConfigError
-from rollwalk.robot.catalog import robot_model
 from rollwalk.runs import run_config
 from rollwalk.scenarios import get_scenario
 
 pytestmark = pytest.mark.slow
 
 
-def needs(name: str) -> None:
-    try:
-        robot_model(name)
-    except ConfigError as exc:
-        pytest.skip(str(exc))
-
-
 @pytest.mark.parametrize("name", ["upkie", "cookie"])
 def test_stands(name: str) -> None:
-    needs(name)
+    load_or_skip(name)
     scenario = get_scenario("stand")
     config = scenario.defaults()
     config.robot, config.duration_s = name, 2.0
@@ -35,7 +27,7 @@ def test_stands(name: str) -> None:
 
 
 def test_upkie_rolls_to_1_m_s() -> None:
-    needs("upkie")
+    load_or_skip("upkie")
     scenario = get_scenario("rolling")
     config = scenario.defaults()
     config.robot, config.duration_s = "upkie", 4.5

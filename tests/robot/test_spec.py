@@ -8,22 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from robot_helpers import load_or_skip
 
 from rollwalk.errors import ConfigError
-from rollwalk.robot.catalog import figures, robot_model
+from rollwalk.robot.catalog import figures
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.spec import DEFAULT_ROBOT, known_robots, load_spec
 from rollwalk.scenarios import get_scenario
 from rollwalk.scenarios.robot_layer import robot_layer
 
 SHIPPED_SPEC = Path(load_spec(DEFAULT_ROBOT).source)
-
-
-def third_party(name: str) -> RobotModel:
-    try:
-        return robot_model(name)
-    except ConfigError as exc:  # pip install 'rollwalk[robots]'
-        pytest.skip(str(exc))
 
 
 def test_known_robots() -> None:
@@ -41,7 +35,7 @@ def test_the_shipped_spec_builds_the_default_model() -> None:
 
 @pytest.mark.parametrize("name", ["upkie", "cookie"])
 def test_third_party_robot(name: str) -> None:
-    robot = third_party(name)
+    robot = load_or_skip(name)
     assert robot.num_actuated == 6 and robot.nv == 12 and robot.nq == 15  # wheels as (cos, sin)
     assert all(j.nq == 2 for j in robot.joints if j.name.endswith("wheel"))
     assert np.all(np.isinf(robot.position_lower[list(robot.wheel_joint_indices)]))
@@ -57,7 +51,7 @@ def test_third_party_robot(name: str) -> None:
 
 
 def test_layer_scales_with_the_robot() -> None:
-    robot = third_party("upkie")
+    robot = load_or_skip("upkie")
     layer = robot_layer(load_spec("upkie"), robot)
     f = figures(robot)
     assert layer["planner.com_height"] == pytest.approx(f["com_height"])
@@ -68,7 +62,7 @@ def test_layer_scales_with_the_robot() -> None:
 
 
 def test_prepare_applies_the_layer_and_keeps_user_values() -> None:
-    third_party("upkie")
+    load_or_skip("upkie")
     scenario = get_scenario("rolling-terrain")
     config = scenario.defaults()
     config.robot = "upkie"

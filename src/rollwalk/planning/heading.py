@@ -40,19 +40,9 @@ import numpy as np
 
 from rollwalk.references import TaskReferences
 from rollwalk.robot.state import RobotState
+from rollwalk.rotations import wrap_angle, yaw_from_quaternion_xyzw
 
-__all__ = ["HeadingFrame", "ReferenceHeading", "WheelHeadings", "yaw_from_quaternion_xyzw"]
-
-
-def yaw_from_quaternion_xyzw(quat_xyzw: np.ndarray) -> float:
-    """Yaw [rad] (rotation about world z of the base x axis) of an xyzw quaternion."""
-    x, y, z, w = (float(c) for c in quat_xyzw)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` wrapped to [−π, π) [rad]."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+__all__ = ["HeadingFrame", "ReferenceHeading", "WheelHeadings"]
 
 
 class ReferenceHeading:
