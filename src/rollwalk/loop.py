@@ -106,6 +106,7 @@ class ClosedLoop:
     ) -> None:
         from rollwalk.estimation import StateEstimator
         from rollwalk.planning import GaitStateMachine, MotionPlanner
+        from rollwalk.planning.capture_step import CaptureStepTrigger
         from rollwalk.wbc import WholeBodyController
 
         self.scenario = scenario if scenario is not None else get_scenario(config.scenario)
@@ -130,6 +131,8 @@ class ClosedLoop:
         self.estimator = StateEstimator(self.robot, config.estimator)
         self.planner = MotionPlanner(config.planner)
         self.gait = GaitStateMachine.from_config(config.planner)
+        p = config.planner
+        self.capture_step = CaptureStepTrigger(config.capture_step, p.com_height, p.gravity, p.clearance)
         self.supervisor = self.scenario.supervisor(config)
         self.wbc = WholeBodyController(self.robot, config.wbc)
 
@@ -215,6 +218,7 @@ class ClosedLoop:
         self.initial_state = self.estimator.reset(q0)  # the estimator's belief before the first tick
         self.planner.reset()
         self.disturbances.reset()
+        self.capture_step.reset()
         self.log = log
         self.fall_reason = ""
         self.fall_time_s = math.nan
@@ -269,6 +273,8 @@ class ClosedLoop:
         cmd = self.supervisor.command(t, state, self.gait)
         if command is not None:
             cmd = command
+        # a capture point beyond the wheels: step (rollwalk.planning.capture_step)
+        self.capture_step.update(t, state, self.gait, self.planner.heading.yaw_rate)
         gait = self.gait.update(t)
         refs = self.planner.update(state, cmd, gait)
         self._planned_contact = refs.wheel_contact

@@ -92,6 +92,11 @@ def finalize_metrics(
     disturbances = getattr(loop, "disturbances", None)  # rollwalk.sim.disturbances: what was applied
     if disturbances is not None:
         m["disturbances"] = disturbances.summary()
+    capture = getattr(loop, "capture_step", None)  # rollwalk.planning.capture_step: recoveries by stepping
+    if capture is not None:
+        m["capture_step_recoveries"] = capture.triggers
+        m["capture_step_steps"] = capture.steps
+        m["capture_step_times_s"] = capture.times_s
     m.update(locomotion_figures(config, log))
     m.update(scenario.figures(config, log))
     report = getattr(getattr(loop, "supervisor", None), "report", None)

@@ -66,6 +66,9 @@ class PhaseInterval:
     # [m] (the wheel distance kept in [d_min, d_max]) instead of the footstep MPC's foothold
     # (None: the MPC's); e.g. the sidestep episodes of rollwalk.scenarios.hybrid_barrier
     landing_y_offset: float | None = None
+    # [s] the T_s the footstep MPC plans the following steps with (None: the planner's
+    # step_duration); the capture steps of rollwalk.planning.capture_step are shorter
+    step_duration_s: float | None = None
 
     @property
     def duration_s(self) -> float:
@@ -208,18 +211,30 @@ class GaitStateMachine:
         Raises:
             ValueError: not rolling in DS, or the window starts before ``time_s``.
         """
+        return self.schedule_phases(window.phases, window.switch_time_s, time_s)
+
+    def schedule_phases(
+        self, phases: tuple[PhaseInterval, ...], switch_time_s: float, time_s: float
+    ) -> GaitStatus:
+        """Leave rolling DS at ``switch_time_s`` [s] for the timetable ``phases`` (consecutive,
+        the first starting then), and roll on after it; :meth:`schedule` for a hybrid window,
+        :mod:`rollwalk.planning.capture_step` for a push-recovery step.
+
+        Raises:
+            ValueError: not rolling in DS, or the timetable starts before ``time_s``.
+        """
         self.update(time_s)
         cur = self._current
         if not (cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS):
             raise ValueError(
                 f"can only schedule a hybrid window while rolling, not in {cur.mode}/{cur.phase}"
             )
-        if window.switch_time_s < self._time:
+        if switch_time_s < self._time:
             raise ValueError(
-                f"hybrid window starts at {window.switch_time_s:.3f} s, before now ({self._time:.3f} s)"
+                f"hybrid window starts at {switch_time_s:.3f} s, before now ({self._time:.3f} s)"
             )
-        self._current = replace(cur, end_s=window.switch_time_s)
-        self._queue = deque(window.phases)
+        self._current = replace(cur, end_s=switch_time_s)
+        self._queue = deque(phases)
         self._requested = LocomotionMode.ROLL  # after the window: roll on
         return self.update(time_s)
 

@@ -58,6 +58,7 @@ from rollwalk.models.cart_lipm import CartLIPM
 from rollwalk.models.lipm import LIPM
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.planning.curves import DS_ZMP_MARGIN, CaptureSettle, DSPlan, GroundHeight, LipmPlan
+from rollwalk.planning.footsteps import FootstepQP
 from rollwalk.planning.gait import GaitStatus, PhaseInterval
 from rollwalk.planning.heading import HeadingFrame, ReferenceHeading, WheelHeadings
 from rollwalk.planning.offset_observer import make_sagittal_reference
@@ -125,6 +126,7 @@ class MotionPlanner:
             )
         )
         self.footstep_failures = 0
+        self._footstep_qps: dict[float, FootstepQP] = {}  # by step duration [s] (_footstep_qp_y)
         self._lat_y = LipmPlan(self.lipm)
         self._lat_x = LipmPlan(self.lipm)
         self._interval: PhaseInterval | None = None
@@ -408,13 +410,36 @@ class MotionPlanner:
                 )
                 self._footholds_x, self._footholds_y = f.x, f.y
             else:
-                self._footholds_y = self.walking.qp_y.solve(
+                self._footholds_y = self._footstep_qp_y().solve(
                     (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral
                 )
         except InfeasibleProblemError:
             self.footstep_failures += 1
             if self._footholds_y.size == 0 or (walking and self._footholds_x.size == 0):
                 raise
+
+    def _footstep_qp_y(self) -> FootstepQP:
+        """The lateral footstep MPC for the current phase: the walking planner's, or one built
+        (once) for the phase's own ``step_duration_s`` (e.g. a capture step's)."""
+        step_duration = None if self._interval is None else self._interval.step_duration_s
+        if step_duration is None:
+            return self.walking.qp_y
+        qp = self._footstep_qps.get(step_duration)
+        if qp is None:
+            base = self.walking.qp_y
+            qp = self._footstep_qps[step_duration] = FootstepQP(
+                com_height=self.config.com_height,
+                step_duration=step_duration,
+                horizon=base.horizon,
+                clearance=base.clearance,
+                d_min=base.d_min,
+                d_max=base.d_max,
+                weight_velocity=base.weight_velocity,
+                weight_step=base.weight_step,
+                periodic_targets=base.periodic_targets,
+                gravity=self.config.gravity,
+            )
+        return qp
 
     def _stepping_velocity(self, state: RobotState, walking: bool) -> np.ndarray:
         """(3,) [m/s] the CoM velocity single support plans from: the estimate, or with

@@ -16,6 +16,7 @@ from typing import Literal
 from rollwalk.constants import SIDES, SIMULATORS
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
+from rollwalk.planning.capture_step import CaptureStepConfig
 from rollwalk.planning.config import PlannerConfig
 from rollwalk.sim.backend import SensorNoise, checked_physics_dt
 from rollwalk.sim.disturbances import PushConfig
@@ -252,6 +253,8 @@ class ScenarioConfig:
     push: PushConfig = field(default_factory=PushConfig)  # one push, from --set push.time_s=…
     pushes: list[PushConfig] = field(default_factory=list)  # more: [[pushes]] in a TOML file
     mismatch: ModelMismatch = field(default_factory=ModelMismatch)  # of the simulated robot only
+    # lateral push recovery by stepping (rollwalk.planning.capture_step)
+    capture_step: CaptureStepConfig = field(default_factory=CaptureStepConfig)
 
     def validate(self) -> None:
         """Range checks that the type parser cannot do (NaN, out-of-range values, names that
@@ -296,6 +299,7 @@ class ScenarioConfig:
         self.timing.ticks(self.planner.planner_dt)
         self._validate_ranges()
         validate_disturbances(self, _link_names())
+        self.capture_step.validate()
         # Re-run the component configs' own checks (``--set`` assigns fields in place).
         for section in ("planner", "wbc", "estimator"):
             try:
