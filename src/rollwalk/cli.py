@@ -3,7 +3,8 @@
 
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
-``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` · ``rollwalk teleop [--scenario NAME]`` ·
+``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` · ``rollwalk robustness --out DIR [--quick]`` ·
+``rollwalk teleop [--scenario NAME]`` ·
 ``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
@@ -190,6 +191,31 @@ def _build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output directory (default: runs/sweep-SCENARIO)"
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress line")
+
+    robust = sub.add_parser(
+        "robustness",
+        help="measure the robustness envelope (pushes, model error, friction, delay, noise, terrain) "
+        "and write it as markdown with heat maps (docs/robustness.md)",
+        epilog="example: rollwalk robustness --out runs/robustness --quick --workers 1 "
+        "--doc docs/robustness.md",
+    )
+    robust.add_argument("--out", type=Path, default=Path("runs") / "robustness", help="output directory")
+    robust.add_argument("--quick", action="store_true", help="the quick subset of each study, one seed")
+    robust.add_argument("--studies", default=None, help="comma-separated study names (default: all)")
+    robust.add_argument("--sims", default=",".join(SIMULATORS), help="comma-separated simulators")
+    robust.add_argument("--workers", type=int, default=None, help="processes (default: usable cores)")
+    robust.add_argument("--backend", choices=("local", "ray"), default="local", help="default: local")
+    robust.add_argument(
+        "--doc", type=Path, default=None, help="also replace this file's envelope section (its markers)"
+    )
+    robust.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a config override for every run (repeat), e.g. planner.use_mpc=true",
+    )
 
     teleop = sub.add_parser(
         "teleop",
@@ -423,6 +449,36 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    from rollwalk import robustness
+    from rollwalk.runs import import_ray, usable_cores
+    from rollwalk.sweep import parse_list
+
+    sims = parse_list(args.sims, "--sims", str, SIMULATORS)
+    studies = robustness.select(args.studies)
+    workers = args.workers if args.workers is not None else usable_cores()
+    if workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {workers}")
+    if args.backend == "ray":
+        import_ray()
+    from rollwalk.config import apply_overrides
+    from rollwalk.scenarios import get_scenario
+
+    apply_overrides(get_scenario("stand").defaults(), args.overrides)  # a bad key: before any run
+    command = "rollwalk robustness" + (" --quick" if args.quick else "")
+    if args.studies:
+        command += f" --studies {args.studies}"
+    if args.sims != ",".join(SIMULATORS):
+        command += f" --sims {args.sims}"
+    command += "".join(f" --set {o}" for o in args.overrides)
+    text = robustness.main(
+        args.out, args.quick, sims, workers, args.backend, studies, args.doc, command, args.overrides
+    )
+    print(text)
+    print(f"rollwalk robustness: results in {args.out}/ (robustness.md, results.jsonl, heat maps)")
+    return 0
+
+
 def _cmd_teleop(args: argparse.Namespace) -> int:
     from rollwalk.teleop import teleop_main
 
@@ -531,6 +587,8 @@ def _main(argv: list[str] | None) -> int:
             return _cmd_tune(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "robustness":
+            return _cmd_robustness(args)
         if args.command == "teleop":
             return _cmd_teleop(args)
         parser.print_help()

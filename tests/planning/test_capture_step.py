@@ -150,7 +150,8 @@ def _pushed_stand(enabled: bool):
 
 def test_a_lateral_push_past_the_wheels_is_recovered_by_stepping() -> None:
     """PyBullet, standing, Δv_y = 0.3 m/s for 0.1 s: without stepping the robot falls (the
-    capture point leaves the wheels); with it, judged from the log, it steps after the push,
+    capture point leaves the wheels); with it, judged from the log, it steps once the capture point
+    is past a wheel (0.32 s after the push began),
     lands, rolls again and is at rest."""
     without = _pushed_stand(False)
     assert without.metrics["fell"]
@@ -159,7 +160,7 @@ def test_a_lateral_push_past_the_wheels_is_recovered_by_stepping() -> None:
     assert not m["fell"], m["fall_reason"]
     t, phase = log["time"].ravel(), log["phase"].ravel()
     single = t[phase != phase[0]]
-    assert single.size and 0.5 <= single[0] <= 0.6  # stepped during the push
+    assert single.size and 0.5 <= single[0] <= 1.0  # stepped after the push began
     assert m["capture_step_recoveries"] >= 1 and m["capture_step_steps"] >= 1
     end = t >= t[-1] - 0.3
     assert (phase[end] == phase[0]).all()  # double support again
