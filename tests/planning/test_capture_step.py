@@ -165,3 +165,22 @@ def test_a_lateral_push_past_the_wheels_is_recovered_by_stepping() -> None:
     end = t >= t[-1] - 0.3
     assert (phase[end] == phase[0]).all()  # double support again
     assert np.abs(log["com_velocity_true"][end, 1]).max() < 0.05  # [m/s] at rest sideways
+
+
+def test_a_phase_with_its_own_step_duration_gets_a_footstep_mpc_for_it() -> None:
+    """The footstep MPC of a capture step plans the following steps with the step's own T_s
+    (eq. 10-11 depend on T_s): one QP per duration, built once; other phases use the planner's."""
+    from rollwalk.planning import MotionPlanner, PlannerConfig
+    from rollwalk.planning.gait import PhaseInterval
+
+    planner = MotionPlanner(PlannerConfig())
+    planner._interval = PhaseInterval(LocomotionMode.HYBRID, ContactPhase.LS, 0.0, 0.2, step_duration_s=0.2)
+    qp = planner._footstep_qp_y()
+    assert qp.step_duration == pytest.approx(0.2) and qp is planner._footstep_qp_y()
+    assert (qp.d_min, qp.d_max, qp.clearance) == (
+        planner.walking.qp_y.d_min,
+        planner.walking.qp_y.d_max,
+        planner.walking.qp_y.clearance,
+    )
+    planner._interval = PhaseInterval(LocomotionMode.HYBRID, ContactPhase.LS, 0.0, 0.3)
+    assert planner._footstep_qp_y() is planner.walking.qp_y
