@@ -78,3 +78,27 @@ def test_bad_input_is_one_line_and_exit_2(
     assert main([*argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) <= 2 and err[-1].startswith("rollwalk: error:")
+
+
+def test_from_results_renders_without_running(tmp_path: Path) -> None:
+    """``--from results.jsonl`` writes the tables of a previous run (and the doc's section, its
+    heat maps beside the doc) without a simulation."""
+    import json
+
+    rows = [
+        {**_row(0.3, False), "study": "push_stand"},
+        {**_row(0.4, True), "study": "push_stand"},
+        {"study": "other", "value": 1.0},
+    ]
+    results = tmp_path / "results.jsonl"
+    results.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    doc = tmp_path / "robustness.md"
+    doc.write_text(f"{rb.BEGIN}\n{rb.END}\n")
+    argv = ["robustness", "--from", str(results), "--studies", "push_stand", "--quick", "--sims", "mujoco"]
+    assert main([*argv, "--out", str(tmp_path / "out"), "--doc", str(doc)]) == 0
+    content = doc.read_text()
+    assert "| +y | 0.3 / 0.4 [0.3, 0.4] |" in content
+    assert "(robustness-envelope/push_stand.png)" in content
+    assert (tmp_path / "robustness-envelope" / "push_stand.png").exists()
+    (tmp_path / "bad.jsonl").write_text("not json\n")
+    assert main(["robustness", "--from", str(tmp_path / "bad.jsonl"), "--out", str(tmp_path / "o2")]) == 2

@@ -209,6 +209,14 @@ def _build_parser() -> argparse.ArgumentParser:
         "--doc", type=Path, default=None, help="also replace this file's envelope section (its markers)"
     )
     robust.add_argument(
+        "--from",
+        dest="rows_from",
+        type=Path,
+        default=None,
+        metavar="RESULTS.jsonl",
+        help="run nothing: write the tables from a previous run's results.jsonl",
+    )
+    robust.add_argument(
         "--set",
         dest="overrides",
         action="append",
@@ -472,7 +480,16 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         command += f" --sims {args.sims}"
     command += "".join(f" --set {o}" for o in args.overrides)
     text = robustness.main(
-        args.out, args.quick, sims, workers, args.backend, studies, args.doc, command, args.overrides
+        args.out,
+        args.quick,
+        sims,
+        workers,
+        args.backend,
+        studies,
+        args.doc,
+        command,
+        args.overrides,
+        args.rows_from,
     )
     print(text)
     print(f"rollwalk robustness: results in {args.out}/ (robustness.md, results.jsonl, heat maps)")
