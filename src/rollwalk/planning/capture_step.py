@@ -21,7 +21,7 @@ steps can absorb. Standing on the far wheel first instead puts the ZMP 0.22 m aw
 already beyond the near wheel and no landing within ``d_max`` can catch it. (Point-foot LIPM
 with this footstep MPC, ZMP at the DS limit during a 0.1 s push, triggered at once: 0.45 m/s is
 the largest Δv captured with 0.3 s steps, 0.55 m/s with 0.2 s, 0.70 m/s with 0.15 s; far wheel
-first: nothing above 0.3 m/s.) Hence short steps of their own (``step_duration``, with a
+first, 0.1 s after the push: 0.5 m/s diverges with 0.2, 0.25 and 0.3 s steps.) Hence short steps of their own (``step_duration``, with a
 footstep MPC built for that ``T_s``: ``PhaseInterval.step_duration_s``) and a low lift.
 
 The steps are hybrid (:class:`LocomotionMode.HYBRID`): the stance wheel rolls under the
@@ -31,6 +31,9 @@ support the landing makes with a nominal-width step (``≥ trigger_inset`` from 
 — the gait is told to roll (:class:`GaitEvent.ROLL`), which takes effect at that touchdown — or
 after ``max_steps``. The planner's DS after stepping then holds the ZMP at the capture point and
 recentres the CoM (:mod:`rollwalk.planning.planner`); the robot rolls on as before.
+
+Measured (docs/robustness.md): PyBullet standing now survives a lateral 0.30 m/s push by one
+step (it fell), MuJoCo's limit is unchanged (0.35 survived, 0.40 falls); short of 0.5 m/s.
 """
 
 from __future__ import annotations
