@@ -184,3 +184,50 @@ def test_a_phase_with_its_own_step_duration_gets_a_footstep_mpc_for_it() -> None
     )
     planner._interval = PhaseInterval(LocomotionMode.HYBRID, ContactPhase.LS, 0.0, 0.3)
     assert planner._footstep_qp_y() is planner.walking.qp_y
+
+
+def _lipm_push_recovery(dv: float, first: str, step_s: float, delay_s: float = 0.0) -> tuple[float, float]:
+    """Point-foot LIPM and the footstep MPC (the module docstring's figures): a lateral push of
+    ``dv`` [m/s] over 0.1 s with the DS ZMP at its limit (the wheel line less 0.02 m), ``delay_s``
+    more DS, then 8 steps of ``step_s`` from stance ``first`` ("L" the pushed-toward wheel), each
+    landing the MPC's first foothold, re-solved every 1 ms. Returns the final (y, ẏ)."""
+    from rollwalk.planning.footsteps import FootstepQP
+
+    qp = FootstepQP(
+        com_height=Z_C,
+        step_duration=step_s,
+        horizon=3,
+        clearance=D,
+        d_min=0.12,
+        d_max=0.40,
+        weight_velocity=1.0,
+        weight_step=1.0,
+    )
+    dt, y, v = 1e-3, 0.0, 0.0
+    feet = {"L": D / 2, "R": -D / 2}
+    for k in range(int(round((0.1 + delay_s) / dt))):
+        zmp = min(max(y + v / OMEGA, feet["R"] + 0.02), feet["L"] - 0.02)
+        v += (OMEGA**2 * (y - zmp) + (dv / 0.1 if k < 100 else 0.0)) * dt
+        y += v * dt
+    stance = first
+    for _ in range(8):
+        side, y_st = (1 if stance == "L" else -1), feet[stance]
+        for k in range(int(round(step_s / dt))):
+            footholds = qp.solve((y, v), y_st, step_s - k * dt, side, 0.0)
+            v += OMEGA**2 * (y - y_st) * dt
+            y += v * dt
+        stance = "R" if stance == "L" else "L"
+        feet[stance] = float(footholds[0])
+    return y, v
+
+
+def test_lipm_capture_steps_on_the_pushed_side_catch_what_the_far_side_cannot() -> None:
+    """The module docstring's LIPM figures: 0.2 s steps from the pushed-side wheel, triggered at
+    once, catch 0.55 m/s (the CoM ends nearly at rest) and not 0.6; from the far wheel 0.1 s
+    later, 0.5 m/s diverges."""
+    _, v = _lipm_push_recovery(0.55, "L", 0.2)
+    assert abs(v) < 0.3
+    y, v = _lipm_push_recovery(0.6, "L", 0.2)
+    assert abs(v) > 1.0 or abs(y) > 3.0
+    y, v = _lipm_push_recovery(0.5, "R", 0.2, delay_s=0.1)
+    assert abs(v) > 1.0 or abs(y) > 3.0

@@ -21,8 +21,9 @@ steps can absorb. Standing on the far wheel first instead puts the ZMP 0.22 m aw
 already beyond the near wheel and no landing within ``d_max`` can catch it. (Point-foot LIPM
 with this footstep MPC, ZMP at the DS limit during a 0.1 s push, triggered at once: 0.45 m/s is
 the largest Δv captured with 0.3 s steps, 0.55 m/s with 0.2 s, 0.70 m/s with 0.15 s; far wheel
-first, 0.1 s after the push: 0.5 m/s diverges with 0.2, 0.25 and 0.3 s steps.) Hence short steps of their own (``step_duration``, with a
-footstep MPC built for that ``T_s``: ``PhaseInterval.step_duration_s``) and a low lift.
+first, 0.1 s after the push: 0.5 m/s diverges with 0.2, 0.25 and 0.3 s steps.) Hence short
+steps of their own (``step_duration``, with a footstep MPC built for that ``T_s``:
+``PhaseInterval.step_duration_s``) and a low lift.
 
 The steps are hybrid (:class:`LocomotionMode.HYBRID`): the stance wheel rolls under the
 Cart-LIPM in x, so the same mechanism works standing and rolling. Stepping ends at the first
