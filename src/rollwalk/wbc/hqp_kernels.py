@@ -199,6 +199,15 @@ def _forward_solve(R, rhs):
     return y
 
 
+@njit(cache=True)
+def _put_head(y, head):
+    """``y[:len(head)] = head``, as a loop: numba compiles a slice assignment from an array
+    with a shape-mismatch error path whose message formatting took ~3 s to compile per call
+    site (a third of this module's first compilation)."""
+    for i in range(head.shape[0]):
+        y[i] = head[i]
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def equality_nullspace(A0, b0, rank_tol):
     """Level 0: ``ξ = x + N z`` describes ``{ξ : A₀ ξ = b₀}`` (A₀ (m₀, n)).
@@ -213,7 +222,7 @@ def equality_nullspace(A0, b0, rank_tol):
     for i in range(rank):
         rhs[i] = b0[perm[i]]
     y = np.zeros(n)
-    y[:rank] = _forward_solve(R, rhs)
+    _put_head(y, _forward_solve(R, rhs))
     x = _apply_q(V, tau, y)
     residual2 = 0.0
     if rank < m0:
@@ -237,13 +246,13 @@ def _least_squares_qr(R, V, tau, perm, rank, r):
     for i in range(m):
         rp[i] = r[perm[i]]
     if rank == m:
-        y[:rank] = _forward_solve(R, rp)
+        _put_head(y, _forward_solve(R, rp))
     else:
         R1 = np.ascontiguousarray(R[:rank])  # (ρ, m), zero below the diagonal
         y1, _, ok = _cholesky_solve(R1 @ R1.T, R1 @ rp)
         if not ok:
             return y, False
-        y[:rank] = y1
+        _put_head(y, y1)
     return _apply_q(V, tau, y), True
 
 
