@@ -11,7 +11,7 @@ import pytest
 
 from rollwalk.errors import ConfigError
 from rollwalk.scenarios import get_scenario
-from rollwalk.tune import ParameterRange, current_value, score, search
+from rollwalk.tune import ParameterRange, current_value, executor_batches, score, search
 
 
 def test_parameter_ranges_parse_and_reject_bad_input():
@@ -65,6 +65,57 @@ def test_search_climbs_a_known_objective_and_records_every_candidate():
     # a candidate stops at its first run that neither passed nor got through half the duration
     far = [c for c in calls if abs(c[0] - 0.8) > 0.5]
     assert far and all(seed == 0 for _, _, seed in far)
+
+
+def _objective(values, sim, seed):
+    d = abs(values["x"] - 0.8)
+    return {"success": d < 0.05, "duration_s": 9.0 * max(0.0, 1.0 - d), "requested_duration_s": 9.0}
+
+
+class _ReversingExecutor:
+    """An executor whose tasks finish in reverse order (as a pool's may), run here."""
+
+    workers = 3
+
+    def map_unordered(self, fn, items):
+        results = [(i, fn(None, None, item), None) for i, item in enumerate(items)]
+        yield from reversed(results)
+
+
+def test_a_batched_search_runs_its_candidates_as_executor_tasks_in_order(monkeypatch):
+    """``batch=3``: candidates drawn three at a time, each one task of the executor (the tune
+    task runs the candidate's runs with the early stop), recorded in candidate order whatever
+    order the tasks finish in; ``batch=1`` with an executor is the serial search exactly."""
+    import rollwalk.tune as tune
+
+    monkeypatch.setattr(tune, "scenario_runner", lambda base_config, scenario: _objective)
+    ranges = [ParameterRange.parse("x=0:1")]
+    serial, batched, one = [], [], []
+    search(ranges, {"x": 0.2}, _objective, ["mujoco"], [0, 1], 12, seed=1, record=serial.append)
+    executor = _ReversingExecutor()
+    evaluate = executor_batches(executor, ["mujoco"], [0, 1])
+    search(
+        ranges,
+        {"x": 0.2},
+        None,
+        ["mujoco"],
+        [0, 1],
+        12,
+        seed=1,
+        record=batched.append,
+        batch=3,
+        evaluate_batch=evaluate,
+    )
+    search(
+        ranges, {"x": 0.2}, None, ["mujoco"], [0, 1], 12, seed=1, record=one.append, evaluate_batch=evaluate
+    )
+    assert [e["candidate"] for e in batched] == list(range(12)) and batched[0]["values"] == {"x": 0.2}
+    assert one == serial  # the same candidates, runs and scores
+    for entry in batched:  # each score is that of its own candidate's runs
+        runs = [_objective(entry["values"], "mujoco", s) for s in (0, 1)]
+        expected = score(runs[0]) + (score(runs[1]) if runs[0]["success"] or score(runs[0]) >= 5.0 else 0.0)
+        assert entry["score"] == pytest.approx(expected)
+    assert [e["values"] for e in batched] != [e["values"] for e in serial]  # drawn around older bests
 
 
 def test_current_value_reads_fields_and_dict_entries():

@@ -164,6 +164,11 @@ def _build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--scale", type=_finite_float, default=1.0, help="perturbation scale (default: 1)")
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search itself")
     tune.add_argument("--out", type=_path, default=Path("tune.jsonl"), help="JSON-lines record (appended)")
+    tune.add_argument(
+        "--workers", type=int, default=1, help="candidates run in parallel, one per process (default: 1)"
+    )
+    tune.add_argument("--backend", choices=("local", "ray"), default="local", help="default: local")
+    tune.add_argument("--address", default=None, help="with --backend ray: a Ray cluster's address")
     _add_config_options(tune, batch=True)
 
     sweep = sub.add_parser(
@@ -334,7 +339,15 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from rollwalk.errors import ConfigError
     from rollwalk.sweep import parse_list
-    from rollwalk.tune import ParameterRange, current_value, scenario_runner, search, set_lines, write_jsonl
+    from rollwalk.tune import (
+        ParameterRange,
+        current_value,
+        executor_batches,
+        scenario_runner,
+        search,
+        set_lines,
+        write_jsonl,
+    )
 
     args.sim = args.seed = args.speed = None
     scenario, config = resolve_config(args)
@@ -342,6 +355,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     start = {r.key: current_value(config, r.key) for r in ranges}
     sims = parse_list(args.sims, "--sims", choices=SIMULATORS)
     seeds = parse_list(args.seeds, "--seeds", kind=int)
+    _check_batch_options(args, args.workers)
     try:  # before the first candidate runs: an unwritable record would lose its result
         with open(args.out, "a"):
             pass
@@ -357,17 +371,23 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             f"{passed} of {len(entry['runs'])} runs passed\n"
         )
 
-    best_score, best = search(
-        ranges,
-        start,
-        scenario_runner(config, scenario),
-        sims,
-        seeds,
-        args.budget,
-        seed=args.search_seed,
-        scale=args.scale,
-        record=progress,
-    )
+    executor = _batch_executor(args, scenario, config, args.workers)
+    try:
+        best_score, best = search(
+            ranges,
+            start,
+            scenario_runner(config, scenario),
+            sims,
+            seeds,
+            args.budget,
+            seed=args.search_seed,
+            scale=args.scale,
+            record=progress,
+            batch=executor.workers,
+            evaluate_batch=None if executor.workers == 1 else executor_batches(executor, sims, seeds),
+        )
+    finally:
+        executor.close()
     print(
         f"best score {best_score:.1f} of {20.0 * len(sims) * len(seeds):.0f} (every candidate in {args.out})"
     )
@@ -375,9 +395,29 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _batch_executor(args: argparse.Namespace, scenario, config, workers: int):  # noqa: ANN001
+    """The executor of ``tune`` and ``sweep`` (:mod:`rollwalk.runs`)."""
+    from rollwalk.runs import make_executor
+
+    return make_executor(scenario, config, workers, args.backend, args.address)
+
+
+def _check_batch_options(args: argparse.Namespace, workers: int) -> None:
+    """``--workers``, ``--backend`` and ``--address`` of ``tune`` and ``sweep``: exit 2 on bad
+    ones (Ray missing included), before anything is written or run."""
+    from rollwalk.runs import import_ray
+
+    if workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {workers}")
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError("--address needs --backend ray")
+    if args.backend == "ray":
+        import_ray()
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from rollwalk import sweep as sw
-    from rollwalk.runs import import_ray, make_executor, usable_cores
+    from rollwalk.runs import usable_cores
 
     args.sim = args.seed = args.speed = None
     scenario, config = resolve_config(args, per_run_duration=True)
@@ -387,12 +427,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     metric = args.metric or sw.default_metric(config)
     specs = sw.product(axes, seeds, sims)
     workers = args.workers if args.workers is not None else usable_cores()
-    if workers < 1:
-        raise ConfigError(f"--workers must be ≥ 1, got {workers}")
-    if args.address is not None and args.backend != "ray":
-        raise ConfigError("--address needs --backend ray")
-    if args.backend == "ray":
-        import_ray()  # one line and exit 2 without it, before anything is written
+    _check_batch_options(args, workers)
     workers = min(workers, len(specs))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{scenario.name}"
     sw.prepare_out(out)
@@ -401,7 +436,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"rollwalk sweep: {len(specs)} runs of {scenario.name} ({each}) on "
         f"{workers} {'Ray' if args.backend == 'ray' else 'local'} worker{'s' if workers > 1 else ''}\n"
     )
-    executor = make_executor(scenario, config, workers, args.backend, args.address)
+    executor = _batch_executor(args, scenario, config, workers)
     progress = None if args.quiet else sw.Progress(len(specs))
     try:
         rows, interrupted = sw.sweep(executor, specs, out, metric, progress)

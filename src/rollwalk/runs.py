@@ -10,6 +10,9 @@ no files written, the metrics dict back) and the executors that run a batch of
   own simulators; Ctrl-C in the parent stops the pool, the workers ignore SIGINT);
 * :class:`RayExecutor` — Ray tasks (the optional extra ``rollwalk[ray]``).
 
+Each also maps any module-level ``fn(scenario, base_config, item)`` over items
+(``map_unordered``): ``rollwalk tune`` runs its candidates that way, one candidate a task.
+
 A run that raises is an :class:`Outcome` with ``error`` set, never an exception out of the
 batch (a Ctrl-C is the exception: it stops the batch).
 """
@@ -19,7 +22,7 @@ from __future__ import annotations
 import copy
 import os
 import signal
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +30,12 @@ from rollwalk.config import set_value
 from rollwalk.errors import DependencyError
 
 Metrics = dict[str, Any]
+TaskFn = Callable[[Any, Any, Any], Any]  # fn(scenario, base_config, item): a module-level function
+Mapped = tuple[int, Any, "BaseException | None"]  # (item index, fn's value, the exception it raised)
+
+# numerical libraries' thread pools, one thread each in a worker: a worker is one of N processes
+# on N cores, and a second thread per worker (OpenBLAS starts one per core) can only compete
+WORKER_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -114,6 +123,12 @@ class SerialExecutor:
         for spec in specs:
             yield attempt(self.scenario, self.base_config, spec)
 
+    def map_unordered(self, fn: TaskFn, items: Sequence[Any]) -> Iterator[Mapped]:
+        """``(index, fn(scenario, base_config, item), None)`` for each item, in order here; an
+        exception raised by ``fn`` propagates."""
+        for index, item in enumerate(items):
+            yield index, fn(self.scenario, self.base_config, item), None
+
     def close(self) -> None:
         pass
 
@@ -128,9 +143,19 @@ def _init_worker(scenario: Any, base_config: Any) -> None:
     _WORKER = (scenario, base_config)
 
 
-def _worker_attempt(spec: RunSpec) -> Outcome:
+def _worker_call(fn: TaskFn, item: Any) -> Any:
     assert _WORKER is not None
-    return attempt(*_WORKER, spec)
+    return fn(*_WORKER, item)
+
+
+def _attempt_task(scenario: Any, base_config: Any, spec: RunSpec) -> Outcome:
+    return attempt(scenario, base_config, spec)
+
+
+def _single_threaded_environment() -> dict[str, str]:
+    """The variables of :data:`WORKER_THREAD_VARIABLES` a worker inherits (those set already are
+    kept): the environment is read when a worker starts, before it imports NumPy."""
+    return {name: os.environ.get(name, "1") for name in WORKER_THREAD_VARIABLES}
 
 
 class ProcessExecutor:
@@ -148,20 +173,40 @@ class ProcessExecutor:
             initializer=_init_worker,
             initargs=(scenario, base_config),
         )
+        self._environment = _single_threaded_environment()
 
-    def run(self, specs: Sequence[RunSpec]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: TaskFn, items: Sequence[Any]) -> Iterator[Mapped]:
+        """``(index, fn(scenario, base_config, item), error)`` for each item as it finishes in a
+        worker; ``error`` is the exception ``fn`` raised (or the pool's, e.g. a worker killed),
+        then the value is None."""
         from concurrent.futures import as_completed
 
-        futures = {self._pool.submit(_worker_attempt, spec): spec for spec in specs}
+        saved = {name: os.environ.get(name) for name in self._environment}
+        os.environ.update(self._environment)  # the workers start at the first submissions
+        try:
+            futures = {self._pool.submit(_worker_call, fn, item): i for i, item in enumerate(items)}
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
         try:
             for future in as_completed(futures):
                 try:
-                    yield future.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker killed (BrokenProcessPool)
-                    yield Outcome(futures[future], error=f"{type(exc).__name__}: {exc}")
+                    value, error = future.result(), None
+                except Exception as exc:  # noqa: BLE001 - the caller decides (a row, or raise)
+                    value, error = None, exc
+                yield futures[future], value, error
         except BaseException:  # Ctrl-C (or the consumer stopped): no new runs, stop the running ones
             self.close(kill=True)
             raise
+
+    def run(self, specs: Sequence[RunSpec]) -> Iterator[Outcome]:
+        for index, outcome, error in self.map_unordered(_attempt_task, specs):
+            if error is not None:  # e.g. a worker killed (BrokenProcessPool)
+                outcome = Outcome(specs[index], error=f"{type(error).__name__}: {error}")
+            yield outcome
 
     def close(self, kill: bool = False) -> None:
         if kill:
@@ -199,31 +244,39 @@ class RayExecutor:
             kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": workers}
             ray.init(include_dashboard=False, logging_level="ERROR", log_to_driver=False, **kwargs)
         self._context = ray.put((scenario, base_config))
-        self._task = ray.remote(num_cpus=1)(_ray_attempt)
+        self._task = ray.remote(num_cpus=1)(_ray_call)
 
-    def run(self, specs: Sequence[RunSpec]) -> Iterator[Outcome]:
+    def map_unordered(self, fn: TaskFn, items: Sequence[Any]) -> Iterator[Mapped]:
+        """As :meth:`ProcessExecutor.map_unordered`, each item a Ray task."""
         ray = self._ray
-        pending = {self._task.remote(self._context, spec): spec for spec in specs}
+        pending = {self._task.remote(self._context, fn, item): i for i, item in enumerate(items)}
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
-                    spec = pending.pop(ref)
+                    index = pending.pop(ref)
                     try:
-                        yield ray.get(ref)
-                    except Exception as exc:  # noqa: BLE001 - a task that died is a failed row
-                        yield Outcome(spec, error=f"{type(exc).__name__}: {exc}")
+                        value, error = ray.get(ref), None
+                    except Exception as exc:  # noqa: BLE001 - a task that died
+                        value, error = None, exc
+                    yield index, value, error
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)
             raise
 
+    def run(self, specs: Sequence[RunSpec]) -> Iterator[Outcome]:
+        for index, outcome, error in self.map_unordered(_attempt_task, specs):
+            if error is not None:  # a task that died is a failed row
+                outcome = Outcome(specs[index], error=f"{type(error).__name__}: {error}")
+            yield outcome
+
     def close(self) -> None:
         self._ray.shutdown()
 
 
-def _ray_attempt(context: tuple[Any, Any], spec: RunSpec) -> Outcome:
-    return attempt(context[0], context[1], spec)
+def _ray_call(context: tuple[Any, Any], fn: TaskFn, item: Any) -> Any:
+    return fn(context[0], context[1], item)
 
 
 def make_executor(

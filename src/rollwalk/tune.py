@@ -14,6 +14,12 @@ so far (60 %) or the defaults (40 %), clipped to the range. A candidate runs on 
 through half of its duration. Its score is the sum over its runs of
 ``10·passed + 10·(simulated time / requested duration)``. Every candidate is appended to a
 JSON-lines file as it finishes, so an interrupted search keeps what it found.
+
+With ``--workers N`` (or ``--backend ray``) the candidates are drawn ``N`` at a time around
+the best of the batches before and run in parallel, one candidate a task of the executor
+``rollwalk sweep`` uses (:mod:`rollwalk.runs`); with ``N = 1`` (the default) that is the search
+above, run in this process. The search path depends on ``N``: a search is reproduced by its
+``--search-seed`` and ``--workers``.
 """
 
 from __future__ import annotations
@@ -97,48 +103,73 @@ def score(metrics: dict[str, Any]) -> float:
 
 
 RunFn = Callable[[dict[str, float], str, int], dict[str, Any]]
+BatchFn = Callable[[list[dict[str, float]]], list[tuple[float, list[dict[str, Any]]]]]
 
 
 def search(
     ranges: Sequence[ParameterRange],
     start: dict[str, float],
-    run: RunFn,
+    run: RunFn | None,
     sims: Sequence[str],
     seeds: Sequence[int],
     budget: int,
     seed: int = 0,
     scale: float = 1.0,
     record: Callable[[dict[str, Any]], None] | None = None,
+    batch: int = 1,
+    evaluate_batch: BatchFn | None = None,
 ) -> tuple[float, dict[str, float]]:
     """Random search (module doc); ``run(values, sim, seed)`` returns a run's metrics.
-    Returns the best score and its values."""
+
+    Candidates are drawn ``batch`` at a time around the best of the batches before (``batch=1``:
+    around the best so far, the search of the module doc); ``evaluate_batch(candidates)``, when
+    given, returns each candidate's :func:`evaluate_candidate` (e.g. on a process pool) instead of
+    calling ``run`` here. Returns the best score and its values."""
     if budget < 1:
         raise ConfigError(f"--budget must be ≥ 1, got {budget}")
+    if batch < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {batch}")
+    if evaluate_batch is None:
+        if run is None:
+            raise ValueError("search needs run or evaluate_batch")
+
+        def evaluate_batch(candidates: list[dict[str, float]]) -> list[tuple[float, list[dict[str, Any]]]]:
+            return [evaluate_candidate(run, values, sims, seeds) for values in candidates]
+
     rng = random.Random(seed)
     best_score, best = -math.inf, dict(start)
-    for i in range(budget):
-        if i == 0:
-            values = dict(start)
-        else:
-            center = best if rng.random() < 0.6 else start
-            values = {r.key: r.perturb(center[r.key], rng, scale) for r in ranges}
-        total, runs = 0.0, []
-        for sim in sims:
-            for s in seeds:
-                m = run(values, sim, s)
-                total += score(m)
-                runs.append({"sim": sim, "seed": s, **_summary(m)})
-                if not m.get("success") and score(m) < 5.0:
-                    break
+    for first in range(0, budget, batch):
+        candidates = []
+        for i in range(first, min(first + batch, budget)):
+            if i == 0:
+                candidates.append(dict(start))
             else:
-                continue
-            break
-        entry = {"candidate": i, "score": total, "values": values, "runs": runs}
-        if record is not None:
-            record(entry)
-        if total > best_score:
-            best_score, best = total, values
+                center = best if rng.random() < 0.6 else start
+                candidates.append({r.key: r.perturb(center[r.key], rng, scale) for r in ranges})
+        results = evaluate_batch(candidates)
+        for i, (values, (total, runs)) in enumerate(zip(candidates, results, strict=True), first):
+            entry = {"candidate": i, "score": total, "values": values, "runs": runs}
+            if record is not None:
+                record(entry)
+            if total > best_score:
+                best_score, best = total, values
     return best_score, best
+
+
+def evaluate_candidate(
+    run: RunFn, values: dict[str, float], sims: Sequence[str], seeds: Sequence[int]
+) -> tuple[float, list[dict[str, Any]]]:
+    """One candidate's score and its runs' summaries: ``run`` on every (simulator, seed) pair in
+    order, stopping at the first run that neither passed nor got through half its duration."""
+    total, runs = 0.0, []
+    for sim in sims:
+        for s in seeds:
+            m = run(values, sim, s)
+            total += score(m)
+            runs.append({"sim": sim, "seed": s, **_summary(m)})
+            if not m.get("success") and score(m) < 5.0:
+                return total, runs
+    return total, runs
 
 
 def _summary(metrics: dict[str, Any]) -> dict[str, Any]:
@@ -153,6 +184,30 @@ def scenario_runner(base_config: Any, scenario: Any) -> RunFn:
     from rollwalk.runs import SerialExecutor
 
     return SerialExecutor(scenario, base_config).evaluate
+
+
+def candidate_task(scenario: Any, base_config: Any, item: tuple[dict[str, float], list[str], list[int]]):
+    """:func:`evaluate_candidate` of ``item = (values, sims, seeds)`` with the scenario's runs: the
+    task an executor's ``map_unordered`` runs, one candidate in one worker."""
+    values, sims, seeds = item
+    return evaluate_candidate(scenario_runner(base_config, scenario), values, sims, seeds)
+
+
+def executor_batches(executor: Any, sims: Sequence[str], seeds: Sequence[int]) -> BatchFn:
+    """``evaluate_batch`` for :func:`search`: the candidates of a batch as tasks of ``executor``
+    (:mod:`rollwalk.runs`), their results in the candidates' order; a candidate whose task
+    raised raises here."""
+
+    def evaluate_batch(candidates: list[dict[str, float]]) -> list[tuple[float, list[dict[str, Any]]]]:
+        results: list[Any] = [None] * len(candidates)
+        items = [(values, list(sims), list(seeds)) for values in candidates]
+        for index, value, error in executor.map_unordered(candidate_task, items):
+            if error is not None:
+                raise error
+            results[index] = value
+        return results
+
+    return evaluate_batch
 
 
 def write_jsonl(path: Path) -> Callable[[dict[str, Any]], None]:
