@@ -44,7 +44,7 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         assert name in names
 
 
-@pytest.mark.parametrize(
+BAD_INPUT = pytest.mark.parametrize(
     "args, fragment",
     [
         (("run", "no-such-scenario"), "unknown scenario 'no-such-scenario'; choose one of"),
@@ -114,13 +114,50 @@ def test_console_script_is_installed_and_runs_outside_the_source_tree(tmp_path):
         (("sweep", "stand", "--robot", "nosuch", "--duration", "1"), "unknown robot"),
     ],
 )
-def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment):
-    out = run(*args)
-    assert out.returncode == 2, out.stderr
-    lines = [line for line in out.stderr.splitlines() if line.strip() and "pybullet build time" not in line]
-    assert len(lines) == 1, out.stderr
+
+
+def _assert_one_line_exit_2(code: int, stderr: str, fragment: str) -> None:
+    assert code == 2, stderr
+    lines = [line for line in stderr.splitlines() if line.strip() and "pybullet build time" not in line]
+    assert len(lines) == 1, stderr
     assert fragment in lines[0]
-    assert "Traceback" not in out.stderr
+    assert "Traceback" not in stderr
+
+
+@BAD_INPUT
+def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment, capfd):
+    """Every bad input, through ``rollwalk.cli.main`` in this process (a process per case cost
+    ~2.5 s each, most of it imports): the exit code, the one stderr line (file-descriptor level,
+    C libraries' writes included) and no Python warning on the way."""
+    import warnings
+
+    from rollwalk.cli import main
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's errors
+            code = exc.code
+    out = capfd.readouterr()
+    _assert_one_line_exit_2(code, out.err, fragment)
+    assert not caught, [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("run", "rolling", "--speed", "nan"), "finite"),  # argparse
+        (("run", "rolling", "--set", "terrain.max_hieght=0.1"), "no 'max_hieght'"),  # config
+        (("run", "stand", "--robot", "nosuch"), "unknown robot 'nosuch'; known:"),
+        (("sweep", "stand", "--robot", "nosuch", "--duration", "1"), "unknown robot"),
+    ],
+)
+def test_bad_input_in_a_process_of_its_own(args, fragment):
+    """A few of the cases above as ``python -m rollwalk.cli``: the real exit status and stderr,
+    import-time output included."""
+    out = run(*args)
+    _assert_one_line_exit_2(out.returncode, out.stderr, fragment)
 
 
 def test_malformed_toml_is_reported(tmp_path):
