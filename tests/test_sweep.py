@@ -149,8 +149,8 @@ def _cli(*args, cwd=None):
         (("nope",), "unknown scenario"),
     ],
 )
-def test_cli_bad_input_is_one_line_exit_2(args, fragment, tmp_path):
-    out = _cli(*args, "--out", str(tmp_path / "o"))
+def test_cli_bad_input_is_one_line_exit_2(args, fragment, tmp_path, cli_in_process):
+    out = cli_in_process("sweep", *args, "--out", str(tmp_path / "o"))
     assert out.returncode == 2, out.stderr
     lines = [x for x in out.stderr.splitlines() if x.strip() and "pybullet build time" not in x]
     assert len(lines) == 1 and fragment in lines[0], out.stderr

@@ -125,23 +125,12 @@ def _assert_one_line_exit_2(code: int, stderr: str, fragment: str) -> None:
 
 
 @BAD_INPUT
-def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment, capfd):
-    """Every bad input, through ``rollwalk.cli.main`` in this process (a process per case cost
-    ~2.5 s each, most of it imports): the exit code, the one stderr line (file-descriptor level,
-    C libraries' writes included) and no Python warning on the way."""
-    import warnings
-
-    from rollwalk.cli import main
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            code = main(list(args))
-        except SystemExit as exc:  # argparse's errors
-            code = exc.code
-    out = capfd.readouterr()
-    _assert_one_line_exit_2(code, out.err, fragment)
-    assert not caught, [str(w.message) for w in caught]
+def test_bad_input_is_one_line_exit_2_no_traceback(args, fragment, cli_in_process):
+    """Every bad input, through ``rollwalk.cli.main`` in this process (conftest.py): the exit
+    code, the one stderr line and no Python warning on the way."""
+    out = cli_in_process(*args)
+    _assert_one_line_exit_2(out.returncode, out.stderr, fragment)
+    assert not out.warnings, out.warnings
 
 
 @pytest.mark.parametrize(

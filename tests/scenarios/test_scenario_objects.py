@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import copy
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -194,12 +192,6 @@ def test_a_forward_scenario_without_forward_speed_is_a_config_error():
         _prepared("hybrid-obstacle", speed=0.0)
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "rollwalk.cli", *args], capture_output=True, text=True, timeout=120
-    )
-
-
 @pytest.mark.parametrize(
     "args",
     [
@@ -208,21 +200,21 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
         ("hybrid-barrier", "--duration", "3"),
     ],
 )
-def test_the_cli_refuses_a_run_too_short_to_judge_in_one_line(tmp_path, args):
-    out = _cli("run", *args, "--out", str(tmp_path / "r"), "--quiet")
+def test_the_cli_refuses_a_run_too_short_to_judge_in_one_line(tmp_path, args, cli_in_process):
+    out = cli_in_process("run", *args, "--out", str(tmp_path / "r"), "--quiet")
     assert out.returncode == 2, out.stdout + out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "too short to judge" in lines[0], out.stderr
     assert not (tmp_path / "r" / "metrics.json").exists()
 
 
-def test_show_config_gives_the_duration_that_follows_the_speed():
+def test_show_config_gives_the_duration_that_follows_the_speed(cli_in_process):
     import json
 
-    out = _cli("run", "hybrid-obstacle", "--speed", "3.6", "--show-config")
+    out = cli_in_process("run", "hybrid-obstacle", "--speed", "3.6", "--show-config")
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["duration_s"] == 5.5
-    out = _cli("run", "hybrid-obstacle", "--speed", "3.6", "--duration", "9", "--show-config")
+    out = cli_in_process("run", "hybrid-obstacle", "--speed", "3.6", "--duration", "9", "--show-config")
     assert json.loads(out.stdout)["duration_s"] == 9.0
 
 
