@@ -140,3 +140,29 @@ def test_cli_tune_writes_its_record_and_rejects_bad_ranges(tmp_path):
     assert "rollwalk run stand --set wbc.posture_kp=" in done.stdout
     bad = subprocess.run([*cmd[:-1], "wbc.posture_kp=80:20"], capture_output=True, text=True)
     assert bad.returncode == 2 and "LO < HI" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_cli_tune_on_two_workers_records_what_ray_records(tmp_path):
+    """``--workers 2`` on the local pool and on Ray: the same candidates, runs and scores (runs
+    are deterministic for a seed). Skipped without Ray (the optional extra rollwalk[ray])."""
+    pytest.importorskip("ray")
+    cmd = [sys.executable, "-m", "rollwalk.cli", "tune", "stand", "--param", "wbc.posture_kp=20:80:log"]
+    records = {}
+    for backend in ("local", "ray"):
+        out = tmp_path / f"{backend}.jsonl"
+        args = [
+            "--budget",
+            "3",
+            "--duration",
+            "0.3",
+            "--workers",
+            "2",
+            "--backend",
+            backend,
+            "--out",
+            str(out),
+        ]
+        done = subprocess.run([*cmd, *args], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        records[backend] = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(records["ray"]) == 3 and records["ray"] == records["local"]
