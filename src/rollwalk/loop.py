@@ -107,7 +107,9 @@ class ClosedLoop:
         from rollwalk.estimation import StateEstimator
         from rollwalk.planning import GaitStateMachine, MotionPlanner
         from rollwalk.wbc import WholeBodyController
+        from rollwalk.wbc.hqp_kernels import compile_in_background
 
+        compile_in_background()  # a first run after an install: the HQP's kernels compile meanwhile
         self.scenario = scenario if scenario is not None else get_scenario(config.scenario)
         self.config = config = self.scenario.prepare(config)
         self.robot = robot or robot_model(config.robot)

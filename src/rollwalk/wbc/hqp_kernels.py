@@ -18,6 +18,11 @@ of the freedom the higher levels leave; a level is ``min ‖A ξ − b‖²`` ov
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 from numba import njit
 
@@ -325,10 +330,59 @@ def eliminate(AN, N, rank_tol):
 def warm_up() -> None:
     """Compile the kernels, or load them from numba's disk cache, for the array types the
     cascade passes (float64, C order), so that the first control tick does not pay for it
-    (~0.5 s from the cache, ~10 s for a first compilation)."""
+    (~0.5 s from the cache, ~9 s CPU for a first compilation). A compilation started by
+    :func:`compile_in_background` is waited for first, then loaded from the cache."""
+    _wait_for_background()
     A = np.eye(2, 3)
     b = np.zeros(2)
     x, N, _, _ = equality_nullspace(A, b, 1e-9)
     for last in (False, True):
         least_squares_level(A, b, x, N, last, 1e-9, A, b, b, 1e-9)
     eliminate(A @ N, N, 1e-9)
+
+
+_background: subprocess.Popen | None = None  # the child process compiling the kernels, if any
+
+
+def _in_disk_cache() -> bool:
+    """Whether numba's disk cache has an index for each kernel :func:`warm_up` calls (numba's
+    own cache files; on numba internals this does not know, True: nothing is started)."""
+    try:
+        return all(
+            os.path.exists(kernel._cache._cache_file._index_path)
+            for kernel in (equality_nullspace, least_squares_level, eliminate)
+        )
+    except AttributeError:  # pragma: no cover - another numba version's internals
+        return True
+
+
+def compile_in_background() -> bool:
+    """On the first run after an install (the kernels not in numba's disk cache yet): compile
+    them in a child process, into the same cache, while the caller compiles the other kernels
+    (the estimator's, the simulator's, the configuration's); :func:`warm_up` waits for it and
+    loads the result. This module is about half of the first run's compilation, so on two free
+    cores the first run waits about half as long. Returns whether a child was started."""
+    global _background
+    if _background is not None or _in_disk_cache():
+        return False
+    env = dict(os.environ)
+    source = str(Path(__file__).resolve().parents[2])  # the rollwalk this process imported
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (source, env.get("PYTHONPATH")) if p)
+    try:
+        _background = subprocess.Popen(
+            [sys.executable, "-c", "from rollwalk.wbc.hqp_kernels import warm_up; warm_up()"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+    except OSError:  # no child process: warm_up compiles in this one, as without it
+        return False
+    return True
+
+
+def _wait_for_background() -> None:
+    global _background
+    if _background is not None:
+        child, _background = _background, None
+        child.wait()  # whatever its outcome, warm_up then loads the cache or compiles
