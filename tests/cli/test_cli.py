@@ -281,8 +281,9 @@ def test_run_writes_every_output_and_the_exit_code_follows_success(tmp_path):
     assert frames[0].std() > 5.0  # an image of the scene, not a blank frame
 
 
-def test_diagnose_reports_every_task_of_the_tick(tmp_path):
-    out = run("diagnose", "walking", "--time", "1.25", "--json", cwd=tmp_path)
+def test_diagnose_reports_every_task_of_the_tick(tmp_path, monkeypatch, cli_in_process):
+    monkeypatch.chdir(tmp_path)
+    out = cli_in_process("diagnose", "walking", "--time", "1.25", "--json")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["mode"] == "WALK" and report["phase"] in ("LS", "RS") and report["qp_fallback"] is False
@@ -291,18 +292,18 @@ def test_diagnose_reports_every_task_of_the_tick(tmp_path):
     assert {"com", "base_orientation", "posture"} <= set(names)
     assert any(n.startswith("wheel_centre_") for n in names)  # the swing wheel's task
     assert all(r["level"] >= 1 for r in report["residuals"] if r["name"] == "com")
-    table = run("diagnose", "stand", "--time", "0.02", cwd=tmp_path)
+    table = cli_in_process("diagnose", "stand", "--time", "0.02")
     assert table.returncode == 0 and "floating_base_dynamics" in table.stdout and "holds" in table.stdout
-    bad = run("diagnose", "stand", "--time", "-1", cwd=tmp_path)
+    bad = cli_in_process("diagnose", "stand", "--time", "-1")
     assert bad.returncode == 2 and "out of range" in bad.stderr and "Traceback" not in bad.stderr
 
 
-def test_negative_numbers_in_exponent_form_are_values_not_options():
+def test_negative_numbers_in_exponent_form_are_values_not_options(cli_in_process):
     for text, value in (("-5e-1", -0.5), ("-1.5e0", -1.5), ("-.25", -0.25), ("-1E+0", -1.0)):
-        out = run("run", "rolling", "--speed", text, "--show-config")
+        out = cli_in_process("run", "rolling", "--speed", text, "--show-config")
         assert out.returncode == 0, out.stderr
         assert json.loads(out.stdout)["command"]["speed"] == value
-    out = run("run", "rolling", "--speed", "-inf", "--show-config")
+    out = cli_in_process("run", "rolling", "--speed", "-inf", "--show-config")
     assert out.returncode == 2 and "expected a finite number" in out.stderr
 
 
