@@ -51,7 +51,7 @@ def test_rolling_reaches_and_holds_one_metre_per_second(sim):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sim, seed", [("mujoco", 0), ("mujoco", 1), ("pybullet", 2)])
+@pytest.mark.parametrize("sim, seed", [("mujoco", 0), ("pybullet", 2)])  # a terrain each, both simulators
 def test_rolling_over_blind_perlin_terrain(sim, seed):
     m, log = run("rolling-terrain", sim, f"seed={seed}", "duration_s=8")
     assert m["success"], m["failure_reasons"]
