@@ -153,3 +153,17 @@ def test_a_ctrl_c_inside_a_kernel_is_a_keyboard_interrupt():
         stop.set()
         sender.join()
         signal.signal(signal.SIGINT, previous)
+
+
+def test_the_background_compilation_runs_only_on_a_cold_cache_and_warm_up_waits_for_it(monkeypatch):
+    """Once the kernels are in the disk cache nothing is started; on a cold cache (simulated)
+    the child process imports this same rollwalk and runs ``warm_up`` (here it loads the warm
+    cache), and :func:`warm_up` waits for it."""
+    K.warm_up()
+    assert K._in_disk_cache() and not K.compile_in_background()
+    monkeypatch.setattr(K, "_in_disk_cache", lambda: False)
+    assert K.compile_in_background()
+    child = K._background
+    assert child is not None and not K.compile_in_background()  # one child at a time
+    K.warm_up()
+    assert K._background is None and child.returncode == 0

@@ -21,7 +21,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -360,21 +359,27 @@ def compile_in_background() -> bool:
     """On the first run after an install (the kernels not in numba's disk cache yet): compile
     them in a child process, into the same cache, while the caller compiles the other kernels
     (the estimator's, the simulator's, the configuration's); :func:`warm_up` waits for it and
-    loads the result. This module is about half of the first run's compilation, so on two free
-    cores the first run waits about half as long. Returns whether a child was started."""
+    loads the result. This module is about half of the first run's compilation: with a free
+    second core the two halves compile side by side. Returns whether a child was started."""
     global _background
     if _background is not None or _in_disk_cache():
         return False
-    env = dict(os.environ)
-    source = str(Path(__file__).resolve().parents[2])  # the rollwalk this process imported
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (source, env.get("PYTHONPATH")) if p)
+    # this file (the same path: numba's cache is keyed by it and the function names) run as the
+    # module it is, without the rollwalk.wbc package's imports (Pinocchio and the rest: ~1.4 s)
+    script = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location({__name__!r}, {__file__!r})\n"
+        "module = importlib.util.module_from_spec(spec)\n"
+        "sys.modules[spec.name] = module\n"
+        "spec.loader.exec_module(module)\n"
+        "module.warm_up()\n"
+    )
     try:
         _background = subprocess.Popen(
-            [sys.executable, "-c", "from rollwalk.wbc.hqp_kernels import warm_up; warm_up()"],
+            [sys.executable, "-c", script],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
-            env=env,
         )
     except OSError:  # no child process: warm_up compiles in this one, as without it
         return False
