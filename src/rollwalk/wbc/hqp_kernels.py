@@ -18,6 +18,10 @@ of the freedom the higher levels leave; a level is ``min ‖A ξ − b‖²`` ov
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 from numba import njit
 
@@ -199,6 +203,15 @@ def _forward_solve(R, rhs):
     return y
 
 
+@njit(cache=True)
+def _put_head(y, head):
+    """``y[:len(head)] = head``, as a loop: numba compiles a slice assignment from an array
+    with a shape-mismatch error path whose message formatting took ~3 s to compile per call
+    site (a third of this module's first compilation)."""
+    for i in range(head.shape[0]):
+        y[i] = head[i]
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def equality_nullspace(A0, b0, rank_tol):
     """Level 0: ``ξ = x + N z`` describes ``{ξ : A₀ ξ = b₀}`` (A₀ (m₀, n)).
@@ -213,7 +226,7 @@ def equality_nullspace(A0, b0, rank_tol):
     for i in range(rank):
         rhs[i] = b0[perm[i]]
     y = np.zeros(n)
-    y[:rank] = _forward_solve(R, rhs)
+    _put_head(y, _forward_solve(R, rhs))
     x = _apply_q(V, tau, y)
     residual2 = 0.0
     if rank < m0:
@@ -237,13 +250,13 @@ def _least_squares_qr(R, V, tau, perm, rank, r):
     for i in range(m):
         rp[i] = r[perm[i]]
     if rank == m:
-        y[:rank] = _forward_solve(R, rp)
+        _put_head(y, _forward_solve(R, rp))
     else:
         R1 = np.ascontiguousarray(R[:rank])  # (ρ, m), zero below the diagonal
         y1, _, ok = _cholesky_solve(R1 @ R1.T, R1 @ rp)
         if not ok:
             return y, False
-        y[:rank] = y1
+        _put_head(y, y1)
     return _apply_q(V, tau, y), True
 
 
@@ -316,10 +329,65 @@ def eliminate(AN, N, rank_tol):
 def warm_up() -> None:
     """Compile the kernels, or load them from numba's disk cache, for the array types the
     cascade passes (float64, C order), so that the first control tick does not pay for it
-    (~0.5 s from the cache, ~10 s for a first compilation)."""
+    (~0.5 s from the cache, ~9 s CPU for a first compilation). A compilation started by
+    :func:`compile_in_background` is waited for first, then loaded from the cache."""
+    _wait_for_background()
     A = np.eye(2, 3)
     b = np.zeros(2)
     x, N, _, _ = equality_nullspace(A, b, 1e-9)
     for last in (False, True):
         least_squares_level(A, b, x, N, last, 1e-9, A, b, b, 1e-9)
     eliminate(A @ N, N, 1e-9)
+
+
+_background: subprocess.Popen | None = None  # the child process compiling the kernels, if any
+
+
+def _in_disk_cache() -> bool:
+    """Whether numba's disk cache has an index for each kernel :func:`warm_up` calls (numba's
+    own cache files; on numba internals this does not know, True: nothing is started)."""
+    try:
+        return all(
+            os.path.exists(kernel._cache._cache_file._index_path)
+            for kernel in (equality_nullspace, least_squares_level, eliminate)
+        )
+    except AttributeError:  # pragma: no cover - another numba version's internals
+        return True
+
+
+def compile_in_background() -> bool:
+    """On the first run after an install (the kernels not in numba's disk cache yet): compile
+    them in a child process, into the same cache, while the caller compiles the other kernels
+    (the estimator's, the simulator's, the configuration's); :func:`warm_up` waits for it and
+    loads the result. This module is about half of the first run's compilation: with a free
+    second core the two halves compile side by side. Returns whether a child was started."""
+    global _background
+    if _background is not None or _in_disk_cache():
+        return False
+    # this file (the same path: numba's cache is keyed by it and the function names) run as the
+    # module it is, without the rollwalk.wbc package's imports (Pinocchio and the rest: ~1.4 s)
+    script = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location({__name__!r}, {__file__!r})\n"
+        "module = importlib.util.module_from_spec(spec)\n"
+        "sys.modules[spec.name] = module\n"
+        "spec.loader.exec_module(module)\n"
+        "module.warm_up()\n"
+    )
+    try:
+        _background = subprocess.Popen(
+            [sys.executable, "-c", script],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:  # no child process: warm_up compiles in this one, as without it
+        return False
+    return True
+
+
+def _wait_for_background() -> None:
+    global _background
+    if _background is not None:
+        child, _background = _background, None
+        child.wait()  # whatever its outcome, warm_up then loads the cache or compiles
