@@ -1,9 +1,12 @@
 """``hybrid-barrier``: step sideways past a high wall while rolling, without steering (Fig. 9).
 
-The scenario's own supervisor (:class:`SidestepPastWall`) shifts the robot sideways by single
-hybrid steps, each landing at a lateral offset from its lift-off (the planner's general
-``PhaseInterval.landing_y_offset`` input, :func:`plan_sidestep_episode`), separated by rolling
-double support.
+The paper's way (``barrier.method = "gait"``, :class:`ShiftByGait`): the supervisor commands a
+lateral velocity ``barrier.lateral_speed`` and the continuous hybrid gait (``hybrid-walk``: the
+stance wheel rolls, the footstep MPC places each step from v_y*) shifts the robot past the wall;
+then back to rolling. The older variant (``barrier.method = "single-steps"``,
+:class:`SidestepPastWall`) shifts by single hybrid steps separated by rolling double support,
+each landing at a lateral offset from its lift-off (the planner's general
+``PhaseInterval.landing_y_offset`` input, :func:`plan_sidestep_episode`): about ten times slower.
 """
 
 from __future__ import annotations
@@ -15,10 +18,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollwalk.errors import ConfigError
-from rollwalk.planning.gait import GaitStateMachine, HybridWindow, PhaseInterval, Side
+from rollwalk.planning.gait import GaitEvent, GaitStateMachine, HybridWindow, PhaseInterval, Side
 from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
-from rollwalk.scenarios import parts
+from rollwalk.scenarios import hybrid_walk, parts
 from rollwalk.scenarios.base import Metrics, Scenario, ceil_to
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Box
@@ -71,6 +74,105 @@ def plan_sidestep_episode(
     return HybridWindow(side, t_now, t_ss, t_ss + Ts, (math.nan, math.nan), phases)
 
 
+def front_gap(config: ScenarioConfig, wall_x: float, state: RobotState) -> float:
+    """[m] from the robot's front (the base's or a wheel's, whichever is ahead) to the wall at
+    world ``wall_x``."""
+    base = float(state.base_position_world[0]) + parts.base_half_length()
+    wheels = float(np.max(state.wheel_centre_position_world[:, 0])) + config.planner.wheel_radius
+    return wall_x - max(base, wheels)
+
+
+class ShiftByGait(parts.StepCommand):
+    """The paper's barrier supervisor: roll up to v*, switch to the continuous hybrid gait
+    (``hybrid-walk``'s: LS/RS with the stance wheel rolling, no DS between steps) and command
+    the lateral velocity ``barrier.lateral_speed`` away from the wall until the CoM has moved by
+    ``required_shift``; then the lateral command returns to 0 and the gait to rolling at the end
+    of the step (the planner's capture-point settle stops the sideways motion in DS).
+
+    Never into the wall: on the last tick from which a brake still stops before the wall (the
+    phase under way, then :func:`parts.stopping_distance`), it goes on only if the rest of the
+    shift at the commanded lateral speed ends at least ``hybrid.brake_margin`` before the wall;
+    otherwise the gait returns to rolling, the forward command brakes to 0
+    (:func:`parts.brake_command`) and :meth:`report` gives the reason (``obstacle_abort_reason``).
+    """
+
+    def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
+        super().__init__(config)
+        self.wall_x = wall_x
+        self.required_shift = required_shift  # signed [m] (negative: to the right)
+        self.start_s = hybrid_walk.stepping_start_s(config)
+        self.phase = "approach"  # → "shift" → "done", or → "braking"
+        self.y0 = math.nan  # CoM y when the gait was requested [m]
+        self.shift_start_s = math.nan
+        self.shift_done_s = math.nan
+        self.brake_since_s: float | None = None
+        self.brake_from = 0.0
+        self.abort_reason = ""
+        self.abort_gap = math.nan
+        self.committed = False  # past the last point to brake, with the shift ending in time
+        self._command = np.zeros(3)
+
+    def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
+        out = self._command
+        out[:] = super().command(t, state, gait)
+        out[1] = 0.0
+        if self.brake_since_s is not None:
+            return parts.brake_command(out, self.config, self.brake_since_s, self.brake_from, t)
+        if self.phase == "approach":
+            if t < self.start_s:
+                return out
+            gait.process_event(GaitEvent.HYBRID, t)
+            self.phase, self.shift_start_s = "shift", t
+            self.y0 = float(state.com_position_world[1])
+            LOGGER.info("lateral shift by the hybrid gait starts at t = %.3f s", t)
+        if self.phase != "shift":
+            return out
+        sign = math.copysign(1.0, self.required_shift)
+        shifted = sign * (float(state.com_position_world[1]) - self.y0)
+        if shifted >= abs(self.required_shift):
+            self.phase, self.shift_done_s = "done", t
+            gait.process_event(GaitEvent.ROLL, t)
+            LOGGER.info("lateral shift done at t = %.3f s (%.2f m)", t, shifted)
+            return out
+        speed = self.config.barrier.lateral_speed
+        v_est = max(float(state.com_velocity_world[0]), 0.0)
+        gap = front_gap(self.config, self.wall_x, state)
+        time_left = gait.status().time_left_s  # of the phase under way (weight shift or step)
+        stop = parts.stopping_distance(self.config, v_est)
+        if not self.committed and gap - v_est * time_left <= stop:
+            # the last tick from which a brake still stops before the wall: go on only if the
+            # rest of the shift, at the commanded lateral speed, ends before the wall
+            left = (abs(self.required_shift) - shifted) / speed + time_left
+            clearance = gap - v_est * left
+            if clearance >= self.config.hybrid.brake_margin:
+                self.committed = True
+                LOGGER.info("committed to the shift at t = %.3f s (%.2f m to spare)", t, clearance)
+            else:
+                self.phase = "braking"
+                self.brake_since_s, self.brake_from = t, min(float(out[0]), v_est)
+                self.abort_gap = gap
+                self.abort_reason = (
+                    f"braked at t = {t:.2f} s, {gap:.2f} m before the wall at {v_est:.2f} m/s: the gait had "
+                    f"shifted {shifted:.2f} of {abs(self.required_shift):.2f} m, and the rest ({left:.2f} s) "
+                    f"would end {-clearance:.2f} m past the wall's face"
+                )
+                LOGGER.warning("cannot clear the wall: %s", self.abort_reason)
+                gait.process_event(GaitEvent.ROLL, t)
+                return parts.brake_command(out, self.config, t, self.brake_from, t)
+        out[1] = sign * speed
+        return out
+
+    def report(self) -> dict:
+        """Figures of the supervisor for the metrics (``rollwalk.outputs.finalize_metrics``)."""
+        done = not math.isnan(self.shift_done_s)
+        return {
+            "obstacle_abort_reason": self.abort_reason or None,
+            "obstacle_abort_gap_m": None if math.isnan(self.abort_gap) else self.abort_gap,
+            "shift_start_s": None if math.isnan(self.shift_start_s) else self.shift_start_s,
+            "shift_duration_s": self.shift_done_s - self.shift_start_s if done else None,
+        }
+
+
 class SidestepPastWall(parts.StepCommand):
     """Roll forward and, early enough before the wall, shift sideways by a sequence of single
     hybrid steps separated by rolling double support, without steering (yaw held at zero by
@@ -120,10 +222,8 @@ class SidestepPastWall(parts.StepCommand):
         return 2 * pairs * self._episode_period() + h.sidestep_lead_s
 
     def front_gap(self, state: RobotState) -> float:
-        """[m] from the robot's front (the base's or a wheel's, whichever is ahead) to the wall."""
-        base = float(state.base_position_world[0]) + parts.base_half_length()
-        wheels = float(np.max(state.wheel_centre_position_world[:, 0])) + self.config.planner.wheel_radius
-        return self.wall_x - max(base, wheels)
+        """[m] :func:`front_gap` to this supervisor's wall."""
+        return front_gap(self.config, self.wall_x, state)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         cmd = super().command(t, state, gait)
@@ -207,23 +307,25 @@ class SidestepPastWall(parts.StepCommand):
 
 
 class HybridBarrier(Scenario):
-    """Sidestep by single hybrid steps separated by rolling DS (:class:`SidestepPastWall`): about
-    0.03 m/s sideways, so the 0.5 m shift (overlap + the pelvis' half width from the robot's
-    URDF, :func:`parts.base_half_width`, + ``hybrid.wall_margin``) takes ≈ 18 s at
-    1 m/s. The paper gives no wall distance; ours (22 m) is chosen so that the sequence fits
-    before the wall, not from the paper. Continuous hybrid stepping with a lateral command
-    (a faster shift) falls after a few steps in this WBC (docs/architecture.md, "Known limits")."""
+    """Shift sideways past a wall across the path while rolling, without steering. The shift is
+    overlap + the pelvis' half width from the robot's URDF (:func:`parts.base_half_width`) +
+    ``hybrid.wall_margin`` (0.5 m by default). ``barrier.method = "gait"`` (default, the
+    paper's): the continuous hybrid gait at ``barrier.lateral_speed`` (:class:`ShiftByGait`),
+    judged also on the shift being done within ``criteria.max_shift_duration_s`` of the gait
+    request; the wall at 5 m (the paper gives no distance). ``"single-steps"``
+    (:class:`SidestepPastWall`) moves ≈ 0.03 m/s sideways and needs the wall ≈ 22 m away at
+    1 m/s (``barrier.distance=22``)."""
 
     name = "hybrid-barrier"
     modes = ("roll", "step")
     summary = "step sideways past a high wall while rolling, no steering (Fig. 9)"
-    duration_s = 26.0
+    duration_s = 5.0  # at least; default_duration follows the wall
 
     def configure(self, c: ScenarioConfig) -> None:
-        parts.stepping_planner(c)
+        hybrid_walk.hybrid_gait(c)
         c.command.speed = 1.0
         c.command.ramp_acceleration = 2.0  # as in rolling
-        c.barrier.distance = 22.0
+        c.barrier.distance = 5.0
         c.criteria.max_abs_yaw_rad = 0.3
 
     @staticmethod
@@ -265,6 +367,8 @@ class HybridBarrier(Scenario):
         return parts.ground(config, boxes=(wall,))
 
     def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
+        if config.barrier.method == "gait":
+            return ShiftByGait(config, config.barrier.distance, self.required_shift(config))
         return SidestepPastWall(config, config.barrier.distance, self.required_shift(config))
 
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
@@ -274,6 +378,12 @@ class HybridBarrier(Scenario):
             reasons.append(f"{m['obstacle_contacts']} contact(s) with the barrier")
         if m.get("obstacle_abort_reason"):  # it stopped before the wall: the one reason that matters
             return [f"stopped before the barrier: {m['obstacle_abort_reason']}", *reasons]
+        if c.barrier.method == "gait":
+            took = m.get("shift_duration_s")
+            if took is None:
+                reasons.append("the hybrid gait never completed the lateral shift")
+            elif took > c.criteria.max_shift_duration_s:
+                reasons.append(f"the shift took {took:.2f} s > {c.criteria.max_shift_duration_s:g} s")
         if m["max_abs_yaw_rad"] > c.criteria.max_abs_yaw_rad:
             reasons.append(f"|yaw| reached {m['max_abs_yaw_rad']:.2f} rad > {c.criteria.max_abs_yaw_rad} rad")
         need = c.barrier.overlap + parts.base_half_width()

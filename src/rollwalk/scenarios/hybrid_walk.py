@@ -46,6 +46,14 @@ def stepping_start_s(config: ScenarioConfig) -> float:
     return parts.command_time_at_speed(config) + SETTLE_S
 
 
+def hybrid_gait(c: ScenarioConfig) -> None:
+    """The continuous hybrid gait's settings (module docstring): ALIP footsteps, T_s = 0.25 s,
+    a CoM weight of 3 in single support, the touchdown settle of the estimator."""
+    c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip")
+    c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
+    c.wbc.single_support_weights.update(com=3.0)
+
+
 class HybridWalkCommand(parts.StepCommand):
     """The forward command (step or ramp, :class:`parts.StepCommand`); at
     :func:`stepping_start_s` the hybrid gait request and, from then on, the lateral command.
@@ -89,9 +97,7 @@ class HybridWalk(Scenario):
         c.command.lateral_speed = 0.0
         c.command.start_s = 0.5
         c.command.ramp_acceleration = 2.0
-        c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip")
-        c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
-        c.wbc.single_support_weights.update(com=3.0)
+        hybrid_gait(c)
         c.criteria.min_steps = 20
         c.criteria.max_speed_error = 0.1
         c.criteria.max_lateral_speed_error = 0.03

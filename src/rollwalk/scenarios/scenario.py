@@ -103,6 +103,10 @@ class ObstacleConfig:
     inner_edge_y: float = 0.0  # [m] the box's edge nearest the centre line, |y| from it
 
 
+BARRIER_METHODS = ("gait", "single-steps")
+MAX_BARRIER_LATERAL_SPEED = 1.0  # [m/s] a step of T_s would have to reach beyond d_max
+
+
 @dataclass
 class BarrierConfig:
     distance: float = 3.0  # [m] from the start to the wall's near face
@@ -111,6 +115,10 @@ class BarrierConfig:
     width: float = 2.0  # [m] lateral extent
     height: float = 1.0  # [m]
     overlap: float = 0.25  # [m] how far the wall reaches past the robot's centre line
+    # how the robot shifts past it: "gait" (the continuous hybrid gait with a lateral command,
+    # the paper's) or "single-steps" (single hybrid steps separated by rolling DS)
+    method: str = "gait"
+    lateral_speed: float = 0.25  # [m/s] "gait": the lateral command while shifting
 
 
 @dataclass
@@ -202,6 +210,7 @@ class CriteriaConfig:
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
     max_yaw_rate_error: float = 0.05  # [rad/s] steering: RMS yaw-rate error per segment
+    max_shift_duration_s: float = 3.0  # [s] hybrid-barrier ("gait"): from the gait request to the shift done
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
@@ -264,6 +273,15 @@ class ScenarioConfig:
             side = getattr(self, section).side
             if side not in SIDES:
                 raise ConfigError(f"{section}.side={side!r} is not allowed; choose one of {', '.join(SIDES)}")
+        if self.barrier.method not in BARRIER_METHODS:
+            raise ConfigError(
+                f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"
+            )
+        if not 0.0 < self.barrier.lateral_speed <= MAX_BARRIER_LATERAL_SPEED:
+            raise ConfigError(
+                f"barrier.lateral_speed={self.barrier.lateral_speed:g} m/s is out of range; allowed: "
+                f"(0, {MAX_BARRIER_LATERAL_SPEED:g}] (the hybrid gait's lateral command)"
+            )
         if self.duration_s is None:
             raise ConfigError("duration_s is not set (the scenario gives its default: Scenario.prepare)")
         if not 0 < self.duration_s <= 3600:

@@ -43,6 +43,8 @@ __all__ = [
     "TASK_NAMES",
     "AccelerationRegularizationTask",
     "BaseOrientationTask",
+    "BasePitchTask",
+    "BaseRollTask",
     "BaseYawTask",
     "ComTask",
     "ForceRegularizationTask",
@@ -122,24 +124,49 @@ class BaseOrientationTask(MotionTask):
         return self.kp * error + self.kd * (refs.base_angular_velocity_world - config.base_angular_velocity)
 
 
-class BaseYawTask(BaseOrientationTask):
+class _BaseAxisTask(BaseOrientationTask):
+    """One world-axis row of :class:`BaseOrientationTask` (``axis`` 0 roll, 1 pitch, 2 yaw), so
+    that single support can weight the base's axes apart (WBCConfig)."""
+
+    size = 1
+    axis = 2
+
+    def __init_subclass__(cls, **kwargs) -> None:  # noqa: ANN003
+        super().__init_subclass__(**kwargs)
+        cls.rotation_axes = slice(cls.axis, cls.axis + 1)  # of the world angular velocity
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
+        return config.base_angular_jacobian[self.rotation_axes]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return config.base_angular_drift[self.rotation_axes]
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        return super().desired_acceleration(config, refs)[self.rotation_axes]
+
+
+class BaseRollTask(_BaseAxisTask):
+    """The world-x row of :class:`BaseOrientationTask` (roll)."""
+
+    name = "base_roll"
+    axis = 0
+
+
+class BasePitchTask(_BaseAxisTask):
+    """The world-y row of :class:`BaseOrientationTask` (pitch)."""
+
+    name = "base_pitch"
+    axis = 1
+
+
+class BaseYawTask(_BaseAxisTask):
     """The world-z row of :class:`BaseOrientationTask` (heading, toward the yaw of
     ``refs.base_rotation_world``): a rolling stance wheel turns with the base, and at speed a
     small yaw error becomes a large lateral velocity, so the heading can be kept at a higher
     priority than roll and pitch in single support."""
 
     name = "base_yaw"
-    size = 1
-    rotation_axes = slice(2, 3)  # of the world angular velocity (the harness's d/dt of rotation)
-
-    def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
-        return config.base_angular_jacobian[2:3]
-
-    def drift(self, config: Configuration) -> np.ndarray:
-        return config.base_angular_drift[2:3]
-
-    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
-        return super().desired_acceleration(config, refs)[2:3]
+    axis = 2
 
 
 class PostureTask(MotionTask):
@@ -264,6 +291,8 @@ BUILTIN_TASKS = (
     BaseOrientationTask,
     WheelHeadingTask,
     WheelCamberTask,
+    BaseRollTask,
+    BasePitchTask,
     BaseYawTask,
     PostureTask,
     ForceRegularizationTask,
