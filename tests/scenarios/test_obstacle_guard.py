@@ -1,8 +1,8 @@
 """Issue 13, items 4 and 5: the obstacle supervisors never drive into an obstacle they know.
 
 ``parts.SwingOverInterval`` (box, trench) times one hybrid episode at the speed the robot has
-(the command held through it) or brakes before the obstacle; ``SidestepPastWall`` (barrier)
-brakes when the sidestep cannot finish before the wall. The fast tests run the supervisors on
+(the command held through it) or brakes before the obstacle; ``ShiftByGait`` and
+``SidestepPastWall`` (barrier) brake when the shift cannot finish before the wall. The fast tests run the supervisors on
 a point moving with their command (``parts.rehearse``); the closed-loop ones are judged from
 the log.
 """
@@ -90,14 +90,18 @@ def test_the_trench_supervisor_brakes_too():
     assert r.final_x + config.planner.wheel_radius < 0.5
 
 
-def test_the_barrier_supervisor_brakes_when_the_sidestep_cannot_finish():
-    r, config = _rehearse("hybrid-barrier", barrier__distance=4.0)
+def test_the_barrier_supervisor_brakes_when_the_shift_cannot_finish():
+    """The gait's supervisor: at the last tick a brake still stops before the wall, a shift that
+    would end past the wall's face is not begun in earnest; a point does not move sideways, so
+    at the default wall (5 m) it brakes too (in the simulators the robot shifts)."""
+    for distance in (4.0, 5.0):
+        r, config = _rehearse("hybrid-barrier", barrier__distance=distance)
+        assert r.stopped_s is not None and "the gait had shifted" in r.abort_reason
+        assert r.final_x + parts.base_half_length() < distance
+    # the single-step variant brakes when one more episode no longer fits
+    r, config = _rehearse("hybrid-barrier", barrier__method="single-steps", barrier__distance=4.0)
     assert r.stopped_s is not None and "the sidestep had shifted" in r.abort_reason
     assert r.final_x + parts.base_half_length() < 4.0
-    # the default wall (22 m): a point does not move sideways, so the shift never completes,
-    # and the supervisor stops it before the wall too (in the simulators the robot shifts)
-    stuck, config = _rehearse("hybrid-barrier")
-    assert stuck.stopped_s is not None and stuck.final_x + parts.base_half_length() < config.barrier.distance
 
 
 def test_the_abort_is_the_first_failure_reason():

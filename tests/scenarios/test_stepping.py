@@ -91,20 +91,30 @@ def test_hybrid_trench_passes(sim):
 
 @pytest.mark.parametrize("sim", SIMS)
 def test_hybrid_barrier_passes(sim):
-    """Sidestep past the wall by single hybrid steps separated by rolling DS, no steering."""
+    """The paper's way: the continuous hybrid gait with a lateral command shifts the robot past
+    the wall at 5 m (no DS between the steps, no steering), then it rolls on."""
     result, config = _run("hybrid-barrier", sim)
     m = result.metrics
     assert m["success"], _summary(m)
+    assert m["shift_duration_s"] <= config.criteria.max_shift_duration_s
     log = result.log
     phase = log["phase"].ravel().astype(int)
-    # one wheel at a time in the air, every episode a single step back to rolling DS
-    starts = np.flatnonzero((phase[1:] != PHASE_CODES["DS"]) & (phase[:-1] == PHASE_CODES["DS"]))
-    ends = np.flatnonzero((phase[1:] == PHASE_CODES["DS"]) & (phase[:-1] != PHASE_CODES["DS"]))
-    assert len(starts) == m["steps"] >= 2 and len(ends) == len(starts)
-    # no stepping while passing the wall: the whole robot is already clear of it
+    stepping = np.flatnonzero(phase != PHASE_CODES["DS"])
+    assert m["steps"] >= 4 and np.all(np.diff(stepping) == 1)  # one window, no DS between steps
+    # the stepping is over before the wall: the whole robot is already clear of it
     x = log["com_position_true"][:, 0]
-    stepping = phase != PHASE_CODES["DS"]
-    assert x[stepping].max() < config.barrier.distance - 0.5
+    assert x[stepping].max() < config.barrier.distance - 0.3
+    assert phase[-1] == PHASE_CODES["DS"]
+
+
+def test_hybrid_barrier_by_single_steps():
+    """``barrier.method=single-steps``: single hybrid steps separated by rolling DS."""
+    result, config = _run("hybrid-barrier", "mujoco", barrier__method="single-steps", barrier__distance=22.0)
+    m = result.metrics
+    assert m["success"], _summary(m)
+    phase = result.log["phase"].ravel().astype(int)
+    starts = np.flatnonzero((phase[1:] != PHASE_CODES["DS"]) & (phase[:-1] == PHASE_CODES["DS"]))
+    assert len(starts) == m["steps"] >= 2  # every episode a single step back to rolling DS
 
 
 @pytest.mark.parametrize(("sim", "lateral"), [("mujoco", -0.1), ("pybullet", 0.05)])

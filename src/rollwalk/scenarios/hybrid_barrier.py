@@ -86,8 +86,9 @@ class ShiftByGait(parts.StepCommand):
     """The paper's barrier supervisor: roll up to v*, switch to the continuous hybrid gait
     (``hybrid-walk``'s: LS/RS with the stance wheel rolling, no DS between steps) and command
     the lateral velocity ``barrier.lateral_speed`` away from the wall until the CoM has moved by
-    ``required_shift``; then the lateral command returns to 0 and the gait to rolling at the end
-    of the step (the planner's capture-point settle stops the sideways motion in DS).
+    ``required_shift``; then the lateral command returns to 0 for one more step (the footstep MPC
+    stops the sideways motion: returning to DS at 0.5 m/s sideways fell in PyBullet) and the gait
+    to rolling at the end of it (the planner's capture-point settle recentres the CoM in DS).
 
     Never into the wall: on the last tick from which a brake still stops before the wall (the
     phase under way, then :func:`parts.stopping_distance`), it goes on only if the rest of the
@@ -110,6 +111,7 @@ class ShiftByGait(parts.StepCommand):
         self.abort_reason = ""
         self.abort_gap = math.nan
         self.committed = False  # past the last point to brake, with the shift ending in time
+        self._stop_step = 0  # the gait's step index when the shift was done
         self._command = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
@@ -125,13 +127,20 @@ class ShiftByGait(parts.StepCommand):
             self.phase, self.shift_start_s = "shift", t
             self.y0 = float(state.com_position_world[1])
             LOGGER.info("lateral shift by the hybrid gait starts at t = %.3f s", t)
-        if self.phase != "shift":
+        if self.phase not in ("shift", "stopping"):
             return out
         sign = math.copysign(1.0, self.required_shift)
         shifted = sign * (float(state.com_position_world[1]) - self.y0)
+        if self.phase == "stopping":
+            # the lateral command is 0: the footstep MPC stops the sideways motion by stepping
+            # (a point foot's only lever); one more step, then rolling DS from its end
+            if gait.status().step_index > self._stop_step:
+                self.phase = "done"
+                gait.process_event(GaitEvent.ROLL, t)
+            return out
         if shifted >= abs(self.required_shift):
-            self.phase, self.shift_done_s = "done", t
-            gait.process_event(GaitEvent.ROLL, t)
+            self.phase, self.shift_done_s = "stopping", t
+            self._stop_step = gait.status().step_index
             LOGGER.info("lateral shift done at t = %.3f s (%.2f m)", t, shifted)
             return out
         speed = self.config.barrier.lateral_speed
@@ -319,7 +328,7 @@ class HybridBarrier(Scenario):
     name = "hybrid-barrier"
     modes = ("roll", "step")
     summary = "step sideways past a high wall while rolling, no steering (Fig. 9)"
-    duration_s = 5.0  # at least; default_duration follows the wall
+    duration_s = 7.0  # the default wall's; default_duration follows the wall
 
     def configure(self, c: ScenarioConfig) -> None:
         hybrid_walk.hybrid_gait(c)

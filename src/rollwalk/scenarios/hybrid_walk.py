@@ -16,6 +16,13 @@ What makes single support hold for this leg-heavy robot (each measured, docs/arc
   the robot laterally, and the CoM task gives way to the whole-body momentum instead of forcing
   the LIPM acceleration on the base;
 * steps of 0.25 s (the step-to-step amplification of a foothold error grows as e^{ω T_s});
+* in single support the base's roll and pitch loose (weight 0.3) and its heading held apart
+  (``base_yaw``, 3): with the base held at 1 on all axes the swing wheel landed 0.05 m (mean,
+  up to 0.17 m) off its x reference in PyBullet, the stance wheel then drove a yaw moment and
+  the robot yawed 0.9 rad and fell after 23 steps; loose on all axes it yawed 0.5 rad (29
+  steps); with the heading held apart it kept |yaw| ≤ 0.01 rad for 32 steps (seed 0). In
+  MuJoCo (whose tyres resist pivoting) the loose roll lets the base roll ±0.15 rad and it
+  fell after 18 steps (seed 0), where the old weights pass: docs/architecture.md;
 * ``estimator.touchdown_settle_s = 0.05``: without it the scheduled touchdowns ratchet the base
   height estimate up by ≈ 1 cm a step.
 """
@@ -48,10 +55,12 @@ def stepping_start_s(config: ScenarioConfig) -> float:
 
 def hybrid_gait(c: ScenarioConfig) -> None:
     """The continuous hybrid gait's settings (module docstring): ALIP footsteps, T_s = 0.25 s,
-    a CoM weight of 3 in single support, the touchdown settle of the estimator."""
+    in single support a CoM weight of 3, the base's roll and pitch loose (0.3) and its heading
+    held (``base_yaw``, 3), the touchdown settle of the estimator."""
     c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip")
     c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
-    c.wbc.single_support_weights.update(com=3.0)
+    c.wbc.single_support_weights.update(com=3.0, base_orientation=0.3, base_yaw=3.0)
+    c.wbc.single_support_levels.update(base_yaw=1)
 
 
 class HybridWalkCommand(parts.StepCommand):
