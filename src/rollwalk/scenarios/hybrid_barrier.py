@@ -85,13 +85,14 @@ def front_gap(config: ScenarioConfig, wall_x: float, state: RobotState) -> float
 class ShiftByGait(parts.StepCommand):
     """The paper's barrier supervisor: roll up to v*, switch to the continuous hybrid gait
     (``hybrid-walk``'s: LS/RS with the stance wheel rolling, no DS between steps) and command
-    the lateral velocity ``barrier.lateral_speed`` away from the wall until the CoM has moved by
-    ``required_shift``; then the lateral command returns to 0 for one more step (the footstep MPC
-    stops the sideways motion: returning to DS at 0.5 m/s sideways fell in PyBullet) and the gait
-    to rolling at the end of it (the planner's capture-point settle recentres the CoM in DS).
+    a lateral velocity away from the wall (:meth:`lateral_speed`: ``barrier.lateral_speed``, or
+    faster when the wall is near) until the CoM has moved by
+    ``required_shift``; then the lateral command returns to 0 for one more step and the gait to
+    rolling at the end of it (:meth:`_end_stepping`; the planner's capture-point settle recentres
+    the CoM in DS).
 
     Never into the wall: on the last tick from which a brake still stops before the wall (the
-    phase under way, then :func:`parts.stopping_distance`), it goes on only if the rest of the
+    phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if the rest of the
     shift at the commanded lateral speed ends at least ``hybrid.brake_margin`` before the wall;
     otherwise the gait returns to rolling, the forward command brakes to 0
     (:func:`parts.brake_command`) and :meth:`report` gives the reason (``obstacle_abort_reason``).
@@ -111,42 +112,37 @@ class ShiftByGait(parts.StepCommand):
         self.abort_reason = ""
         self.abort_gap = math.nan
         self.committed = False  # past the last point to brake, with the shift ending in time
-        self._stop_step = 0  # the gait's step index when the shift was done
+        self._roll_after_step: int | None = None  # back to rolling once this step is over
         self._command = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         out = self._command
         out[:] = super().command(t, state, gait)
         out[1] = 0.0
+        self._wind_down(gait, t)
         if self.brake_since_s is not None:
             return parts.brake_command(out, self.config, self.brake_since_s, self.brake_from, t)
         if self.phase == "approach":
             if t < self.start_s:
                 return out
-            gait.process_event(GaitEvent.HYBRID, t)
+            hybrid_walk.start_hybrid_gait(gait, t, self.required_shift)
             self.phase, self.shift_start_s = "shift", t
             self.y0 = float(state.com_position_world[1])
             LOGGER.info("lateral shift by the hybrid gait starts at t = %.3f s", t)
-        if self.phase not in ("shift", "stopping"):
+        if self.phase != "shift":
             return out
         sign = math.copysign(1.0, self.required_shift)
         shifted = sign * (float(state.com_position_world[1]) - self.y0)
-        if self.phase == "stopping":
-            # the lateral command is 0: the footstep MPC stops the sideways motion by stepping
-            # (a point foot's only lever); one more step, then rolling DS from its end
-            if gait.status().step_index > self._stop_step:
-                self.phase = "done"
-                gait.process_event(GaitEvent.ROLL, t)
-            return out
         if shifted >= abs(self.required_shift):
-            self.phase, self.shift_done_s = "stopping", t
-            self._stop_step = gait.status().step_index
+            self.phase, self.shift_done_s = "done", t
+            self._end_stepping(gait, t)
             LOGGER.info("lateral shift done at t = %.3f s (%.2f m)", t, shifted)
             return out
-        speed = self.config.barrier.lateral_speed
         v_est = max(float(state.com_velocity_world[0]), 0.0)
         gap = front_gap(self.config, self.wall_x, state)
-        time_left = gait.status().time_left_s  # of the phase under way (weight shift or step)
+        # the phase under way (weight shift or step), then one step at zero lateral command
+        time_left = gait.status().time_left_s + self.config.planner.step_duration
+        speed = self.lateral_speed(abs(self.required_shift) - shifted, gap, float(out[0]), gait)
         stop = parts.stopping_distance(self.config, v_est)
         if not self.committed and gap - v_est * time_left <= stop:
             # the last tick from which a brake still stops before the wall: go on only if the
@@ -166,10 +162,39 @@ class ShiftByGait(parts.StepCommand):
                     f"would end {-clearance:.2f} m past the wall's face"
                 )
                 LOGGER.warning("cannot clear the wall: %s", self.abort_reason)
-                gait.process_event(GaitEvent.ROLL, t)
+                self._end_stepping(gait, t)
                 return parts.brake_command(out, self.config, t, self.brake_from, t)
         out[1] = sign * speed
         return out
+
+    def _end_stepping(self, gait: GaitStateMachine, t: float) -> None:
+        """Back to rolling: at once from the weight shift; from single support after one more
+        step at zero lateral command (the footstep MPC stops the sideways motion by stepping, a
+        point foot's only lever: returning to DS at 0.5 m/s sideways fell in PyBullet)."""
+        status = gait.status()
+        if status.current.phase is ContactPhase.DS:
+            gait.process_event(GaitEvent.ROLL, t)
+        else:
+            self._roll_after_step = status.step_index
+
+    def _wind_down(self, gait: GaitStateMachine, t: float) -> None:
+        if self._roll_after_step is not None and gait.status().step_index > self._roll_after_step:
+            gait.process_event(GaitEvent.ROLL, t)  # at the end of this step
+            self._roll_after_step = None
+
+    def lateral_speed(self, remaining: float, gap: float, forward: float, gait: GaitStateMachine) -> float:
+        """[m/s] the lateral command: ``barrier.lateral_speed``, or faster (up to
+        ``barrier.max_lateral_speed``) when the ``remaining`` shift [m] would otherwise end less
+        than ``hybrid.brake_margin`` before the wall (``gap`` [m] from the robot's front) at
+        the ``forward`` command [m/s], one step at zero lateral command included."""
+        b, c = self.config.barrier, self.config
+        status = gait.status()
+        weight_shift = status.time_left_s if status.current.phase is ContactPhase.DS else 0.0
+        time_to_wall = (gap - c.hybrid.brake_margin) / max(forward, 0.1)
+        available = time_to_wall - c.planner.step_duration - weight_shift
+        if available <= 0.0:
+            return b.max_lateral_speed
+        return min(max(b.lateral_speed, remaining / available), b.max_lateral_speed)
 
     def report(self) -> dict:
         """Figures of the supervisor for the metrics (``rollwalk.outputs.finalize_metrics``)."""

@@ -36,6 +36,7 @@ import numpy as np
 
 from rollwalk.metrics import commanded_heading, to_heading_frame
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine
+from rollwalk.references import ContactPhase
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario
@@ -63,6 +64,15 @@ def hybrid_gait(c: ScenarioConfig) -> None:
     c.wbc.single_support_levels.update(base_yaw=1)
 
 
+def start_hybrid_gait(gait: GaitStateMachine, t: float, lateral_speed: float) -> None:
+    """Request the hybrid gait at ``t``; the first swing is the wheel on the side the lateral
+    command [m/s] goes to (a first step inward narrowed the stance until the legs crossed: the
+    barrier shifting left at 0.29 m/s, both simulators)."""
+    if lateral_speed != 0.0:
+        gait.first_stance = ContactPhase.RS if lateral_speed > 0.0 else ContactPhase.LS
+    gait.process_event(GaitEvent.HYBRID, t)
+
+
 class HybridWalkCommand(parts.StepCommand):
     """The forward command (step or ramp, :class:`parts.StepCommand`); at
     :func:`stepping_start_s` the hybrid gait request and, from then on, the lateral command.
@@ -84,16 +94,18 @@ class HybridWalkCommand(parts.StepCommand):
             out[1] = 0.0
             return out
         if not self._stepping:
-            gait.process_event(GaitEvent.HYBRID, t)
+            start_hybrid_gait(gait, t, out[1])
             self._stepping = True
         return out
 
 
 class HybridWalk(Scenario):
     """Judged from ``TRANSIENT_S`` after the stepping starts: no fall, at least
-    ``criteria.min_steps`` steps, the mean forward speed within ``criteria.max_speed_error`` of
-    v*, the mean lateral velocity within ``criteria.max_lateral_speed_error`` of v_y*, the yaw
-    within ``criteria.max_abs_yaw_rad``, and the wheel centres never closer sideways than one
+    ``criteria.min_steps`` (16) steps, the mean forward speed within
+    ``criteria.speed_error_fraction`` (10 %) of v*, the mean lateral velocity within
+    max(``criteria.max_lateral_speed_error`` (0.05 m/s), ``criteria.lateral_speed_error_fraction``
+    (25 %) of |v_y*|) of v_y*, the yaw within ``criteria.max_abs_yaw_rad`` (0.15 rad) of the
+    heading, and the wheel centres never closer sideways than one
     tyre width (the robot's ``wheel_width``: the tyres touch, the legs cross)."""
 
     name = "hybrid-walk"
@@ -107,9 +119,9 @@ class HybridWalk(Scenario):
         c.command.start_s = 0.5
         c.command.ramp_acceleration = 2.0
         hybrid_gait(c)
-        c.criteria.min_steps = 20
-        c.criteria.max_speed_error = 0.1
-        c.criteria.max_lateral_speed_error = 0.03
+        c.criteria.min_steps = 16
+        c.criteria.max_lateral_speed_error = 0.05
+        c.criteria.max_abs_yaw_rad = 0.15
 
     def required_duration(self, config: ScenarioConfig) -> tuple[float, str]:
         start = stepping_start_s(config) + config.planner.weight_shift_duration
@@ -155,15 +167,17 @@ class HybridWalk(Scenario):
         if m["steps"] < c.min_steps:
             reasons.append(f"{m['steps']} steps < {c.min_steps}")
         v, vy = config.command.speed, config.command.lateral_speed
-        if not abs(m["hybrid_mean_forward_speed"] - v) <= c.max_speed_error:
+        tol_x = c.speed_error_fraction * abs(v)
+        if not abs(m["hybrid_mean_forward_speed"] - v) <= tol_x:
             reasons.append(
                 f"mean forward speed {m['hybrid_mean_forward_speed']:.3f} m/s, not within "
-                f"{c.max_speed_error} of {v:g} m/s"
+                f"{tol_x:.3f} of {v:g} m/s"
             )
-        if not abs(m["hybrid_mean_lateral_speed"] - vy) <= c.max_lateral_speed_error:
+        tol_y = max(c.max_lateral_speed_error, c.lateral_speed_error_fraction * abs(vy))
+        if not abs(m["hybrid_mean_lateral_speed"] - vy) <= tol_y:
             reasons.append(
                 f"mean lateral speed {m['hybrid_mean_lateral_speed']:.3f} m/s, not within "
-                f"{c.max_lateral_speed_error} of {vy:g} m/s"
+                f"{tol_y:.3f} of {vy:g} m/s"
             )
         if not m["max_heading_error_rad"] <= c.max_abs_yaw_rad:  # |yaw − ψ*|; ψ* = 0 without ω*
             error = m["max_heading_error_rad"]

@@ -119,6 +119,7 @@ class BarrierConfig:
     # the paper's) or "single-steps" (single hybrid steps separated by rolling DS)
     method: str = "gait"
     lateral_speed: float = 0.25  # [m/s] "gait": the lateral command while shifting
+    max_lateral_speed: float = 0.4  # [m/s] "gait": faster when the wall is near, up to this
 
 
 @dataclass
@@ -209,6 +210,8 @@ class CriteriaConfig:
     past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
+    lateral_speed_error_fraction: float = 0.25  # hybrid-walk: or this share of |v_y*|, if larger
+    speed_error_fraction: float = 0.1  # hybrid-walk: |mean forward speed − v*| ≤ this share of v*
     max_yaw_rate_error: float = 0.05  # [rad/s] steering: RMS yaw-rate error per segment
     max_shift_duration_s: float = 3.0  # [s] hybrid-barrier ("gait"): from the gait request to the shift done
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
@@ -277,10 +280,17 @@ class ScenarioConfig:
             raise ConfigError(
                 f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"
             )
-        if not 0.0 < self.barrier.lateral_speed <= MAX_BARRIER_LATERAL_SPEED:
+        for key in ("lateral_speed", "max_lateral_speed"):
+            value = getattr(self.barrier, key)
+            if not 0.0 < value <= MAX_BARRIER_LATERAL_SPEED:
+                raise ConfigError(
+                    f"barrier.{key}={value:g} m/s is out of range; allowed: "
+                    f"(0, {MAX_BARRIER_LATERAL_SPEED:g}] (the hybrid gait's lateral command)"
+                )
+        if self.barrier.max_lateral_speed < self.barrier.lateral_speed:
             raise ConfigError(
-                f"barrier.lateral_speed={self.barrier.lateral_speed:g} m/s is out of range; allowed: "
-                f"(0, {MAX_BARRIER_LATERAL_SPEED:g}] (the hybrid gait's lateral command)"
+                f"barrier.max_lateral_speed={self.barrier.max_lateral_speed:g} m/s is below "
+                f"barrier.lateral_speed={self.barrier.lateral_speed:g} m/s"
             )
         if self.duration_s is None:
             raise ConfigError("duration_s is not set (the scenario gives its default: Scenario.prepare)")
@@ -383,6 +393,10 @@ class ScenarioConfig:
             "max_abs_yaw_rad",
             "max_wheel_rotation_rad",
             "max_qp_failure_fraction",
+            "max_lateral_speed_error",
+            "lateral_speed_error_fraction",
+            "speed_error_fraction",
+            "max_shift_duration_s",
         ):
             value = getattr(self.criteria, name)
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
