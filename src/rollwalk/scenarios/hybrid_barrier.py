@@ -94,8 +94,10 @@ class ShiftByGait(parts.StepCommand):
     Never into the wall: on the last tick from which a brake still stops before the wall (the
     phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if the rest of the
     shift at the commanded lateral speed ends at least ``hybrid.brake_margin`` before the wall;
-    otherwise the gait returns to rolling, the forward command brakes to 0
-    (:func:`parts.brake_command`) and :meth:`report` gives the reason (``obstacle_abort_reason``).
+    otherwise the gait returns to rolling (after one more step at zero lateral command) and, once
+    in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`; braking while
+    stepping fell: sagittal forces in point-foot single support are what the WBC holds worst);
+    :meth:`report` gives the reason (``obstacle_abort_reason``).
     """
 
     def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
@@ -120,7 +122,13 @@ class ShiftByGait(parts.StepCommand):
         out[:] = super().command(t, state, gait)
         out[1] = 0.0
         self._wind_down(gait, t)
-        if self.brake_since_s is not None:
+        if self.phase == "braking":
+            cur = gait.current
+            if self.brake_since_s is None and cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS:
+                self.brake_since_s = t  # back in rolling DS: brake now (not while stepping)
+            if self.brake_since_s is None:
+                out[0] = self.brake_from  # the speed held to the end of the stepping
+                return out
             return parts.brake_command(out, self.config, self.brake_since_s, self.brake_from, t)
         if self.phase == "approach":
             if t < self.start_s:
@@ -154,16 +162,18 @@ class ShiftByGait(parts.StepCommand):
                 LOGGER.info("committed to the shift at t = %.3f s (%.2f m to spare)", t, clearance)
             else:
                 self.phase = "braking"
-                self.brake_since_s, self.brake_from = t, min(float(out[0]), v_est)
+                self.brake_from = min(float(out[0]), v_est)
                 self.abort_gap = gap
                 self.abort_reason = (
                     f"braked at t = {t:.2f} s, {gap:.2f} m before the wall at {v_est:.2f} m/s: the gait had "
                     f"shifted {shifted:.2f} of {abs(self.required_shift):.2f} m, and the rest ({left:.2f} s) "
-                    f"would end {-clearance:.2f} m past the wall's face"
+                    f"would end {clearance:.2f} m before the wall's face (< hybrid.brake_margin "
+                    f"{self.config.hybrid.brake_margin:g} m)"
                 )
                 LOGGER.warning("cannot clear the wall: %s", self.abort_reason)
                 self._end_stepping(gait, t)
-                return parts.brake_command(out, self.config, t, self.brake_from, t)
+                out[0] = self.brake_from
+                return out
         out[1] = sign * speed
         return out
 
