@@ -159,13 +159,16 @@ def test_a_box_it_cannot_clear_stops_the_robot_before_it(sim):
 
 
 @pytest.mark.slow
-def test_a_wall_the_sidestep_cannot_pass_stops_the_robot_before_it():
-    scenario, config = _config("hybrid-barrier", barrier__distance=4.0, config__duration_s=6.0)
+def test_a_wall_the_shift_cannot_pass_stops_the_robot_before_it():
+    """Wall at 3 m: the gait's shift cannot end before it; the supervisor returns to rolling
+    and brakes in DS (MuJoCo; in PyBullet the robot falls sideways in that DS, 0 contacts:
+    docs/architecture.md)."""
+    scenario, config = _config("hybrid-barrier", barrier__distance=3.0, config__duration_s=6.0)
     result = run_scenario(scenario, config)
     m = result.metrics
     assert not m["fell"] and m["obstacle_contacts"] == 0, m["failure_reasons"]
     assert m["failure_reasons"][0].startswith("stopped before the barrier: braked")
-    assert m["final_x"] < 4.0 and abs(result.log["com_velocity_true"][-1, 0]) < 0.05
+    assert m["final_x"] < 3.0 and abs(result.log["com_velocity_true"][-1, 0]) < 0.05
 
 
 def test_below_the_slowest_episode_speed_it_brakes():
