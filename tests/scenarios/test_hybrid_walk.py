@@ -1,7 +1,7 @@
 """``hybrid-walk``: continuous hybrid stepping (LS/RS while rolling, no DS between steps).
 
-The whole default run (32 steps) passes in MuJoCo on 2 of 3 seeds and falls in PyBullet after
-18–21 steps (docs/architecture.md, "Continuous hybrid stepping"); what holds in both simulators,
+The whole default run (32 steps) passes in PyBullet on seeds 0–2 and falls in MuJoCo after
+15–18 steps (docs/architecture.md, "Continuous hybrid stepping"); what holds in both simulators,
 and is tested here, is the scenario with 12 steps. The verdict's own logic is tested on
 synthetic metrics.
 """
@@ -65,11 +65,11 @@ def _metrics(**changes):
     ("changes", "reason"),
     [
         ({}, None),
-        ({"steps": 19}, "steps"),
-        ({"hybrid_mean_forward_speed": 0.85}, "forward speed"),
-        ({"hybrid_mean_lateral_speed": 0.031}, "lateral speed"),
+        ({"steps": 15}, "steps"),
+        ({"hybrid_mean_forward_speed": 0.89}, "forward speed"),
+        ({"hybrid_mean_lateral_speed": 0.051}, "lateral speed"),
         ({"hybrid_mean_lateral_speed": float("nan")}, "lateral speed"),
-        ({"max_heading_error_rad": 0.31}, "yawed"),
+        ({"max_heading_error_rad": 0.16}, "yawed"),
         ({"hybrid_min_wheel_gap_y": 0.039}, "crossed"),
         ({"hybrid_window_s": 0.0}, "window"),
     ],
@@ -85,12 +85,24 @@ def test_the_verdict(changes, reason):
 
 
 def test_a_lateral_command_is_judged_against_itself():
+    """Within max(0.05 m/s, 25 % of |v_y*|): 0.075 m/s at 0.3 m/s."""
     scenario = get_scenario("hybrid-walk")
     config = scenario.defaults()
-    config.command.lateral_speed = 0.05
+    config.command.lateral_speed = 0.3
     config = scenario.prepare(config)
-    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.05), config) == []
+    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.3), config) == []
+    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.37), config) == []
+    assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.38), config)
     assert scenario.judge(_metrics(hybrid_mean_lateral_speed=0.0), config)
+
+
+def test_the_forward_tolerance_follows_the_command():
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.defaults()
+    config.command.speed = 2.0
+    config = scenario.prepare(config)
+    assert scenario.judge(_metrics(hybrid_mean_forward_speed=1.81), config) == []
+    assert scenario.judge(_metrics(hybrid_mean_forward_speed=1.79), config)
 
 
 def test_too_short_to_step_is_refused():
