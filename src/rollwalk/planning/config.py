@@ -76,6 +76,11 @@ class PlannerConfig:
     # single support: "lipm" (CoM velocity, the paper) or "alip" (angular momentum about the
     # stance contact; module docstring)
     stepping_model: str = "lipm"
+    # hybrid single support: the swing wheel lands this share of the Cart-LIPM's predicted
+    # capture offset (x_c − x_p) + (ẋ_c − ẋ_p)/ω ahead of the stance wheel at touchdown (0: beside
+    # it, the paper), within ±hybrid_capture_x_max [m]
+    hybrid_capture_x_gain: float = 0.0
+    hybrid_capture_x_max: float = 0.1
     mass: float = 26.1  # m [kg] total mass (from_robot_model derives it)
 
     def __post_init__(self) -> None:
@@ -154,6 +159,11 @@ class PlannerConfig:
         if not (0 < self.swing_rise_fraction <= 0.5):
             raise ConfigError(
                 f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
+            )
+        if not (0.0 <= self.hybrid_capture_x_gain <= 2.0 and 0.0 <= self.hybrid_capture_x_max <= 0.3):
+            raise ConfigError(
+                f"planner.hybrid_capture_x_gain={self.hybrid_capture_x_gain:g} / hybrid_capture_x_max="
+                f"{self.hybrid_capture_x_max:g} m out of range; allowed: gain 0 … 2, max 0 … 0.3 m"
             )
         if self.stepping_model not in ("lipm", "alip"):
             raise ConfigError(f"planner.stepping_model must be 'lipm' or 'alip', got {self.stepping_model!r}")

@@ -471,9 +471,24 @@ class MotionPlanner:
             target = (fx[0], fy[0], self._ground.z + self.config.wheel_radius - self.config.touchdown_depth)
         else:
             y_land = fy[0] if self._landing_y is None else self._landing_y
-            target = (0.0, y_land, self._ground.z + self.config.wheel_radius - self.config.touchdown_depth)
+            x_land = self._capture_x_offset(cur.end_s)
+            target = (x_land, y_land, self._ground.z + self.config.wheel_radius - self.config.touchdown_depth)
         if self._swing is not None:
             self._swing.retarget(t, target)
+
+    def _capture_x_offset(self, touchdown_s: float) -> float:
+        """[m] hybrid swing landing ahead of the stance wheel: ``hybrid_capture_x_gain`` times the
+        Cart-LIPM's predicted capture offset at touchdown, (x_c − x_p) + (ẋ_c − ẋ_p)/ω: the new
+        stance wheel starts under the CoM's capture point, so the stance begins near the
+        Cart-LIPM's equilibrium instead of with a sagittal correction (whose longitudinal force
+        through a contact beside the CoM is what single support holds worst)."""
+        c = self.config
+        if c.hybrid_capture_x_gain == 0.0:
+            return 0.0
+        s = self.sagittal.sample(touchdown_s)
+        offset = (s.com_position - s.zmp_position) + (s.com_velocity - s.zmp_velocity) / self.lipm.omega
+        limit = c.hybrid_capture_x_max
+        return min(max(c.hybrid_capture_x_gain * offset, -limit), limit)
 
     # ------------------------------------------------------------------ sampling
     def _sample(self, t: float, gait: GaitStatus) -> TaskReferences:
