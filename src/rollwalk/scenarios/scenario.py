@@ -104,6 +104,10 @@ class ObstacleConfig:
     inner_edge_y: float = 0.0  # [m] the box's edge nearest the centre line, |y| from it
 
 
+BARRIER_METHODS = ("gait", "single-steps")
+MAX_BARRIER_LATERAL_SPEED = 1.0  # [m/s] a step of T_s would have to reach beyond d_max
+
+
 @dataclass
 class BarrierConfig:
     distance: float = 3.0  # [m] from the start to the wall's near face
@@ -112,6 +116,11 @@ class BarrierConfig:
     width: float = 2.0  # [m] lateral extent
     height: float = 1.0  # [m]
     overlap: float = 0.25  # [m] how far the wall reaches past the robot's centre line
+    # how the robot shifts past it: "gait" (the continuous hybrid gait with a lateral command,
+    # the paper's) or "single-steps" (single hybrid steps separated by rolling DS)
+    method: str = "gait"
+    lateral_speed: float = 0.25  # [m/s] "gait": the lateral command while shifting
+    max_lateral_speed: float = 0.4  # [m/s] "gait": faster when the wall is near, up to this
 
 
 @dataclass
@@ -202,7 +211,10 @@ class CriteriaConfig:
     past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
     max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
+    lateral_speed_error_fraction: float = 0.25  # hybrid-walk: or this share of |v_y*|, if larger
+    speed_error_fraction: float = 0.1  # hybrid-walk: |mean forward speed − v*| ≤ this share of v*
     max_yaw_rate_error: float = 0.05  # [rad/s] steering: RMS yaw-rate error per segment
+    max_shift_duration_s: float = 3.0  # [s] hybrid-barrier ("gait"): from the gait request to the shift done
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
@@ -267,6 +279,22 @@ class ScenarioConfig:
             side = getattr(self, section).side
             if side not in SIDES:
                 raise ConfigError(f"{section}.side={side!r} is not allowed; choose one of {', '.join(SIDES)}")
+        if self.barrier.method not in BARRIER_METHODS:
+            raise ConfigError(
+                f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"
+            )
+        for key in ("lateral_speed", "max_lateral_speed"):
+            value = getattr(self.barrier, key)
+            if not 0.0 < value <= MAX_BARRIER_LATERAL_SPEED:
+                raise ConfigError(
+                    f"barrier.{key}={value:g} m/s is out of range; allowed: "
+                    f"(0, {MAX_BARRIER_LATERAL_SPEED:g}] (the hybrid gait's lateral command)"
+                )
+        if self.barrier.max_lateral_speed < self.barrier.lateral_speed:
+            raise ConfigError(
+                f"barrier.max_lateral_speed={self.barrier.max_lateral_speed:g} m/s is below "
+                f"barrier.lateral_speed={self.barrier.lateral_speed:g} m/s"
+            )
         if self.duration_s is None:
             raise ConfigError("duration_s is not set (the scenario gives its default: Scenario.prepare)")
         if not 0 < self.duration_s <= 3600:
@@ -369,6 +397,10 @@ class ScenarioConfig:
             "max_abs_yaw_rad",
             "max_wheel_rotation_rad",
             "max_qp_failure_fraction",
+            "max_lateral_speed_error",
+            "lateral_speed_error_fraction",
+            "speed_error_fraction",
+            "max_shift_duration_s",
         ):
             value = getattr(self.criteria, name)
             need(value >= 0, f"criteria.{name}", value, "≥ 0")
