@@ -173,7 +173,7 @@ class WheeledBipedEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         video = self.session.config.video
-        return self.session.loop.sim.render(video.width, video.height)
+        return self.session.loop.sim.render(video.width, video.height, video.view)
 
     def close(self) -> None:
         self.session.close()

@@ -332,7 +332,7 @@ class ClosedLoop:
         self._rows_done = row + 1
         # --- video frames
         if self._frame_every is not None and k % self._frame_every == 0:
-            self._frame_callback(self.sim.render(cfg.video.width, cfg.video.height))
+            self._frame_callback(self.sim.render(cfg.video.width, cfg.video.height, cfg.video.view))
         # --- referee
         reason = self.referee.fall_reason(q_true, ground, non_wheel)
         if reason:
@@ -362,7 +362,8 @@ class ClosedLoop:
             k = int(np.searchsorted(t, when))
             k = min(k, t.size - 1)
             self.sim.reset(log["q_true"][k], log["v_true"][k])
-            frames.append((float(t[k]), self.sim.render(self.config.video.width, self.config.video.height)))
+            video = self.config.video
+            frames.append((float(t[k]), self.sim.render(video.width, video.height, video.view)))
         return frames
 
     def close(self) -> None:

@@ -36,3 +36,50 @@ def test_pybullet_frame_is_not_blank() -> None:
     sim = make_backend("pybullet", RobotModel.default(), Terrain.flat())
     assert_not_blank(sim.render(160, 120), 120, 160)
     sim.close()
+
+
+def test_camera_views_share_one_geometry_in_both_simulators() -> None:
+    """Each video.view puts the camera where CameraView.eye_world says, in MuJoCo (its scene's
+    camera after a render) and in PyBullet (the inverse of its view matrix); "front" is ahead
+    of the robot (+x) looking back along −x, "side" on its right (−y)."""
+    from rollwalk.sim.backend import CAMERA_VIEWS
+
+    pelvis = np.zeros(3)
+    front = CAMERA_VIEWS["front"].eye_world(pelvis)
+    assert front[0] > 2.0 and abs(front[1]) < 1e-9 and front[2] > 0.0
+    side = CAMERA_VIEWS["side"].eye_world(pelvis)
+    assert side[1] < -2.0 and abs(side[0]) < 1e-9
+
+    sim = make_backend("pybullet", RobotModel.default(), Terrain.flat())
+    try:
+        pelvis = np.asarray(sim._base_state()[0], float)
+        for name, pose in CAMERA_VIEWS.items():
+            world_from_camera = np.linalg.inv(np.reshape(sim.view_matrix(name), (4, 4)).T)
+            np.testing.assert_allclose(world_from_camera[:3, 3], pose.eye_world(pelvis), atol=1e-4)
+    finally:
+        sim.close()
+
+    sim = make_backend("mujoco", RobotModel.default(), Terrain.flat())
+    try:
+        for name, pose in CAMERA_VIEWS.items():
+            try:
+                sim.render(64, 48, name)
+            except DependencyError as exc:
+                pytest.skip(f"no OpenGL context for MuJoCo offscreen rendering: {exc}")
+            scene = sim._renderers[(64, 48)].scene
+            eye = 0.5 * (scene.camera[0].pos + scene.camera[1].pos)  # the two (stereo) eyes
+            pelvis = sim.mj_data.xpos[sim._pelvis_id]
+            np.testing.assert_allclose(eye, pose.eye_world(pelvis), atol=1e-3)
+    finally:
+        sim.close()
+
+
+def test_unknown_camera_view_is_rejected() -> None:
+    from rollwalk.errors import ConfigError
+    from rollwalk.scenarios import get_scenario
+
+    scenario = get_scenario("stand")
+    config = scenario.defaults()
+    config.video.view = "top"
+    with pytest.raises(ConfigError, match="video.view='top'"):
+        scenario.prepare(config)

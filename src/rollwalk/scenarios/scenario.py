@@ -17,7 +17,7 @@ from rollwalk.constants import SIDES, SIMULATORS
 from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.config import PlannerConfig
-from rollwalk.sim.backend import SensorNoise, checked_physics_dt
+from rollwalk.sim.backend import CAMERA_VIEWS, SensorNoise, checked_physics_dt
 from rollwalk.sim.disturbances import PushConfig
 from rollwalk.sim.disturbances import validate as validate_disturbances
 from rollwalk.sim.mismatch import ModelMismatch, link_names
@@ -224,6 +224,7 @@ class VideoConfig:
     width: int = 640  # [px]
     height: int = 480  # [px]
     snapshots: bool = False  # plots/snapshots.png without --video too (always made with --video)
+    view: str = "iso"  # the camera of the video and the snapshots: one of rollwalk.sim.backend.CAMERA_VIEWS
 
 
 @dataclass
@@ -276,6 +277,10 @@ class ScenarioConfig:
             side = getattr(self, section).side
             if side not in SIDES:
                 raise ConfigError(f"{section}.side={side!r} is not allowed; choose one of {', '.join(SIDES)}")
+        if self.video.view not in CAMERA_VIEWS:
+            raise ConfigError(
+                f"video.view={self.video.view!r} is not allowed; choose one of {', '.join(CAMERA_VIEWS)}"
+            )
         if self.barrier.method not in BARRIER_METHODS:
             raise ConfigError(
                 f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"

@@ -66,6 +66,47 @@ def resolve_setup(terrain, config) -> tuple:  # noqa: ANN001 - Terrain | None, S
     return terrain, config, checked_physics_dt(config.physics_dt), terrain.ground_friction(config.friction)
 
 
+@dataclass(frozen=True)
+class CameraView:
+    """A camera following the robot, in MuJoCo's orbit convention: it looks at the pelvis
+    lowered by ``target_drop_m`` from ``distance_m`` away, its viewing direction at
+    ``azimuth_deg`` about +z from +x and ``elevation_deg`` above the horizon (negative: from
+    above). PyBullet's ``computeViewMatrixFromYawPitchRoll`` takes yaw = azimuth − 90°."""
+
+    distance_m: float
+    azimuth_deg: float
+    elevation_deg: float
+    target_drop_m: float = 0.35
+
+    def target_world(self, pelvis_world: np.ndarray) -> np.ndarray:
+        """The point looked at (3,) [m] for the pelvis at ``pelvis_world`` (3,) [m]."""
+        return np.asarray(pelvis_world, float) - [0.0, 0.0, self.target_drop_m]
+
+    def eye_world(self, pelvis_world: np.ndarray) -> np.ndarray:
+        """The camera's position (3,) [m] for the pelvis at ``pelvis_world`` (3,) [m]."""
+        az, el = np.radians(self.azimuth_deg), np.radians(self.elevation_deg)
+        forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        return self.target_world(pelvis_world) - self.distance_m * forward
+
+
+# The views render() takes (config key video.view). "front" looks back at the robot along −x
+# (the camera ahead of it), so lateral motion (Fig. 9–10) runs across the image; "side" looks
+# along +y (from the robot's right); "iso" is the default three-quarter view.
+CAMERA_VIEWS: dict[str, CameraView] = {
+    "iso": CameraView(2.6, 135.0, -15.0),
+    "front": CameraView(2.8, 180.0, -12.0),
+    "side": CameraView(2.8, 90.0, -10.0),
+}
+
+
+def camera_view(name: str) -> CameraView:
+    """The :data:`CAMERA_VIEWS` entry ``name``; ValueError names the choices."""
+    try:
+        return CAMERA_VIEWS[name]
+    except KeyError:
+        raise ValueError(f"unknown camera view {name!r}; choose one of {', '.join(CAMERA_VIEWS)}") from None
+
+
 @dataclass
 class SimConfig:
     physics_dt: float = 0.001  # [s]
@@ -105,8 +146,9 @@ class SimBackend(Protocol):
     def apply_external_force(self, body: str, force_world: np.ndarray, duration_s: float) -> None:
         """Push ``body`` with ``force_world`` (3,) [N] at its origin for ``duration_s``."""
 
-    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
-        """An RGB image (height, width, 3) uint8 of the scene, camera following the robot."""
+    def render(self, width: int = 640, height: int = 480, view: str = "iso") -> np.ndarray:
+        """An RGB image (height, width, 3) uint8 of the scene, the camera following the robot
+        from ``view`` (a :data:`CAMERA_VIEWS` name)."""
 
     def close(self) -> None:
         """Release the simulator."""

@@ -44,7 +44,7 @@ from rollwalk.sim import (
     at_speed_limit,
     motor_torques,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, camera_view, resolve_setup
 from rollwalk.sim.mismatch import mismatched_urdf
 from rollwalk.sim.terrain import Terrain
 
@@ -428,7 +428,8 @@ class MujocoBackend:
         self._clear_push()
         self._push = (bid, np.asarray(force_world, float).copy(), self.mj_data.time + float(duration_s))
 
-    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+    def render(self, width: int = 640, height: int = 480, view: str = "iso") -> np.ndarray:
+        pose = camera_view(view)
         key = (int(width), int(height))
         if key not in self._renderers:
             try:
@@ -440,10 +441,11 @@ class MujocoBackend:
                 ) from exc
         renderer = self._renderers[key]
         camera = mujoco.MjvCamera()
-        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        camera.trackbodyid = self._pelvis_id
-        camera.distance, camera.azimuth, camera.elevation = 2.6, 135.0, -15.0
-        camera.lookat[:] = self.mj_data.xpos[self._pelvis_id] - [0.0, 0.0, 0.35]
+        # a free camera placed at the pelvis each frame: a tracking camera would look at the
+        # pelvis subtree's CoM instead (MuJoCo overwrites lookat), and PyBullet has no such camera
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.distance, camera.azimuth, camera.elevation = pose.distance_m, pose.azimuth_deg, pose.elevation_deg
+        camera.lookat[:] = pose.target_world(self.mj_data.xpos[self._pelvis_id])
         renderer.update_scene(self.mj_data, camera=camera)
         return renderer.render().copy()
 

@@ -47,7 +47,7 @@ from rollwalk.sim import (
     at_speed_limit,
     motor_torques,
 )
-from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, resolve_setup
+from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, camera_view, resolve_setup
 from rollwalk.sim.mismatch import mismatched_urdf
 from rollwalk.sim.terrain import Terrain
 
@@ -394,16 +394,23 @@ class PybulletBackend:
             self._time + float(duration_s),
         )
 
-    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
-        pos = self._base_state()[0]
-        view = p.computeViewMatrixFromYawPitchRoll(
-            pos.tolist(), 2.8, 30.0, -18.0, 0.0, 2, physicsClientId=self.client
+    def view_matrix(self, view: str = "iso") -> tuple[float, ...]:
+        """PyBullet's view matrix (16, column-major) of the :data:`CAMERA_VIEWS` entry ``view``
+        (PyBullet's yaw is MuJoCo's azimuth − 90°: its yaw 0 looks along +y)."""
+        pose = camera_view(view)
+        target = pose.target_world(self._base_state()[0])
+        return p.computeViewMatrixFromYawPitchRoll(
+            target.tolist(), pose.distance_m, pose.azimuth_deg - 90.0, pose.elevation_deg, 0.0, 2,
+            physicsClientId=self.client,
         )
+
+    def render(self, width: int = 640, height: int = 480, view: str = "iso") -> np.ndarray:
+        view_matrix = self.view_matrix(view)
         projection = p.computeProjectionMatrixFOV(
             45.0, width / height, 0.05, 50.0, physicsClientId=self.client
         )
         _, _, rgba, _, _ = p.getCameraImage(
-            width, height, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=self.client
+            width, height, view_matrix, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=self.client
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
