@@ -4,7 +4,8 @@
 ``rollwalk list`` · ``rollwalk run SCENARIO [...]`` · ``rollwalk diagnose SCENARIO --time T [...]`` ·
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
 ``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` · ``rollwalk teleop [--scenario NAME]`` ·
-``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]``.
+``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]`` ·
+``rollwalk reproduce [--only NAME ...] [--sims ...] [--out DIR] [--doc FILE]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
 130 interrupted (the partial results are saved first); 141 stdout is a closed pipe (quiet; a
@@ -210,6 +211,22 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     fuzz.add_argument("--n", type=_positive_int, default=100_000, help="inputs (default 100000)")
     fuzz.add_argument("--seed", type=_non_negative_int, default=0, help="random seed (default 0)")
+
+    repro = sub.add_parser(
+        "reproduce",
+        help="run each claim of the paper's Section V in both simulators and write REPRODUCING.md",
+        epilog="a full run (every claim, both simulators) writes ./REPRODUCING.md and "
+        "./docs/images/reproducing/; with --only or --sims the document goes to OUT/REPRODUCING.md. "
+        "Exit 0 when every run passed, 1 when one failed (the document says which)",
+    )
+    repro.add_argument("--only", nargs="+", default=None, metavar="NAME", help="these claims (see --list)")
+    repro.add_argument(
+        "--sims", default=",".join(SIMULATORS), help="comma-separated simulators (default: both)"
+    )
+    repro.add_argument("--out", type=_path, default=Path("runs") / "reproduce", help="run directories")
+    repro.add_argument("--doc", type=_path, default=None, help="the document (default: see below)")
+    repro.add_argument("--no-strips", action="store_true", help="no MuJoCo snapshot strips")
+    repro.add_argument("--list", action="store_true", help="list the claims and their commands, and exit")
 
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
@@ -473,6 +490,38 @@ def _cmd_fuzz(args: argparse.Namespace) -> int:
     return 1 if report.failure_count else 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from rollwalk import reproduce as rp
+    from rollwalk.loop import write_progress
+    from rollwalk.sweep import parse_list
+
+    if args.list:
+        for claim in rp.CLAIMS:
+            print(f"{claim.name:<13} {claim.where:<32} {claim.command('SIM')}")
+        return 0
+    claims = rp.select_claims(args.only)
+    sims = parse_list(args.sims, "--sims", str, SIMULATORS)
+    complete = len(claims) == len(rp.CLAIMS) and set(sims) == set(SIMULATORS)
+    doc = args.doc if args.doc is not None else rp.default_doc(args.out, complete)
+    words = ["rollwalk reproduce"]
+    if args.only:
+        words.append("--only " + " ".join(args.only))
+    if args.sims != ",".join(SIMULATORS):
+        words.append(f"--sims {args.sims}")
+    rows = rp.reproduce(
+        args.out,
+        doc,
+        claims,
+        sims,
+        strips=not args.no_strips,
+        command=" ".join(words),
+        progress=lambda text: write_progress(text + "\n"),
+    )
+    passed = sum(r.passed for r in rows)
+    print(f"{passed} of {len(rows)} runs passed; {doc} (runs in {args.out}/)")
+    return 0 if passed == len(rows) else 1
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from rollwalk.bench import run_benchmarks
 
@@ -533,6 +582,8 @@ def _main(argv: list[str] | None) -> int:
             return _cmd_sweep(args)
         if args.command == "teleop":
             return _cmd_teleop(args)
+        if args.command == "reproduce":
+            return _cmd_reproduce(args)
         parser.print_help()
         return 0
     except RollwalkError as exc:

@@ -347,13 +347,16 @@ class ClosedLoop:
     def snapshots(self, log: TickLog, count: int = 6) -> list[tuple[float, np.ndarray]]:
         """Frames of the run re-rendered from the logged true states, at the moments that show
         it best: around the first single-support phase when the robot stepped (like the paper's
-        Fig. 8–10), else evenly spaced. Puts the simulator in the logged states: call after a run."""
+        Fig. 8–10; with ``video.snapshot_span = "all-steps"`` from the first lift-off to the last
+        touchdown), else evenly spaced. Puts the simulator in the logged states: call after a run."""
         t = log["time"].ravel()
         phase = log["phase"].ravel()
         single = np.flatnonzero(phase != PHASE_CODES["DS"])
         if single.size:  # from just before the first lift-off to just after the next touchdowns
             t0 = t[single[0]]
-            t1 = min(t0 + 2.0 * self.config.planner.step_duration, t[single[-1]])
+            t1 = t[single[-1]]  # video.snapshot_span "all-steps": the whole stepping (e.g. a sidestep)
+            if self.config.video.snapshot_span == "first-steps":
+                t1 = min(t0 + 2.0 * self.config.planner.step_duration, t1)
             times = np.concatenate([[t0 - 0.3], np.linspace(t0, t1, count - 2), [t1 + 0.3]])
         else:
             times = np.linspace(t[0], t[-1], count)

@@ -51,6 +51,7 @@ RANKS = {
     "bench": 8,
     "teleop": 8,  # the keyboard and MuJoCo's viewer around a Session
     "gym": 8,  # the Gymnasium environment around a Session
+    "reproduce": 8,  # the paper's Section V claims → runs (loop.run_scenario) → REPRODUCING.md
     "cli": 9,
 }
 

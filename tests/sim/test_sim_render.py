@@ -47,6 +47,10 @@ def test_camera_views_share_one_geometry_in_both_simulators() -> None:
     pelvis = np.zeros(3)
     front = CAMERA_VIEWS["front"].eye_world(pelvis)
     assert front[0] > 2.0 and abs(front[1]) < 1e-9 and front[2] > 0.0
+    beside = CAMERA_VIEWS["front"].eye_world(np.array([1.0, 0.5, 0.9]))  # stays on the x axis
+    assert abs(beside[1]) < 1e-9 and beside[0] > 3.0
+    rear = CAMERA_VIEWS["rear"].eye_world(np.array([1.0, 0.5, 0.9]))
+    assert rear[0] < -1.5 and abs(rear[1]) < 1e-9
     side = CAMERA_VIEWS["side"].eye_world(pelvis)
     assert side[1] < -2.0 and abs(side[0]) < 1e-9
 
@@ -82,4 +86,8 @@ def test_unknown_camera_view_is_rejected() -> None:
     config = scenario.defaults()
     config.video.view = "top"
     with pytest.raises(ConfigError, match="video.view='top'"):
+        scenario.prepare(config)
+    config = scenario.defaults()
+    config.video.snapshot_span = "some-steps"
+    with pytest.raises(ConfigError, match="video.snapshot_span='some-steps'"):
         scenario.prepare(config)

@@ -218,6 +218,9 @@ class CriteriaConfig:
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
 
+SNAPSHOT_SPANS = ("first-steps", "all-steps")
+
+
 @dataclass
 class VideoConfig:
     fps: int = 30
@@ -225,6 +228,8 @@ class VideoConfig:
     height: int = 480  # [px]
     snapshots: bool = False  # plots/snapshots.png without --video too (always made with --video)
     view: str = "iso"  # the camera of the video and the snapshots: one of rollwalk.sim.backend.CAMERA_VIEWS
+    # the strip's moments when the robot steps: "first-steps" (the first two steps) or "all-steps"
+    snapshot_span: str = "first-steps"
 
 
 @dataclass
@@ -280,6 +285,11 @@ class ScenarioConfig:
         if self.video.view not in CAMERA_VIEWS:
             raise ConfigError(
                 f"video.view={self.video.view!r} is not allowed; choose one of {', '.join(CAMERA_VIEWS)}"
+            )
+        if self.video.snapshot_span not in SNAPSHOT_SPANS:
+            raise ConfigError(
+                f"video.snapshot_span={self.video.snapshot_span!r} is not allowed; choose one of "
+                f"{', '.join(SNAPSHOT_SPANS)}"
             )
         if self.barrier.method not in BARRIER_METHODS:
             raise ConfigError(

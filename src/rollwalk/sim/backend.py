@@ -77,10 +77,16 @@ class CameraView:
     azimuth_deg: float
     elevation_deg: float
     target_drop_m: float = 0.35
+    # False: the camera follows x and z only and stays on the world's x axis (y = 0, where every
+    # scenario starts), so a sideways motion moves the robot across the image
+    follow_y: bool = True
 
     def target_world(self, pelvis_world: np.ndarray) -> np.ndarray:
         """The point looked at (3,) [m] for the pelvis at ``pelvis_world`` (3,) [m]."""
-        return np.asarray(pelvis_world, float) - [0.0, 0.0, self.target_drop_m]
+        target = np.asarray(pelvis_world, float) - [0.0, 0.0, self.target_drop_m]
+        if not self.follow_y:
+            target[1] = 0.0
+        return target
 
     def eye_world(self, pelvis_world: np.ndarray) -> np.ndarray:
         """The camera's position (3,) [m] for the pelvis at ``pelvis_world`` (3,) [m]."""
@@ -90,11 +96,14 @@ class CameraView:
 
 
 # The views render() takes (config key video.view). "front" looks back at the robot along −x
-# (the camera ahead of it), so lateral motion (Fig. 9–10) runs across the image; "side" looks
-# along +y (from the robot's right); "iso" is the default three-quarter view.
+# (the camera ahead of it, on the x axis), so lateral motion (Fig. 9–10) runs across the image;
+# "rear" is the same from behind (along +x: what lies ahead, e.g. a wall, stays in view and does
+# not come between the camera and the robot); "side" looks along +y (from the robot's right);
+# "iso" is the default three-quarter view.
 CAMERA_VIEWS: dict[str, CameraView] = {
     "iso": CameraView(2.6, 135.0, -15.0),
-    "front": CameraView(2.8, 180.0, -12.0),
+    "front": CameraView(3.0, 180.0, -12.0, follow_y=False),
+    "rear": CameraView(3.0, 0.0, -12.0, follow_y=False),
     "side": CameraView(2.8, 90.0, -10.0),
 }
 

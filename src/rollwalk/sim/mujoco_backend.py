@@ -444,7 +444,11 @@ class MujocoBackend:
         # a free camera placed at the pelvis each frame: a tracking camera would look at the
         # pelvis subtree's CoM instead (MuJoCo overwrites lookat), and PyBullet has no such camera
         camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        camera.distance, camera.azimuth, camera.elevation = pose.distance_m, pose.azimuth_deg, pose.elevation_deg
+        camera.distance, camera.azimuth, camera.elevation = (
+            pose.distance_m,
+            pose.azimuth_deg,
+            pose.elevation_deg,
+        )
         camera.lookat[:] = pose.target_world(self.mj_data.xpos[self._pelvis_id])
         renderer.update_scene(self.mj_data, camera=camera)
         return renderer.render().copy()

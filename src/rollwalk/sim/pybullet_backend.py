@@ -400,7 +400,12 @@ class PybulletBackend:
         pose = camera_view(view)
         target = pose.target_world(self._base_state()[0])
         return p.computeViewMatrixFromYawPitchRoll(
-            target.tolist(), pose.distance_m, pose.azimuth_deg - 90.0, pose.elevation_deg, 0.0, 2,
+            target.tolist(),
+            pose.distance_m,
+            pose.azimuth_deg - 90.0,
+            pose.elevation_deg,
+            0.0,
+            2,
             physicsClientId=self.client,
         )
 
