@@ -348,14 +348,19 @@ class ClosedLoop:
         """Frames of the run re-rendered from the logged true states, at the moments that show
         it best: around the first single-support phase when the robot stepped (like the paper's
         Fig. 8–10; with ``video.snapshot_span = "all-steps"`` from the first lift-off to the last
-        touchdown), else evenly spaced. Puts the simulator in the logged states: call after a run."""
+        touchdown), else evenly spaced; with ``"start"`` evenly over the first 2 s of the command
+        (the acceleration, Fig. 6). Puts the simulator in the logged states: call after a run."""
         t = log["time"].ravel()
         phase = log["phase"].ravel()
         single = np.flatnonzero(phase != PHASE_CODES["DS"])
-        if single.size:  # from just before the first lift-off to just after the next touchdowns
+        span = self.config.video.snapshot_span
+        if span == "start":
+            start = self.config.command.start_s
+            times = np.linspace(max(t[0], start - 0.1), min(start + 2.0, t[-1]), count)  # a fall ends it
+        elif single.size:  # from just before the first lift-off to just after the next touchdowns
             t0 = t[single[0]]
             t1 = t[single[-1]]  # video.snapshot_span "all-steps": the whole stepping (e.g. a sidestep)
-            if self.config.video.snapshot_span == "first-steps":
+            if span == "first-steps":
                 t1 = min(t0 + 2.0 * self.config.planner.step_duration, t1)
             times = np.concatenate([[t0 - 0.3], np.linspace(t0, t1, count - 2), [t1 + 0.3]])
         else:

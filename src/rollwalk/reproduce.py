@@ -105,6 +105,7 @@ CLAIMS: tuple[Claim, ...] = (
             Figure("mean_speed", "mean speed", "{:.3f} m/s"),
         ),
         view="side",
+        span="start",
         note="the command rises at command.ramp_acceleration (2 m/s²); the paper's step is the next row",
     ),
     Claim(
@@ -119,6 +120,7 @@ CLAIMS: tuple[Claim, ...] = (
             Figure("fall_time_s", "fall at", "{:.2f} s"),
         ),
         view="side",
+        span="start",
     ),
     Claim(
         "terrain",

@@ -218,7 +218,7 @@ class CriteriaConfig:
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
 
-SNAPSHOT_SPANS = ("first-steps", "all-steps")
+SNAPSHOT_SPANS = ("first-steps", "all-steps", "start")
 
 
 @dataclass
@@ -228,7 +228,9 @@ class VideoConfig:
     height: int = 480  # [px]
     snapshots: bool = False  # plots/snapshots.png without --video too (always made with --video)
     view: str = "iso"  # the camera of the video and the snapshots: one of rollwalk.sim.backend.CAMERA_VIEWS
-    # the strip's moments when the robot steps: "first-steps" (the first two steps) or "all-steps"
+    # the strip's moments: around the first two steps ("first-steps"; evenly over the run when it
+    # does not step), from the first lift-off to the last touchdown ("all-steps"), or evenly over
+    # the first 2 s of the command ("start": an acceleration)
     snapshot_span: str = "first-steps"
 
 
