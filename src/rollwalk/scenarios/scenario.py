@@ -18,7 +18,7 @@ from rollwalk.errors import ConfigError
 from rollwalk.estimation import EstimatorConfig
 from rollwalk.planning.capture_step import CaptureStepConfig
 from rollwalk.planning.config import PlannerConfig
-from rollwalk.sim.backend import SensorNoise, checked_physics_dt
+from rollwalk.sim.backend import CAMERA_VIEWS, SensorNoise, checked_physics_dt
 from rollwalk.sim.disturbances import PushConfig
 from rollwalk.sim.disturbances import validate as validate_disturbances
 from rollwalk.sim.mismatch import ModelMismatch, link_names
@@ -219,12 +219,20 @@ class CriteriaConfig:
     max_qp_failure_fraction: float = 0.01  # of the ticks on which the WBC fell back
 
 
+SNAPSHOT_SPANS = ("first-steps", "all-steps", "start")
+
+
 @dataclass
 class VideoConfig:
     fps: int = 30
     width: int = 640  # [px]
     height: int = 480  # [px]
     snapshots: bool = False  # plots/snapshots.png without --video too (always made with --video)
+    view: str = "iso"  # the camera of the video and the snapshots: one of rollwalk.sim.backend.CAMERA_VIEWS
+    # the strip's moments: around the first two steps ("first-steps"; evenly over the run when it
+    # does not step), from the first lift-off to the last touchdown ("all-steps"), or evenly over
+    # the first 2 s of the command ("start": an acceleration)
+    snapshot_span: str = "first-steps"
 
 
 @dataclass
@@ -279,6 +287,15 @@ class ScenarioConfig:
             side = getattr(self, section).side
             if side not in SIDES:
                 raise ConfigError(f"{section}.side={side!r} is not allowed; choose one of {', '.join(SIDES)}")
+        if self.video.view not in CAMERA_VIEWS:
+            raise ConfigError(
+                f"video.view={self.video.view!r} is not allowed; choose one of {', '.join(CAMERA_VIEWS)}"
+            )
+        if self.video.snapshot_span not in SNAPSHOT_SPANS:
+            raise ConfigError(
+                f"video.snapshot_span={self.video.snapshot_span!r} is not allowed; choose one of "
+                f"{', '.join(SNAPSHOT_SPANS)}"
+            )
         if self.barrier.method not in BARRIER_METHODS:
             raise ConfigError(
                 f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"
