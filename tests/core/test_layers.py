@@ -52,7 +52,8 @@ RANKS = {
     "teleop": 8,  # the keyboard and MuJoCo's viewer around a Session
     "gym": 8,  # the Gymnasium environment around a Session
     "reproduce": 8,  # the paper's Section V claims → runs (loop.run_scenario) → REPRODUCING.md
-    "cli": 9,
+    "robustness": 9,  # the envelope: studies of sweep rows (sweep.make_row) → docs/robustness.md
+    "cli": 10,
 }
 
 # The one import that goes up: the package's PEP 562 ``__getattr__`` hands out ``rollwalk.Session``
