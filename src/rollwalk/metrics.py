@@ -54,6 +54,24 @@ def heading_frame_velocity(log: TickLog, channel: str = "com_velocity_true") -> 
     return to_heading_frame(log, log[channel])
 
 
+def heading_frame_mean_velocity(log: TickLog, window: np.ndarray) -> tuple[float, float]:
+    """``(forward, lateral)`` [m/s]: the true CoM's mean velocity over the ticks in ``window``
+    (a boolean mask, ≥ 2 ticks), its displacement over the window divided by the time, in the
+    commanded heading frame (:func:`to_heading_frame`): with a turning command the displacement
+    is summed tick by tick in the frame of each tick."""
+    t = log["time"].ravel()[window]
+    span = float(t[-1] - t[0])
+    p = log["com_position_true"][window, :2]
+    heading = commanded_heading(log)
+    if heading is None:
+        forward, lateral = (float(v) for v in p[-1] - p[0])
+    else:
+        dp, h = np.diff(p, axis=0), heading[window][:-1]
+        forward = float(np.sum(np.cos(h) * dp[:, 0] + np.sin(h) * dp[:, 1]))
+        lateral = float(np.sum(-np.sin(h) * dp[:, 0] + np.cos(h) * dp[:, 1]))
+    return forward / span, lateral / span
+
+
 def yaw_rate(log: TickLog) -> np.ndarray:
     """(n,) [rad/s] the base's true yaw rate (derivative of the unwrapped yaw)."""
     t = log["time"].ravel()

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rollwalk.metrics import commanded_heading, to_heading_frame
+from rollwalk.metrics import heading_frame_mean_velocity, to_heading_frame
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import parts
@@ -113,22 +113,15 @@ class HybridWalk(Scenario):
         tw = t[window]
         span = float(tw[-1] - tw[0])
         # in the commanded heading frame, as the command is (the world when it never turns)
-        p = log["com_position_true"][window, :2]
-        heading = commanded_heading(log)
-        if heading is None:
-            forward, lateral = (float(v) for v in p[-1] - p[0])
-        else:  # the displacement summed tick by tick in the frame of each tick
-            dp, h = np.diff(p, axis=0), heading[window][:-1]
-            forward = float(np.sum(np.cos(h) * dp[:, 0] + np.sin(h) * dp[:, 1]))
-            lateral = float(np.sum(-np.sin(h) * dp[:, 0] + np.cos(h) * dp[:, 1]))
+        forward, lateral = heading_frame_mean_velocity(log, window)
         wheels = log["wheel_centre_true"]
         across = to_heading_frame(log, wheels[:, 0, :2] - wheels[:, 1, :2])[window]  # left − right [m]
         stepping = log["phase"].ravel()[window] != 0
         gap = across[stepping, 1]
         return {
             "hybrid_window_s": span,
-            "hybrid_mean_forward_speed": forward / span,
-            "hybrid_mean_lateral_speed": lateral / span,
+            "hybrid_mean_forward_speed": forward,
+            "hybrid_mean_lateral_speed": lateral,
             "hybrid_min_wheel_gap_y": float(gap.min()) if gap.size else float("nan"),
         }
 

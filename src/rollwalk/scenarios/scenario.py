@@ -200,6 +200,8 @@ class CriteriaConfig:
     # command kinematics); the default duration of the hybrid scenarios follows from it
     past_obstacle_s: float = 1.0
     max_abs_yaw_rad: float = 0.3  # [rad]
+    # [rad] walking: |mean of yaw − ψ*| over the second half (each step swings the yaw to and fro)
+    max_mean_heading_error_rad: float = 0.1
     max_lateral_speed_error: float = 0.03  # [m/s] hybrid-walk: |mean lateral speed − v_y*|
     max_yaw_rate_error: float = 0.05  # [rad/s] steering: RMS yaw-rate error per segment
     max_wheel_rotation_rad: float = 0.5  # [rad] walking: locked wheels may not turn more
@@ -363,6 +365,7 @@ class ScenarioConfig:
             "min_steady_window_s",
             "past_obstacle_s",
             "max_abs_yaw_rad",
+            "max_mean_heading_error_rad",
             "max_wheel_rotation_rad",
             "max_qp_failure_fraction",
         ):

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollwalk.metrics import heading_error, heading_frame_mean_velocity
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios.base import Metrics, Scenario
@@ -81,6 +82,7 @@ class Walking(Scenario):
             touchdown_depth=0.007,
             swing_retarget_cutoff=0.265,
             swing_rise_fraction=0.395,
+            stepping_model="alip",
         )
         c.wbc = replace(
             c.wbc,
@@ -109,6 +111,10 @@ class Walking(Scenario):
         c.command.hold_position_gain = 0.68
         c.criteria.min_steps = 20
         c.criteria.max_com_drift = 0.2
+        c.criteria.max_speed_error = 0.05
+        c.criteria.max_lateral_speed_error = 0.05
+        c.criteria.max_abs_yaw_rad = 0.5
+        c.criteria.max_mean_heading_error_rad = 0.1
 
     def supervisor(self, config: ScenarioConfig) -> Supervisor:
         return WalkCommand(config)
@@ -121,24 +127,27 @@ class Walking(Scenario):
     def figures(self, config: ScenarioConfig, log: TickLog) -> Metrics:
         """``walk_path_drift`` [m]: the largest distance of the CoM (xy) from the commanded path,
         its position when the walk starts plus the integral of the nominal command (in place:
-        the distance from the start); ``walk_mean_velocity`` [m/s] (x, y) from the end of the
-        first step to the end of the run."""
+        the distance from the start); over the second half of the run (NaN when the log is too
+        short): ``walk_mean_velocity`` [m/s] (forward, lateral), the true CoM's mean velocity in
+        the commanded heading frame (:func:`rollwalk.metrics.heading_frame_mean_velocity`), and
+        ``walk_mean_heading_error_rad`` [rad], the mean of yaw − ψ* (each step swings the yaw
+        to and fro: the mean says whether the heading follows the command)."""
         t = log["time"].ravel()
         com = log["com_position_true"][:, :2]
         nominal = StepCommand(config)
         v_nominal = np.array([nominal.command(float(x), None, None)[:2] for x in t])
         dt = np.diff(t, prepend=t[0])
         path = com[0] + np.cumsum(v_nominal * dt[:, None], axis=0)
-        p = config.planner
-        window = t >= config.command.start_s + p.weight_shift_duration + p.step_duration
+        window = t >= 0.5 * config.duration_s
         if np.count_nonzero(window) < 2:
-            mean_velocity = [float("nan"), float("nan")]
+            mean_velocity, mean_heading = [float("nan"), float("nan")], float("nan")
         else:
-            span = t[window][-1] - t[window][0]
-            mean_velocity = ((com[window][-1] - com[window][0]) / span).tolist()
+            mean_velocity = list(heading_frame_mean_velocity(log, window))
+            mean_heading = float(np.mean(heading_error(log)[window]))
         return {
             "walk_path_drift": float(np.linalg.norm(com - path, axis=1).max()),
             "walk_mean_velocity": mean_velocity,
+            "walk_mean_heading_error_rad": mean_heading,
         }
 
     def judge(self, metrics: Metrics, config: ScenarioConfig) -> list[str]:
@@ -150,11 +159,23 @@ class Walking(Scenario):
         if not drift <= c.max_com_drift:
             reasons.append(f"CoM drifted {drift:.3f} m from the commanded path > {c.max_com_drift} m")
         command = (config.command.speed, config.command.lateral_speed)
-        for axis, v, target in zip("xy", metrics.get("walk_mean_velocity", ()), command, strict=False):
-            if not abs(v - target) <= c.max_speed_error:
+        limits = (c.max_speed_error, c.max_lateral_speed_error)
+        velocity = metrics.get("walk_mean_velocity", (float("nan"), float("nan")))
+        for axis, v, target, limit in zip(("forward", "lateral"), velocity, command, limits, strict=True):
+            if not abs(v - target) <= limit:
                 reasons.append(
-                    f"mean {axis} velocity {v:.3f} m/s, not within {c.max_speed_error} of {target:g} m/s"
+                    f"mean {axis} CoM velocity over the second half {v:.3f} m/s, not within {limit} "
+                    f"of {target:g} m/s"
                 )
+        heading = metrics["max_heading_error_rad"]  # |yaw − ψ*|; ψ* = 0 without ω*
+        if not heading <= c.max_abs_yaw_rad:
+            reasons.append(f"yawed {heading:.2f} rad off the commanded heading > {c.max_abs_yaw_rad} rad")
+        mean_heading = metrics.get("walk_mean_heading_error_rad", float("nan"))
+        if not abs(mean_heading) <= c.max_mean_heading_error_rad:
+            reasons.append(
+                f"mean heading error over the second half {mean_heading:+.2f} rad, not within "
+                f"{c.max_mean_heading_error_rad} rad"
+            )
         if metrics["max_wheel_rotation_rad"] > c.max_wheel_rotation_rad:
             reasons.append(
                 f"a wheel turned {metrics['max_wheel_rotation_rad']:.2f} rad > "
