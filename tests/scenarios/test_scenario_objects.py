@@ -176,6 +176,7 @@ def test_a_run_too_short_to_judge_is_an_error_before_and_a_failure_after(name, d
     # and a judge given such a run's figures (otherwise perfect) fails it, never passes it
     m = _metrics(duration_s=duration, steps=30, com_drift=0.0, max_wheel_rotation_rad=0.0)
     m.update(lateral_shift=-1.0, max_abs_yaw_rad=0.0, final_x=30.0, trench_drops=0)
+    m.update(walk_mean_velocity=[0.0, 0.0], max_heading_error_rad=0.0, walk_mean_heading_error_rad=0.0)
     reasons = scenario.judge(m, config)
     assert any("too short to judge" in r for r in reasons), reasons
     m["duration_s"] = scenario.prepare(scenario.defaults()).duration_s

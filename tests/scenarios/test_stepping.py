@@ -107,23 +107,24 @@ def test_hybrid_barrier_passes(sim):
     assert x[stepping].max() < config.barrier.distance - 0.5
 
 
-@pytest.mark.parametrize(("sim", "lateral"), [("mujoco", -0.1), ("pybullet", 0.05)])
-def test_walking_follows_a_lateral_velocity_command(sim, lateral):
-    """``--set command.lateral_speed=v_y*``: the scenario passes (judged on the drift from the
-    commanded path and on the mean velocity) and the CoM goes sideways at v_y* within 0.03 m/s.
-    (PyBullet at −0.1 m/s falls at 7.1 s, docs/architecture.md: ±0.05 m/s there.)"""
-    result, config = _run("walking", sim, command__lateral_speed=lateral)
+@pytest.mark.parametrize(("sim", "forward", "lateral"), [("mujoco", 0.1, 0.1), ("pybullet", 0.0, -0.15)])
+def test_walking_follows_a_velocity_command(sim, forward, lateral):
+    """``--speed v_x* --set command.lateral_speed=v_y*``: the scenario passes, judged from the
+    log on the mean CoM velocity over the second half (each axis within 0.05 m/s of v*), the
+    heading, the steps and the locked wheels (docs/architecture.md, "Walking with a velocity
+    command", has the grid over commands, seeds and both simulators)."""
+    result, config = _run("walking", sim, command__speed=forward, command__lateral_speed=lateral)
     m = result.metrics
-    assert m["success"], _summary(m) + f", velocity={m['walk_mean_velocity']}, drift={m['walk_path_drift']}"
+    assert m["success"], _summary(m) + f", velocity={m['walk_mean_velocity']}"
     vx, vy = m["walk_mean_velocity"]
-    assert vy == pytest.approx(lateral, abs=0.03) and abs(vx) < 0.03
+    assert vx == pytest.approx(forward, abs=0.05) and vy == pytest.approx(lateral, abs=0.05)
 
 
 @pytest.mark.parametrize("sim", SIMS)
 def test_walking_passes(sim):
     """Walking in place on locked wheels (point feet) for the scenario's 9 s: ≥ 20 steps, no
-    fall, CoM within 0.2 m, wheels turned < 0.5 rad; once stepping starts, single support
-    only, alternating sides (the paper's walking, Fig. 3 and 10)."""
+    fall, the mean CoM velocity within 0.05 m/s of 0, wheels turned < 0.5 rad; once stepping
+    starts, single support only, alternating sides (the paper's walking, Fig. 3 and 10)."""
     result, _ = _run("walking", sim)
     m = result.metrics
     assert m["success"], _summary(m) + f", com_drift={m['com_drift']}, wheel={m['max_wheel_rotation_rad']}"

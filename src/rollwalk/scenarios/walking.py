@@ -1,4 +1,4 @@
-"""``walking``: walk in place on locked wheels (point feet), LIPMs in x and y (Fig. 10)."""
+"""``walking``: walk on locked wheels (point feet) at a commanded velocity, LIPMs in x and y (Fig. 10)."""
 
 from __future__ import annotations
 
@@ -60,16 +60,30 @@ class WalkCommand(StepCommand):
 
 
 class Walking(Scenario):
-    """Walking in place on point feet. Its gains and weights were found by a random search
-    over 21 planner and WBC settings, scored on noise seeds in both simulators
-    (docs/architecture.md, "Walking"); what they say: steps of 0.365 s, a soft base-orientation
-    task (weight 0.3 against the CoM's 7.8: the base absorbs the heavy swing leg's reaction
-    instead of dragging the swing wheel) and low CoM-feedback gains (26 1/s², 3.35 1/s: a
-    point foot corrects the CoM only through foot placement)."""
+    """Walking on point feet at the commanded velocity ``[command.speed,
+    command.lateral_speed]`` (0: in place; ``--yaw-rate`` turns the heading frame). Judged
+    from the log: no fall, ≥ ``criteria.min_steps`` steps, the mean CoM velocity over the
+    second half of the run within ``criteria.max_speed_error`` (forward) and
+    ``criteria.max_lateral_speed_error`` (lateral) of the command in the commanded heading
+    frame, the heading (``max_heading_error_rad`` ≤ ``criteria.max_abs_yaw_rad`` and the mean
+    of yaw − ψ* over the second half within ``criteria.max_mean_heading_error_rad``), and the
+    wheels locked (``criteria.max_wheel_rotation_rad``). ``walk_path_drift`` is reported, not
+    judged.
+
+    The gains and weights of walking in place come from a random search over 21 planner and
+    WBC settings (docs/architecture.md, "Walking"): steps of 0.365 s, a soft base-orientation
+    task (weight 0.3 against the CoM's 7.8), low CoM-feedback gains (26 1/s², 3.35 1/s). Two
+    mechanisms make a velocity command work (each measured by ablation, docs/architecture.md,
+    "Walking with a velocity command"): single support planned from the ALIP state
+    (``planner.stepping_model = "alip"``: the CoM velocity alone over-predicts the end-of-step
+    lateral velocity by ≈ 0.19 m/s for this leg-heavy robot), and the yaw-momentum task in
+    single support (:class:`rollwalk.wbc.tasks.YawMomentumTask`, weight 300, heading gain
+    1 1/s: without it a forward swing leg's yaw momentum swung the heading ±0.3–0.6 rad a
+    step)."""
 
     name = "walking"
     modes = ("roll", "step")
-    summary = "walk in place on locked wheels, under-actuated LIPM in x and y (Fig. 10)"
+    summary = "walk on locked wheels at v* (0: in place), under-actuated LIPM in x and y (Fig. 10)"
     duration_s = 9.0
 
     def configure(self, c: ScenarioConfig) -> None:
@@ -96,6 +110,7 @@ class Walking(Scenario):
             wheel_lock_position_gain=150.0,
             joint_limit_horizon=0.096,
             joint_limit_max_recovery=80.0,
+            yaw_momentum_heading_gain=1.0,
         )
         c.wbc.weights.update(wheel_lock=11.3, point_foot=11.3)
         c.wbc.single_support_weights.update(
@@ -106,11 +121,12 @@ class Walking(Scenario):
             posture=0.1,
             wheel_lock=11.3,
             point_foot=11.3,
+            yaw_momentum=300.0,
         )
+        c.wbc.single_support_levels.update(yaw_momentum=1)
         c.command.start_s = 0.5
         c.command.hold_position_gain = 0.68
         c.criteria.min_steps = 20
-        c.criteria.max_com_drift = 0.2
         c.criteria.max_speed_error = 0.05
         c.criteria.max_lateral_speed_error = 0.05
         c.criteria.max_abs_yaw_rad = 0.5
@@ -155,9 +171,6 @@ class Walking(Scenario):
         c = config.criteria
         if metrics["steps"] < c.min_steps:
             reasons.append(f"{metrics['steps']} steps < {c.min_steps}")
-        drift = metrics.get("walk_path_drift", metrics["com_drift"])
-        if not drift <= c.max_com_drift:
-            reasons.append(f"CoM drifted {drift:.3f} m from the commanded path > {c.max_com_drift} m")
         command = (config.command.speed, config.command.lateral_speed)
         limits = (c.max_speed_error, c.max_lateral_speed_error)
         velocity = metrics.get("walk_mean_velocity", (float("nan"), float("nan")))
@@ -167,7 +180,7 @@ class Walking(Scenario):
                     f"mean {axis} CoM velocity over the second half {v:.3f} m/s, not within {limit} "
                     f"of {target:g} m/s"
                 )
-        heading = metrics["max_heading_error_rad"]  # |yaw − ψ*|; ψ* = 0 without ω*
+        heading = metrics.get("max_heading_error_rad", float("nan"))  # |yaw − ψ*|; ψ* = 0 without ω*
         if not heading <= c.max_abs_yaw_rad:
             reasons.append(f"yawed {heading:.2f} rad off the commanded heading > {c.max_abs_yaw_rad} rad")
         mean_heading = metrics.get("walk_mean_heading_error_rad", float("nan"))

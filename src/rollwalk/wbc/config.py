@@ -35,6 +35,8 @@ _GAINS = (
     "swing_wheel_spin_gain",
     "point_foot_gain",
     "rolling_velocity_gain",
+    "yaw_momentum_damping",
+    "yaw_momentum_heading_gain",
 )
 # Highest priority level accepted (the default stacks use 2; each level is one more QP).
 MAX_LEVEL = 20
@@ -179,6 +181,9 @@ class WBCConfig:
     pivot_scrub_max: float = 1.5
     pivot_scrub_rate: float = 0.05  # [rad/s]
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
+    # the yaw_momentum task (tasks.YawMomentumTask): k̇_z = −d (k_z − I_z k_ψ e_ψ)
+    yaw_momentum_damping: float = 5.0  # d [1/s]
+    yaw_momentum_heading_gain: float = 0.0  # k_ψ [1/s]
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
     # joint position limits as hard q̈ bounds (rollwalk.wbc.joint_limits): stop at the limit
     # within the horizon, recovery demand clipped

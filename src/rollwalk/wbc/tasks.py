@@ -56,6 +56,7 @@ __all__ = [
     "WheelHeadingTask",
     "WheelLock",
     "WheelRimSpeedTask",
+    "YawMomentumTask",
 ]
 
 
@@ -140,6 +141,70 @@ class BaseYawTask(BaseOrientationTask):
 
     def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
         return super().desired_acceleration(config, refs)[2:3]
+
+
+class YawMomentumTask(MotionTask):
+    """Damps the centroidal angular momentum about the world vertical, ``k̇_z = −d k_z``, with
+    ``k_z = A_G,z(q) q̇`` (Pinocchio's centroidal map; ``computeCentroidalMapTimeVariation``
+    gives ``Ȧ_G`` for the drift): the row ``A_G,z q̈ / m = −(d k_z + Ȧ_G,z q̇) / m`` [m²/s²]
+    (divided by the total mass ``m``, the size of the other tasks' accelerations).
+
+    Why yaw: on one point-like contact the CoM task fixes the roll and pitch rates of ``k_G``
+    (the LIPM force points through the CoM, the ALIP planner accounts for the rest), but
+    nothing in the LIPM holds ``k_z``; only the tyre's pivot moment (``torsion_coefficient``)
+    can change it. A swing leg travelling forward beside the stance wheel carries yaw
+    momentum, and without this task the QP let the base and the stance leg's hip yaw take it
+    up: the heading swung ±0.3–0.6 rad a step while walking forward (docs/architecture.md).
+    Damping alone leaves the heading where the swings put it (walking backward it settled
+    0.36 rad off, MuJoCo); so the momentum is damped toward the one that turns the robot back,
+    ``k_z* = I_z k_ψ e_ψ``, with ``e_ψ`` the base's yaw error to ``refs.base_rotation_world``
+    and ``I_z`` the composite yaw inertia at the nominal posture (Pinocchio's ``ccrba``):
+    ``k̇_z = −d (k_z − k_z*)``. ``d`` and ``k_ψ`` are ``WBCConfig.yaw_momentum_damping`` and
+    ``yaw_momentum_heading_gain``. In no stack by default (walking puts it in single support)."""
+
+    name = "yaw_momentum"
+    size = 1
+
+    def __init__(self, robot, damping: float, heading_gain: float = 0.0) -> None:  # noqa: ANN001
+        self.model = robot.pin_model
+        self.data = self.model.createData()  # its own: Ȧ_G is not among Configuration's terms
+        self.inverse_mass = 1.0 / robot.total_mass  # [1/kg]
+        self.damping = float(damping)  # d [1/s]
+        self.heading_gain = float(heading_gain)  # k_ψ [1/s]
+        q = robot.nominal_configuration()
+        pin.ccrba(self.model, self.data, q, np.zeros(self.model.nv))
+        self.yaw_inertia = float(self.data.Ig.inertia[2, 2])  # I_z [kg m²]
+
+    @classmethod
+    def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
+        return [cls(robot, config.yaw_momentum_damping, config.yaw_momentum_heading_gain)]
+
+    def _target(self, config: Configuration, refs: TaskReferences) -> float:
+        """``k_z* / m`` [m²/s]: the yaw momentum that turns the base back to its heading."""
+        if self.heading_gain == 0.0:
+            return 0.0
+        error = pin.log3(refs.base_rotation_world @ config.base_rotation.T)[2]  # [rad]
+        return self.yaw_inertia * self.heading_gain * float(error) * self.inverse_mass
+
+    def _terms(self, config: Configuration) -> tuple[np.ndarray, float, float]:
+        """(``A_G,z / m`` (1, nv) [m], ``Ȧ_G,z q̇ / m`` [m²/s²], ``k_z / m`` [m²/s])."""
+        dAg = pin.computeCentroidalMapTimeVariation(self.model, self.data, config.q, config.v)
+        row = self.data.Ag[5:6] * self.inverse_mass
+        return row, float(dAg[5] @ config.v) * self.inverse_mass, float(row[0] @ config.v)
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        return self._terms(config)[0]
+
+    def drift(self, config: Configuration) -> np.ndarray:
+        return np.array([self._terms(config)[1]])
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        return np.array([-self.damping * (self._terms(config)[2] - self._target(config, refs))])
+
+    def rows(self, config, refs, A, b) -> None:  # noqa: ANN001
+        row, drift, momentum = self._terms(config)  # one Pinocchio call a tick
+        A[:, : config.nv] = row
+        b[0] = -self.damping * (momentum - self._target(config, refs)) - drift
 
 
 class PostureTask(MotionTask):
@@ -265,6 +330,7 @@ BUILTIN_TASKS = (
     WheelHeadingTask,
     WheelCamberTask,
     BaseYawTask,
+    YawMomentumTask,
     PostureTask,
     ForceRegularizationTask,
     AccelerationRegularizationTask,
