@@ -86,6 +86,43 @@ class VelocityCommand(NamedTuple):
     yaw_rate: float = 0.0  # ω* [rad/s]
 
 
+class LateralStride:
+    """Integral action on the hybrid gait's lateral command. The footstep MPC's model leaves a
+    bias (the legs' momentum): with v_y* = 0.15 m/s the gait went 0.20–0.24 m/s sideways in both
+    simulators at 0.5–2 m/s. After each step, the mean lateral CoM velocity of the last two
+    steps (a stride: the step-to-step sway cancels) corrects the MPC's reference by
+    ``gain · (v* − v̄)``, the sum held within ±``limit`` [m/s]; reset in double support."""
+
+    def __init__(self) -> None:
+        self.correction = 0.0  # [m/s] added to v_y* in the footstep MPC
+        self._steps: list[tuple[float, float]] = []  # (∫ v_y dt [m], duration [s]) per step
+        self._sum = self._time = 0.0
+
+    def reset(self) -> None:
+        self.correction = 0.0
+        self._steps.clear()
+        self._sum = self._time = 0.0
+
+    def add(self, velocity_y: float, dt: float) -> None:
+        """One re-plan's share of the current step's lateral travel."""
+        self._sum += velocity_y * dt
+        self._time += dt
+
+    def step_done(self, command: float, gain: float, limit: float) -> None:
+        """Close the step that just ended; with two steps recorded, integrate the stride's error."""
+        if self._time > 0.0:
+            self._steps = [*self._steps[-1:], (self._sum, self._time)]
+        self._sum = self._time = 0.0
+        if gain == 0.0 or len(self._steps) < 2:
+            return
+        travel = sum(s for s, _ in self._steps)
+        duration = sum(d for _, d in self._steps)
+        if duration <= 0.0 or not math.isfinite(travel):
+            return
+        error = command - travel / duration
+        self.correction = min(max(self.correction + gain * error, -limit), limit)
+
+
 class MotionPlanner:
     """Per-tick task references for rolling, walking and hybrid locomotion (module docstring)."""
 
@@ -138,6 +175,7 @@ class MotionPlanner:
         self._swing: SwingTrajectory | None = None
         self._landing_y: float | None = None  # explicit landing y (landing_y_offset) [m]
         self._command = VelocityCommand()
+        self._stride = LateralStride()
         self._omega2 = self.lipm.omega**2
         self._ground = GroundHeight(c)
         self.heading = ReferenceHeading(c.heading_leash, c.yaw_acceleration_max)
@@ -160,6 +198,7 @@ class MotionPlanner:
         self._footholds_y = np.zeros(0)
         self._footholds_x = np.zeros(0)
         self._ground.initialized = False
+        self._stride.reset()
 
     @property
     def mpc_failures(self) -> int:
@@ -302,7 +341,13 @@ class MotionPlanner:
         if not self.sagittal.initialized or leaving_walk:
             # the Cart-LIPM was idle (or never ran): start it at rest relative to the CoM
             self.sagittal.reset(t, (com[0], vcom[0], wheels[:, 0].mean(), vcom[0]))
+        if cur.phase is not ContactPhase.DS and cur.mode is LocomotionMode.HYBRID and prev is not None:
+            if prev.phase is ContactPhase.DS:
+                self._stride.reset()
+            else:  # a step just ended: integral action on the lateral command (LateralStride)
+                self._stride.step_done(self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_correction_max)
         if cur.phase is ContactPhase.DS:
+            self._stride.reset()
             self._swing = None
             x_p = wheels[:, 0].mean()
             wheel_x_offset = wheels[:, 0] - x_p
@@ -409,7 +454,7 @@ class MotionPlanner:
                 self._footholds_x, self._footholds_y = f.x, f.y
             else:
                 self._footholds_y = self.walking.qp_y.solve(
-                    (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral
+                    (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral + self._stride.correction
                 )
         except InfeasibleProblemError:
             self.footstep_failures += 1
@@ -458,6 +503,8 @@ class MotionPlanner:
                     ds.y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - ds.mid_y0
             return
         T0 = max(cur.end_s - t, 0.0)
+        if mode is LocomotionMode.HYBRID:
+            self._stride.add(float(state.com_velocity_world[1]), self.config.planner_dt)
         vcom = self._stepping_velocity(state, mode is LocomotionMode.WALK)
         if self._landing_y is not None:
             # explicit landing: the rolling stance wheel drifts sideways (no lateral authority
