@@ -87,11 +87,15 @@ class VelocityCommand(NamedTuple):
 
 
 class LateralStride:
-    """Integral action on the hybrid gait's lateral command. The footstep MPC's model leaves a
-    bias (the legs' momentum): with v_y* = 0.15 m/s the gait went 0.20–0.24 m/s sideways in both
-    simulators at 0.5–2 m/s. After each step, the mean lateral CoM velocity of the last two
-    steps (a stride: the step-to-step sway cancels) corrects the MPC's reference by
-    ``gain · (v* − v̄)``, the sum held within ±``limit`` [m/s]; reset in double support."""
+    """Integral action on the hybrid gait's lateral command (opt-in,
+    ``planner.hybrid_lateral_integral_gain``). The footstep MPC's model leaves a bias (the legs'
+    momentum): with v_y* = 0.15 m/s the gait went 0.20–0.24 m/s sideways in both simulators at
+    0.5–2 m/s. After each step, the mean lateral CoM velocity of the last two steps (a stride:
+    the step-to-step sway cancels) corrects the MPC's reference by ``gain · (v* − v̄)``, the sum
+    held within ±``limit`` [m/s]; reset in double support. Measured with gain 0.3 (1 m/s, seed
+    0): ±0.15 m/s tracked at 0.163 / −0.149 m/s (MuJoCo / PyBullet), but PyBullet at v_y* = 0
+    then drifted 0.10 m/s and fell at 9.7 s (it passes without), and at −0.3 m/s it went −0.77
+    m/s and fell at 4.3 s: not on by default."""
 
     def __init__(self) -> None:
         self.correction = 0.0  # [m/s] added to v_y* in the footstep MPC

@@ -118,7 +118,7 @@ class BarrierConfig:
     # how the robot shifts past it: "gait" (the continuous hybrid gait with a lateral command,
     # the paper's) or "single-steps" (single hybrid steps separated by rolling DS)
     method: str = "gait"
-    lateral_speed: float = 0.3  # [m/s] "gait": the lateral command while shifting
+    lateral_speed: float = 0.25  # [m/s] "gait": the lateral command while shifting
     max_lateral_speed: float = 0.4  # [m/s] "gait": faster when the wall is near, up to this
 
 
