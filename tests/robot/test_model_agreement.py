@@ -186,3 +186,46 @@ def test_backends_agree_on_a_wheel_torque(robot: RobotModel) -> None:
             sim.close()
     assert np.abs(results["mujoco"]).min() > 0.3  # it did spin and tip
     np.testing.assert_allclose(results["pybullet"], results["mujoco"], rtol=0.15)
+
+
+def test_pybullet_merged_model_matches_pinocchio(robot: RobotModel) -> None:
+    """The URDF the PyBullet backend loads (fixed links merged by
+    :func:`rollwalk.robot.urdf_merge.merged_urdf`, exact composite inertias) has Pinocchio's
+    joint-space mass matrix and gravity torques; PyBullet's own ``URDF_MERGE_FIXED_LINKS`` was
+    5 % (mass matrix) and 0.18 N m (gravity) off for Cookie. Fixed base: its inertial frame is
+    rotated by the merge, and PyBullet's inverse dynamics takes gravity in that frame."""
+    import pybullet as p
+
+    from rollwalk.robot.urdf_merge import merged_urdf
+    from rollwalk.sim.pybullet_backend import urdf_flags
+
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(
+            str(merged_urdf(robot.urdf_path)),
+            useFixedBase=True,
+            flags=urdf_flags(robot),
+            physicsClientId=client,
+        )
+        assert p.getNumJoints(body, physicsClientId=client) == robot.num_actuated  # no fixed link left
+        names = [
+            p.getJointInfo(body, j, physicsClientId=client)[1].decode() for j in range(robot.num_actuated)
+        ]
+        assert names == list(robot.actuated_joint_names)
+        inertial_xyzw = p.getDynamicsInfo(body, -1, physicsClientId=client)[4]
+        rotation = np.array(p.getMatrixFromQuaternion(inertial_xyzw)).reshape(3, 3)
+        p.setGravity(*(rotation.T @ [0.0, 0.0, -9.81]), physicsClientId=client)
+        idx = robot.actuated_idx_v
+        zeros = [0.0] * robot.num_actuated
+        for q in random_configurations(robot):
+            q[3:7] = [0.0, 0.0, 0.0, 1.0]  # the fixed base is upright
+            joints = robot.joint_positions(q).tolist()
+            for j, angle in enumerate(joints):
+                p.resetJointState(body, j, angle, 0.0, physicsClientId=client)
+            mass_pin, gravity_pin = pinocchio_mass_and_gravity(robot, q)
+            mass_bullet = np.array(p.calculateMassMatrix(body, joints, physicsClientId=client))
+            assert_close(mass_bullet, mass_pin[np.ix_(idx, idx)], "merged PyBullet mass matrix")
+            gravity = np.array(p.calculateInverseDynamics(body, joints, zeros, zeros, physicsClientId=client))
+            assert_close(gravity, gravity_pin[idx], "merged PyBullet gravity torques")
+    finally:
+        p.disconnect(client)

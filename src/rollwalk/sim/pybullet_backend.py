@@ -39,6 +39,7 @@ import pybullet as p
 
 from rollwalk.constants import GRAVITY
 from rollwalk.robot.model import RobotModel
+from rollwalk.robot.urdf_merge import merged_urdf
 from rollwalk.rotations import rotation_from_quat_xyzw, world_to_base_floats, world_to_base_pair
 from rollwalk.sim import (
     ConfigurationPacker,
@@ -57,20 +58,19 @@ MAX_JOINT_VELOCITY = 100.0  # [rad/s] PyBullet's own cap (its default is 100 as 
 
 
 def urdf_flags(robot: RobotModel) -> int:
-    """``loadURDF`` flags: inertias from the file, implicit cylinders, and for a URDF with fixed
-    joints (Upkie, Cookie) ``URDF_MERGE_FIXED_LINKS``: with its fixed-joint links kept apart,
-    PyBullet held Upkie's wheels nearly still on the ground (0.1 N m spun a wheel to 0.25 rad/s
-    in 0.3 s, where MuJoCo and the merged model reach 28–30 rad/s, the robot pitching over)."""
-    flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER
-    if robot.has_fixed_links:
-        flags |= p.URDF_MERGE_FIXED_LINKS
-    return flags
+    """``loadURDF`` flags: inertias from the file and implicit cylinders. A URDF with fixed
+    joints (Upkie, Cookie) is loaded as :func:`rollwalk.robot.urdf_merge.merged_urdf` merges it
+    (exact composite inertias), not with PyBullet's ``URDF_MERGE_FIXED_LINKS``, whose merged
+    inertias put Cookie's joint-space mass matrix 5 % and its gravity torques 0.18 N m off
+    Pinocchio's."""
+    return p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER
 
 
 def load_urdf(robot: RobotModel, client: int, fixed_base: bool = False, urdf_path=None) -> int:  # noqa: ANN001
-    """``p.loadURDF`` of the robot (or of ``urdf_path``, e.g. its mismatched copy) with
-    :func:`urdf_flags`; the merge's report, which PyBullet's C code prints on stdout line by
-    line, is silenced (stdout may be a JSON report)."""
+    """``p.loadURDF`` of the robot (or of ``urdf_path``, e.g. its mismatched copy), its fixed
+    links merged (:func:`rollwalk.robot.urdf_merge.merged_urdf`), with :func:`urdf_flags`;
+    what PyBullet's C code prints on stdout while loading is silenced (stdout may be a JSON
+    report)."""
     import os
     import sys
 
@@ -80,7 +80,7 @@ def load_urdf(robot: RobotModel, client: int, fixed_base: bool = False, urdf_pat
     try:
         os.dup2(devnull, 1)
         return p.loadURDF(
-            str(robot.urdf_path if urdf_path is None else urdf_path),
+            str(merged_urdf(robot.urdf_path if urdf_path is None else urdf_path)),
             basePosition=[0, 0, 1],
             useFixedBase=fixed_base,
             flags=urdf_flags(robot),
