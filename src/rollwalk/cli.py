@@ -247,14 +247,15 @@ def _cmd_robots(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
-    header = f"{'robot':<14} {'mass':>7} {'wheel r':>8} {'CoM z':>6} {'joints':>6}  modes       summary"
+    width = max(14, *(len(r["name"]) for r in rows))
+    header = f"{'robot':<{width}} {'mass':>7} {'wheel r':>8} {'CoM z':>6} {'joints':>6}  modes       summary"
     print(header)
     for r in rows:
         if "error" in r:
-            print(f"{r['name']:<14} {'-':>7} {'-':>8} {'-':>6} {'-':>6}  {'-':<11} {r['error']}")
+            print(f"{r['name']:<{width}} {'-':>7} {'-':>8} {'-':>6} {'-':>6}  {'-':<11} {r['error']}")
             continue
         print(
-            f"{r['name']:<14} {r['mass']:5.2f} kg {r['wheel_radius']:6.3f} m {r['com_height']:5.3f}"
+            f"{r['name']:<{width}} {r['mass']:6.2f} kg {r['wheel_radius']:6.3f} m {r['com_height']:5.3f}"
             f" {r['actuated_joints']:>6}  {','.join(r['modes']):<11} {r['summary']}"
         )
     return 0

@@ -33,7 +33,7 @@ from rollwalk.sim.terrain import Terrain
 
 RELATIVE_TOLERANCE = 1e-10
 # [kg] total masses of the URDFs as published (Upkie: the colleague's and upkie_description's figure)
-EXPECTED_MASS = {"wheeled-biped": 26.1, "upkie": 5.33922, "cookie": 6.3455344}
+EXPECTED_MASS = {"wheeled-biped": 26.1, "wheeled-biped-torso": 41.1, "upkie": 5.33922, "cookie": 6.3455344}
 
 
 @pytest.fixture(scope="module", params=sorted(known_robots()))

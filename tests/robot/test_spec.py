@@ -136,3 +136,34 @@ def test_figures_are_finite() -> None:
     f = figures(RobotModel.default())
     assert f["mass"] == pytest.approx(26.1) and f["com_height"] == pytest.approx(0.542, abs=1e-3)
     assert all(math.isfinite(v) for v in f.values())
+
+
+def test_torso_payload_is_where_the_spec_puts_it() -> None:
+    """wheeled-biped-torso: the shipped URDF plus a 15 kg body 0.25 m above the pelvis. At any
+    configuration its CoM is the mass-weighted mean of the shipped robot's and the payload's."""
+    torso, shipped = RobotModel.from_spec("wheeled-biped-torso"), RobotModel.default()
+    assert torso.total_mass == pytest.approx(shipped.total_mass + 15.0, rel=1e-12)
+    q = torso.nominal_configuration()
+    import pinocchio as pin
+
+    pelvis = pin.XYZQUATToSE3(q[0:7])
+    payload = pelvis.translation + pelvis.rotation @ np.array([0.0, 0.0, 0.25])
+    expected = (shipped.total_mass * shipped.com_position_world(q) + 15.0 * payload) / torso.total_mass
+    np.testing.assert_allclose(torso.com_position_world(q), expected, atol=1e-12)
+    wheels = torso.wheel_centre_positions_world(q)
+    assert abs(torso.com_position_world(q)[0] - wheels[:, 0].mean()) < 1e-6  # balanced
+
+
+@pytest.mark.parametrize(
+    "payload, fragment",
+    [
+        ('name = "t"\nparent = "nosuch"\nmass = 1.0\ncom = [0, 0, 0]\ninertia = [1, 1, 1]', "no link"),
+        ('name = "t"\nparent = "pelvis"\nmass = -1.0\ncom = [0, 0, 0]\ninertia = [1, 1, 1]', "mass must"),
+        ('name = "t"\nparent = "pelvis"\nmass = 1.0\ncom = [0, 0]\ninertia = [1, 1, 1]', "com must"),
+        ('name = "t"\nparent = "pelvis"\nmas = 1.0\ncom = [0, 0, 0]\ninertia = [1, 1, 1]', "unknown"),
+    ],
+)
+def test_bad_payloads_are_one_config_error(tmp_path: Path, payload: str, fragment: str) -> None:
+    path = write_spec(tmp_path, GOOD + "\n[[payloads]]\n" + payload + "\n")
+    with pytest.raises(ConfigError, match=fragment):
+        RobotModel.from_spec(load_spec(path))

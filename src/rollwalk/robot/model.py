@@ -113,7 +113,7 @@ class RobotModel:
         if not isinstance(spec, RobotSpec):
             spec = load_spec(spec)
         source = spec.urdf_path()
-        urdf = prepared_urdf(source, spec.wheel_joint_names)
+        urdf = prepared_urdf(source, spec.wheel_joint_names, spec.payloads)
         try:
             return cls._build(
                 urdf,

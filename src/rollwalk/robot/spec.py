@@ -3,6 +3,9 @@
 A spec names the URDF, the base link, the actuated joints of each leg (the wheel last), the
 links whose collision shape is the tyre, the wheel radius and tyre width, the nominal posture
 and the locomotion modes the kinematics allow (``"roll"``; ``"step"`` needs a lateral leg DOF).
+Optional ``[[payloads]]`` add rigid bodies fixed to a link of the URDF (the torso-heavy
+variant: a 15 kg upper body on the shipped robot's pelvis), written into the prepared URDF by
+:func:`rollwalk.robot.urdf_prep.prepared_urdf`, so all three loaders see the same model.
 Optional ``[planner]``, ``[wbc]`` and ``[fall]`` tables override the values derived from the
 robot's size (:func:`rollwalk.scenarios.robot_layer.robot_layer`). The known robots are the files in
 ``rollwalk/robot/specs/`` (docs/robots.md); ``--robot PATH`` takes any other file.
@@ -33,8 +36,23 @@ DEFAULT_ROBOT = "wheeled-biped"
 MODES = ("roll", "step")
 _KEYS = {
     "name", "summary", "urdf", "base_link", "modes", "wheel_radius", "wheel_width",
-    "joints", "wheels", "nominal", "planner", "wbc", "fall",
+    "joints", "wheels", "nominal", "planner", "wbc", "fall", "payloads",
 }  # fmt: skip
+_PAYLOAD_KEYS = {"name", "parent", "mass", "com", "inertia", "box"}
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid body fixed to ``parent``: its CoM at ``com`` in the parent's frame, a diagonal
+    inertia about its CoM (axes of the parent), and a box collision of size ``box`` around
+    its CoM (none when empty)."""
+
+    name: str
+    parent: str
+    mass: float  # [kg]
+    com: tuple[float, float, float]  # [m] in the parent link's frame
+    inertia: tuple[float, float, float]  # [kg m²] ixx, iyy, izz about the CoM
+    box: tuple[float, ...] = ()  # [m] collision box size (x, y, z), or ()
 
 
 @dataclass(frozen=True)
@@ -54,6 +72,7 @@ class RobotSpec:
     planner: dict[str, Any] = field(default_factory=dict)  # overrides of the derived values
     wbc: dict[str, Any] = field(default_factory=dict)
     fall: dict[str, Any] = field(default_factory=dict)
+    payloads: tuple[Payload, ...] = ()
     source: Path | None = None  # the TOML file it came from
 
     @property
@@ -92,6 +111,13 @@ class RobotSpec:
 
     def supports(self, mode: str) -> bool:
         return mode in self.modes
+
+
+def _list_of_tables(where: str, data: dict[str, Any]) -> list[dict[str, Any]]:
+    value = data.get("payloads", [])
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise ConfigError(f"{where}: payloads must be an array of tables ([[payloads]]), got {value!r}")
+    return value
 
 
 def known_robots() -> dict[str, Path]:
@@ -162,6 +188,45 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
             )
         return dict(value)
 
+    def vector(key: str, value: Any, count: int, positive: bool = False) -> tuple[float, ...]:
+        ok = (
+            isinstance(value, list)
+            and len(value) == count
+            and all(
+                not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v) for v in value
+            )
+            and (not positive or all(v > 0 for v in value))
+        )
+        if not ok:
+            what = "positive numbers" if positive else "numbers"
+            raise ConfigError(f"{where}: {key} must be a list of {count} {what}, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def payload(i: int, item: dict[str, Any]) -> Payload:
+        key = f"payloads[{i}]"
+        unknown = set(item) - _PAYLOAD_KEYS
+        missing = {"name", "parent", "mass", "com", "inertia"} - set(item)
+        if unknown or missing:
+            raise ConfigError(
+                f"{where}: {key}: unknown {sorted(unknown)} / missing {sorted(missing)} key(s); "
+                f"allowed: {sorted(_PAYLOAD_KEYS)}"
+            )
+        mass = item["mass"]
+        if (
+            isinstance(mass, bool)
+            or not isinstance(mass, int | float)
+            or not (math.isfinite(mass) and mass > 0)
+        ):
+            raise ConfigError(f"{where}: {key}.mass must be a number > 0 [kg], got {mass!r}")
+        return Payload(
+            name=text(f"{key}.name", item["name"]),
+            parent=text(f"{key}.parent", item["parent"]),
+            mass=float(mass),
+            com=vector(f"{key}.com", item["com"], 3),  # type: ignore[arg-type]
+            inertia=vector(f"{key}.inertia", item["inertia"], 3, positive=True),  # type: ignore[arg-type]
+            box=vector(f"{key}.box", item["box"], 3, positive=True) if "box" in item else (),
+        )
+
     joints = table("joints", set(SIDES))
     if set(joints) != set(SIDES):
         raise ConfigError(f"{where}: [joints] must list both legs: {', '.join(SIDES)}")
@@ -184,6 +249,7 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
     bad = set(modes) - set(MODES)
     if bad or "roll" not in modes:
         raise ConfigError(f"{where}: modes must include 'roll' and be among {list(MODES)}, got {list(modes)}")
+    payloads = tuple(payload(i, item) for i, item in enumerate(_list_of_tables(where, data)))
     return RobotSpec(
         name=text("name", data["name"]),
         urdf=text("urdf", data["urdf"]),
@@ -198,5 +264,6 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
         planner=table("planner"),
         wbc=table("wbc"),
         fall=table("fall"),
+        payloads=payloads,
         source=source,
     )

@@ -11,6 +11,8 @@ Third-party URDFs differ from the shipped one in three ways that matter here:
 * visual meshes under ``package://`` paths that no loader here can resolve: those visuals are
   dropped (both simulators draw the collision geometry).
 
+A spec's payloads (:class:`rollwalk.robot.spec.Payload`) are added as links on fixed joints.
+
 A URDF that needs none of this (the shipped one) is used as it is.
 """
 
@@ -24,6 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rollwalk.errors import ConfigError
+from rollwalk.robot.spec import Payload
 
 
 def cache_dir() -> Path:
@@ -31,13 +34,39 @@ def cache_dir() -> Path:
     return Path(base) / "rollwalk" / "urdf"
 
 
-def prepared_urdf(path: Path, wheel_joints: Sequence[str]) -> Path:
+def add_payload(root: ET.Element, payload: Payload, path: Path) -> None:
+    """A link ``payload.name`` on a fixed joint to ``payload.parent`` (its frame at the CoM)."""
+    links = {link.get("name") for link in root.iter("link")}
+    if payload.parent not in links:
+        raise ConfigError(f"payload {payload.name!r}: URDF {path} has no link {payload.parent!r}")
+    if payload.name in links:
+        raise ConfigError(f"payload {payload.name!r}: URDF {path} already has a link of that name")
+    link = ET.SubElement(root, "link", name=payload.name)
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=repr(payload.mass))
+    ixx, iyy, izz = (repr(v) for v in payload.inertia)
+    ET.SubElement(inertial, "inertia", ixx=ixx, iyy=iyy, izz=izz, ixy="0", ixz="0", iyz="0")
+    if payload.box:
+        collision = ET.SubElement(link, "collision")
+        ET.SubElement(collision, "origin", xyz="0 0 0", rpy="0 0 0")
+        geometry = ET.SubElement(collision, "geometry")
+        ET.SubElement(geometry, "box", size=" ".join(repr(v) for v in payload.box))
+    joint = ET.SubElement(root, "joint", name=f"{payload.name}_fixed", type="fixed")
+    ET.SubElement(joint, "origin", xyz=" ".join(repr(v) for v in payload.com), rpy="0 0 0")
+    ET.SubElement(joint, "parent", link=payload.parent)
+    ET.SubElement(joint, "child", link=payload.name)
+
+
+def prepared_urdf(path: Path, wheel_joints: Sequence[str], payloads: Sequence[Payload] = ()) -> Path:
     """``path`` itself when it needs no change, else the path of the patched copy."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ConfigError(f"malformed URDF {path}: {exc}") from None
-    changed = False
+    changed = bool(payloads)
+    for payload in payloads:
+        add_payload(root, payload, path)
     joints = {j.get("name"): j for j in root.iter("joint")}
     for name in wheel_joints:
         joint = joints.get(name)
