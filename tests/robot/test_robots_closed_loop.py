@@ -1,6 +1,7 @@
-"""Upkie and Cookie in closed loop (MuJoCo), judged from the log: they stand and roll. Skipped
-when their description packages are not installed (``pip install 'rollwalk[robots]'``).
-PyBullet is not tested here: neither robot stands there for 10 s yet (docs/robots.md, "Measured")."""
+"""Upkie and Cookie in closed loop, judged from the log: they stand (both simulators) and roll.
+Skipped when their description packages are not installed (``pip install 'rollwalk[robots]'``).
+Before the cascade merged their nearly-dependent lateral rolling rows (``wbc.hard_rank_tolerance``)
+both fell standing in PyBullet within 1–2 s."""
 
 from __future__ import annotations
 
@@ -14,12 +15,13 @@ from rollwalk.scenarios import get_scenario
 pytestmark = pytest.mark.slow
 
 
+@pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
 @pytest.mark.parametrize("name", ["upkie", "cookie"])
-def test_stands(name: str) -> None:
+def test_stands(name: str, sim: str) -> None:
     load_or_skip(name)
     scenario = get_scenario("stand")
     config = scenario.defaults()
-    config.robot, config.duration_s = name, 2.0
+    config.robot, config.sim, config.duration_s = name, sim, 3.0
     metrics = run_config(scenario, config)
     assert not metrics["fell"] and metrics["non_wheel_contacts"] == 0
     assert metrics["com_drift"] < 0.05  # [m]

@@ -56,6 +56,7 @@ def test_layer_scales_with_the_robot() -> None:
     f = figures(robot)
     assert layer["planner.com_height"] == pytest.approx(f["com_height"])
     assert layer["terrain.max_height"] == pytest.approx(0.5 * 0.05)
+    assert layer["wbc.hard_rank_tolerance"] == 1e-3  # its lateral rolling rows are nearly one
     # half of 2 × 1.7 N m / 0.05 m over 5.34 kg
     assert layer["planner.wheel_acceleration_max"] == pytest.approx(0.5 * 68.0 / 5.33922, rel=1e-3)
     assert layer["fall.min_base_height"] == pytest.approx(0.5 * f["base_height"])

@@ -182,3 +182,29 @@ def test_redundant_tasks_are_harmless():
     for k in range(1, len(levels)):
         assert level_cost(levels[k], solution.x) == pytest.approx(costs_ref[k], rel=1e-5, abs=1e-7)
     assert A0.shape == (3, N)
+
+
+def test_near_redundant_hard_rows_are_merged_with_a_hard_rank_tolerance():
+    """Two hard rows that are nearly one (a second row = the first + 1e-5 of another
+    direction) and disagree by 1e-3: solved as independent they need a solution of norm
+    ~1e-3 / 1e-5 = 100; with ``hard_rank_tol`` above their pivot one row is dropped, the
+    solution stays O(1) and the disagreement is reported as level 0's cost."""
+    rng = np.random.default_rng(3)
+    a, d = rng.normal(size=N), rng.normal(size=N)
+    a /= np.linalg.norm(a)
+    d -= (d @ a) * a
+    d /= np.linalg.norm(d)
+    A0 = np.vstack([a, a + 1e-5 * d])
+    b0 = np.array([1.0, 1.0 + 1e-3])
+    target = rng.normal(size=N)
+    levels = [
+        Level([WeightedTask("pair", Equality(A0, b0))]),
+        Level([WeightedTask("reg", Equality(np.eye(N), target), 1.0)]),
+    ]
+    strict = CascadeSolver().solve(levels, N)
+    merged = CascadeSolver(hard_rank_tol=1e-3).solve(levels, N)
+    np.testing.assert_allclose(A0 @ strict.x, b0, atol=1e-9)  # both rows held exactly
+    assert abs(strict.x @ d) == pytest.approx(100.0, rel=0.01)
+    assert abs(merged.x @ d - target @ d) < 1e-3  # the weak direction left to the next level
+    assert min(abs(A0[0] @ merged.x - 1.0), abs(A0[1] @ merged.x - 1.001)) < 1e-12  # one row held
+    assert merged.level_costs[0] == pytest.approx(1e-6, rel=0.01)  # (1e-3)², the accepted disagreement

@@ -121,7 +121,7 @@ class SidestepPastWall(parts.StepCommand):
 
     def front_gap(self, state: RobotState) -> float:
         """[m] from the robot's front (the base's or a wheel's, whichever is ahead) to the wall."""
-        base = float(state.base_position_world[0]) + parts.base_half_length()
+        base = float(state.base_position_world[0]) + parts.base_half_length(self.config.robot)
         wheels = float(np.max(state.wheel_centre_position_world[:, 0])) + self.config.planner.wheel_radius
         return self.wall_x - max(base, wheels)
 
@@ -234,7 +234,7 @@ class HybridBarrier(Scenario):
     def required_shift(config: ScenarioConfig) -> float:
         """[m] signed lateral shift the supervisor aims at (negative: to the right)."""
         b, h = config.barrier, config.hybrid
-        shift = b.overlap + parts.base_half_width() + h.wall_margin
+        shift = b.overlap + parts.base_half_width(config.robot) + h.wall_margin
         return -shift if b.side == "left" else shift
 
     def default_duration(self, config: ScenarioConfig) -> float:
@@ -246,7 +246,7 @@ class HybridBarrier(Scenario):
 
     def check(self, config: ScenarioConfig) -> None:
         super().check(config)
-        overlap, half = config.barrier.overlap, parts.base_half_width()
+        overlap, half = config.barrier.overlap, parts.base_half_width(config.robot)
         if not overlap + half > 0:
             raise ConfigError(
                 f"hybrid-barrier: barrier.overlap={overlap:g} m puts the wall's edge at |y| = "
@@ -276,7 +276,7 @@ class HybridBarrier(Scenario):
             return [f"stopped before the barrier: {m['obstacle_abort_reason']}", *reasons]
         if m["max_abs_yaw_rad"] > c.criteria.max_abs_yaw_rad:
             reasons.append(f"|yaw| reached {m['max_abs_yaw_rad']:.2f} rad > {c.criteria.max_abs_yaw_rad} rad")
-        need = c.barrier.overlap + parts.base_half_width()
+        need = c.barrier.overlap + parts.base_half_width(c.robot)
         if abs(m["lateral_shift"]) < need:
             reasons.append(f"lateral shift {m['lateral_shift']:.2f} m, the wall needs ≥ {need:.2f} m")
         return reasons + parts.past(m, self.far_face(c), "barrier")

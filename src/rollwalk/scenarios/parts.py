@@ -351,41 +351,43 @@ def ground(config: ScenarioConfig, boxes: tuple[Box, ...] = (), trench: Trench |
     return Terrain(friction=config.friction, heightfield=heightfield, boxes=tuple(boxes), trench=trench)
 
 
-def base_half_length(robot: RobotModel | None = None) -> float:
-    """[m] half the forward length of the base link's collision boxes (from the URDF, as
+def base_half_length(robot: RobotModel | str | None = None) -> float:
+    """[m] half the forward length of the collision boxes fixed to the base (from the URDF, as
     :func:`base_half_width`): how far the base reaches ahead of its origin."""
     return _base_half_extent(robot, 0)
 
 
-def base_half_width(robot: RobotModel | None = None) -> float:
-    """[m] half the lateral width of the base link's collision boxes (the pelvis of the shipped
-    robot, 0.15 m): what must clear a wall beside the path. From the robot's URDF (the default
-    robot's is computed once)."""
+def base_half_width(robot: RobotModel | str | None = None) -> float:
+    """[m] half the lateral width of the collision boxes fixed to the base link (the pelvis of
+    the shipped robot, 0.15 m; with the torso variant's upper body 0.175 m): what must clear a
+    wall beside the path. ``robot`` is a model, a robot name or spec path (``config.robot``),
+    or None for the shipped robot; a name's value is computed once."""
     return _base_half_extent(robot, 1)
 
 
-def _base_half_extent(robot: RobotModel | None, axis: int) -> float:
-    if robot is None:
-        return _default_base_half_extent(axis)
+def _base_half_extent(robot: RobotModel | str | None, axis: int) -> float:
+    if robot is None or isinstance(robot, str):
+        return _named_base_half_extent(robot, axis)
     import pinocchio as pin
 
     geometry = pin.buildGeomFromUrdf(robot.pin_model, str(robot.urdf_path), pin.GeometryType.COLLISION)
-    base = robot.pin_model.getFrameId(robot.base_frame_name)
-    widths = [
+    base_joint = robot.pin_model.frames[robot.pin_model.getFrameId(robot.base_frame_name)].parentJoint
+    widths = [  # the boxes of every link fixed to the base (Pinocchio lumps them on its joint)
         float(obj.geometry.halfSide[axis])
         for obj in geometry.geometryObjects
-        if obj.parentFrame == base and hasattr(obj.geometry, "halfSide")
+        if obj.parentJoint == base_joint and hasattr(obj.geometry, "halfSide")
     ]
     if not widths:
         raise ValueError(f"{robot.urdf_path}: no collision box on the base link {robot.base_frame_name!r}")
     return max(widths)
 
 
-@lru_cache(maxsize=2)
-def _default_base_half_extent(axis: int) -> float:
-    from rollwalk.robot import RobotModel
+@lru_cache(maxsize=8)
+def _named_base_half_extent(name: str | None, axis: int) -> float:
+    from rollwalk.robot.catalog import robot_model
+    from rollwalk.robot.spec import DEFAULT_ROBOT
 
-    return _base_half_extent(RobotModel.default(), axis)
+    return _base_half_extent(robot_model(name or DEFAULT_ROBOT), axis)
 
 
 # ---------------------------------------------------------------------------- criteria parts

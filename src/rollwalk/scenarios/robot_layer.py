@@ -14,7 +14,10 @@ replaces each robot-dependent value that still has the shipped default by the ro
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
 * for a robot that cannot step (modes without ``"step"``: no lateral leg joint, no lateral
   wheel slip) the rows its kinematics cannot serve: ``wbc.stance_wheel_axes = 1`` (a wheel
-  centre's y follows the base) and no feedback on the CoM's y (``wbc.com_kp``/``com_kd`` y = 0);
+  centre's y follows the base), no feedback on the CoM's y (``wbc.com_kp``/``com_kd`` y = 0),
+  and ``wbc.hard_rank_tolerance = 1e-3``: the two wheels' lateral rolling rows are nearly one
+  (the structure fixes the wheels' lateral separation), so the cascade treats them as one
+  (:class:`rollwalk.wbc.hqp.CascadeSolver`);
 * then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.
 
 A value the user set (TOML file, ``--set``) differs from the default and is kept; a value set
@@ -37,6 +40,7 @@ SHIPPED_COM_HEIGHT = 0.542  # [m] docs/robot.md
 SHIPPED_ZMP_OFFSET_MAX = 0.25  # [m]
 MAX_WHEEL_ACCELERATION = 20.0  # [m/s²] the shipped default
 MAX_SPEED = 6.0  # [m/s]
+HARD_RANK_TOLERANCE_NO_LATERAL_JOINT = 1e-3  # [-] relative level-0 pivot (wbc.hard_rank_tolerance)
 
 
 def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
@@ -69,6 +73,10 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         kp, kd = reference_gains()
         layer["wbc.com_kp"] = (kp[0], 0.0, kp[2])
         layer["wbc.com_kd"] = (kd[0], 0.0, kd[2])
+        # the structure fixes the wheels' lateral separation: their two lateral rolling rows are
+        # nearly one (level-0 pivot ~1e-4 relative); solved as two, their small disagreement
+        # came back amplified ~10³× (Upkie and Cookie fell standing in PyBullet at 1–2 s)
+        layer["wbc.hard_rank_tolerance"] = HARD_RANK_TOLERANCE_NO_LATERAL_JOINT
     for section in ("planner", "wbc", "fall"):
         for key, value in getattr(spec, section).items():
             layer[f"{section}.{key}"] = value

@@ -180,6 +180,10 @@ class WBCConfig:
     pivot_scrub_rate: float = 0.05  # [rad/s]
     rolling_velocity_gain: float = 0.0  # [1/s] optional Baumgarte feedback on contact-point slip
     solver: str = "cascade"  # "cascade" | "daqp_hierarchical"
+    # [-] the cascade's rank tolerance of the hard equalities (relative pivot): rows below it are
+    # redundant and their residual accepted (CascadeSolver.hard_rank_tol; robots without a
+    # lateral leg joint get 1e-3 from their robot layer, the shipped robot keeps 1e-9)
+    hard_rank_tolerance: float = 1e-9
     # joint position limits as hard q̈ bounds (rollwalk.wbc.joint_limits): stop at the limit
     # within the horizon, recovery demand clipped
     joint_limits: bool = True
@@ -260,6 +264,8 @@ class WBCConfig:
             raise ValueError(f"joint_limit_margin must be ≥ 0, got {self.joint_limit_margin!r}")
         if not 0.0 <= self.fallback_decay <= 1.0:
             raise ValueError(f"fallback_decay must be in [0, 1], got {self.fallback_decay!r}")
+        if not (1e-12 <= self.hard_rank_tolerance < 1.0):
+            raise ValueError(f"hard_rank_tolerance must be in [1e-12, 1), got {self.hard_rank_tolerance!r}")
         if self.min_normal_force < 0.0 or self.friction_coefficient <= 0.0:
             raise ValueError("min_normal_force must be ≥ 0 and friction_coefficient > 0")
 

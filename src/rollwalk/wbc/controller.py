@@ -81,7 +81,11 @@ class WholeBodyController:
         self._wheels_locked = False  # last tick's refs.wheels_locked (the lock latches its angle)
         self.assembler = Assembler(self.stack, c, self.nv, self.num_wheels)
         self.num_levels = self.assembler.num_levels
-        self.solver = CascadeSolver() if c.solver == "cascade" else DaqpHierarchicalSolver()
+        self.solver = (
+            CascadeSolver(hard_rank_tol=c.hard_rank_tolerance)
+            if c.solver == "cascade"
+            else DaqpHierarchicalSolver()
+        )
         self.qp_failures = 0
         self.level_skips = 0  # ticks where a lower level (≥ 2) was dropped; τ still valid
         self.ticks = 0

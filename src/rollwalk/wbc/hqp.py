@@ -267,7 +267,15 @@ def _daqp(H, f, C, upper, lower, sense, **settings):
 class CascadeSolver:
     """Nullspace cascade of dense DAQP solves (see the module docstring).
 
-    ``rank_tol`` decides the rank of ``A N`` (relative to its largest |R_ii|); each level's
+    ``rank_tol`` decides the rank of ``A N`` (relative to its largest |R_ii|); ``hard_rank_tol``
+    (default: ``rank_tol``) that of the level-0 equalities: rows whose pivot falls below it are
+    taken as redundant, and their residual (the part of ``b₀`` the other rows cannot meet) is
+    accepted and reported as level 0's cost instead of raising. A robot whose wheels' lateral
+    separation the structure fixes (no lateral leg joint: Upkie, Cookie) has two lateral
+    rolling rows that are nearly one (pivot 5.6e-4 against the dynamics' rows); solved as
+    independent, their small disagreement (from the estimated velocity's) came back amplified
+    ~10³ times as knee accelerations and a lateral squeeze between the wheels, and the robots
+    fell standing in PyBullet. Each level's
     Hessian in ``z`` is singular when the level does not use all remaining freedom: DAQP's
     proximal-point iterations (``eps_prox``) handle that exactly; ``regularization`` optionally
     adds ``ε I`` (relative to the mean diagonal) instead, which is inexact.
@@ -281,8 +289,10 @@ class CascadeSolver:
         eps_prox: float = 1e-6,
         regularization: float = 0.0,
         eq_tol: float = 1e-6,
+        hard_rank_tol: float | None = None,
     ) -> None:
         self.rank_tol = rank_tol
+        self.hard_rank_tol = rank_tol if hard_rank_tol is None else hard_rank_tol
         self.eps_prox = eps_prox
         self.regularization = regularization
         self.retry_regularization = 1e-4
@@ -361,10 +371,11 @@ class CascadeSolver:
         A0, b0 = eq0
         m0 = A0.shape[0]
         if m0:
-            x, N, rank, residual2 = kernels.equality_nullspace(_c(A0), _c(b0), self.rank_tol)
+            x, N, rank, residual2 = kernels.equality_nullspace(_c(A0), _c(b0), self.hard_rank_tol)
             if rank < m0:  # redundant rows: they must be consistent (full row rank always is)
                 costs[0] = residual2
-                if np.sqrt(residual2) > self.eq_tol * (1.0 + np.abs(b0).max()):
+                near_redundant = self.hard_rank_tol > self.rank_tol  # their residual is accepted
+                if not near_redundant and np.sqrt(residual2) > self.eq_tol * (1.0 + np.abs(b0).max()):
                     raise HQPError(
                         f"level 0 equalities are inconsistent (residual {np.sqrt(residual2):.3g})",
                         _snapshot(levels),
