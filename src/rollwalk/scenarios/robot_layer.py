@@ -74,7 +74,8 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         layer["wbc.com_kp"] = (kp[0], 0.0, kp[2])
         layer["wbc.com_kd"] = (kd[0], 0.0, kd[2])
         # the structure fixes the wheels' lateral separation: their two lateral rolling rows are
-        # nearly one (level-0 pivot ~1e-4 relative); solved as two, their small disagreement
+        # nearly one (their relative pivot lies between 1e-5 and 1e-4: the tolerance's basin
+        # is 1e-4 … 1e-2, docs/robots.md); solved as two, their small disagreement
         # came back amplified ~10³× (Upkie and Cookie fell standing in PyBullet at 1–2 s)
         layer["wbc.hard_rank_tolerance"] = HARD_RANK_TOLERANCE_NO_LATERAL_JOINT
     for section in ("planner", "wbc", "fall"):

@@ -272,7 +272,8 @@ class CascadeSolver:
     taken as redundant, and their residual (the part of ``b₀`` the other rows cannot meet) is
     accepted and reported as level 0's cost instead of raising. A robot whose wheels' lateral
     separation the structure fixes (no lateral leg joint: Upkie, Cookie) has two lateral
-    rolling rows that are nearly one (pivot 5.6e-4 against the dynamics' rows); solved as
+    rolling rows that are nearly one (the hard equalities' smallest singular value 5.6e-4, the
+    next 0.06); solved as
     independent, their small disagreement (from the estimated velocity's) came back amplified
     ~10³ times as knee accelerations and a lateral squeeze between the wheels, and the robots
     fell standing in PyBullet. Each level's
