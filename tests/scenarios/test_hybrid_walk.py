@@ -1,8 +1,7 @@
 """``hybrid-walk``: continuous hybrid stepping (LS/RS while rolling, no DS between steps).
 
-The whole default run (32 steps) passes in PyBullet on seeds 0–2 and falls in MuJoCo after
-15–18 steps (docs/architecture.md, "Continuous hybrid stepping"); what holds in both simulators,
-and is tested here, is the scenario with 12 steps. The verdict's own logic is tested on
+The whole default run (32 steps) passes in both simulators on noise seeds 0–2
+(docs/architecture.md, "Continuous hybrid stepping"); seed 0 is tested here. The verdict's own logic is tested on
 synthetic metrics.
 """
 
@@ -20,10 +19,11 @@ from rollwalk.scenarios.hybrid_walk import TRANSIENT_S, stepping_start_s
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
-def test_twelve_continuous_hybrid_steps_in_both_simulators(sim):
+def test_the_continuous_hybrid_gait_in_both_simulators(sim):
+    """The default run (10 s, 32 steps), judged by its own criteria, and the contact sequence."""
     scenario = get_scenario("hybrid-walk")
     config = scenario.defaults()
-    config.sim, config.duration_s, config.criteria.min_steps = sim, 5.0, 12
+    config.sim = sim
     result = run_scenario(scenario, config)
     m, log = result.metrics, result.log
     assert m["success"], m["failure_reasons"]
@@ -33,7 +33,7 @@ def test_twelve_continuous_hybrid_steps_in_both_simulators(sim):
     # continuous: after the weight shift no double support at all, and the phases alternate
     assert not np.any(phase[stepping] == PHASE_CODES["DS"])
     switches = np.flatnonzero(np.diff(phase[stepping]) != 0)
-    assert len(switches) >= 11
+    assert len(switches) >= config.criteria.min_steps - 1
     durations = np.diff(t[stepping][switches])
     np.testing.assert_allclose(durations, config.planner.step_duration, atol=2 * config.timing.control_dt)
     # the stance wheel rolls: the robot keeps v* while stepping

@@ -301,6 +301,7 @@ def test_wheels_roll_fast_without_slipping(robot: RobotModel, name: str) -> None
 @pytest.mark.parametrize("name", SIMS)
 def test_external_force_changes_the_momentum(robot: RobotModel, name: str) -> None:
     sim = make_backend(name, robot, Terrain.flat())
+    pin.seed(1)  # random_state's orientation comes from Pinocchio's generator: the same pose every run
     q, _ = random_state(robot, np.random.default_rng(1))
     sim.reset(q, np.zeros(robot.nv))
     force, duration = np.array([60.0, -30.0, 0.0]), 0.1  # [N], [s]
