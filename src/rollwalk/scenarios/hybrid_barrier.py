@@ -148,14 +148,15 @@ class ShiftByGait(parts.StepCommand):
             return out
         v_est = max(float(state.com_velocity_world[0]), 0.0)
         gap = front_gap(self.config, self.wall_x, state)
-        # the phase under way (weight shift or step), then one step at zero lateral command
-        time_left = gait.status().time_left_s + self.config.planner.step_duration
-        speed = self.lateral_speed(abs(self.required_shift) - shifted, gap, float(out[0]), gait)
+        phase_left = gait.status().time_left_s  # of the phase under way (weight shift or step)
+        remaining = abs(self.required_shift) - shifted
+        speed = self.lateral_speed(remaining, gap, max(v_est, float(out[0])), phase_left, t)
+        time_left = phase_left + self.config.planner.step_duration  # then one step at zero lateral command
         stop = parts.stopping_distance(self.config, v_est)
         if not self.committed and gap - v_est * time_left <= stop:
             # the last tick from which a brake still stops before the wall: go on only if the
             # rest of the shift, at the commanded lateral speed, ends before the wall
-            left = (abs(self.required_shift) - shifted) / speed + time_left
+            left = remaining / speed + time_left
             clearance = gap - v_est * left
             if clearance >= self.config.hybrid.brake_margin:
                 self.committed = True
@@ -192,16 +193,17 @@ class ShiftByGait(parts.StepCommand):
             gait.process_event(GaitEvent.ROLL, t)  # at the end of this step
             self._roll_after_step = None
 
-    def lateral_speed(self, remaining: float, gap: float, forward: float, gait: GaitStateMachine) -> float:
+    def lateral_speed(self, remaining: float, gap: float, speed_x: float, time_left: float, t: float) -> float:
         """[m/s] the lateral command: ``barrier.lateral_speed``, or faster (up to
-        ``barrier.max_lateral_speed``) when the ``remaining`` shift [m] would otherwise end less
-        than ``hybrid.brake_margin`` before the wall (``gap`` [m] from the robot's front) at
-        the ``forward`` command [m/s], one step at zero lateral command included."""
+        ``barrier.max_lateral_speed``) when the ``remaining`` shift [m] would otherwise end later
+        than ``barrier.shift_time_s`` after the gait request, or, counted as the commit test
+        counts it (the phase under way, ``time_left`` [s], the shift, one more step), less than
+        1.5 ``hybrid.brake_margin`` before the wall (``gap`` [m] from the robot's front, at
+        ``speed_x`` [m/s])."""
         b, c = self.config.barrier, self.config
-        status = gait.status()
-        weight_shift = status.time_left_s if status.current.phase is ContactPhase.DS else 0.0
-        time_to_wall = (gap - c.hybrid.brake_margin) / max(forward, 0.1)
-        available = time_to_wall - c.planner.step_duration - weight_shift
+        to_wall = (gap - 1.5 * c.hybrid.brake_margin) / max(speed_x, 0.1) - c.planner.step_duration - time_left
+        budget = self.shift_start_s + b.shift_time_s - t - time_left
+        available = min(to_wall, budget)
         if available <= 0.0:
             return b.max_lateral_speed
         return min(max(b.lateral_speed, remaining / available), b.max_lateral_speed)

@@ -121,6 +121,7 @@ class BarrierConfig:
     method: str = "gait"
     lateral_speed: float = 0.25  # [m/s] "gait": the lateral command while shifting
     max_lateral_speed: float = 0.4  # [m/s] "gait": faster when the wall is near, up to this
+    shift_time_s: float = 2.5  # [s] "gait": faster when the shift would end later after the request
 
 
 @dataclass
@@ -309,6 +310,10 @@ class ScenarioConfig:
                     f"barrier.{key}={value:g} m/s is out of range; allowed: "
                     f"(0, {MAX_BARRIER_LATERAL_SPEED:g}] (the hybrid gait's lateral command)"
                 )
+        if not 0.0 < self.barrier.shift_time_s <= 60.0:
+            raise ConfigError(
+                f"barrier.shift_time_s={self.barrier.shift_time_s:g} s is out of range; allowed: (0, 60] s"
+            )
         if self.barrier.max_lateral_speed < self.barrier.lateral_speed:
             raise ConfigError(
                 f"barrier.max_lateral_speed={self.barrier.max_lateral_speed:g} m/s is below "
