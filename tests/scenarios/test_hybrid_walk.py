@@ -1,8 +1,8 @@
 """``hybrid-walk``: continuous hybrid stepping (LS/RS while rolling, no DS between steps).
 
 The whole default run (32 steps) passes in both simulators on noise seeds 0–2
-(docs/architecture.md, "Continuous hybrid stepping"); seed 0 is tested here. The verdict's own logic is tested on
-synthetic metrics.
+(docs/architecture.md, "Continuous hybrid stepping"); seed 0 is tested here. The verdict's own
+logic is tested on synthetic metrics.
 """
 
 from __future__ import annotations

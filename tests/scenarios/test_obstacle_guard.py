@@ -2,9 +2,9 @@
 
 ``parts.SwingOverInterval`` (box, trench) times one hybrid episode at the speed the robot has
 (the command held through it) or brakes before the obstacle; ``ShiftByGait`` and
-``SidestepPastWall`` (barrier) brake when the shift cannot finish before the wall. The fast tests run the supervisors on
-a point moving with their command (``parts.rehearse``); the closed-loop ones are judged from
-the log.
+``SidestepPastWall`` (barrier) brake when the shift cannot finish before the wall. The fast
+tests run the supervisors on a point moving with their command (``parts.rehearse``); the
+closed-loop ones are judged from the log.
 """
 
 from __future__ import annotations

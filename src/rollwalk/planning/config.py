@@ -165,7 +165,8 @@ class PlannerConfig:
             raise ConfigError(
                 f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
             )
-        if not (0.0 <= self.hybrid_lateral_integral_gain <= 1.0 and 0.0 <= self.hybrid_lateral_correction_max <= 1.0):
+        gain, limit = self.hybrid_lateral_integral_gain, self.hybrid_lateral_correction_max
+        if not (0.0 <= gain <= 1.0 and 0.0 <= limit <= 1.0):
             raise ConfigError(
                 f"planner.hybrid_lateral_integral_gain={self.hybrid_lateral_integral_gain:g} / "
                 f"hybrid_lateral_correction_max={self.hybrid_lateral_correction_max:g} m/s out of range; "

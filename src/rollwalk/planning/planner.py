@@ -351,7 +351,9 @@ class MotionPlanner:
             if prev.phase is ContactPhase.DS:
                 self._stride.reset()
             else:  # a step just ended: integral action on the lateral command (LateralStride)
-                self._stride.step_done(self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_correction_max)
+                self._stride.step_done(
+                    self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_correction_max
+                )
         if cur.phase is ContactPhase.DS:
             self._stride.reset()
             self._swing = None

@@ -92,12 +92,12 @@ class ShiftByGait(parts.StepCommand):
     the CoM in DS).
 
     Never into the wall: on the last tick from which a brake still stops before the wall (the
-    phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if the rest of the
-    shift at the commanded lateral speed ends at least ``hybrid.brake_margin`` before the wall;
-    otherwise the gait returns to rolling (after one more step at zero lateral command) and, once
-    in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`; braking while
-    stepping fell: sagittal forces in point-foot single support are what the WBC holds worst);
-    :meth:`report` gives the reason (``obstacle_abort_reason``).
+    phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if
+    the rest of the shift at the commanded lateral speed ends at least ``hybrid.brake_margin``
+    before the wall; otherwise the gait returns to rolling (after one more step at zero lateral
+    command) and, once in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`;
+    braking while stepping fell: sagittal forces in point-foot single support are what the WBC
+    holds worst); :meth:`report` gives the reason (``obstacle_abort_reason``).
     """
 
     def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
@@ -124,7 +124,8 @@ class ShiftByGait(parts.StepCommand):
         self._wind_down(gait, t)
         if self.phase == "braking":
             cur = gait.current
-            if self.brake_since_s is None and cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS:
+            rolling = cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS
+            if self.brake_since_s is None and rolling:
                 self.brake_since_s = t  # back in rolling DS: brake now (not while stepping)
             if self.brake_since_s is None:
                 out[0] = self.brake_from  # the speed held to the end of the stepping
@@ -193,7 +194,9 @@ class ShiftByGait(parts.StepCommand):
             gait.process_event(GaitEvent.ROLL, t)  # at the end of this step
             self._roll_after_step = None
 
-    def lateral_speed(self, remaining: float, gap: float, speed_x: float, time_left: float, t: float) -> float:
+    def lateral_speed(
+        self, remaining: float, gap: float, speed_x: float, time_left: float, t: float
+    ) -> float:
         """[m/s] the lateral command: ``barrier.lateral_speed``, or faster (up to
         ``barrier.max_lateral_speed``) when the ``remaining`` shift [m] would otherwise end later
         than ``barrier.shift_time_s`` after the gait request, or, counted as the commit test
@@ -201,7 +204,8 @@ class ShiftByGait(parts.StepCommand):
         1.5 ``hybrid.brake_margin`` before the wall (``gap`` [m] from the robot's front, at
         ``speed_x`` [m/s])."""
         b, c = self.config.barrier, self.config
-        to_wall = (gap - 1.5 * c.hybrid.brake_margin) / max(speed_x, 0.1) - c.planner.step_duration - time_left
+        to_wall = (gap - 1.5 * c.hybrid.brake_margin) / max(speed_x, 0.1)
+        to_wall -= c.planner.step_duration + time_left
         budget = self.shift_start_s + b.shift_time_s - t - time_left
         available = min(to_wall, budget)
         if available <= 0.0:

@@ -301,7 +301,8 @@ class ScenarioConfig:
             )
         if self.barrier.method not in BARRIER_METHODS:
             raise ConfigError(
-                f"barrier.method={self.barrier.method!r} is not allowed; choose one of {', '.join(BARRIER_METHODS)}"
+                f"barrier.method={self.barrier.method!r} is not allowed; "
+                f"choose one of {', '.join(BARRIER_METHODS)}"
             )
         for key in ("lateral_speed", "max_lateral_speed"):
             value = getattr(self.barrier, key)
