@@ -81,6 +81,73 @@ def test_quick_json_has_machine_info(report):
     machine = report["machine"]
     for field in ("cpu", "cores", "python", "numpy", "pinocchio", "mujoco", "pybullet", "date"):
         assert machine.get(field), field
+    assert report["robot"] == "wheeled-biped" and "robot_spec" not in report  # no --robot: the shipped one
+
+
+def test_bench_on_a_robot_that_cannot_step_skips_the_stepping_scenarios(monkeypatch):
+    """``run_benchmarks(robot="upkie")``: the report names the robot, the WBC replay and the
+    estimator time Upkie's model, and a stepping scenario is skipped with the reason, not an
+    error. Only the stepping scenario is asked for (each section's list patched), so that no
+    closed-loop run is needed: the WBC replays synthetic states of Upkie's own model."""
+    pytest.importorskip("upkie_description")
+    from rollwalk import bench
+
+    monkeypatch.setattr(bench, "WBC_SCENARIOS", ("hybrid-obstacle",))
+    monkeypatch.setattr(bench, "LOOP_SCENARIOS", ("hybrid-obstacle",))
+    monkeypatch.setattr(bench, "SIM_STEP_SCENARIO", "hybrid-obstacle")
+    from rollwalk.benchmarks import estimation, wbc
+
+    timed_masses: list[float] = []  # [kg] of the models the WBC and the estimator were timed on
+
+    def time_controller(robot, *args, **kwargs):
+        timed_masses.append(robot.total_mass)
+        return original_time_controller(robot, *args, **kwargs)
+
+    class StateEstimator(estimation.StateEstimator):
+        def __init__(self, robot, *args, **kwargs):
+            timed_masses.append(robot.total_mass)
+            super().__init__(robot, *args, **kwargs)
+
+    original_time_controller = wbc.time_controller
+    monkeypatch.setattr(wbc, "time_controller", time_controller)
+    monkeypatch.setattr(estimation, "StateEstimator", StateEstimator)
+    results = bench.run_benchmarks(quick=True, robot="upkie")
+    upkie_mass = bench.BenchRobot.resolve("upkie").model.total_mass
+    assert len(timed_masses) == 3 and timed_masses == pytest.approx([upkie_mass] * 3)  # 2 solvers + estimator
+    assert results["robot"] == "upkie"
+    refusal = "robot 'upkie' cannot run 'hybrid-obstacle': it needs mode(s) ['step']"
+    assert refusal in results["wbc_states"]["hybrid-obstacle"]["skipped"]
+    assert refusal in results["real_time_factor"]["hybrid-obstacle"]["skipped"]
+    assert refusal in results["session_step"]["skipped"]
+    for sim in SIMULATORS:
+        assert refusal in results["sim_io_us"][sim]["skipped"]
+    _assert_stats(results["wbc_tick_us"], "wbc_tick_us on upkie's synthetic states")
+    assert results["wbc_states"]["synthetic"]["states"] == 200
+    _assert_stats(results["estimator_tick_us"], "estimator_tick_us on upkie")
+    table = bench.format_table(results)
+    assert "robot upkie" in table.splitlines()[0]
+    assert f"skipped: {refusal}" in table
+
+
+def test_bench_robot_resolves_as_run_does():
+    """A spec path is recorded with its spec's name; the closed-loop configs are prepared with
+    the robot's size-dependent values (Scenario.prepare), as ``rollwalk run --robot`` prepares them."""
+    pytest.importorskip("upkie_description")
+    from rollwalk.bench import BenchRobot
+    from rollwalk.benchmarks.closed_loop import scenario_config
+    from rollwalk.robot.spec import known_robots
+    from rollwalk.scenarios import get_scenario
+
+    path = str(known_robots()["upkie"])
+    by_path = BenchRobot.resolve(path)
+    assert (by_path.name, by_path.spec_name) == (path, "upkie")
+    assert by_path.model.wheel_radius == pytest.approx(0.05)
+    bench_config = scenario_config("rolling", "mujoco", 0.3, "upkie")
+    scenario = get_scenario("rolling")
+    run_config = scenario.defaults()
+    run_config.robot, run_config.duration_s = "upkie", 0.3
+    assert bench_config == scenario.prepare(run_config)
+    assert bench_config.planner != scenario_config("rolling", "mujoco", 0.3).planner  # the robot's sizes
 
 
 def test_quick_json_has_wbc_breakdown_and_recorded_states(report):

@@ -4,6 +4,9 @@
 :mod:`rollwalk.benchmarks`) and returns one JSON-able dict:
 
 * ``machine`` — CPU model, cores, Python and library versions, UTC date;
+* ``robot`` — the robot's name (``--robot``; ``robot_spec`` the spec path when one was given): the
+  WBC replay, the estimator and every closed-loop run use it; a scenario it cannot run (stepping
+  without a lateral leg joint) is ``{"skipped": reason}``;
 * ``wbc_tick_us`` — one :meth:`WholeBodyController.compute` (Configuration + tasks + every priority
   level) over the (state, references) pairs recorded from real closed-loop runs of
   :data:`WBC_SCENARIOS` in MuJoCo (``wbc_tick_by_scenario_us`` per scenario, ``wbc_states`` how they
@@ -38,7 +41,8 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +55,10 @@ from rollwalk.benchmarks.report import (  # noqa: F401 (format_comparison: the C
     step_ratios,
 )
 from rollwalk.constants import SIMULATORS
+from rollwalk.robot.spec import DEFAULT_ROBOT
+
+if TYPE_CHECKING:
+    from rollwalk.robot.model import RobotModel
 
 WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
 LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
@@ -97,6 +105,8 @@ NOTES = (
     "of a tick (gait, logging, contact classification, referee).",
     "real_time_factor is over the simulated time that ran (simulated_s): a run stops when the robot falls.",
     "Other work on the machine (machine.load_average_1min) inflates every figure, p99 most.",
+    "The planning figures (footstep QP, LQR, MPC, planner tick) are the shipped robot's sizes whatever "
+    "the robot: the problems' sizes do not depend on it.",
 )
 
 
@@ -114,6 +124,25 @@ def _record_duration(quick: bool, name: str) -> float:
         return min(scenario.default_duration(scenario.defaults()), MAX_RECORD_S)
     except ScenarioError:
         return QUICK_S  # record_wbc_inputs reports the missing scenario
+
+
+@dataclass(frozen=True)
+class BenchRobot:
+    """The robot every section times: ``name`` as given (a known name or a spec path, what the
+    closed-loop runs' ``robot`` config key gets), its spec's name and its model."""
+
+    name: str
+    spec_name: str
+    model: RobotModel
+
+    @classmethod
+    def resolve(cls, name: str) -> BenchRobot:
+        """ConfigError (one line) for an unknown robot, a missing spec or URDF."""
+        from rollwalk.robot.catalog import robot_model
+        from rollwalk.robot.spec import load_spec
+
+        spec = load_spec(name)
+        return cls(name=name, spec_name=spec.name, model=robot_model(name))
 
 
 class _Progress:
@@ -167,28 +196,28 @@ def _planning(quick: bool) -> dict[str, Any]:
     return {k: r[k] for k in main} | {"planning_details_us": {k: v for k, v in r.items() if k not in main}}
 
 
-def _estimation(quick: bool) -> dict[str, Any]:
+def _estimation(quick: bool, robot: BenchRobot) -> dict[str, Any]:
     from rollwalk.benchmarks import estimation
 
-    return estimation.run(quick=quick)
+    return estimation.run(quick=quick, robot=robot.model)
 
 
-def _wbc(quick: bool) -> dict[str, Any]:
-    """WBC ticks over the states recorded from real runs (MuJoCo), per scenario and all together;
-    both HQP solvers on the same states (the scenario's configured solver is the headline)."""
+def _wbc(quick: bool, bench_robot: BenchRobot) -> dict[str, Any]:
+    """WBC ticks over the states recorded from real runs (MuJoCo) of the robot, per scenario and
+    all together; both HQP solvers on the same states (the scenario's configured solver is the
+    headline). A scenario the robot cannot run is skipped with the reason."""
     from dataclasses import replace
 
     from rollwalk.benchmarks import closed_loop, stats_us
     from rollwalk.benchmarks.wbc import SOLVERS, TickTimes, default_states, time_controller
-    from rollwalk.robot import RobotModel
 
-    robot = RobotModel.default()
+    robot, robot_name = bench_robot.model, bench_robot.name
     recorded: dict[str, Any] = {}
     runs: dict[str, tuple[Any, list]] = {}  # scenario → (WBC config, states)
     for name in WBC_SCENARIOS:
         record_s = _record_duration(quick, name)
         try:
-            states, facts = closed_loop.record_wbc_inputs(name, "mujoco", record_s)
+            states, facts = closed_loop.record_wbc_inputs(name, "mujoco", record_s, robot_name)
         except closed_loop.ScenarioUnavailable as exc:
             recorded[name] = {"skipped": str(exc)}
             continue
@@ -200,7 +229,7 @@ def _wbc(quick: bool) -> dict[str, Any]:
             "modes": dict(Counter(refs.mode.value for _, refs in states)),
             "phases": dict(Counter(refs.phase.name for _, refs in states)),
         }
-        runs[name] = (closed_loop.scenario_config(name, "mujoco", record_s).wbc, states)
+        runs[name] = (closed_loop.scenario_config(name, "mujoco", record_s, robot_name).wbc, states)
     if not runs:  # no scenario could run: say so and fall back to synthetic balancing states
         from rollwalk.wbc import WBCConfig
 
@@ -228,7 +257,7 @@ def _wbc(quick: bool) -> dict[str, Any]:
     }
 
 
-def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
+def _closed_loop(quick: bool, progress: _Progress, robot: str) -> dict[str, Any]:
     from rollwalk.benchmarks import closed_loop
     from rollwalk.benchmarks.sim import step_stats
 
@@ -240,7 +269,7 @@ def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
         for sim in SIMULATORS:
             progress(f"closed loop: {name} in {sim} ({loop_s:g} s simulated)")
             try:
-                facts, sim_us = closed_loop.measure_run(name, sim, loop_s)
+                facts, sim_us = closed_loop.measure_run(name, sim, loop_s, robot)
             except closed_loop.ScenarioUnavailable as exc:
                 rtf[name] = {"skipped": str(exc)}
                 break
@@ -255,7 +284,7 @@ def _closed_loop(quick: bool, progress: _Progress) -> dict[str, Any]:
     return {"real_time_factor": rtf, "sim_step_us": sim_step}
 
 
-def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
+def _session_step(quick: bool, progress: _Progress, robot: str) -> dict[str, Any]:
     """Mean wall time per tick of the runner (``ClosedLoop.run``) and of a recording Session
     stepped with the supervisor's command, on the same config, in alternated rounds; the median
     of the rounds' ratios."""
@@ -264,7 +293,10 @@ def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
     from rollwalk.session import Session
 
     loop_s = QUICK_S if quick else LOOP_S
-    config = closed_loop.scenario_config(SIM_STEP_SCENARIO, "mujoco", loop_s)
+    try:
+        config = closed_loop.scenario_config(SIM_STEP_SCENARIO, "mujoco", loop_s, robot)
+    except closed_loop.ScenarioUnavailable as exc:
+        return {"session_step": {"skipped": str(exc)}}
     rounds = f"{SESSION_ROUNDS} × 2 × {loop_s:g} s"
     progress(f"session step vs runner tick: {SIM_STEP_SCENARIO} in mujoco ({rounds})")
 
@@ -304,7 +336,7 @@ def _session_step(quick: bool, progress: _Progress) -> dict[str, Any]:
     }
 
 
-def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
+def _sim_io(quick: bool, progress: _Progress, robot: str) -> dict[str, Any]:
     from rollwalk.benchmarks import closed_loop
     from rollwalk.benchmarks.sim import measure_io
 
@@ -313,7 +345,7 @@ def _sim_io(quick: bool, progress: _Progress) -> dict[str, Any]:
     for sim in SIMULATORS:
         progress(f"simulator read paths: {SIM_STEP_SCENARIO} in {sim} ({loop_s:g} s simulated)")
         try:
-            out[sim] = measure_io(SIM_STEP_SCENARIO, sim, loop_s)
+            out[sim] = measure_io(SIM_STEP_SCENARIO, sim, loop_s, robot)
         except closed_loop.ScenarioUnavailable as exc:
             out[sim] = {"skipped": str(exc)}
         except Exception as exc:  # noqa: BLE001 — e.g. one simulator missing: report, go on
@@ -357,13 +389,22 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any]:
-    """Run every benchmark (``quick``: few repetitions and 0.3 s runs, well under a minute) and
-    return the report described in the module docstring; ``progress`` writes steps to stderr."""
+def run_benchmarks(quick: bool = False, progress: bool = False, robot: str = DEFAULT_ROBOT) -> dict[str, Any]:
+    """Run every benchmark on ``robot`` (a known name or a spec path; ``quick``: few repetitions
+    and 0.3 s runs, well under a minute) and return the report described in the module
+    docstring; ``progress`` writes steps to stderr. An unknown robot, a missing spec file or an
+    uninstalled URDF package raises ConfigError before anything is timed."""
     from rollwalk.benchmarks import machine_info
 
+    bench_robot = BenchRobot.resolve(robot)
     say = _Progress(progress)
-    results: dict[str, Any] = {"machine": machine_info(), "quick": bool(quick)}
+    results: dict[str, Any] = {
+        "machine": machine_info(),
+        "quick": bool(quick),
+        "robot": bench_robot.spec_name,
+    }
+    if bench_robot.name != bench_robot.spec_name:  # a spec path: say which file
+        results["robot_spec"] = bench_robot.name
     with _c_stdout_to_stderr():
         say("planning (footstep QP, LQR, MPC, planner tick)")
         _guarded(
@@ -372,12 +413,13 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> dict[str, Any
             lambda: _planning(quick),
         )
         say("state estimator")
-        _guarded(("estimator_tick_us",), results, lambda: _estimation(quick))
+        _guarded(("estimator_tick_us",), results, lambda: _estimation(quick, bench_robot))
         say("whole-body controller (recording states from closed-loop runs, then replaying them)")
-        _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick))
-        _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say))
-        _guarded(("sim_io_us",), results, lambda: _sim_io(quick, say))
-        _guarded(("session_step",), results, lambda: _session_step(quick, say))
+        _guarded(("wbc_tick_us", "breakdown_us"), results, lambda: _wbc(quick, bench_robot))
+        name = bench_robot.name
+        _guarded(("real_time_factor", "sim_step_us"), results, lambda: _closed_loop(quick, say, name))
+        _guarded(("sim_io_us",), results, lambda: _sim_io(quick, say, name))
+        _guarded(("session_step",), results, lambda: _session_step(quick, say, name))
     results["ratios_to_mujoco_step"] = step_ratios(results)
     results["targets"] = evaluate_targets(results)
     results["notes"] = NOTES
@@ -395,7 +437,8 @@ def format_table(results: dict[str, Any]) -> str:
     """A readable report: machine, timings (key, median, p99, n, target, met), closed-loop runs."""
     m = results.get("machine", {})
     lines = [
-        f"rollwalk bench{' --quick' if results.get('quick') else ''} — {m.get('date', '?')}",
+        f"rollwalk bench{' --quick' if results.get('quick') else ''} — {m.get('date', '?')} — "
+        f"robot {results.get('robot', DEFAULT_ROBOT)}",
         f"  {m.get('cpu', '?')}, {m.get('cores', '?')} cores; Python {m.get('python', '?')}, "
         f"numpy {m.get('numpy')}, pinocchio {m.get('pinocchio')}, mujoco {m.get('mujoco')}, "
         f"pybullet {m.get('pybullet')}",

@@ -5,7 +5,7 @@
 ``rollwalk tune SCENARIO --param KEY=LO:HI [...]`` ·
 ``rollwalk sweep SCENARIO --grid KEY=V1,V2 [...]`` · ``rollwalk robustness --out DIR [--quick]`` ·
 ``rollwalk teleop [--scenario NAME]`` ·
-``rollwalk bench [--json] [--quick] [--compare OLD.json [--input NEW.json]]`` ·
+``rollwalk bench [--json] [--quick] [--robot NAME|PATH] [--compare OLD.json [--input NEW.json]]`` ·
 ``rollwalk reproduce [--only NAME ...] [--sims ...] [--out DIR] [--doc FILE]``.
 Exit codes: 0 the scenario passed; 1 it ran but failed its criteria; 2 bad input (one line on
 stderr, no traceback); 3 an internal error (one line, the traceback in a temporary file);
@@ -80,6 +80,15 @@ def _path(text: str) -> Path:
     return Path(text)
 
 
+def _add_robot_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot: a name from 'rollwalk robots' or a spec .toml",
+    )
+
+
 def _add_config_options(parser: argparse.ArgumentParser, *, batch: bool = False) -> None:
     """``--config`` and ``--set`` (every command that builds a scenario config); with ``batch``
     also what ``tune`` and ``sweep`` share: ``--duration``, ``--sims``, ``--seeds``."""
@@ -87,12 +96,7 @@ def _add_config_options(parser: argparse.ArgumentParser, *, batch: bool = False)
         parser.add_argument("--duration", type=_finite_float, default=None, help="simulated duration [s]")
         parser.add_argument("--sims", default="mujoco", help="comma-separated simulators (default: mujoco)")
         parser.add_argument("--seeds", default="0", help="comma-separated noise seeds (default: 0)")
-    parser.add_argument(
-        "--robot",
-        default=None,
-        metavar="NAME|PATH",
-        help="robot: a name from 'rollwalk robots' or a spec .toml",
-    )
+    _add_robot_option(parser)
     parser.add_argument("--config", type=_path, default=None, help="TOML file applied before --set")
     parser.add_argument(
         "--set",
@@ -270,6 +274,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmark the real code paths (median and p99)")
     bench.add_argument("--json", action="store_true", help="print JSON")
     bench.add_argument("--quick", action="store_true", help="few repetitions (CI smoke test)")
+    _add_robot_option(bench)
     bench.add_argument(
         "--compare",
         type=Path,
@@ -640,7 +645,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.input is not None:
         print(_compare(old, _read_report(args.input), f"{args.compare}, {args.input}"))
         return 0
-    results = run_benchmarks(quick=args.quick, progress=not args.json)
+    from rollwalk.robot.spec import DEFAULT_ROBOT
+
+    results = run_benchmarks(
+        quick=args.quick,
+        progress=not args.json,
+        robot=args.robot if args.robot is not None else DEFAULT_ROBOT,
+    )
     if old is not None and not args.json:
         print(_compare(old, results, str(args.compare)))
         return 0

@@ -112,6 +112,8 @@ BAD_INPUT = pytest.mark.parametrize(
         (("run", "walking", "--robot", "upkie"), "cannot run 'walking': it needs mode(s) ['step']"),
         (("run", "hybrid-obstacle", "--robot", "cookie"), "cannot run 'hybrid-obstacle'"),
         (("sweep", "stand", "--robot", "nosuch", "--duration", "1"), "unknown robot"),
+        (("bench", "--quick", "--json", "--robot", "nosuch"), "unknown robot 'nosuch'; known:"),
+        (("bench", "--quick", "--robot", "/no/such/robot.toml"), "robot spec not found"),
     ],
 )
 

@@ -22,6 +22,7 @@ from rollwalk.benchmarks import script_main, stats_us
 from rollwalk.constants import SIMULATORS
 from rollwalk.errors import ScenarioError
 from rollwalk.references import TaskReferences
+from rollwalk.robot.spec import DEFAULT_ROBOT
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios.scenario import ScenarioConfig
 
@@ -37,26 +38,33 @@ STAGE_CHANNELS = {
 
 
 class ScenarioUnavailable(LookupError):
-    """The scenario is not (yet) in :data:`rollwalk.scenarios.SCENARIOS`."""
+    """The scenario is not (yet) in :data:`rollwalk.scenarios.SCENARIOS`, or the robot cannot
+    run it (:meth:`Scenario.robot_refusal`: stepping without a lateral leg joint)."""
 
 
-def scenario_config(name: str, sim: str, duration_s: float) -> ScenarioConfig:
-    """The defaults of scenario ``name`` in simulator ``sim`` for ``duration_s`` [s] of simulated time.
+def scenario_config(name: str, sim: str, duration_s: float, robot: str = DEFAULT_ROBOT) -> ScenarioConfig:
+    """The defaults of scenario ``name`` in simulator ``sim`` for ``duration_s`` [s] of simulated
+    time on ``robot`` (a known name or a spec path), prepared as ``rollwalk run`` prepares them
+    (:meth:`Scenario.prepare`: the robot's size-dependent values).
 
-    Raises :class:`ScenarioUnavailable` when there is no such scenario.
+    Raises :class:`ScenarioUnavailable` when there is no such scenario or the robot cannot run it.
     """
+    from rollwalk.robot.spec import load_spec
     from rollwalk.scenarios import get_scenario
 
     try:
         scenario = get_scenario(name)
     except ScenarioError as exc:
         raise ScenarioUnavailable(str(exc)) from None
+    refusal = scenario.robot_refusal(load_spec(robot))
+    if refusal:
+        raise ScenarioUnavailable(refusal)
     config = scenario.defaults()
     config.scenario = scenario.name
+    config.robot = robot
     config.sim = sim
     config.duration_s = duration_s
-    config.validate()
-    return config
+    return scenario.prepare(config)
 
 
 @dataclass
@@ -111,15 +119,17 @@ def _facts(loop, log) -> RunFacts:
     )
 
 
-def measure_run(name: str, sim: str, duration_s: float) -> tuple[RunFacts, np.ndarray]:
-    """Run scenario ``name`` in ``sim`` for up to ``duration_s`` [s]; the run's facts and the
+def measure_run(
+    name: str, sim: str, duration_s: float, robot: str = DEFAULT_ROBOT
+) -> tuple[RunFacts, np.ndarray]:
+    """Run scenario ``name`` on ``robot`` in ``sim`` for up to ``duration_s`` [s]; the run's facts and the
     per-tick simulator cost [µs] (``set_torques`` + ``step`` of one control tick).
 
     Raises :class:`ScenarioUnavailable` when there is no such scenario.
     """
     from rollwalk.loop import ClosedLoop
 
-    loop = ClosedLoop(scenario_config(name, sim, duration_s))
+    loop = ClosedLoop(scenario_config(name, sim, duration_s, robot))
     try:
         log = loop.run()
     finally:
@@ -144,9 +154,9 @@ class _RecordingController:
 
 
 def record_wbc_inputs(
-    name: str, sim: str, duration_s: float
+    name: str, sim: str, duration_s: float, robot: str = DEFAULT_ROBOT
 ) -> tuple[list[tuple[RobotState, TaskReferences]], RunFacts]:
-    """The (state, references) pair of every control tick of a real run of scenario ``name`` in
+    """The (state, references) pair of every control tick of a real run of scenario ``name`` on ``robot`` in
     ``sim`` (up to ``duration_s`` [s]; fewer when the robot falls), and the run's facts (its
     wall time includes the recording, so its real-time factor is not a benchmark figure).
 
@@ -154,7 +164,7 @@ def record_wbc_inputs(
     """
     from rollwalk.loop import ClosedLoop
 
-    loop = ClosedLoop(scenario_config(name, sim, duration_s))
+    loop = ClosedLoop(scenario_config(name, sim, duration_s, robot))
     recorder = _RecordingController(loop.wbc)
     loop.wbc = recorder
     try:

@@ -66,9 +66,9 @@ def _readings(robot: RobotModel, n: int, dt: float, seed: int = 0) -> list[_Read
     return out
 
 
-def run(quick: bool = False) -> dict:
-    """Median and p99 [µs] of one estimator tick over many ticks."""
-    robot = RobotModel.default()
+def run(quick: bool = False, robot: RobotModel | None = None) -> dict:
+    """Median and p99 [µs] of one estimator tick over many ticks of ``robot`` (default: the shipped one)."""
+    robot = robot if robot is not None else RobotModel.default()
     dt = 0.001
     n = 3_000 if quick else 30_000
     readings = _readings(robot, n, dt)

@@ -16,6 +16,7 @@ import numpy as np
 
 from rollwalk.benchmarks import script_main, stats_us
 from rollwalk.benchmarks.closed_loop import SIMULATORS, measure_run, scenario_config
+from rollwalk.robot.spec import DEFAULT_ROBOT
 
 IO_METHODS = ("read_sensors", "ground_truth", "contacts", "wheel_contact_slip")
 
@@ -25,13 +26,13 @@ def step_stats(sim_us: np.ndarray) -> dict:
     return stats_us(sim_us[np.isfinite(sim_us)])
 
 
-def measure_io(scenario: str, sim: str, duration_s: float) -> dict:
+def measure_io(scenario: str, sim: str, duration_s: float, robot: str = DEFAULT_ROBOT) -> dict:
     """``{method: {median, p99, n}}`` [µs] of the backend's :data:`IO_METHODS`, each call timed
     inside a closed-loop run of ``scenario`` in ``sim`` (the loop calls them itself: sensors and
     ground truth every tick, contacts and slip at the referee rate)."""
     from rollwalk.loop import ClosedLoop
 
-    loop = ClosedLoop(scenario_config(scenario, sim, duration_s))
+    loop = ClosedLoop(scenario_config(scenario, sim, duration_s, robot))
     times: dict[str, list[float]] = {name: [] for name in IO_METHODS}
 
     def timed(name: str, method):

@@ -29,6 +29,7 @@ from rollwalk.scenarios.scenario import ScenarioConfig
 
 if TYPE_CHECKING:
     from rollwalk.log import TickLog
+    from rollwalk.robot.spec import RobotSpec
     from rollwalk.scenarios.parts import Supervisor
     from rollwalk.sim.terrain import Terrain
 
@@ -89,15 +90,23 @@ class Scenario:
         if config.robot == DEFAULT_ROBOT and not getattr(config, "_robot_layer", None):
             return  # the shipped robot: the defaults are its own
         spec = load_spec(config.robot)
-        missing = [m for m in self.modes if not spec.supports(m)]
-        if missing:
-            raise ConfigError(
-                f"robot {spec.name!r} cannot run {self.name!r}: it needs mode(s) {missing} (stepping "
-                f"needs a lateral leg joint); the robot's modes: {list(spec.modes)}"
-            )
+        refusal = self.robot_refusal(spec)
+        if refusal:
+            raise ConfigError(refusal)
         from rollwalk.scenarios.robot_layer import apply_robot
 
         apply_robot(config, self.defaults())
+
+    def robot_refusal(self, spec: RobotSpec) -> str:
+        """Why the robot of ``spec`` cannot run this scenario (a mode of :attr:`modes` its
+        kinematics do not allow), or "" when it can."""
+        missing = [m for m in self.modes if not spec.supports(m)]
+        if not missing:
+            return ""
+        return (
+            f"robot {spec.name!r} cannot run {self.name!r}: it needs mode(s) {missing} (stepping "
+            f"needs a lateral leg joint); the robot's modes: {list(spec.modes)}"
+        )
 
     def check(self, config: ScenarioConfig) -> None:
         """Raise ConfigError when a judged run of ``config`` could not show what the criteria
