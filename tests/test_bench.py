@@ -127,6 +127,8 @@ def test_bench_on_a_robot_that_cannot_step_skips_the_stepping_scenarios(monkeypa
     table = bench.format_table(results)
     assert "robot upkie" in table.splitlines()[0]
     assert f"skipped: {refusal}" in table
+    compared = format_comparison({"machine": {}}, results).splitlines()  # an old report: no "robot"
+    assert compared[0].startswith("old: robot wheeled-biped,") and compared[1].startswith("new: robot upkie,")
 
 
 def test_bench_robot_resolves_as_run_does():

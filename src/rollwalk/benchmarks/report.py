@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from rollwalk.robot.spec import DEFAULT_ROBOT
+
 #: the single-number timing figures of ``rollwalk bench`` (each ``{median, p99, n}`` [µs])
 TIMING_KEYS = (
     "wbc_tick_us",
@@ -93,7 +95,10 @@ def format_comparison(old: dict[str, Any], new: dict[str, Any]) -> str:
     lines = []
     for label, report in (("old", old), ("new", new)):
         m = report.get("machine", {})
-        lines.append(f"{label}: {m.get('date', '?')}, {m.get('cpu', '?')}, {m.get('cores', '?')} cores")
+        robot = report.get("robot", DEFAULT_ROBOT)  # reports from before `--robot`: the shipped robot
+        lines.append(
+            f"{label}: robot {robot}, {m.get('date', '?')}, {m.get('cpu', '?')}, {m.get('cores', '?')} cores"
+        )
     lines += ["", f"{'figure':<{width}}{'old':>11}{'new':>11}{'new/old':>10}"]
     for key in keys:
         x, y = a.get(key, float("nan")), b.get(key, float("nan"))
