@@ -534,7 +534,7 @@ class MotionPlanner:
                     ds.y_drift = 0.5 * float(wheels[0, 1] + wheels[1, 1]) - ds.mid_y0
             return
         T0 = max(cur.end_s - t, 0.0)
-        if mode is LocomotionMode.HYBRID:
+        if mode is LocomotionMode.HYBRID and self.config.hybrid_lateral_integral_gain:
             self._stride.add(float(state.com_velocity_world[1]), self.config.planner_dt)
         vcom = self._stepping_velocity(state, mode is LocomotionMode.WALK)
         if self._landing_y is not None:

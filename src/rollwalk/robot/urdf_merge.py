@@ -18,15 +18,12 @@ controller reads (the base, the wheel joints' child links) is unchanged.
 from __future__ import annotations
 
 import copy
-import hashlib
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from rollwalk.robot.urdf_prep import cache_dir
+from rollwalk.robot.urdf_prep import cached_urdf
 
 
 def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -182,13 +179,4 @@ def merged_urdf(path: Path) -> Path:
     root = ET.parse(path).getroot()
     if not merge_fixed_links(root):
         return Path(path)
-    text = ET.tostring(root, encoding="unicode")
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    out = cache_dir() / f"{Path(path).stem}-merged-{digest}.urdf"
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")  # atomic: parallel sweep workers
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, out)
-    return out
+    return cached_urdf(ET.tostring(root, encoding="unicode"), f"{Path(path).stem}-merged")

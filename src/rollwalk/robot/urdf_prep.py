@@ -91,12 +91,17 @@ def prepared_urdf(path: Path, wheel_joints: Sequence[str], payloads: Sequence[Pa
                 changed = True
     if not changed:
         return path
-    text = ET.tostring(root, encoding="unicode")
+    return cached_urdf(ET.tostring(root, encoding="unicode"), path.stem)
+
+
+def cached_urdf(text: str, stem: str) -> Path:
+    """The path of ``text`` written once to the cache as ``{stem}-{digest}.urdf`` (the digest of
+    the text: a changed URDF gets a new file), written atomically (parallel sweep workers)."""
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    out = cache_dir() / f"{path.stem}-{digest}.urdf"
+    out = cache_dir() / f"{stem}-{digest}.urdf"
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")  # atomic: parallel sweep workers
+        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         os.replace(tmp, out)
