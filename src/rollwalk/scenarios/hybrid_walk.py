@@ -37,6 +37,7 @@ import numpy as np
 from rollwalk.metrics import heading_frame_mean_velocity, to_heading_frame
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine
 from rollwalk.references import ContactPhase
+from rollwalk.robot.spec import load_spec
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario
@@ -176,7 +177,7 @@ class HybridWalk(Scenario):
         if not m["max_heading_error_rad"] <= c.max_abs_yaw_rad:  # |yaw − ψ*|; ψ* = 0 without ω*
             error = m["max_heading_error_rad"]
             reasons.append(f"yawed {error:.2f} rad off the heading > {c.max_abs_yaw_rad} rad")
-        tyre = _wheel_width()
+        tyre = load_spec(config.robot).wheel_width
         if not m["hybrid_min_wheel_gap_y"] >= tyre:
             reasons.append(
                 f"the wheel centres came {m['hybrid_min_wheel_gap_y']:.3f} m apart sideways "
@@ -184,9 +185,3 @@ class HybridWalk(Scenario):
             )
         return reasons
 
-
-def _wheel_width() -> float:
-    """[m] the shipped robot's tyre width (the scenario hooks see the config, not the robot)."""
-    from rollwalk.robot import RobotModel
-
-    return float(RobotModel.default().wheel_width)
