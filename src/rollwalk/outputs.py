@@ -120,11 +120,24 @@ def locomotion_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
         np.flatnonzero(speed >= config.command.speed - 0.05) if config.command.speed > 0 else np.zeros(0, int)
     )
     min_after = float(speed[reached[0] :].min()) if reached.size else None
-    # single support: the stance wheel must stay on the ground (a few referee ticks of grace)
+    # single support: the stance wheel, once it is on the ground, must stay there (a few referee
+    # ticks of grace); until then it is landing (the step before ended with it still in the air)
     stance = np.where(phase == PHASE_CODES["LS"], 0, np.where(phase == PHASE_CODES["RS"], 1, -1))
     ss = stance >= 0
     lifted = np.zeros_like(ss)
     lifted[ss] = ~on_ground[ss, stance[ss]]
+    landing_s = 0.0
+    starts = np.flatnonzero(np.diff(np.concatenate(([-2], stance))) != 0)
+    ends = np.append(starts[1:], stance.size)
+    for k0, k1 in zip(starts, ends, strict=True):
+        if stance[k0] < 0:
+            continue
+        down = np.flatnonzero(~lifted[k0:k1])
+        if not down.size:  # never on the ground in its single support: lifted throughout
+            landing_s = max(landing_s, (k1 - k0) * dt)
+            continue
+        lifted[k0 : k0 + down[0]] = False
+        landing_s = max(landing_s, down[0] * dt)
     grace = max(1, int(round(0.02 / dt)))
     stance_lifted = bool(np.convolve(lifted.astype(float), np.ones(grace), "valid").max(initial=0) >= grace)
     slip = log["wheel_slip"]
@@ -134,6 +147,7 @@ def locomotion_figures(config: ScenarioConfig, log: TickLog) -> dict[str, Any]:
         "final_x": float(log["com_position_true"][-1, 0]),
         "min_speed_after_reaching": min_after,
         "stance_wheel_lifted": stance_lifted,
+        "max_stance_landing_s": landing_s,  # [s] longest wait, at a step's start, for its stance wheel
         "max_stance_slip": float(stance_slip.max()) if stance_slip.size else 0.0,
         "mean_stance_slip": float(stance_slip.mean()) if stance_slip.size else 0.0,
         "max_nonholonomic_residual": float(np.nanmax(log["nonholonomic_residual"], initial=0.0)),

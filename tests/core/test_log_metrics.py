@@ -78,3 +78,40 @@ def test_log_round_trip(tmp_path):
     assert back.size == 10
     np.testing.assert_array_equal(back["com_velocity_true"], log["com_velocity_true"])
     np.testing.assert_array_equal(back.meta["effort_limit"], np.full(12, 100.0))
+
+
+def _stepping_log(on_ground: np.ndarray, phase: np.ndarray, dt: float = 0.001) -> dict:
+    n = len(phase)
+    return {
+        "time": (np.arange(n) * dt)[:, None],
+        "com_velocity_true": np.zeros((n, 3)),
+        "com_position_true": np.zeros((n, 3)),
+        "phase": phase[:, None].astype(float),
+        "mode": np.zeros((n, 1)),
+        "wheel_ground_contact": on_ground.astype(float),
+        "wheel_slip": np.zeros((n, 2)),
+        "wheel_speed": np.zeros((n, 2)),
+        "nonholonomic_residual": np.zeros((n, 1)),
+        "qp_torque_ratio": np.zeros((n, 1)),
+    }
+
+
+def test_a_stance_wheel_landing_late_is_not_a_lift_but_leaving_the_ground_is():
+    from rollwalk.metrics import PHASE_CODES
+    from rollwalk.outputs import locomotion_figures
+    from rollwalk.scenarios import get_scenario
+
+    config = get_scenario("hybrid-walk").prepare(get_scenario("hybrid-walk").defaults())
+    ls, rs = PHASE_CODES["LS"], PHASE_CODES["RS"]
+    phase = np.array([0] * 100 + [ls] * 250 + [rs] * 250)
+    ground = np.ones((600, 2), dtype=bool)
+    ground[100:350, 1] = False  # LS: the right wheel swings
+    ground[350:600, 0] = False  # RS: the left wheel swings
+    ground[350:380, 1] = False  # ... and the right (its stance) lands 30 ms into it
+    f = locomotion_figures(config, _stepping_log(ground, phase))
+    assert not f["stance_wheel_lifted"] and f["max_stance_landing_s"] == pytest.approx(0.030)
+    ground[450:480, 1] = False  # down, then 30 ms in the air: lifted
+    assert locomotion_figures(config, _stepping_log(ground, phase))["stance_wheel_lifted"]
+    ground[350:600, 1] = False  # never down in its single support: lifted throughout
+    f = locomotion_figures(config, _stepping_log(ground, phase))
+    assert f["stance_wheel_lifted"] and f["max_stance_landing_s"] == pytest.approx(0.250)

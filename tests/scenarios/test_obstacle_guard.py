@@ -38,11 +38,12 @@ def test_the_swing_lengthens_at_the_apex_as_the_speed_falls():
     _, config = _config("hybrid-obstacle")
     sup = get_scenario("hybrid-obstacle").supervisor(config)
     T0 = config.planner.step_duration
-    assert sup.swing_duration(4.5) == T0  # the default: the planner's step
-    slow = [sup.swing_duration(v) for v in (3.5, 3.0, 2.5, 2.0)]
-    assert all(a <= b for a, b in zip(slow, slow[1:], strict=False)) and slow[-1] > T0
+    speeds = (20.0, 4.5, 3.5, 3.0, 2.5, 2.0)
+    slow = [sup.swing_duration(v) for v in speeds]
+    assert slow[0] == T0  # fast enough: the planner's step
+    assert all(a <= b for a, b in zip(slow, slow[1:], strict=False)) and slow[-1] > slow[1] > T0
     # clear of the box for T_s − 2 t_up while travelling v·T_s: covers box + 2 (r + margin)
-    for v, Ts in zip((3.5, 3.0, 2.5, 2.0), slow, strict=True):
+    for v, Ts in zip(speeds, slow, strict=True):
         if math.isfinite(Ts):
             assert v * (Ts - 2 * sup.t_up) >= 0.5 + 2 * sup.fixed_margin - 1e-9
     assert sup.swing_duration(1.0) == math.inf  # longer than hybrid.max_swing_duration
@@ -65,10 +66,12 @@ def test_a_box_too_close_to_the_start_is_braked_for():
     assert r.final_x + config.planner.wheel_radius < 1.5
 
 
-def test_a_box_too_long_for_the_swing_is_braked_for():
-    r, config = _rehearse("hybrid-obstacle", obstacle__size_x=3.0)
+def test_a_box_too_long_for_the_swing_is_braked_for_or_gone_around():
+    r, config = _rehearse("hybrid-obstacle", obstacle__size_x=3.0, obstacle__method="over")
     assert r.stopped_s is not None and "longer than hybrid.max_swing_duration" in r.abort_reason
     assert r.final_x + config.planner.wheel_radius < config.obstacle.distance
+    scenario, config = _config("hybrid-obstacle", obstacle__size_x=3.0)  # "auto"
+    assert scenario.method(config) == "around"
 
 
 @pytest.mark.parametrize("distance", [4.0, 6.0, 9.0, 15.0])
@@ -179,3 +182,42 @@ def test_below_the_slowest_episode_speed_it_brakes():
     assert r.final_x + config.planner.wheel_radius < 3.0
     ok, _ = _rehearse("hybrid-trench")  # the default, 2 m/s: stepped over
     assert ok.stopped_s is None and ok.episode_speed == pytest.approx(2.0, abs=0.05)
+
+
+def test_a_box_too_slow_to_step_over_is_gone_around():
+    """obstacle.method = "auto": over at 4.5 m/s; around below hybrid.min_episode_speed, by a
+    shift away from the box's side that clears its inner edge by hybrid.wall_margin."""
+    scenario, config = _config("hybrid-obstacle")
+    assert scenario.method(config) == "over"
+    config.command.speed = 1.5
+    assert scenario.method(config) == "around"
+    config.obstacle.method = "over"
+    assert scenario.method(config) == "over"
+    config.obstacle.method = "auto"
+    from rollwalk.scenarios.hybrid_barrier import ShiftByGait
+
+    assert isinstance(scenario.supervisor(config), ShiftByGait)
+    h, p = config.hybrid, config.planner
+    expected = 0.5 * p.clearance + 0.5 * 0.04 + h.wall_margin  # the box from the centre line
+    assert scenario.around_shift(config) == pytest.approx(-expected)  # left box: to the right
+    config.obstacle.side, config.obstacle.inner_edge_y = "right", 0.05
+    assert scenario.around_shift(config) == pytest.approx(expected - 0.05)
+    config.obstacle.method = "sideways"
+    with pytest.raises(ConfigError, match="obstacle.method='sideways' is not allowed"):
+        scenario.prepare(config)
+
+
+@pytest.mark.slow
+def test_a_slow_robot_goes_around_the_box():
+    """1.5 m/s, box at 4 m on the right (MuJoCo): the hybrid gait shifts the robot left, the
+    right wheel passes beside the box, no contact; judged from the log."""
+    scenario, config = _config(
+        "hybrid-obstacle", command__speed=1.5, obstacle__distance=4.0, obstacle__side="right"
+    )
+    result = run_scenario(scenario, config)
+    m, log = result.metrics, result.log
+    assert m["success"], m["failure_reasons"]
+    assert m["obstacle_method"] == "around" and m["obstacle_contacts"] == 0 and m["steps"] > 0
+    x, y = log["wheel_centre_true"][:, 1, 0], log["wheel_centre_true"][:, 1, 1]
+    beside = (x > 4.0 - config.planner.wheel_radius) & (x < 4.5 + config.planner.wheel_radius)
+    assert beside.any() and np.all(y[beside] > 0.02)  # the right wheel's path clears the box's edge (y = 0)

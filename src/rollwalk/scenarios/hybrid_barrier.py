@@ -100,10 +100,13 @@ class ShiftByGait(parts.StepCommand):
     holds worst); :meth:`report` gives the reason (``obstacle_abort_reason``).
     """
 
-    def __init__(self, config: ScenarioConfig, wall_x: float, required_shift: float) -> None:
+    def __init__(
+        self, config: ScenarioConfig, wall_x: float, required_shift: float, what: str = "wall"
+    ) -> None:
         super().__init__(config)
         self.wall_x = wall_x
         self.required_shift = required_shift  # signed [m] (negative: to the right)
+        self.what = what  # the obstacle's name in messages
         self.start_s = hybrid_walk.stepping_start_s(config)
         self.phase = "approach"  # → "shift" → "done", or → "braking"
         self.y0 = math.nan  # CoM y when the gait was requested [m]
@@ -167,12 +170,13 @@ class ShiftByGait(parts.StepCommand):
                 self.brake_from = min(float(out[0]), v_est)
                 self.abort_gap = gap
                 self.abort_reason = (
-                    f"braked at t = {t:.2f} s, {gap:.2f} m before the wall at {v_est:.2f} m/s: the gait had "
-                    f"shifted {shifted:.2f} of {abs(self.required_shift):.2f} m, and the rest ({left:.2f} s) "
-                    f"would end {clearance:.2f} m before the wall's face (< hybrid.brake_margin "
+                    f"braked at t = {t:.2f} s, {gap:.2f} m before the {self.what} at {v_est:.2f} m/s: "
+                    f"the gait had shifted {shifted:.2f} of {abs(self.required_shift):.2f} m, and the rest "
+                    f"({left:.2f} s) "
+                    f"would end {clearance:.2f} m before the {self.what}'s face (< hybrid.brake_margin "
                     f"{self.config.hybrid.brake_margin:g} m)"
                 )
-                LOGGER.warning("cannot clear the wall: %s", self.abort_reason)
+                LOGGER.warning("cannot clear the %s: %s", self.what, self.abort_reason)
                 self._end_stepping(gait, t)
                 out[0] = self.brake_from
                 return out
@@ -372,7 +376,7 @@ class HybridBarrier(Scenario):
     duration_s = 7.0  # the default wall's; default_duration follows the wall
 
     def configure(self, c: ScenarioConfig) -> None:
-        hybrid_walk.hybrid_gait(c)
+        parts.hybrid_gait(c)
         c.command.speed = 1.0
         c.command.ramp_acceleration = 2.0  # as in rolling
         c.barrier.distance = 5.0

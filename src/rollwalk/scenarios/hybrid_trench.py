@@ -29,7 +29,7 @@ class HybridTrench(Scenario):
     duration_s = 5.0
 
     def configure(self, c: ScenarioConfig) -> None:
-        parts.stepping_planner(c)
+        parts.single_episodes(c)
         c.command.speed = 2.0
         c.command.start_s = 0.3
         c.command.ramp_acceleration = 2.5  # a 2 m/s step from rest saturates the wheels

@@ -29,7 +29,6 @@ What makes single support hold for this leg-heavy robot (each measured, docs/arc
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -53,17 +52,6 @@ TRANSIENT_S = 1.0  # [s] after the stepping starts, the judged window opens
 def stepping_start_s(config: ScenarioConfig) -> float:
     """[s] when the gait switches to hybrid stepping: the command at v*, then ``SETTLE_S``."""
     return parts.command_time_at_speed(config) + SETTLE_S
-
-
-def hybrid_gait(c: ScenarioConfig) -> None:
-    """The continuous hybrid gait's settings (module docstring): ALIP footsteps, T_s = 0.25 s,
-    the swing landing half the sagittal capture offset ahead, in single support a CoM weight of
-    3, the base's roll and pitch loose (0.3) and its heading held (``base_yaw``, 3), the
-    touchdown settle of the estimator."""
-    c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip", hybrid_capture_x_gain=0.5)
-    c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
-    c.wbc.single_support_weights.update(com=3.0, base_orientation=0.3, base_yaw=3.0)
-    c.wbc.single_support_levels.update(base_yaw=1)
 
 
 def start_hybrid_gait(gait: GaitStateMachine, t: float, lateral_speed: float) -> None:
@@ -120,7 +108,7 @@ class HybridWalk(Scenario):
         c.command.lateral_speed = 0.0
         c.command.start_s = 0.5
         c.command.ramp_acceleration = 2.0
-        hybrid_gait(c)
+        parts.hybrid_gait(c)
         c.criteria.min_steps = 16
         c.criteria.max_lateral_speed_error = 0.05
         c.criteria.max_abs_yaw_rad = 0.15
@@ -184,4 +172,3 @@ class HybridWalk(Scenario):
                 f"(< the tyre width {tyre:g} m: the legs crossed)"
             )
         return reasons
-

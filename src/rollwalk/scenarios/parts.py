@@ -564,12 +564,27 @@ def rehearsed_passage(
     return need, f"at {v:g} m/s the robot passes the {what} (x = {x_end:g} m) at ≈ {need:.2f} s"
 
 
-def stepping_planner(config: ScenarioConfig) -> None:
-    """Single support for the shipped robot (heavy lower legs): T_s = 0.4 s, and the swing
-    aims 1 cm below the contact height so that the wheel is down before the phase ends (the
-    swing-wheel tracking lags by a few mm; a wheel still in the air when the WBC starts to
-    count on it makes the robot hop)."""
-    config.planner = replace(config.planner, step_duration=0.4, touchdown_depth=0.01)
+def hybrid_gait(c: ScenarioConfig) -> None:
+    """Single support for the shipped robot (heavy lower legs), one set for the continuous
+    hybrid gait (``hybrid-walk``, ``hybrid-barrier``) and the single hybrid episodes
+    (``hybrid-obstacle``, ``hybrid-trench``; :func:`single_episodes`): ALIP footsteps,
+    T_s = 0.25 s, the swing landing half the sagittal capture offset ahead, in single support a
+    CoM weight of 3, the base's roll and pitch loose (0.3) and its heading held (``base_yaw``,
+    3), the touchdown settle of the estimator (docs/architecture.md, "Continuous hybrid
+    stepping", measures each)."""
+    c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip", hybrid_capture_x_gain=0.5)
+    c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
+    c.wbc.single_support_weights.update(com=3.0, base_orientation=0.3, base_yaw=3.0)
+    c.wbc.single_support_levels.update(base_yaw=1)
+
+
+def single_episodes(config: ScenarioConfig) -> None:
+    """:func:`hybrid_gait`, and the swing aims 1 cm below the contact height so that the wheel
+    is down before a single episode's last step ends (the swing-wheel tracking lags; a wheel
+    still in the air when the rolling DS starts to count on it makes the robot hop). Each
+    episode's swing lasts what the obstacle needs (:class:`SwingOverInterval`), at least T_s."""
+    hybrid_gait(config)
+    config.planner = replace(config.planner, touchdown_depth=0.01)
 
 
 ARRIVAL_MARGIN_S = 0.5  # [s] the nominal command kinematics lead the robot by about the LQR's rise

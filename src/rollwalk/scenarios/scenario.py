@@ -102,8 +102,14 @@ class ObstacleConfig:
     size_y: float = 0.5  # [m]
     height: float = 0.08  # [m]
     inner_edge_y: float = 0.0  # [m] the box's edge nearest the centre line, |y| from it
+    # "over" (one hybrid episode, the blocked wheel in the air over it, Fig. 8), "around" (the
+    # hybrid gait shifts the robot sideways past it, as hybrid-barrier does), or "auto": over
+    # when the command's speed allows a single episode (hybrid.min_episode_speed, the swing
+    # within hybrid.max_swing_duration), else around
+    method: str = "auto"
 
 
+OBSTACLE_METHODS = ("auto", "over", "around")
 BARRIER_METHODS = ("gait", "single-steps")
 MAX_BARRIER_LATERAL_SPEED = 1.0  # [m/s] a step of T_s would have to reach beyond d_max
 
@@ -298,6 +304,11 @@ class ScenarioConfig:
             raise ConfigError(
                 f"video.snapshot_span={self.video.snapshot_span!r} is not allowed; choose one of "
                 f"{', '.join(SNAPSHOT_SPANS)}"
+            )
+        if self.obstacle.method not in OBSTACLE_METHODS:
+            raise ConfigError(
+                f"obstacle.method={self.obstacle.method!r} is not allowed; "
+                f"choose one of {', '.join(OBSTACLE_METHODS)}"
             )
         if self.barrier.method not in BARRIER_METHODS:
             raise ConfigError(
