@@ -18,6 +18,10 @@ replaces each robot-dependent value that still has the shipped default by the ro
   and ``wbc.hard_rank_tolerance = 1e-3``: the two wheels' lateral rolling rows are nearly one
   (the structure fixes the wheels' lateral separation), so the cascade treats them as one
   (:class:`rollwalk.wbc.hqp.CascadeSolver`);
+* for a robot whose leg joints all turn about the wheels' axle direction (planar legs: no hip
+  yaw, no lateral joint) the ``coaxial_wheels`` task at level 1 with the wheel heading's weight:
+  both axles stay parallel to the base, so the robot turns only while its wheels share one
+  axle line (:class:`rollwalk.wbc.wheel_tasks.CoaxialWheelsTask`);
 * then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.
 
 A value the user set (TOML file, ``--set``) differs from the default and is kept; a value set
@@ -29,6 +33,8 @@ from __future__ import annotations
 
 import copy
 from typing import Any
+
+import numpy as np
 
 from rollwalk.config import get_value, set_value
 from rollwalk.errors import ConfigError
@@ -78,10 +84,41 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         # is 1e-4 … 1e-2, docs/robots.md); solved as two, their small disagreement
         # came back amplified ~10³× (Upkie and Cookie fell standing in PyBullet at 1–2 s)
         layer["wbc.hard_rank_tolerance"] = HARD_RANK_TOLERANCE_NO_LATERAL_JOINT
+    if planar_legs(robot):
+        # the legs' scissor mode gates the turn (CoaxialWheelsTask docstring): held as firmly as
+        # the wheel heading it serves (without it Upkie's wheels came 6-10 mm apart in the first
+        # 0.15 s of a 0.5 rad/s turn and it fell, both simulators; docs/robots.md "Steering")
+        layer["wbc.levels"] = {"coaxial_wheels": 1}
+        layer["wbc.weights"] = {"coaxial_wheels": reference_weight("wheel_heading")}
     for section in ("planner", "wbc", "fall"):
         for key, value in getattr(spec, section).items():
             layer[f"{section}.{key}"] = value
     return layer
+
+
+def planar_legs(robot: RobotModel, tolerance: float = 1e-6) -> bool:
+    """True when every actuated joint turns about the wheels' axle direction at the nominal
+    pose (|cross product| ≤ ``tolerance``): the legs move in the base's sagittal plane only."""
+    import pinocchio as pin
+
+    model = robot.pin_model
+    data = model.createData()
+    q = robot.nominal_configuration()
+    pin.computeJointJacobians(model, data, q)
+    axes = []
+    for name in robot.actuated_joint_names:
+        joint = model.getJointId(name)
+        J = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.WORLD)
+        axes.append(J[3:6, model.joints[joint].idx_v])
+    axle = axes[robot.wheel_joint_indices[0]]
+    return all(float(np.linalg.norm(np.cross(axis, axle))) <= tolerance for axis in axes)
+
+
+def reference_weight(task: str) -> float:
+    """The shipped WBC's double-support weight of ``task``."""
+    from rollwalk.wbc import WBCConfig
+
+    return float(WBCConfig().weights[task])
 
 
 def reference_gains() -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -28,6 +28,7 @@ from rollwalk.wbc.constraints import (
 from rollwalk.wbc.joint_limits import JointPositionLimits
 from rollwalk.wbc.stack import MotionTask, StackTask, force_slice
 from rollwalk.wbc.wheel_tasks import (
+    CoaxialWheelsTask,
     PointFootTask,
     StanceWheelTask,
     SwingWheelTask,
@@ -355,6 +356,7 @@ BUILTIN_TASKS = (
     ComTask,
     BaseOrientationTask,
     WheelHeadingTask,
+    CoaxialWheelsTask,
     WheelCamberTask,
     BaseRollTask,
     BasePitchTask,

@@ -387,3 +387,77 @@ class WheelLock(_PerWheel, StackTask):
             error = (self.angle(config) - self.hold_angle + math.pi) % (2.0 * math.pi) - math.pi
             target -= self.position_gain * error
         b[0] = target
+
+
+class CoaxialWheelsTask(MotionTask):
+    """Two stance wheels on one axle line: their centres' offset along the base's forward axis,
+    ``e = x̂_B · (p_W,0 − p_W,1)``, toward 0 (``ë = −k_p e − k_d ė``).
+
+    For a robot whose legs move in the base's sagittal plane only (no hip yaw, no lateral joint:
+    Upkie, Cookie), both axles stay parallel to the base's y axis, and two parallel axle lines
+    meet in a turning centre only if they are one line: wheels a distance ``e`` apart along x can
+    turn only by slipping sideways at ``ω e``. Such a robot turns by rolling its wheels at
+    different speeds; the differential force that does it pushes the legs apart in x, and with
+    only the stance wheels' soft horizontal task holding them (``stance_wheel_kp`` 10 1/s²) the
+    legs gave way: in a 0.5 rad/s turn at 1.5 m/s Upkie's wheels came 6 mm apart in 0.15 s
+    (MuJoCo) or 10 mm (PyBullet), the no-slip rows then forbade the turn and the QP's solution
+    jumped to unloading one wheel (docs/robots.md, "Steering"). ``e`` is a function of the leg
+    joints alone (a base-frame coordinate), so the row holds the legs' scissor mode and leaves
+    the wheels' mean position, the Cart-LIPM's cart, to the stance-wheel task. Gains: the base
+    yaw's (``base_kp[2]``, ``base_kd[2]``), the rate this mode gates.
+
+    With ``ω`` the base's angular velocity, ``Δp, Δv, Δa`` the centres' relative position,
+    velocity and acceleration (world): ``ė = x̂·Δv + (ω × x̂)·Δp`` and
+    ``ë = x̂·Δa + 2 (ω × x̂)·Δv + (ω̇ × x̂)·Δp + (ω × (ω × x̂))·Δp``; with ``Δa = ΔJ q̈ + Δa_drift``,
+    ``ω̇ = J_ω q̈ + α_drift``: Jacobian ``x̂ᵀ ΔJ + (x̂ × Δp)ᵀ J_ω`` (1, nv). In no stack by
+    default; the robot layer of a robot that cannot step puts it at level 1
+    (:mod:`rollwalk.scenarios.robot_layer`)."""
+
+    name = "coaxial_wheels"
+    size = 1
+
+    def __init__(self, kp: float, kd: float) -> None:
+        self.wheel = None
+        self.kp = float(kp)  # [1/s²]
+        self.kd = float(kd)  # [1/s]
+
+    @classmethod
+    def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
+        return [cls(config.base_kp[2], config.base_kd[2])] if robot.num_wheels == 2 else []
+
+    def active(self, pattern: ContactPattern) -> bool:
+        return all(pattern.contact)
+
+    def _terms(self, config: Configuration):  # noqa: ANN202
+        """(x̂, Δp, Δv, ω × x̂) [-, m, m/s, 1/s], world."""
+        forward = config.base_rotation[:, 0]
+        offset = config.wheel_position[0] - config.wheel_position[1]
+        rate = config.wheel_velocity[0] - config.wheel_velocity[1]
+        return forward, offset, rate, np.cross(config.base_angular_velocity, forward)
+
+    def position(self, config: Configuration) -> np.ndarray:
+        forward, offset, _, _ = self._terms(config)
+        return np.array([forward @ offset])
+
+    def jacobian(self, config: Configuration) -> np.ndarray:  # (1, nv)
+        forward, offset, _, _ = self._terms(config)
+        linear = config.wheel_jacobian[0, 0:3] - config.wheel_jacobian[1, 0:3]
+        return (forward @ linear + np.cross(forward, offset) @ config.base_angular_jacobian)[None, :]
+
+    def drift(self, config: Configuration) -> np.ndarray:  # (1,) [m/s²]
+        forward, offset, rate, spin = self._terms(config)
+        linear = config.wheel_drift[0, 0:3] - config.wheel_drift[1, 0:3]
+        omega = config.base_angular_velocity
+        return np.array(
+            [
+                forward @ linear
+                + np.cross(forward, offset) @ config.base_angular_drift
+                + 2.0 * (spin @ rate)
+                + np.cross(omega, spin) @ offset
+            ]
+        )
+
+    def desired_acceleration(self, config: Configuration, refs: TaskReferences) -> np.ndarray:
+        forward, offset, rate, spin = self._terms(config)
+        value, velocity = forward @ offset, forward @ rate + spin @ offset
+        return np.array([-self.kp * value - self.kd * velocity])
