@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from robot_helpers import load_or_skip
 
+from rollwalk.robot.catalog import figures
 from rollwalk.runs import run_config
 from rollwalk.scenarios import get_scenario
 
@@ -37,3 +38,43 @@ def test_upkie_rolls_to_1_m_s() -> None:
     assert metrics["success"], metrics["failure_reasons"]
     assert metrics["rise_time_s"] <= 1.5 and metrics["speed_error"] <= 0.03
     assert np.isfinite(metrics["mean_speed"])
+
+
+def test_upkie_turns_on_its_wheels_in_pybullet() -> None:
+    """Upkie has no hip yaw: it turns by rolling its wheels at different speeds, which it can only
+    while they share one axle line (``coaxial_wheels``, its robot layer). Rolling at 1 m/s and
+    turning at 0.5 rad/s, judged from the log on the simulator's state: the yaw rate follows, the
+    wheels stay on one axle line, the load moves to the outer wheel, no fall. Without the task
+    this run falls at 2.39 s (the wheels come apart along x, docs/robots.md "Steering")."""
+    from rollwalk.loop import ClosedLoop
+
+    load_or_skip("upkie")
+    scenario = get_scenario("rolling")
+    config = scenario.defaults()
+    config.robot, config.sim, config.duration_s = "upkie", "pybullet", 3.0
+    config.command.yaw_rate = 0.5  # [rad/s], from command.start_s (slewed at 2 rad/s²)
+    loop = ClosedLoop(config, scenario=scenario)
+    try:
+        log = loop.run()
+        loop.derive_truth(log)  # the simulator's state in the log's truth channels
+    finally:
+        loop.close()
+    assert not loop.fall_reason, loop.fall_reason
+    t = log["time"].ravel()
+    late = t >= 2.0
+    yaw = log["base_rpy_true"][:, 2]
+    yaw_rate = np.gradient(np.unwrap(yaw), t)
+    assert abs(np.mean(yaw_rate[late]) - 0.5) < 0.03  # [rad/s]
+    # the wheels' offset along the base's forward axis (both axles are the base's y axis)
+    offset = log["wheel_centre_true"][:, 0, :2] - log["wheel_centre_true"][:, 1, :2]
+    along = offset[:, 0] * np.cos(yaw) + offset[:, 1] * np.sin(yaw)
+    assert np.max(np.abs(along)) < 3e-3  # [m]
+    # turning left, the CoM accelerates toward the centre at a = ω ẋ; with the CoM over the
+    # wheels' midline (no lateral joint to lean it) the roll moment m a h moves load to the
+    # outer (right) wheel: f_R − f_L = 2 m a h / track (the WBC's planned forces)
+    f = figures(loop.robot)
+    speed = np.mean(np.linalg.norm(log["com_velocity_true"][late, :2], axis=1))  # [m/s]
+    expected = 2.0 * f["mass"] * 0.5 * speed * f["com_height"] / f["track"]  # [N]
+    forces = log["contact_force"][late, :, 2]
+    assert np.all(np.isfinite(forces))
+    assert np.mean(forces[:, 1] - forces[:, 0]) == pytest.approx(expected, rel=0.3)

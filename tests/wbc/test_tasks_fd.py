@@ -37,7 +37,10 @@ def _stack_tasks():
     register_task(BaseHeightTask)
     try:
         configs = [
-            WBCConfig(camber_stance_wheels=True, levels={**WBCConfig().levels, "base_height": 1}),
+            WBCConfig(
+                camber_stance_wheels=True,
+                levels={**WBCConfig().levels, "base_height": 1, "coaxial_wheels": 1},
+            ),
         ]
         tasks = {}
         for config in configs:
@@ -57,7 +60,7 @@ def test_the_harness_covers_the_stack():
     names = {name for name, _ in TASKS}
     assert {"ComTask", "BaseOrientationTask", "BaseYawTask", "PostureTask", "StanceWheelTask"} <= names
     assert {"SwingWheelTask", "PointFootTask", "WheelHeadingTask", "WheelCamberTask"} <= names
-    assert {"WheelRimSpeedTask", "NonholonomicConstraint", "BaseHeightTask"} <= names
+    assert {"WheelRimSpeedTask", "NonholonomicConstraint", "BaseHeightTask", "CoaxialWheelsTask"} <= names
 
 
 def _config_at(q, v) -> Configuration:
@@ -177,3 +180,19 @@ def test_com_drift_and_dynamics_terms():
     np.testing.assert_allclose(config.M, config.M.T)
     tau = pin.rnea(ROBOT.pin_model, ROBOT.pin_model.createData(), q, v, a)
     np.testing.assert_allclose(config.M @ a + config.h, tau, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_coaxial_offset_is_a_function_of_the_legs_alone(seed):
+    """e = x̂_B·(p_0 − p_1) is a base-frame coordinate: moving the floating base (any velocity,
+    any acceleration of its 6 coordinates) changes neither e nor ė, so the row's base columns
+    vanish and e is the same after a rigid motion of the whole robot."""
+    task = TASKS[("CoaxialWheelsTask", "coaxial_wheels")]
+    rng = np.random.default_rng(20 + seed)
+    q, v = random_state(ROBOT, rng)
+    config = _config_at(q, v)
+    np.testing.assert_allclose(task.jacobian(config)[0, :6], 0.0, atol=1e-12)
+    moved = q.copy()
+    moved[:3] += rng.normal(size=3)
+    moved[3:7] = pin.Quaternion(pin.exp3(rng.normal(size=3)) @ pin.Quaternion(q[3:7]).matrix()).coeffs()
+    np.testing.assert_allclose(task.position(_config_at(moved, v)), task.position(config), atol=1e-12)

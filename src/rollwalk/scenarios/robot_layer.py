@@ -86,8 +86,9 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         layer["wbc.hard_rank_tolerance"] = HARD_RANK_TOLERANCE_NO_LATERAL_JOINT
     if planar_legs(robot):
         # the legs' scissor mode gates the turn (CoaxialWheelsTask docstring): held as firmly as
-        # the wheel heading it serves (without it Upkie's wheels came 6-10 mm apart in the first
-        # 0.15 s of a 0.5 rad/s turn and it fell, both simulators; docs/robots.md "Steering")
+        # the wheel heading it serves (without it Upkie's wheels came 6.4 mm apart 0.16 s into a
+        # 0.5 rad/s turn at 1.5 m/s and it fell, MuJoCo; 10 mm and a fall in PyBullet;
+        # docs/robots.md "Steering")
         layer["wbc.levels"] = {"coaxial_wheels": 1}
         layer["wbc.weights"] = {"coaxial_wheels": reference_weight("wheel_heading")}
     for section in ("planner", "wbc", "fall"):

@@ -399,9 +399,9 @@ class CoaxialWheelsTask(MotionTask):
     turn only by slipping sideways at ``ω e``. Such a robot turns by rolling its wheels at
     different speeds; the differential force that does it pushes the legs apart in x, and with
     only the stance wheels' soft horizontal task holding them (``stance_wheel_kp`` 10 1/s²) the
-    legs gave way: in a 0.5 rad/s turn at 1.5 m/s Upkie's wheels came 6 mm apart in 0.15 s
-    (MuJoCo) or 10 mm (PyBullet), the no-slip rows then forbade the turn and the QP's solution
-    jumped to unloading one wheel (docs/robots.md, "Steering"). ``e`` is a function of the leg
+    legs gave way: in a 0.5 rad/s turn at 1.5 m/s Upkie's wheels came 6.4 mm apart in 0.16 s
+    (MuJoCo; 10 mm after 0.85 s in PyBullet), the no-slip rows then forbade the turn and the
+    QP's solution jumped to unloading one wheel (docs/robots.md, "Steering"). ``e`` is a function of the leg
     joints alone (a base-frame coordinate), so the row holds the legs' scissor mode and leaves
     the wheels' mean position, the Cart-LIPM's cart, to the stance-wheel task. Gains: the base
     yaw's (``base_kp[2]``, ``base_kd[2]``), the rate this mode gates.
