@@ -19,7 +19,8 @@ replaces each robot-dependent value that still has the shipped default by the ro
   (the structure fixes the wheels' lateral separation), so the cascade treats them as one
   (:class:`rollwalk.wbc.hqp.CascadeSolver`);
 * for a robot whose leg joints all turn about the wheels' axle direction (planar legs: no hip
-  yaw, no lateral joint) the ``coaxial_wheels`` task at level 1 with the wheel heading's weight:
+  yaw, no lateral joint) the ``coaxial_wheels`` task at level 1 with the wheel heading's weight
+  (its gains are the swing wheel's):
   both axles stay parallel to the base, so the robot turns only while its wheels share one
   axle line (:class:`rollwalk.wbc.wheel_tasks.CoaxialWheelsTask`);
 * then the spec's own ``[planner]``, ``[wbc]`` and ``[fall]`` tables.

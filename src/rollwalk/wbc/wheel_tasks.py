@@ -403,8 +403,14 @@ class CoaxialWheelsTask(MotionTask):
     (MuJoCo; 10 mm after 0.85 s in PyBullet), the no-slip rows then forbade the turn and the
     QP's solution jumped to unloading one wheel (docs/robots.md, "Steering"). ``e`` is a function of the leg
     joints alone (a base-frame coordinate), so the row holds the legs' scissor mode and leaves
-    the wheels' mean position, the Cart-LIPM's cart, to the stance-wheel task. Gains: the base
-    yaw's (``base_kp[2]``, ``base_kd[2]``), the rate this mode gates.
+    the wheels' mean position, the Cart-LIPM's cart, to the stance-wheel task. Gains: the swing
+    wheel's (``swing_wheel_kp``, ``swing_wheel_kd``, 400 1/s², 40 1/s): like a swing wheel's
+    centre, the offset is where the legs put a wheel relative to the body. Where the tyre's
+    scrub holds the yaw the QP does not know it, and the differential wheel torque goes into
+    this mode until the tyre breaks loose: with the base yaw's gains (100, 20) Upkie's wheels
+    came 5–73 mm apart turning in place from rest and it fell in 2 of 5 PyBullet `steering`
+    runs; with 400/40 the offset stayed within 3.5 mm and all 6 passed (0.5–2 m/s, seeds 0–2),
+    with 1600/80 within 0.6 mm (one run).
 
     With ``ω`` the base's angular velocity, ``Δp, Δv, Δa`` the centres' relative position,
     velocity and acceleration (world): ``ė = x̂·Δv + (ω × x̂)·Δp`` and
@@ -423,7 +429,7 @@ class CoaxialWheelsTask(MotionTask):
 
     @classmethod
     def build(cls, robot, config) -> list[StackTask]:  # noqa: ANN001
-        return [cls(config.base_kp[2], config.base_kd[2])] if robot.num_wheels == 2 else []
+        return [cls(config.swing_wheel_kp, config.swing_wheel_kd)] if robot.num_wheels == 2 else []
 
     def active(self, pattern: ContactPattern) -> bool:
         return all(pattern.contact)
