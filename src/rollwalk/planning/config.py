@@ -81,11 +81,11 @@ class PlannerConfig:
     # it, the paper), within ±hybrid_capture_x_max [m]
     hybrid_capture_x_gain: float = 0.0
     hybrid_capture_x_max: float = 0.1
-    # hybrid stepping: integral action on the lateral command, per step, from the mean lateral
-    # CoM velocity of the last two steps (a stride): v_ref ← v* + Σ g (v* − v̄_stride), within
-    # ±hybrid_lateral_correction_max [m/s]; 0: none (the paper)
+    # hybrid stepping: integral action on the lateral command's scale, per step, from the mean
+    # lateral CoM velocity of the last two steps (a stride): v_ref = s·v*, s ← s + g (v* − v̄)/v*
+    # (strides with |v*| ≥ 0.05 m/s), |s − 1| ≤ hybrid_lateral_scale_max [-]; 0: none (the paper)
     hybrid_lateral_integral_gain: float = 0.0
-    hybrid_lateral_correction_max: float = 0.3
+    hybrid_lateral_scale_max: float = 0.5
     mass: float = 26.1  # m [kg] total mass (from_robot_model derives it)
 
     def __post_init__(self) -> None:
@@ -165,12 +165,12 @@ class PlannerConfig:
             raise ConfigError(
                 f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
             )
-        gain, limit = self.hybrid_lateral_integral_gain, self.hybrid_lateral_correction_max
-        if not (0.0 <= gain <= 1.0 and 0.0 <= limit <= 1.0):
+        gain, limit = self.hybrid_lateral_integral_gain, self.hybrid_lateral_scale_max
+        if not (0.0 <= gain <= 1.0 and 0.0 <= limit < 1.0):
             raise ConfigError(
                 f"planner.hybrid_lateral_integral_gain={self.hybrid_lateral_integral_gain:g} / "
-                f"hybrid_lateral_correction_max={self.hybrid_lateral_correction_max:g} m/s out of range; "
-                "allowed: gain 0 … 1, max 0 … 1 m/s"
+                f"hybrid_lateral_scale_max={self.hybrid_lateral_scale_max:g} out of range; "
+                "allowed: gain 0 … 1, scale max 0 … < 1"
             )
         if not (0.0 <= self.hybrid_capture_x_gain <= 2.0 and 0.0 <= self.hybrid_capture_x_max <= 0.3):
             raise ConfigError(

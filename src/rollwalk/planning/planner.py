@@ -88,25 +88,35 @@ class VelocityCommand(NamedTuple):
 
 
 class LateralStride:
-    """Integral action on the hybrid gait's lateral command (opt-in,
-    ``planner.hybrid_lateral_integral_gain``). The footstep MPC's model leaves a bias (the legs'
-    momentum): with v_y* = 0.15 m/s the gait went 0.20–0.24 m/s sideways in both simulators at
-    0.5–2 m/s. After each step, the mean lateral CoM velocity of the last two steps (a stride:
-    the step-to-step sway cancels) corrects the MPC's reference by ``gain · (v* − v̄)``, the sum
-    held within ±``limit`` [m/s]; reset in double support. Measured with gain 0.3 (1 m/s, seed
-    0): ±0.15 m/s tracked at 0.163 / −0.149 m/s (MuJoCo / PyBullet), but PyBullet at v_y* = 0
-    then drifted 0.10 m/s and fell at 9.7 s (it passes without), and at −0.3 m/s it went −0.77
-    m/s and fell at 4.3 s: not on by default."""
+    """Integral action on the scale of the hybrid gait's lateral command
+    (``planner.hybrid_lateral_integral_gain``; on in the hybrid gait, 0 = the paper). The
+    footstep MPC over-tracks a lateral command by a factor, not an offset: with v_y* = 0.15 m/s
+    the gait went 0.20–0.24 m/s sideways at 0.5–2 m/s in both simulators (≈ 1.45×), at 0.3 m/s
+    0.39–0.51 m/s; per step the LIPM's predicted touchdown velocity misses by an amount that
+    grows with the step (measured in MuJoCo at 0.15 m/s: +0.065 / −0.018 m/s at the ends of the
+    left / right stances, from the swing wheel landing early; docs/architecture.md). After each
+    step, with two steps recorded and the command at least ``MIN_COMMAND`` [m/s], the mean
+    lateral CoM velocity of the last two (a stride: the step-to-step sway cancels) corrects the
+    scale ``s`` of the MPC's reference ``s·v*`` by ``gain·(v* − v̄)/v*``, ``|s − 1| ≤ limit``;
+    the first ``SETTLE_STEPS`` after a reset (the gait's start from rest) are not integrated,
+    and it resets in double support. A scale leaves a zero command zero (an additive
+    correction learnt at −0.4 m/s asked +0.1 m/s once the command returned to 0, and the
+    barrier's stop bounced back: MuJoCo fell 2.2 s after the shift)."""
+
+    SETTLE_STEPS = 4  # steps after a reset not integrated: the gait's start from rest
+    MIN_COMMAND = 0.05  # [m/s] strides at a smaller |v*| leave the scale as it is
 
     def __init__(self) -> None:
-        self.correction = 0.0  # [m/s] added to v_y* in the footstep MPC
+        self.scale = 1.0  # [-] on v_y* in the footstep MPC
         self._steps: list[tuple[float, float]] = []  # (∫ v_y dt [m], duration [s]) per step
         self._sum = self._time = 0.0
+        self._done = 0  # steps closed since the reset
 
     def reset(self) -> None:
-        self.correction = 0.0
+        self.scale = 1.0
         self._steps.clear()
         self._sum = self._time = 0.0
+        self._done = 0
 
     def add(self, velocity_y: float, dt: float) -> None:
         """One re-plan's share of the current step's lateral travel."""
@@ -118,14 +128,17 @@ class LateralStride:
         if self._time > 0.0:
             self._steps = [*self._steps[-1:], (self._sum, self._time)]
         self._sum = self._time = 0.0
-        if gain == 0.0 or len(self._steps) < 2:
+        self._done += 1
+        if gain == 0.0 or len(self._steps) < 2 or self._done <= self.SETTLE_STEPS:
+            return
+        if abs(command) < self.MIN_COMMAND:
             return
         travel = sum(s for s, _ in self._steps)
         duration = sum(d for _, d in self._steps)
         if duration <= 0.0 or not math.isfinite(travel):
             return
-        error = command - travel / duration
-        self.correction = min(max(self.correction + gain * error, -limit), limit)
+        error = (command - travel / duration) / command
+        self.scale = min(max(self.scale + gain * error, 1.0 - limit), 1.0 + limit)
 
 
 class MotionPlanner:
@@ -352,7 +365,7 @@ class MotionPlanner:
                 self._stride.reset()
             else:  # a step just ended: integral action on the lateral command (LateralStride)
                 self._stride.step_done(
-                    self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_correction_max
+                    self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_scale_max
                 )
         if cur.phase is ContactPhase.DS:
             self._stride.reset()
@@ -462,7 +475,7 @@ class MotionPlanner:
                 self._footholds_x, self._footholds_y = f.x, f.y
             else:
                 self._footholds_y = self._footstep_qp_y().solve(
-                    (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral + self._stride.correction
+                    (com[1], vcom[1]), self._foothold[1], T0, side, cmd.lateral * self._stride.scale
                 )
         except InfeasibleProblemError:
             self.footstep_failures += 1

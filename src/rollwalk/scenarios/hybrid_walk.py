@@ -29,6 +29,7 @@ What makes single support hold for this leg-heavy robot (each measured, docs/arc
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -109,6 +110,10 @@ class HybridWalk(Scenario):
         c.command.start_s = 0.5
         c.command.ramp_acceleration = 2.0
         parts.hybrid_gait(c)
+        # the footstep MPC over-tracks v_y* ≈ 1.45×: integral action on the command's scale
+        # (LateralStride; not in the barrier's shift, whose command changes faster than the
+        # scale learns: with it MuJoCo fell 0.8 s after every shift, wall at 4/5 m either side)
+        c.planner = replace(c.planner, hybrid_lateral_integral_gain=0.3)
         c.criteria.min_steps = 16
         c.criteria.max_lateral_speed_error = 0.05
         c.criteria.max_abs_yaw_rad = 0.15

@@ -571,7 +571,7 @@ def hybrid_gait(c: ScenarioConfig) -> None:
     T_s = 0.25 s, the swing landing half the sagittal capture offset ahead, in single support a
     CoM weight of 3, the base's roll and pitch loose (0.3) and its heading held (``base_yaw``,
     3), the touchdown settle of the estimator (docs/architecture.md, "Continuous hybrid
-    stepping", measures each)."""
+    stepping", measures each). ``hybrid-walk`` adds the lateral command's integral action."""
     c.planner = replace(c.planner, step_duration=0.25, stepping_model="alip", hybrid_capture_x_gain=0.5)
     c.estimator = replace(c.estimator, touchdown_settle_s=0.05)
     c.wbc.single_support_weights.update(com=3.0, base_orientation=0.3, base_yaw=3.0)
