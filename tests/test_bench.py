@@ -33,7 +33,7 @@ TIMING_KEYS = (
     "estimator_tick_us",
 )
 SIMULATORS = ("mujoco", "pybullet")
-LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
+LOOP_SCENARIOS = ("rolling", "hybrid-obstacle", "walking", "hybrid-walk", "steering")
 
 
 def _command() -> list[str]:

@@ -61,7 +61,9 @@ if TYPE_CHECKING:
     from rollwalk.robot.model import RobotModel
 
 WBC_SCENARIOS = ("rolling", "hybrid-obstacle")
-LOOP_SCENARIOS = ("rolling", "hybrid-obstacle")
+# every scenario the issue's loop-tick target names (issue 17): the paper's rolling and hybrid
+# episode, walking, the continuous hybrid gait and steering
+LOOP_SCENARIOS = ("rolling", "hybrid-obstacle", "walking", "hybrid-walk", "steering")
 
 SIM_STEP_SCENARIO = "rolling"
 

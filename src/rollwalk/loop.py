@@ -242,7 +242,12 @@ class ClosedLoop:
         self._planned_contact: tuple[bool, bool] = (True, True)
         self.wheels_on_ground, self._non_wheel, self._obstacle = np.ones(2, dtype=bool), False, False
         self._slip = np.zeros(2)
-        self._ch = {name: log.channel(name) for name in log.names}
+        if log.names != list(log_channels(robot)):  # tick writes its row in that order
+            raise ValueError("the log's channels must be log_channels(robot), in that order")
+        self._row_head = np.zeros(6)  # time, command (3), phase, mode
+        self._row_scalars = np.array([0.0, math.nan, 0.0, 0.0, 0.0])  # foothold, ground, contacts, ratio
+        self._row_tail = np.zeros(6)  # residual, qp_failure, four stage timings
+        self._nan6 = np.full(6, math.nan)
         from rollwalk.references import ContactPhase, LocomotionMode
 
         # codes by enum member: Enum.name is a property lookup, twice a tick
@@ -256,7 +261,7 @@ class ClosedLoop:
         supervisor's command [v_x*, v_y*, ω*] this tick ((2,): no yaw rate; the supervisor still
         runs: its gait events stand). Returns the fall reason ("" while standing; also kept as
         ``fall_reason``). Raises what the controller raises (:meth:`run` records it as the run's error)."""
-        cfg, robot, ch = self.config, self.robot, self._ch
+        cfg, robot = self.config, self.robot
         log = self.log
         dt = cfg.timing.control_dt
         k = self.ticks_done
@@ -291,57 +296,71 @@ class ClosedLoop:
         self.ticks_done, self.time_s = k + 1, t
         self.state, self.command, self.refs, self.tau = state, cmd, refs, tau
         # --- log: ground truth at the start of the tick, what the controller used, what it did
-        row = log.row()
         if k % self._referee_every == 0:  # the referee's view of the contacts, at its own rate
             self.wheels_on_ground, self._non_wheel, self._obstacle = self._classify_contacts()
             self._slip = self.sim.wheel_contact_slip()
         non_wheel = self._non_wheel
-        ch["time"][row, 0] = t
-        ch["command"][row, : len(cmd)] = cmd  # a (2,) command: no yaw rate
-        if len(cmd) < 3:
-            ch["command"][row, 2] = 0.0
-        ch["phase"][row, 0] = self._phase_codes[refs.phase]
-        ch["mode"][row, 0] = self._mode_codes[refs.mode]
-        ch["q_true"][row] = q_true
-        ch["v_true"][row] = v_true
-        ch["q_est"][row] = state.q
-        ch["v_est"][row] = state.v
-        ch["base_position_true"][row] = q_true[0:3]
-        ch["base_velocity_est"][row] = state.base_linear_velocity_world
-        ch["com_position_est"][row] = state.com_position_world
-        ch["com_velocity_est"][row] = state.com_velocity_world
-        ch["com_position_ref"][row] = refs.com_position_world
-        ch["com_velocity_ref"][row] = refs.com_velocity_world
-        ch["com_acceleration_ref"][row] = refs.com_acceleration_world
-        ch["zmp_ref"][row] = refs.zmp_position_world
-        footholds = refs.footholds_y_world
-        ch["foothold_y_ref"][row, 0] = footholds[0] if footholds.size else math.nan
-        ch["wheel_centre_ref"][row] = refs.wheel_centre_position_world
-        ch["wheel_speed"][row] = v_true[self._wheel_v]
-        ch["wheel_ground_contact"][row] = self.wheels_on_ground
-        ch["wheel_slip"][row] = self._slip
-        ground = self.referee.ground_height(q_true[0], q_true[1])
-        ch["non_wheel_contact"][row, 0] = non_wheel
-        ch["obstacle_contact"][row, 0] = self._obstacle
-        ch["tau"][row] = tau
-        ch["external_force"][row] = push_force
-        solution = self.wbc.last_solution
-        ch["contact_force"][row] = solution.forces_world
-        ch["contact_moment"][row] = solution.moments
-        ch["nonholonomic_residual"][row, 0] = solution.nonholonomic_residual
-        ch["qp_torque_ratio"][row, 0] = solution.torque_ratio
-        ch["qp_failure"][row, 0] = solution.fallback
         # [µs] estimator, planner, WBC, simulator of this tick (also kept: Session's observation)
         self.timings_us = timings = ((t1 - t0) * 1e6, (t2 - t1) * 1e6, (t3 - t2) * 1e6, (t4 - t3) * 1e6)
-        ch["estimator_us"][row, 0] = timings[0]
-        ch["planner_us"][row, 0] = timings[1]
-        ch["wbc_us"][row, 0] = timings[2]
-        ch["sim_us"][row, 0] = timings[3]
+        solution = self.wbc.last_solution
+        footholds = refs.footholds_y_world
+        head, scalars, tail = self._row_head, self._row_scalars, self._row_tail
+        head[0] = t
+        head[1] = cmd[0]
+        head[2] = cmd[1]
+        head[3] = cmd[2] if len(cmd) > 2 else 0.0  # a (2,) command: no yaw rate
+        head[4] = self._phase_codes[refs.phase]
+        head[5] = self._mode_codes[refs.mode]
+        scalars[0] = footholds[0] if footholds.size else math.nan  # foothold_y_ref
+        scalars[2] = non_wheel  # [1]: ground_height, derived after the run (NaN now)
+        scalars[3] = self._obstacle
+        scalars[4] = solution.torque_ratio
+        tail[0] = solution.nonholonomic_residual
+        tail[1] = solution.fallback
+        tail[2] = timings[2]  # wbc_us, planner_us, estimator_us, sim_us
+        tail[3] = timings[1]
+        tail[4] = timings[0]
+        tail[5] = timings[3]
+        nan6 = self._nan6  # derived after the run (Referee.derive_truth)
+        # every channel of log_channels in its order, one write (TickLog.write_row)
+        row = log.write_row(
+            [
+                head,  # time, command, phase, mode
+                q_true,
+                v_true,
+                state.q,  # q_est
+                state.v,  # v_est
+                q_true[0:3],  # base_position_true
+                nan6,  # base_rpy_true, base_velocity_true
+                state.base_linear_velocity_world,  # base_velocity_est
+                nan6,  # com_position_true, com_velocity_true
+                state.com_position_world,
+                state.com_velocity_world,
+                refs.com_position_world,
+                refs.com_velocity_world,
+                refs.com_acceleration_world,
+                refs.zmp_position_world,
+                scalars[0:1],  # foothold_y_ref
+                nan6,  # wheel_centre_true
+                refs.wheel_centre_position_world.ravel(),
+                v_true[self._wheel_v],  # wheel_speed
+                self.wheels_on_ground,
+                self._slip,
+                scalars[1:4],  # ground_height, non_wheel_contact, obstacle_contact
+                tau,
+                scalars[4:5],  # qp_torque_ratio
+                solution.forces_world.ravel(),
+                solution.moments.ravel(),
+                tail,  # nonholonomic_residual, qp_failure, wbc/planner/estimator/sim µs
+                push_force,  # external_force
+            ]
+        )
         self._rows_done = row + 1
         # --- video frames
         if self._frame_every is not None and k % self._frame_every == 0:
             self._frame_callback(self.sim.render(cfg.video.width, cfg.video.height, cfg.video.view))
         # --- referee
+        ground = self.referee.ground_height(q_true[0], q_true[1])
         reason = self.referee.fall_reason(q_true, ground, non_wheel)
         if reason:
             self.fall_reason, self.fall_time_s = reason, t

@@ -67,7 +67,8 @@ def _rotate_transposed(r: tuple[float, ...], vector) -> tuple[float, float, floa
 
 def yaw_from_quaternion_xyzw(quat_xyzw) -> float:  # noqa: ANN001
     """Yaw [rad] (rotation about world z of the body x axis) of an xyzw quaternion."""
-    x, y, z, w = (float(c) for c in quat_xyzw)
+    # an array's entries as Python floats in one call (the same values as float() of each)
+    x, y, z, w = quat_xyzw.tolist() if type(quat_xyzw) is np.ndarray else (float(c) for c in quat_xyzw)
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 

@@ -78,3 +78,75 @@ def test_log_round_trip(tmp_path):
     assert back.size == 10
     np.testing.assert_array_equal(back["com_velocity_true"], log["com_velocity_true"])
     np.testing.assert_array_equal(back.meta["effort_limit"], np.full(12, 100.0))
+
+
+def test_channels_are_views_of_one_packed_row():
+    log = TickLog(4, {"a": 1, "b": (2, 3), "c": 2})
+    assert log.width == 9
+    log.write_row([[1.5], np.arange(6.0), np.array([True, False])])  # bools are stored as 1.0 / 0.0
+    assert log.size == 1
+    np.testing.assert_array_equal(log["a"], [[1.5]])
+    np.testing.assert_array_equal(log["b"], [np.arange(6.0).reshape(2, 3)])
+    np.testing.assert_array_equal(log["c"], [[1.0, 0.0]])
+    log.channel("b")[1, 1, 2] = 7.0  # writing a channel writes the packed row
+    assert log._buffer[1, 6] == 7.0
+    with pytest.raises(ValueError):  # a row of the wrong length is refused and not counted
+        log.write_row([[1.0], np.zeros(6)])
+    assert log.size == 1
+
+
+def test_a_loaded_log_refuses_packed_rows(tmp_path):
+    log, _, _ = _synthetic_log(n=5)
+    back = TickLog.load(log.save(tmp_path / "log.npz"))
+    with pytest.raises(ValueError, match="write_row"):
+        back.write_row([np.zeros(back.width)])
+
+
+def test_the_tick_writes_each_channel_in_its_place():
+    """The loop's one packed write (TickLog.write_row) against what the tick computed."""
+    from rollwalk.loop import ClosedLoop, log_channels
+    from rollwalk.scenarios import get_scenario
+
+    scenario = get_scenario("rolling")
+    config = scenario.defaults()
+    config.scenario, config.duration_s = "rolling", 0.02
+    loop = ClosedLoop(config)
+    try:
+        log = loop.begin(TickLog(20, log_channels(loop.robot)))
+        for _ in range(20):
+            loop.tick(np.array([0.3, -0.1, 0.2]))
+        row, state, refs, solution = log.size - 1, loop.state, loop.refs, loop.wbc.last_solution
+        expected = {
+            "time": [loop.time_s],
+            "command": [0.3, -0.1, 0.2],
+            "q_est": state.q,
+            "v_est": state.v,
+            "base_velocity_est": state.base_linear_velocity_world,
+            "com_position_est": state.com_position_world,
+            "com_velocity_est": state.com_velocity_world,
+            "com_position_ref": refs.com_position_world,
+            "com_velocity_ref": refs.com_velocity_world,
+            "com_acceleration_ref": refs.com_acceleration_world,
+            "zmp_ref": refs.zmp_position_world,
+            "wheel_centre_ref": refs.wheel_centre_position_world,
+            "wheel_ground_contact": loop.wheels_on_ground,
+            "tau": loop.tau,
+            "qp_torque_ratio": [solution.torque_ratio],
+            "contact_force": solution.forces_world,
+            "contact_moment": solution.moments,
+            "nonholonomic_residual": [solution.nonholonomic_residual],
+            "qp_failure": [solution.fallback],
+            "estimator_us": [loop.timings_us[0]],
+            "planner_us": [loop.timings_us[1]],
+            "wbc_us": [loop.timings_us[2]],
+            "sim_us": [loop.timings_us[3]],
+        }
+        for name, value in expected.items():
+            np.testing.assert_array_equal(log[name][row], np.reshape(value, log[name].shape[1:]), err_msg=name)
+        np.testing.assert_array_equal(log["base_position_true"][row], log["q_true"][row, 0:3])
+        for name in ("base_rpy_true", "com_position_true", "wheel_centre_true", "ground_height"):
+            assert np.isnan(log[name]).all(), f"{name} is derived after the run"
+        loop.derive_truth(log)
+        assert np.isfinite(log["com_position_true"]).all() and np.isfinite(log["ground_height"]).all()
+    finally:
+        loop.close()

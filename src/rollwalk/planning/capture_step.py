@@ -119,15 +119,17 @@ class CaptureStepTrigger:
         yaw = yaw_from_quaternion_xyzw(state.base_quaternion_xyzw)
         fx, fy = math.cos(yaw), math.sin(yaw)
         lx, ly = -fy, fx
-        wheels = state.wheel_centre_position_world
-        mx = 0.5 * float(wheels[0, 0] + wheels[1, 0])
-        my = 0.5 * float(wheels[0, 1] + wheels[1, 1])
-        com, vcom = state.com_position_world, state.com_velocity_world
-        forward = float(vcom[0]) * fx + float(vcom[1]) * fy
+        # Python floats, one tolist() per array: the same doubles as float() of each entry
+        (left_x, left_y, _), (right_x, right_y, _) = state.wheel_centre_position_world.tolist()
+        mx = 0.5 * (left_x + right_x)
+        my = 0.5 * (left_y + right_y)
+        cx, cy, _ = state.com_position_world.tolist()
+        vx, vy, _ = state.com_velocity_world.tolist()
+        forward = vx * fx + vy * fy
         w = self.lipm.omega
-        y = (float(com[0]) - mx) * lx + (float(com[1]) - my) * ly - yaw_rate * forward / w**2
-        ydot = float(vcom[0]) * lx + float(vcom[1]) * ly
-        y_left = (float(wheels[0, 0]) - mx) * lx + (float(wheels[0, 1]) - my) * ly
+        y = (cx - mx) * lx + (cy - my) * ly - yaw_rate * forward / w**2
+        ydot = vx * lx + vy * ly
+        y_left = (left_x - mx) * lx + (left_y - my) * ly
         return y + ydot / w, y_left, -y_left
 
     def update(self, time_s: float, state: RobotState, gait: GaitStateMachine, yaw_rate: float = 0.0) -> None:

@@ -146,6 +146,13 @@ class SensorNoiseModel:
             else:
                 self._slices.append(None)
         self._scales = np.array(scales)
+        # where each group sits in the readings' buffer (gyro, accelerometer, joints, torques)
+        ends = np.cumsum((3, 3, num_joints, num_joints, num_joints)).tolist()
+        self._fields = tuple(slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True))
+        noisy = self._slices[1:]
+        self._noisy_block = (
+            slice(noisy[0].start, noisy[-1].stop) if all(where is not None for where in noisy) else None
+        )
         self._key = key
 
     def apply(self, clean: SensorReadings) -> SensorReadings:
@@ -170,8 +177,9 @@ class SensorNoiseModel:
         joint_velocity: np.ndarray,
         joint_torque: np.ndarray,
     ) -> SensorReadings:
-        """:meth:`apply` from the clean values themselves (not modified; every field of the
-        result is a new array), without building the clean readings first."""
+        """:meth:`apply` from the clean values themselves (not modified; the array fields of the
+        result are views of one new buffer, none shared with the input or another call),
+        without building the clean readings first."""
         n = self.noise
         k = n.scale
         key = (
@@ -202,17 +210,24 @@ class SensorNoiseModel:
             norm = math.sqrt(x * x + y * y + z * z + w * w)
             quat = np.array((x / norm, y / norm, z / norm, w / norm))
 
-        def noisy(x: np.ndarray, where: slice | None) -> np.ndarray:
-            return x + draws[where] if where is not None else x.copy()
-
+        # the clean values in one fresh buffer (gyro, accelerometer, joint positions, velocities,
+        # torques), the noise added in place (the same sums as x + draws), the fields views of it
+        buffer = np.concatenate((gyro_base, accelerometer_base, joint_position, joint_velocity, joint_torque))
+        if self._noisy_block is not None:  # every group after the orientation is noisy: one sum
+            buffer[: self._noisy_block.stop - self._noisy_block.start] += draws[self._noisy_block]
+        else:
+            for where, field in zip((gyro, acc, position, velocity), self._fields[:4], strict=True):
+                if where is not None:
+                    buffer[field] += draws[where]
+        gyro_field, acc_field, position_field, velocity_field, torque_field = self._fields
         return SensorReadings(
             time_s=time_s,
             imu_quaternion_xyzw=quat,
-            imu_gyro_base=noisy(gyro_base, gyro),
-            imu_accelerometer_base=noisy(accelerometer_base, acc),
-            joint_position=noisy(joint_position, position),
-            joint_velocity=noisy(joint_velocity, velocity),
-            joint_torque=joint_torque.copy(),
+            imu_gyro_base=buffer[gyro_field],
+            imu_accelerometer_base=buffer[acc_field],
+            joint_position=buffer[position_field],
+            joint_velocity=buffer[velocity_field],
+            joint_torque=buffer[torque_field],
         )
 
 
