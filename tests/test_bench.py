@@ -205,6 +205,10 @@ def test_quick_json_has_ratios_to_the_mujoco_step(report):
             run["tick_mean_us"] / run["stage_us"]["sim"]["median"]
         )
         assert ratios["loop_tick"][name] > ratios["wbc_in_loop"][name] > 0
+        assert ratios["loop_tick_cpu"][name] == pytest.approx(
+            run["tick_cpu_mean_us"] / run["stage_us"]["sim"]["median"]
+        )
+        assert ratios["loop_tick_cpu"][name] > ratios["wbc_in_loop"][name]
 
 
 def test_compare_prints_two_reports_side_by_side(report, tmp_path):
@@ -281,6 +285,7 @@ def test_step_ratios_and_their_targets():
             "rolling": {
                 "mujoco": {
                     "tick_mean_us": 220.0,
+                    "tick_cpu_mean_us": 176.0,
                     "stage_us": {"sim": _fake(44.0, 60.0), "wbc": _fake(110.0, 200.0)},
                 }
             },
@@ -291,6 +296,7 @@ def test_step_ratios_and_their_targets():
     assert r["wbc_tick"] == 2.5 and r["estimator_tick"] == 0.5
     assert r["wbc_tick_p99_over_median"] == 3.0
     assert r["loop_tick"] == {"rolling": 5.0} and r["wbc_in_loop"] == {"rolling": 2.5}
+    assert r["loop_tick_cpu"] == {"rolling": 4.0}
     t = evaluate_targets(results)
     assert t["ratio.wbc_tick"]["met"] is True
     assert t["ratio.wbc_tick_p99_over_median"]["met"] is False

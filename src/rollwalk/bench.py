@@ -22,8 +22,9 @@
   ``runner_tick_us``: means per tick of each round; ``ratio``: the median of the rounds' ratios);
 * ``ratios_to_mujoco_step`` — the same figures divided by one MuJoCo step measured in this run
   (machines differ by ~2× in absolute speed, much less in these ratios): the WBC tick and the
-  estimator over ``sim_step_us["mujoco"]``, each closed-loop MuJoCo run's mean tick and in-loop WBC
-  over that run's own step median, and the WBC's p99 over its median;
+  estimator over ``sim_step_us["mujoco"]``, each closed-loop MuJoCo run's mean tick (wall, and
+  CPU: ``loop_tick_cpu``) and in-loop WBC over that run's own step median, and the WBC's p99 over
+  its median;
 * ``targets`` — per key the target and whether it is met (``None``: nothing measured); the
   ``ratio.*`` keys are the ones that hold on any machine;
 * ``notes`` — what the figures include.
@@ -106,6 +107,8 @@ NOTES = (
     "stage_us.sensors_estimator = read_sensors + ground_truth + estimator update; other_mean_us = the rest "
     "of a tick (gait, logging, contact classification, referee).",
     "real_time_factor is over the simulated time that ran (simulated_s): a run stops when the robot falls.",
+    "loop_tick (the target): a run's mean wall time per tick over its step median; loop_tick_cpu: its "
+    "CPU time per tick (on a loaded machine the wall time also holds the spells other processes ran).",
     "Other work on the machine (machine.load_average_1min) inflates every figure, p99 most.",
     "The planning figures (footstep QP, LQR, MPC, planner tick) are the shipped robot's sizes whatever "
     "the robot: the problems' sizes do not depend on it.",
@@ -514,8 +517,9 @@ def format_table(results: dict[str, Any]) -> str:
             f"estimator {fmt(ratios['estimator_tick'], 2)}×"
         )
         for name, value in ratios["loop_tick"].items():
+            cpu = ratios.get("loop_tick_cpu", {}).get(name)
             lines.append(
-                f"  {name}: loop tick {fmt(value, 2)}×, "
+                f"  {name}: loop tick {fmt(value, 2)}× (CPU {fmt(cpu, 2)}×), "
                 f"WBC in the loop {fmt(ratios['wbc_in_loop'][name], 2)}×"
             )
         session = results.get("session_step", {})

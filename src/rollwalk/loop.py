@@ -180,6 +180,7 @@ class ClosedLoop:
         if progress:
             write_progress("\n")
         self.wall_time_s = time.perf_counter() - self._wall_start
+        self.cpu_time_s = time.process_time() - self._cpu_start  # this process's CPU [s]
         return log
 
     def _run_ticks(self, n_ticks: int, progress: bool) -> None:
@@ -226,6 +227,7 @@ class ClosedLoop:
         self.fall_time_s = math.nan
         self.error = ""
         self._wall_start = time.perf_counter()
+        self._cpu_start = time.process_time()  # CPU time: what a shared machine's other work leaves out
         self.interrupted = False
         self._rows_done = 0  # rows whose every channel was written
         self.ticks_done = 0  # control ticks run (the next tick's index)

@@ -80,6 +80,7 @@ class RunFacts:
     fell: bool
     fall_reason: str
     stage_us: dict[str, dict] = field(default_factory=dict)  # per-stage {median, p99, n} [µs]
+    cpu_s: float = float("nan")  # [s] this process's CPU time over ClosedLoop.run
     other_mean_us: float = float("nan")  # [µs] mean per tick of everything but the stages
 
     @property
@@ -96,6 +97,8 @@ class RunFacts:
             "fell": self.fell,
             "fall_reason": self.fall_reason,
             "tick_mean_us": self.wall_s / max(self.ticks, 1) * 1e6,
+            # CPU per tick: unlike the wall time, not stretched while other processes hold the core
+            "tick_cpu_mean_us": self.cpu_s / max(self.ticks, 1) * 1e6,
             "stage_us": self.stage_us,
             "other_mean_us": self.other_mean_us,
         }
@@ -111,6 +114,7 @@ def _facts(loop, log) -> RunFacts:
         requested_s=config.duration_s,
         simulated_s=ticks * config.timing.control_dt,
         wall_s=loop.wall_time_s,
+        cpu_s=getattr(loop, "cpu_time_s", float("nan")),
         ticks=ticks,
         fell=bool(loop.fall_reason),
         fall_reason=loop.fall_reason,

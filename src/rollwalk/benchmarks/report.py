@@ -34,8 +34,9 @@ def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
 
     ``wbc_tick`` and ``estimator_tick`` divide the replayed medians by the MuJoCo step median of
     the ``rolling`` run (``sim_step_us["mujoco"]``); ``loop_tick[scenario]`` is a MuJoCo run's mean
-    wall time per control tick over that run's own step median, ``wbc_in_loop[scenario]`` its WBC
-    stage median over the same step.
+    wall time per control tick over that run's own step median, ``loop_tick_cpu[scenario]`` the
+    same with the run's CPU time per tick (on a shared machine the wall time also counts the time
+    other processes held the core), ``wbc_in_loop[scenario]`` its WBC stage median over the step.
     """
     step = median_of(results.get("sim_step_us", {}).get("mujoco"))
     wbc = results.get("wbc_tick_us", {})
@@ -47,6 +48,7 @@ def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
         else float("nan"),
         "estimator_tick": median_of(results.get("estimator_tick_us")) / step,
         "loop_tick": {},
+        "loop_tick_cpu": {},
         "wbc_in_loop": {},
     }
     for name, by_sim in results.get("real_time_factor", {}).items():
@@ -55,6 +57,7 @@ def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
             continue
         own_step = median_of(run["stage_us"].get("sim"))
         out["loop_tick"][name] = run.get("tick_mean_us", float("nan")) / own_step
+        out["loop_tick_cpu"][name] = run.get("tick_cpu_mean_us", float("nan")) / own_step
         out["wbc_in_loop"][name] = median_of(run["stage_us"].get("wbc")) / own_step
     return out
 
@@ -77,6 +80,8 @@ def _comparison_rows(report: dict[str, Any]) -> dict[str, float]:
         rows[f"ratio {key}"] = ratios.get(key, float("nan"))
     for name, value in ratios.get("loop_tick", {}).items():
         rows[f"ratio loop_tick[{name}]"] = value
+    for name, value in ratios.get("loop_tick_cpu", {}).items():
+        rows[f"ratio loop_tick_cpu[{name}]"] = value
     for name, value in ratios.get("wbc_in_loop", {}).items():
         rows[f"ratio wbc_in_loop[{name}]"] = value
     for name, by_sim in report.get("real_time_factor", {}).items():
