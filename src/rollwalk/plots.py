@@ -21,6 +21,34 @@ def _pyplot():
     return plt
 
 
+#: points drawn per time-series line at most: a figure is ~900 px wide at the plots' 110 dpi
+MAX_LINE_POINTS = 4000
+
+
+def envelope(
+    t: np.ndarray, y: np.ndarray, max_points: int = MAX_LINE_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` thinned for drawing: unchanged up to ``max_points`` samples; beyond, the samples
+    are cut into consecutive buckets and each keeps its minimum and its maximum, in time order
+    (so a one-tick spike is still drawn). A line of a 60 s run at 1 kHz is 60 000 points, which
+    matplotlib copies several times per line (its data, the (N, 2) path, the transformed path)."""
+    n = y.shape[0]
+    if n <= max_points:
+        return t, y
+    size = -(-n // (max_points // 2))  # ceil: samples per bucket
+    buckets = -(-n // size)
+    padded = np.concatenate([y, np.full(buckets * size - n, y[-1])]).reshape(buckets, size)
+    base = np.arange(buckets) * size
+    pair = np.stack([base + np.argmin(padded, axis=1), base + np.argmax(padded, axis=1)], axis=1)
+    index = np.minimum(np.sort(pair, axis=1).ravel(), n - 1)
+    return t[index], y[index]
+
+
+def _line(ax, t: np.ndarray, y: np.ndarray, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+    """``ax.plot(t, y, …)`` of a time series, drawn through :func:`envelope`."""
+    return ax.plot(*envelope(t, y), *args, **kwargs)
+
+
 def _shade_single_support(ax, t: np.ndarray, phase: np.ndarray) -> None:
     """Shade LS (blue) and RS (orange) intervals, like Fig. 3."""
     phase = phase.ravel().astype(int)
@@ -79,12 +107,17 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     }
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for ax, k, label in ((axes[0], 0, "forward"), (axes[1], 1, "lateral")):
-        ax.plot(t, velocity["com_velocity_true"][:, k], label="CoM velocity (true)", color="tab:blue")
-        ax.plot(
-            t, velocity["com_velocity_est"][:, k], label="CoM velocity (estimated)", color="tab:cyan", lw=0.8
+        _line(ax, t, velocity["com_velocity_true"][:, k], label="CoM velocity (true)", color="tab:blue")
+        _line(
+            ax,
+            t,
+            velocity["com_velocity_est"][:, k],
+            label="CoM velocity (estimated)",
+            color="tab:cyan",
+            lw=0.8,
         )
-        ax.plot(t, velocity["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
-        ax.plot(t, log["command"][:, k], "--", color="tab:green", label="command")
+        _line(ax, t, velocity["com_velocity_ref"][:, k], label="planner reference", color="tab:red", lw=0.8)
+        _line(ax, t, log["command"][:, k], "--", color="tab:green", label="command")
         _shade_single_support(ax, t, phase)
         _mark_pushes(ax, pushes, label=k == 0)
         ax.set_ylabel(f"CoM velocity {label} [m/s]")
@@ -96,8 +129,8 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
 
     if np.any(commanded_yaw_rate(log) != 0.0):  # steering: the yaw rate and the path from above
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        axes[0].plot(t, yaw_rate(log), label="yaw rate (true)", color="tab:blue")
-        axes[0].plot(t, commanded_yaw_rate(log), "--", color="tab:green", label="command")
+        _line(axes[0], t, yaw_rate(log), label="yaw rate (true)", color="tab:blue")
+        _line(axes[0], t, commanded_yaw_rate(log), "--", color="tab:green", label="command")
         axes[0].set_xlabel("time [s]")
         axes[0].set_ylabel("yaw rate [rad/s]")
         axes[0].legend(loc="lower left", fontsize=8)
@@ -120,7 +153,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     rpy = log["base_rpy_true"]
     for k, name in enumerate(("roll", "pitch", "yaw")):
-        ax.plot(t, rpy[:, k], label=name)
+        _line(ax, t, rpy[:, k], label=name)
     _shade_single_support(ax, t, phase)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("base orientation [rad]")
@@ -132,15 +165,16 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     com_x = log["com_position_true"][:, 0]
     wheels = log["wheel_centre_true"]
-    ax.plot(
+    _line(
+        ax,
         t,
         log["zmp_ref"][:, 0] - log["com_position_ref"][:, 0],
         color="tab:red",
         lw=0.8,
         label="planned x_p − x_c (Cart-LIPM)",
     )
-    ax.plot(t, wheels[:, 0, 0] - com_x, label="left wheel x − CoM x")
-    ax.plot(t, wheels[:, 1, 0] - com_x, label="right wheel x − CoM x")
+    _line(ax, t, wheels[:, 0, 0] - com_x, label="left wheel x − CoM x")
+    _line(ax, t, wheels[:, 1, 0] - com_x, label="right wheel x − CoM x")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("offset [m]")
@@ -153,7 +187,7 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     ratio = log["tau"] / np.asarray(log.meta["effort_limit"])
     names = list(log.meta.get("joint_names", [f"joint {k}" for k in range(ratio.shape[1])]))
     for k in range(ratio.shape[1]):
-        ax.plot(t, ratio[:, k], lw=0.7, label=str(names[k]))
+        _line(ax, t, ratio[:, k], lw=0.7, label=str(names[k]))
     ax.axhline(1.0, color="k", ls="--", lw=0.8)
     ax.axhline(-1.0, color="k", ls="--", lw=0.8)
     ax.set_ylim(-1.1, 1.1)
@@ -167,9 +201,9 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     forces = log["contact_force"]
     for w, side in enumerate(SIDES):
-        ax.plot(t, forces[:, w, 2], label=f"{side} f_z")
-        ax.plot(t, forces[:, w, 0], lw=0.7, label=f"{side} f_x")
-        ax.plot(t, forces[:, w, 1], lw=0.7, label=f"{side} f_y")
+        _line(ax, t, forces[:, w, 2], label=f"{side} f_z")
+        _line(ax, t, forces[:, w, 0], lw=0.7, label=f"{side} f_x")
+        _line(ax, t, forces[:, w, 1], lw=0.7, label=f"{side} f_y")
     _shade_single_support(ax, t, phase)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("WBC contact force [N]")
@@ -181,8 +215,8 @@ def plot_all(log: TickLog, out_dir: str | Path, title: str = "") -> list[Path]:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6))
     for w, side in enumerate(SIDES):
         axes[0].plot(wheels[:, w, 0], wheels[:, w, 1], label=f"{side} wheel centre")
-        axes[1].plot(t, wheels[:, w, 2], label=f"{side} wheel centre z")
-        axes[1].plot(t, log["wheel_centre_ref"][:, w, 2], "--", lw=0.7, label=f"{side} reference z")
+        _line(axes[1], t, wheels[:, w, 2], label=f"{side} wheel centre z")
+        _line(axes[1], t, log["wheel_centre_ref"][:, w, 2], "--", lw=0.7, label=f"{side} reference z")
     axes[0].plot(log["com_position_true"][:, 0], log["com_position_true"][:, 1], "k", lw=0.8, label="CoM")
     if "foothold_y_ref" in log and np.any(np.isfinite(log["foothold_y_ref"])):
         # the footstep MPC's first planned foothold y_p,1 (eq. 12), drawn at the CoM's x
