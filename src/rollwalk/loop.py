@@ -180,7 +180,9 @@ class ClosedLoop:
         if progress:
             write_progress("\n")
         self.wall_time_s = time.perf_counter() - self._wall_start
-        self.cpu_time_s = time.process_time() - self._cpu_start  # this process's CPU [s]
+        # [s] CPU time of the thread that ran the ticks (not the process's: in the bench a
+        # library's worker thread ran on the free core, and the process time counted it)
+        self.cpu_time_s = time.thread_time() - self._cpu_start
         return log
 
     def _run_ticks(self, n_ticks: int, progress: bool) -> None:
@@ -227,7 +229,7 @@ class ClosedLoop:
         self.fall_time_s = math.nan
         self.error = ""
         self._wall_start = time.perf_counter()
-        self._cpu_start = time.process_time()  # CPU time: what a shared machine's other work leaves out
+        self._cpu_start = time.thread_time()  # CPU time: what a shared machine's other work leaves out
         self.interrupted = False
         self._rows_done = 0  # rows whose every channel was written
         self.ticks_done = 0  # control ticks run (the next tick's index)

@@ -80,7 +80,7 @@ class RunFacts:
     fell: bool
     fall_reason: str
     stage_us: dict[str, dict] = field(default_factory=dict)  # per-stage {median, p99, n} [µs]
-    cpu_s: float = float("nan")  # [s] this process's CPU time over ClosedLoop.run
+    cpu_s: float = float("nan")  # [s] CPU time of the loop's thread over ClosedLoop.run
     other_mean_us: float = float("nan")  # [µs] mean per tick of everything but the stages
 
     @property

@@ -35,8 +35,9 @@ def step_ratios(results: dict[str, Any]) -> dict[str, Any]:
     ``wbc_tick`` and ``estimator_tick`` divide the replayed medians by the MuJoCo step median of
     the ``rolling`` run (``sim_step_us["mujoco"]``); ``loop_tick[scenario]`` is a MuJoCo run's mean
     wall time per control tick over that run's own step median, ``loop_tick_cpu[scenario]`` the
-    same with the run's CPU time per tick (on a shared machine the wall time also counts the time
-    other processes held the core), ``wbc_in_loop[scenario]`` its WBC stage median over the step.
+    same with the loop thread's CPU time per tick (on a shared machine the wall time also counts
+    the time other processes held the core), ``wbc_in_loop[scenario]`` its WBC stage median over
+    the step.
     """
     step = median_of(results.get("sim_step_us", {}).get("mujoco"))
     wbc = results.get("wbc_tick_us", {})
