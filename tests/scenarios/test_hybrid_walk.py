@@ -40,6 +40,21 @@ def test_the_continuous_hybrid_gait_in_both_simulators(sim):
     assert m["hybrid_mean_forward_speed"] == pytest.approx(config.command.speed, abs=0.1)
 
 
+@pytest.mark.slow
+def test_a_lateral_command_is_tracked_by_the_stride_integral():
+    """0.15 m/s sideways at 1 m/s (MuJoCo): within 0.05 m/s of the command with the integral on
+    the command's scale (0.164 m/s measured, seed 0); without it the gait went 0.213 m/s (the
+    footstep MPC's over-tracking, docs/architecture.md)."""
+    scenario = get_scenario("hybrid-walk")
+    config = scenario.defaults()
+    config.command.lateral_speed = 0.15
+    assert config.planner.hybrid_lateral_integral_gain == 0.3
+    result = run_scenario(scenario, config)
+    m = result.metrics
+    assert m["success"], m["failure_reasons"]
+    assert m["hybrid_mean_lateral_speed"] == pytest.approx(0.15, abs=0.05)
+
+
 def _metrics(**changes):
     m = {
         "fell": False,
