@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from rollwalk.robot.spec import load_spec
 from rollwalk.scenarios import parts
 from rollwalk.scenarios.base import Metrics, Scenario, ceil_to
+from rollwalk.scenarios.hybrid_barrier import ShiftByGait
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim.terrain import Box
 
@@ -64,8 +65,14 @@ class HybridObstacle(Scenario):
         v = config.command.speed
         if v < config.hybrid.min_episode_speed:
             return "around"
-        over = parts.SwingOverInterval(config, o.distance, o.distance + o.size_x, o.side, o.height)
-        return "over" if math.isfinite(over.swing_duration(v)) else "around"
+        return "over" if math.isfinite(HybridObstacle._over(config).swing_duration(v)) else "around"
+
+    @staticmethod
+    def _over(config: ScenarioConfig) -> parts.SwingOverInterval:
+        """The "over" supervisor: one hybrid episode with the blocked wheel in the air over the box."""
+        o = config.obstacle
+        x_end = o.distance + o.size_x
+        return parts.SwingOverInterval(config, o.distance, x_end, o.side, o.height, what="box")
 
     @staticmethod
     def around_shift(config: ScenarioConfig) -> float:
@@ -108,14 +115,9 @@ class HybridObstacle(Scenario):
         return parts.ground(config, boxes=(box,))
 
     def supervisor(self, config: ScenarioConfig) -> parts.Supervisor:
-        o = config.obstacle
         if self.method(config) == "around":
-            from rollwalk.scenarios.hybrid_barrier import ShiftByGait
-
-            return ShiftByGait(config, o.distance, self.around_shift(config), what="box")
-        return parts.SwingOverInterval(
-            config, o.distance, o.distance + o.size_x, o.side, o.height, what="box"
-        )
+            return ShiftByGait(config, config.obstacle.distance, self.around_shift(config), what="box")
+        return self._over(config)
 
     def min_speed(self, config: ScenarioConfig) -> float:
         """[m/s] the lowest speed allowed once v* is reached (after the episode, if it was held)."""
