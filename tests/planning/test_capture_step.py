@@ -11,8 +11,8 @@ import pytest
 from rollwalk.config import apply_overrides
 from rollwalk.errors import ConfigError
 from rollwalk.loop import run_scenario
-from rollwalk.planning.capture_step import CaptureStepConfig, CaptureStepTrigger
-from rollwalk.planning.gait import GaitStateMachine, Side, plan_hybrid_window
+from rollwalk.planning.capture_step import CaptureStepConfig, CaptureStepTrigger, landing_captures
+from rollwalk.planning.gait import GaitStateMachine, PhaseInterval, Side, plan_hybrid_window
 from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
 from rollwalk.scenarios import get_scenario
@@ -231,3 +231,21 @@ def test_lipm_capture_steps_on_the_pushed_side_catch_what_the_far_side_cannot() 
     assert abs(v) > 1.0 or abs(y) > 3.0
     y, v = _lipm_push_recovery(0.5, "R", 0.2, delay_s=0.1)
     assert abs(v) > 1.0 or abs(y) > 3.0
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_landing_captures_predicts_the_capture_point_at_touchdown_by_eq_9(sign: float) -> None:
+    """Left stance at y = +D/2, 0.1 s left: ξ₁ − y_st = (ξ − y_st) e^{ω·0.1}. A nominal-width
+    landing (D to the right) holds ξ₁ when it is ≥ inset inside both wheel lines."""
+
+    phase = ContactPhase.LS if sign > 0 else ContactPhase.RS
+    step = PhaseInterval(LocomotionMode.HYBRID, phase, 0.0, 0.2)
+    growth = math.exp(OMEGA * 0.1)
+
+    def captures(margin_td: float) -> bool:
+        # the state whose predicted touchdown ξ₁ lies margin_td inside the stance wheel's line
+        xi = sign * (D / 2 - margin_td / growth)  # ξ − y_st = −sign·margin_td / growth
+        return landing_captures(_state(xi, 0.0), step, 0.1, OMEGA, D, 0.03)
+
+    assert captures(0.05) and captures(0.031) and captures(D - 0.031)
+    assert not captures(0.029) and not captures(-0.02) and not captures(D - 0.029)

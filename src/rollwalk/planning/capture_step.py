@@ -80,6 +80,48 @@ class CaptureStepConfig:
             raise ConfigError(f"capture_step.max_steps={self.max_steps!r} is out of range; allowed: 1 … 50")
 
 
+def lateral_capture_point(
+    state: RobotState, omega: float, yaw_rate: float = 0.0
+) -> tuple[float, float, float]:
+    """``(ξ, y_left, y_right)`` [m]: the LIPM capture point ``y + ẏ/ω`` (``omega`` [1/s]) and the
+    wheel centres along the base's lateral axis (left positive, from the wheel midpoint).
+    ``yaw_rate`` [rad/s] is the planner's slewed ω*: turning at it, the planner rides the CoM
+    ``ω ẋ/ω₀²`` inside the wheel midline (:meth:`MotionPlanner._turn_lean`), which is no push, so
+    it is taken out."""
+    yaw = yaw_from_quaternion_xyzw(state.base_quaternion_xyzw)
+    fx, fy = math.cos(yaw), math.sin(yaw)
+    lx, ly = -fy, fx
+    # Python floats, one tolist() per array: the same doubles as float() of each entry
+    (left_x, left_y, _), (right_x, right_y, _) = state.wheel_centre_position_world.tolist()
+    mx = 0.5 * (left_x + right_x)
+    my = 0.5 * (left_y + right_y)
+    cx, cy, _ = state.com_position_world.tolist()
+    vx, vy, _ = state.com_velocity_world.tolist()
+    forward = vx * fx + vy * fy
+    y = (cx - mx) * lx + (cy - my) * ly - yaw_rate * forward / omega**2
+    ydot = vx * lx + vy * ly
+    y_left = (left_x - mx) * lx + (left_y - my) * ly
+    return y + ydot / omega, y_left, -y_left
+
+
+def landing_captures(
+    state: RobotState, step: PhaseInterval, time_s: float, omega: float, clearance: float, inset: float
+) -> bool:
+    """Will the double support that this single-support ``step`` lands in hold the robot?
+
+    Eq. (9) on the stance wheel predicts the capture point at touchdown,
+    ``ξ₁ − y_st = (ξ − y_st) e^{ω T₀}`` (``T₀`` the step's time left); it must lie inside the
+    support a nominal-width landing makes (``clearance`` [m] from the stance wheel), at least
+    ``inset`` [m] from both wheel lines. Used to end a capture-step recovery, and any stepping that
+    returns to rolling (``hybrid-barrier``'s shift)."""
+    stance = 0 if step.phase is ContactPhase.LS else 1
+    side = 1.0 if stance == 0 else -1.0  # left stance: the swing wheel lands to the right
+    xi, y_left, y_right = lateral_capture_point(state, omega)
+    y_st = (y_left, y_right)[stance]
+    xi_td = y_st + (xi - y_st) * math.exp(omega * max(step.end_s - time_s, 0.0))
+    return inset <= side * (y_st - xi_td) <= clearance - inset
+
+
 class CaptureStepTrigger:
     """Starts (and ends) a capture-step sequence from the estimated state (module docstring).
 
@@ -112,25 +154,8 @@ class CaptureStepTrigger:
         self._last_phase = self._ended_step = None
 
     def lateral_capture_point(self, state: RobotState, yaw_rate: float) -> tuple[float, float, float]:
-        """``(ξ, y_left, y_right)`` [m]: the capture point and the wheel centres along the base's
-        lateral axis (left positive, from the wheel midpoint). ``yaw_rate`` [rad/s] is the
-        planner's slewed ω*: turning at it, the planner rides the CoM ``ω ẋ/ω₀²`` inside the
-        wheel midline (:meth:`MotionPlanner._turn_lean`), which is no push, so it is taken out."""
-        yaw = yaw_from_quaternion_xyzw(state.base_quaternion_xyzw)
-        fx, fy = math.cos(yaw), math.sin(yaw)
-        lx, ly = -fy, fx
-        # Python floats, one tolist() per array: the same doubles as float() of each entry
-        (left_x, left_y, _), (right_x, right_y, _) = state.wheel_centre_position_world.tolist()
-        mx = 0.5 * (left_x + right_x)
-        my = 0.5 * (left_y + right_y)
-        cx, cy, _ = state.com_position_world.tolist()
-        vx, vy, _ = state.com_velocity_world.tolist()
-        forward = vx * fx + vy * fy
-        w = self.lipm.omega
-        y = (cx - mx) * lx + (cy - my) * ly - yaw_rate * forward / w**2
-        ydot = vx * lx + vy * ly
-        y_left = (left_x - mx) * lx + (left_y - my) * ly
-        return y + ydot / w, y_left, -y_left
+        """:func:`lateral_capture_point` with this trigger's LIPM."""
+        return lateral_capture_point(state, self.lipm.omega, yaw_rate)
 
     def update(self, time_s: float, state: RobotState, gait: GaitStateMachine, yaw_rate: float = 0.0) -> None:
         """Watch the capture point at ``time_s`` [s]; start or end a recovery on ``gait``."""
@@ -180,16 +205,7 @@ class CaptureStepTrigger:
         if self._ended_step is cur or cur.end_s - time_s > 0.5 * self.config.step_duration:
             return
         # half-way through the step: the landing is (nearly) decided; will the DS it makes hold?
-        stance = 0 if cur.phase is ContactPhase.LS else 1
-        side = 1.0 if stance == 0 else -1.0  # left stance: the swing wheel lands to the right
-        xi, y_left, y_right = self.lateral_capture_point(state, 0.0)
-        wheels = (y_left, y_right)
-        w = self.lipm.omega
-        y_st = wheels[stance]
-        # eq. (9) on the stance wheel: the capture point at touchdown, ξ₁ − y_st = (ξ − y_st) e^{ωT₀}
-        xi_td = y_st + (xi - y_st) * math.exp(w * max(cur.end_s - time_s, 0.0))
         inset = self.config.trigger_inset
-        inside = inset <= side * (y_st - xi_td) <= self.clearance - inset
-        if inside:
+        if landing_captures(state, cur, time_s, self.lipm.omega, self.clearance, inset):
             gait.process_event(GaitEvent.ROLL, time_s)  # lands, then rolls on
             self._ended_step = cur

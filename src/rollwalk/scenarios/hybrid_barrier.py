@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollwalk.errors import ConfigError
+from rollwalk.models.lipm import LIPM
+from rollwalk.planning.capture_step import landing_captures
 from rollwalk.planning.gait import GaitEvent, GaitStateMachine, HybridWindow, PhaseInterval, Side
 from rollwalk.references import ContactPhase, LocomotionMode
 from rollwalk.robot.state import RobotState
@@ -87,15 +89,14 @@ class ShiftByGait(parts.StepCommand):
     (``hybrid-walk``'s: LS/RS with the stance wheel rolling, no DS between steps) and command
     a lateral velocity away from the wall (:meth:`lateral_speed`: ``barrier.lateral_speed``, or
     faster when the wall is near) until the CoM has moved by
-    ``required_shift``; then the lateral command returns to 0 for one more step and the gait to
-    rolling at the end of it (:meth:`_end_stepping`; the planner's capture-point settle recentres
-    the CoM in DS).
+    ``required_shift``; then the lateral command returns to 0 and the gait steps on until a
+    step's landing captures the robot (:meth:`_wind_down`, at least one more step), and rolls at
+    the end of it (the planner's capture-point settle recentres the CoM in DS).
 
     Never into the wall: on the last tick from which a brake still stops before the wall (the
     phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if
     the rest of the shift at the commanded lateral speed ends at least ``hybrid.brake_margin``
-    before the wall; otherwise the gait returns to rolling (after one more step at zero lateral
-    command) and, once in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`;
+    before the wall; otherwise the gait returns to rolling (as at the end of a shift) and, once in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`;
     braking while stepping fell: sagittal forces in point-foot single support are what the WBC
     holds worst); :meth:`report` gives the reason (``obstacle_abort_reason``).
     """
@@ -117,14 +118,15 @@ class ShiftByGait(parts.StepCommand):
         self.abort_reason = ""
         self.abort_gap = math.nan
         self.committed = False  # past the last point to brake, with the shift ending in time
-        self._roll_after_step: int | None = None  # back to rolling once this step is over
+        self._roll_after_step: int | None = None  # back to rolling after this step, once captured
+        self._omega = LIPM(config.planner.com_height, config.planner.gravity).omega  # [1/s]
         self._command = np.zeros(3)
 
     def command(self, t: float, state: RobotState, gait: GaitStateMachine) -> np.ndarray:
         out = self._command
         out[:] = super().command(t, state, gait)
         out[1] = 0.0
-        self._wind_down(gait, t)
+        self._wind_down(gait, t, state)
         if self.phase == "braking":
             cur = gait.current
             rolling = cur.mode is LocomotionMode.ROLL and cur.phase is ContactPhase.DS
@@ -184,19 +186,42 @@ class ShiftByGait(parts.StepCommand):
         return out
 
     def _end_stepping(self, gait: GaitStateMachine, t: float) -> None:
-        """Back to rolling: at once from the weight shift; from single support after one more
-        step at zero lateral command (the footstep MPC stops the sideways motion by stepping, a
-        point foot's only lever: returning to DS at 0.5 m/s sideways fell in PyBullet)."""
+        """Back to rolling: at once from the weight shift; from single support at the end of
+        the first step, after the one under way, whose landing captures the robot (the
+        footstep MPC, at zero lateral command, stops the sideways motion by stepping, a point
+        foot's only lever; :meth:`_wind_down`)."""
         status = gait.status()
         if status.current.phase is ContactPhase.DS:
             gait.process_event(GaitEvent.ROLL, t)
         else:
             self._roll_after_step = status.step_index
 
-    def _wind_down(self, gait: GaitStateMachine, t: float) -> None:
-        if self._roll_after_step is not None and gait.status().step_index > self._roll_after_step:
-            gait.process_event(GaitEvent.ROLL, t)  # at the end of this step
-            self._roll_after_step = None
+    def _wind_down(self, gait: GaitStateMachine, t: float, state: RobotState) -> None:
+        """Half-way through each step after the shift's last, ask whether the double support
+        it lands in will hold the robot (:func:`capture_step.landing_captures`, the test that
+        ends a push recovery); if so, roll on at its end. A fixed "one more step" ended the
+        shift with the capture point 0.03 m inside a 0.13 m stance (MuJoCo, wall on the left,
+        with the Cart-LIPM MPC), and the robot fell. After ``capture_step.max_steps`` more
+        steps it rolls on whatever the prediction says (logged)."""
+        if self._roll_after_step is None:
+            return
+        status = gait.status()
+        cur = status.current
+        extra = status.step_index - self._roll_after_step
+        if extra <= 0 or cur.phase is ContactPhase.DS:
+            return
+        if status.time_left_s > 0.5 * cur.duration_s:
+            return
+        c = self.config
+        captured = landing_captures(
+            state, cur, t, self._omega, c.planner.clearance, c.capture_step.trigger_inset
+        )
+        if not captured and extra < c.capture_step.max_steps:
+            return
+        if not captured:
+            LOGGER.warning("back to rolling after %d steps at zero lateral command, not captured", extra)
+        gait.process_event(GaitEvent.ROLL, t)  # at the end of this step
+        self._roll_after_step = None
 
     def lateral_speed(
         self, remaining: float, gap: float, speed_x: float, time_left: float, t: float
