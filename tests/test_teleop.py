@@ -34,7 +34,7 @@ def test_keys_drive_a_session_push_and_reset():
         session.reset()
         keys.press(t.KEY_UP)
         keys.press(t.KEY_UP)
-        for _ in range(200):
+        for _ in range(300):  # 0.3 s: the Cart-LIPM first rolls back (non-minimum phase)
             obs = session.step(keys.command)
         assert obs.command.vx == pytest.approx(0.2) and obs.com_velocity_world[0] > 0.02
         keys.press(t.KEY_8)

@@ -141,7 +141,7 @@ def _pushed_stand(enabled: bool):
             "sim=pybullet",
             "duration_s=2.6",
             "push.time_s=0.5",
-            "push.delta_v=0,0.3,0",
+            "push.delta_v=0,0.33,0",
             f"capture_step.enabled={str(enabled).lower()}",
         ],
     )
@@ -149,10 +149,12 @@ def _pushed_stand(enabled: bool):
 
 
 def test_a_lateral_push_past_the_wheels_is_recovered_by_stepping() -> None:
-    """PyBullet, standing, Δv_y = 0.3 m/s for 0.1 s: without stepping the robot falls (the
+    """PyBullet, standing, Δv_y = 0.33 m/s for 0.1 s: without stepping the robot falls (the
     capture point leaves the wheels); with it, judged from the log, it steps once the capture point
-    is past a wheel (0.32 s after the push began),
-    lands, rolls again and is at rest."""
+    is past a wheel (0.13 s after the push began: one recovery, 3 steps), lands, rolls again and
+    is at rest (it ends 0.34 m from where it stood, beyond `stand`'s drift limit: the test is
+    the recovery). With the Cart-LIPM MPC's lean bound (the default) 0.30 m/s no longer falls
+    without stepping; 0.35 falls either way (docs/robustness.md)."""
     without = _pushed_stand(False)
     assert without.metrics["fell"]
     result = _pushed_stand(True)

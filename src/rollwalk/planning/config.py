@@ -33,10 +33,12 @@ class PlannerConfig:
     # sagittal rolling, eq. (5): Q = diag(lqr_q), R = lqr_r; units of e = [m, m/s, m, m/s], u [m/s^2]
     lqr_q: tuple[float, float, float, float] = (1.0, 1e4, 1.0, 1e3)  # [1/m^2, s^2/m^2, 1/m^2, s^2/m^2]
     lqr_r: float = 10.0  # [s^4/m^2]
-    use_mpc: bool = False  # constrained Cart-LIPM MPC instead of the LQR
+    # the constrained Cart-LIPM MPC (rollwalk.planning.rolling.RollingMPC) instead of the LQR:
+    # the same weights, plus the bound on the lean below (docs/robustness.md, "the legs' reach")
+    use_mpc: bool = True
     mpc_dt: float = 0.02  # MPC sampling time [s]
     mpc_horizon: int = 40  # MPC steps [-]
-    zmp_offset_max: float = 0.25  # |x_p − x_c| [m]
+    zmp_offset_max: float = 0.12  # |x_p − x_c| [m]: what the legs hold (basin 0.08–0.16 m measured)
     wheel_acceleration_max: float = 20.0  # |ẍ_p| [m/s^2] (MPC hard limit; LQR saturation)
     friction_coefficient: float = 0.8  # μ [-]: |ẍ_c| ≤ μ g
     reference_reinit: bool = True  # re-initialise x_c, ẋ_c, x_p from the estimate every re-plan

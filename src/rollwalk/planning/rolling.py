@@ -68,7 +68,7 @@ class RollingLQR:
 class RollingLimits:
     """Hard limits of the constrained rolling MPC."""
 
-    zmp_offset_max: float = 0.25  # |x_p − x_c| [m] (kinematic lean limit)
+    zmp_offset_max: float = 0.12  # |x_p − x_c| [m] (kinematic lean limit: the legs' reach)
     wheel_acceleration_max: float = 20.0  # |ẍ_p| [m/s^2]
     friction_coefficient: float = 0.8  # μ: |ẍ_c| ≤ μ g [-]
 

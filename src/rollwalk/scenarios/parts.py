@@ -462,13 +462,17 @@ class Rehearsal:
 
 
 class _PointState:
-    """The estimated quantities the obstacle supervisors read (CoM, base, wheels), for a point at ``x``."""
+    """The estimated quantities the obstacle supervisors read (CoM, base, wheels), for a point at
+    ``x``: upright, its wheels ``clearance`` [m] apart about the CoM, which does not move
+    sideways (what the supervisors' capture test, :func:`capture_step.landing_captures`, reads)."""
 
-    def __init__(self) -> None:
+    def __init__(self, clearance: float) -> None:
         self.com_velocity_world = np.zeros(3)
         self.com_position_world = np.zeros(3)
         self.base_position_world = np.zeros(3)
+        self.base_quaternion_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
         self.wheel_centre_position_world = np.zeros((2, 3))
+        self.wheel_centre_position_world[:, 1] = (0.5 * clearance, -0.5 * clearance)
 
     def at(self, x: float, v: float) -> _PointState:
         self.com_velocity_world[0] = v
@@ -485,7 +489,7 @@ def rehearse(config: ScenarioConfig, supervisor: Supervisor, x_end: float) -> Re
     v_star = config.command.speed
     dt = config.planner.planner_dt
     gait = GaitStateMachine.from_config(config.planner)
-    point = _PointState()
+    point = _PointState(config.planner.clearance)
     horizon = 3.0 * command_time_to(config, x_end) + 30.0
     quiet, LOGGER.disabled = LOGGER.disabled, True  # a rehearsal, not the run: nothing to report
     try:

@@ -8,7 +8,7 @@ replaces each robot-dependent value that still has the shipped default by the ro
   the nominal pose (:meth:`PlannerConfig.from_robot_model`);
 * ``planner.wheel_acceleration_max`` (the LQR's saturation): half of what the wheel torques can
   give the whole mass, ``0.5 Σ τ_max / (r m)``, at most the shipped 20 m/s²;
-* ``planner.zmp_offset_max``: the shipped lean ratio (0.25 m at 0.542 m) times the CoM height;
+* ``planner.zmp_offset_max``: the shipped lean ratio (0.12 m at 0.542 m) times the CoM height;
 * ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
 * ``terrain.max_height``: half the wheel radius;
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
@@ -44,7 +44,7 @@ from rollwalk.robot.model import RobotModel
 from rollwalk.robot.spec import RobotSpec, load_spec
 
 SHIPPED_COM_HEIGHT = 0.542  # [m] docs/robot.md
-SHIPPED_ZMP_OFFSET_MAX = 0.25  # [m]
+SHIPPED_ZMP_OFFSET_MAX = 0.12  # [m] PlannerConfig.zmp_offset_max
 MAX_WHEEL_ACCELERATION = 20.0  # [m/s²] the shipped default
 MAX_SPEED = 6.0  # [m/s]
 HARD_RANK_TOLERANCE_NO_LATERAL_JOINT = 1e-3  # [-] relative level-0 pivot (wbc.hard_rank_tolerance)
