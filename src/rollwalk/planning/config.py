@@ -88,6 +88,10 @@ class PlannerConfig:
     # (strides with |v*| ≥ 0.05 m/s), |s − 1| ≤ hybrid_lateral_scale_max [-]; 0: none (the paper)
     hybrid_lateral_integral_gain: float = 0.0
     hybrid_lateral_scale_max: float = 0.5
+    # the same on the forward command in hybrid single support (the Cart-LIPM's v*), from the
+    # mean forward CoM velocity of a stride; |s − 1| ≤ hybrid_forward_scale_max [-]; 0: none
+    hybrid_forward_integral_gain: float = 0.0
+    hybrid_forward_scale_max: float = 0.3
     mass: float = 26.1  # m [kg] total mass (from_robot_model derives it)
 
     def __post_init__(self) -> None:
@@ -173,6 +177,12 @@ class PlannerConfig:
                 f"planner.hybrid_lateral_integral_gain={self.hybrid_lateral_integral_gain:g} / "
                 f"hybrid_lateral_scale_max={self.hybrid_lateral_scale_max:g} out of range; "
                 "allowed: gain 0 … 1, scale max 0 … < 1"
+            )
+        gain, limit = self.hybrid_forward_integral_gain, self.hybrid_forward_scale_max
+        if not (0.0 <= gain <= 1.0 and 0.0 <= limit < 1.0):
+            raise ConfigError(
+                f"planner.hybrid_forward_integral_gain={gain:g} / hybrid_forward_scale_max={limit:g} "
+                "out of range; allowed: gain 0 … 1, scale max 0 … < 1"
             )
         if not (0.0 <= self.hybrid_capture_x_gain <= 2.0 and 0.0 <= self.hybrid_capture_x_max <= 0.3):
             raise ConfigError(

@@ -87,27 +87,33 @@ class VelocityCommand(NamedTuple):
     yaw_rate: float = 0.0  # ω* [rad/s]
 
 
-class LateralStride:
-    """Integral action on the scale of the hybrid gait's lateral command
-    (``planner.hybrid_lateral_integral_gain``; on in the hybrid gait, 0 = the paper). The
-    footstep MPC over-tracks a lateral command by a factor, not an offset: with v_y* = 0.15 m/s
-    the gait went 0.20–0.24 m/s sideways at 0.5–2 m/s in both simulators (≈ 1.45×), at 0.3 m/s
-    0.39–0.51 m/s; per step the LIPM's predicted touchdown velocity misses by an amount that
-    grows with the step (measured in MuJoCo at 0.15 m/s: +0.065 / −0.018 m/s at the ends of the
-    left / right stances, from the swing wheel landing early; docs/architecture.md). After each
-    step, with two steps recorded and the command at least ``MIN_COMMAND`` [m/s], the mean
-    lateral CoM velocity of the last two (a stride: the step-to-step sway cancels) corrects the
-    scale ``s`` of the MPC's reference ``s·v*`` by ``gain·(v* − v̄)/v*``, ``|s − 1| ≤ limit``;
-    the first ``SETTLE_STEPS`` after a reset (the gait's start from rest) are not integrated,
-    and it resets in double support. A scale leaves a zero command zero (an additive
-    correction learnt at −0.4 m/s asked +0.1 m/s once the command returned to 0, and the
-    barrier's stop bounced back: MuJoCo fell 2.2 s after the shift)."""
+class StrideScale:
+    """Integral action on the scale of one axis of the hybrid gait's command: the lateral
+    (``planner.hybrid_lateral_integral_gain``) and the forward one
+    (``planner.hybrid_forward_integral_gain``); on in ``hybrid-walk``, 0 = the paper.
+
+    Lateral: the footstep MPC over-tracks a lateral command by a factor, not an offset: with
+    v_y* = 0.15 m/s the gait went 0.20–0.24 m/s sideways at 0.5–2 m/s in both simulators
+    (≈ 1.45×), at 0.3 m/s 0.39–0.51 m/s; per step the LIPM's predicted touchdown velocity misses
+    by an amount that grows with the step (measured in MuJoCo at 0.15 m/s: +0.065 / −0.018 m/s at
+    the ends of the left / right stances, from the swing wheel landing early;
+    docs/architecture.md). Forward: in single support the Cart-LIPM plans from its own
+    integrated wheel-contact velocity (the offset observer only acts when rolling), and the
+    gait ran 0.53–0.56 m/s for 0.5 m/s with a lateral command (MuJoCo, seeds 0–1).
+
+    After each step, with two steps recorded and the command at least ``MIN_COMMAND`` [m/s],
+    the mean CoM velocity along the axis over the last two (a stride: the step-to-step sway
+    cancels) corrects the scale ``s`` of the reference ``s·v*`` by ``gain·(v* − v̄)/v*``,
+    ``|s − 1| ≤ limit``; the first ``SETTLE_STEPS`` after a reset (the gait's start from rest)
+    are not integrated, and it resets in double support. A scale leaves a zero command zero (an
+    additive correction learnt at −0.4 m/s asked +0.1 m/s once the command returned to 0, and
+    the barrier's stop bounced back: MuJoCo fell 2.2 s after the shift)."""
 
     SETTLE_STEPS = 4  # steps after a reset not integrated: the gait's start from rest
     MIN_COMMAND = 0.05  # [m/s] strides at a smaller |v*| leave the scale as it is
 
     def __init__(self) -> None:
-        self.scale = 1.0  # [-] on v_y* in the footstep MPC
+        self.scale = 1.0  # [-] on the axis's command
         self._steps: list[tuple[float, float]] = []  # (∫ v_y dt [m], duration [s]) per step
         self._sum = self._time = 0.0
         self._done = 0  # steps closed since the reset
@@ -118,9 +124,9 @@ class LateralStride:
         self._sum = self._time = 0.0
         self._done = 0
 
-    def add(self, velocity_y: float, dt: float) -> None:
-        """One re-plan's share of the current step's lateral travel."""
-        self._sum += velocity_y * dt
+    def add(self, velocity: float, dt: float) -> None:
+        """One re-plan's share of the current step's travel along the axis."""
+        self._sum += velocity * dt
         self._time += dt
 
     def step_done(self, command: float, gain: float, limit: float) -> None:
@@ -194,7 +200,8 @@ class MotionPlanner:
         self._swing: SwingTrajectory | None = None
         self._landing_y: float | None = None  # explicit landing y (landing_y_offset) [m]
         self._command = VelocityCommand()
-        self._stride = LateralStride()
+        self._stride = StrideScale()  # on v_y* in the footstep MPC
+        self._stride_x = StrideScale()  # on v_x* in the Cart-LIPM, hybrid single support
         self._omega2 = self.lipm.omega**2
         self._ground = GroundHeight(c)
         self.heading = ReferenceHeading(c.heading_leash, c.yaw_acceleration_max)
@@ -363,12 +370,17 @@ class MotionPlanner:
         if cur.phase is not ContactPhase.DS and cur.mode is LocomotionMode.HYBRID and prev is not None:
             if prev.phase is ContactPhase.DS:
                 self._stride.reset()
-            else:  # a step just ended: integral action on the lateral command (LateralStride)
+                self._stride_x.reset()
+            else:  # a step just ended: integral action on the command's scale (StrideScale)
                 self._stride.step_done(
                     self._command.lateral, c.hybrid_lateral_integral_gain, c.hybrid_lateral_scale_max
                 )
+                self._stride_x.step_done(
+                    self._command.forward, c.hybrid_forward_integral_gain, c.hybrid_forward_scale_max
+                )
         if cur.phase is ContactPhase.DS:
             self._stride.reset()
+            self._stride_x.reset()
             self._swing = None
             x_p = wheels[:, 0].mean()
             wheel_x_offset = wheels[:, 0] - x_p
@@ -537,7 +549,10 @@ class MotionPlanner:
                 x_p = wheels[self._stance, 0]
             # the offset observer acts only when rolling somewhere (ROLL mode, v* ≠ 0)
             self.sagittal.rolling = mode is LocomotionMode.ROLL and self._command.forward != 0.0
-            self.sagittal.replan(t, com[0], vcom[0], x_p, self._command.forward)
+            forward = self._command.forward
+            if mode is LocomotionMode.HYBRID and cur.phase is not ContactPhase.DS:
+                forward *= self._stride_x.scale  # 1 unless hybrid_forward_integral_gain (StrideScale)
+            self.sagittal.replan(t, com[0], vcom[0], x_p, forward)
         if cur.phase is ContactPhase.DS:
             ds = self._ds
             if mode is not LocomotionMode.WALK and ds.curves is not None:
@@ -549,6 +564,8 @@ class MotionPlanner:
         T0 = max(cur.end_s - t, 0.0)
         if mode is LocomotionMode.HYBRID and self.config.hybrid_lateral_integral_gain:
             self._stride.add(float(state.com_velocity_world[1]), self.config.planner_dt)
+        if mode is LocomotionMode.HYBRID and self.config.hybrid_forward_integral_gain:
+            self._stride_x.add(float(state.com_velocity_world[0]), self.config.planner_dt)
         vcom = self._stepping_velocity(state, mode is LocomotionMode.WALK)
         if self._landing_y is not None:
             # explicit landing: the rolling stance wheel drifts sideways (no lateral authority

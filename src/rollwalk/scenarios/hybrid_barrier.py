@@ -96,9 +96,10 @@ class ShiftByGait(parts.StepCommand):
     Never into the wall: on the last tick from which a brake still stops before the wall (the
     phase under way and one more step, then :func:`parts.stopping_distance`), it goes on only if
     the rest of the shift at the commanded lateral speed ends at least ``hybrid.brake_margin``
-    before the wall; otherwise the gait returns to rolling (as at the end of a shift) and, once in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`;
-    braking while stepping fell: sagittal forces in point-foot single support are what the WBC
-    holds worst); :meth:`report` gives the reason (``obstacle_abort_reason``).
+    before the wall; otherwise the gait returns to rolling (as at the end of a shift) and, once
+    in rolling DS, the forward command brakes to 0 (:func:`parts.brake_command`; braking while
+    stepping fell: sagittal forces in point-foot single support are what the WBC holds worst);
+    :meth:`report` gives the reason (``obstacle_abort_reason``).
     """
 
     def __init__(

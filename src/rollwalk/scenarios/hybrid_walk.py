@@ -111,9 +111,11 @@ class HybridWalk(Scenario):
         c.command.ramp_acceleration = 2.0
         parts.hybrid_gait(c)
         # the footstep MPC over-tracks v_y* ≈ 1.45×: integral action on the command's scale
-        # (LateralStride; not in the barrier's shift, whose command changes faster than the
+        # (StrideScale; not in the barrier's shift, whose command changes faster than the
         # scale learns: with it MuJoCo fell 0.8 s after every shift, wall at 4/5 m either side)
-        c.planner = replace(c.planner, hybrid_lateral_integral_gain=0.3)
+        # and in single support the Cart-LIPM ran 7–12 % fast at 0.5 m/s with a lateral command
+        # (MuJoCo, seeds 0–1): the same on the forward command (StrideScale)
+        c.planner = replace(c.planner, hybrid_lateral_integral_gain=0.3, hybrid_forward_integral_gain=0.3)
         c.criteria.min_steps = 16
         c.criteria.max_lateral_speed_error = 0.05
         c.criteria.max_abs_yaw_rad = 0.15
