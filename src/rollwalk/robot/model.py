@@ -78,8 +78,9 @@ class RobotModel:
     # positive axis); the shipped URDF's wheel links are such frames, others get added ones
     wheel_frame_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
     wheel_joint_names: tuple[str, str] = ("left_wheel", "right_wheel")
-    wheel_width: float = 0.04  # [m] tyre width: the collision cylinder's length (both simulators
-    # model its contact as two points at the tyre's edges; the WBC's line contact spans it)
+    wheel_width: float = 0.04  # [m] tyre width: the collision cylinder's length (MuJoCo puts
+    # its contact on the two rims; PyBullet's manifold carried the load at one point of it,
+    # Upkie in a turn; the WBC's line contact spans it)
     # the links (simulator bodies) whose collision shape is the tyre
     wheel_body_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
     nominal_posture: dict[str, float] = field(default_factory=dict)  # [rad] joint → angle; others 0
@@ -113,7 +114,8 @@ class RobotModel:
         if not isinstance(spec, RobotSpec):
             spec = load_spec(spec)
         source = spec.urdf_path()
-        urdf = prepared_urdf(source, spec.wheel_joint_names, spec.payloads)
+        round_tyres = spec.wheel_links if spec.tyre_profile == "round" else ()
+        urdf = prepared_urdf(source, spec.wheel_joint_names, spec.payloads, round_tyres)
         try:
             return cls._build(
                 urdf,

@@ -1,8 +1,17 @@
 """Robot specs: what the controller must know of a robot beyond its URDF, in one small TOML file.
 
 A spec names the URDF, the base link, the actuated joints of each leg (the wheel last), the
-links whose collision shape is the tyre, the wheel radius and tyre width, the nominal posture
-and the locomotion modes the kinematics allow (``"roll"``; ``"step"`` needs a lateral leg DOF).
+links whose collision shape is the tyre and the tread's profile (``[wheels] profile``, below),
+the wheel radius and tyre width, the nominal posture and the locomotion modes the kinematics
+allow (``"roll"``; ``"step"`` needs a lateral leg DOF).
+
+``profile = "flat"`` (the default) keeps the URDF's collision cylinder. ``"round"`` is a
+crowned tread, which touches flat ground at one point: the tyre links' collision cylinder
+becomes a sphere of its radius in the prepared URDF (both simulators load it). Upkie's tyre
+mesh is crowned: its radius falls 0.7–1.3 mm at ±13.5 mm and 2.2–4.3 mm at ±19 mm from the
+cylinder's mid-plane (the sphere: 1.9 and 3.7 mm), within 1.6 mm of the sphere across the
+40 mm tread, where its URDF's cylinder has sharp edges and MuJoCo puts the contact on them
+(docs/robots.md, "Steering").
 Optional ``[[payloads]]`` add rigid bodies fixed to a link of the URDF (the torso-heavy
 variant: a 15 kg upper body on the shipped robot's pelvis), written into the prepared URDF by
 :func:`rollwalk.robot.urdf_prep.prepared_urdf`, so all three loaders see the same model.
@@ -34,6 +43,7 @@ else:  # pragma: no cover
 SPECS_DIR = Path(__file__).resolve().parent / "specs"
 DEFAULT_ROBOT = "wheeled-biped"
 MODES = ("roll", "step")
+TYRE_PROFILES = ("flat", "round")
 _KEYS = {
     "name", "summary", "urdf", "base_link", "modes", "wheel_radius", "wheel_width",
     "joints", "wheels", "nominal", "planner", "wbc", "fall", "payloads",
@@ -73,6 +83,7 @@ class RobotSpec:
     wbc: dict[str, Any] = field(default_factory=dict)
     fall: dict[str, Any] = field(default_factory=dict)
     payloads: tuple[Payload, ...] = ()
+    tyre_profile: str = "flat"  # "flat": the URDF's cylinder; "round": a sphere of its radius
     source: Path | None = None  # the TOML file it came from
 
     @property
@@ -236,9 +247,12 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
     all_joints = (*legs[0], *legs[1])
     if len(set(all_joints)) != len(all_joints):
         raise ConfigError(f"{where}: a joint is listed twice in [joints]")
-    wheels = table("wheels", {"links"})
+    wheels = table("wheels", {"links", "profile"})
     if "links" not in wheels:
         raise ConfigError(f"{where}: missing key 'wheels.links'")
+    profile = wheels.get("profile", "flat")
+    if profile not in TYRE_PROFILES:
+        raise ConfigError(f"{where}: wheels.profile must be one of {list(TYRE_PROFILES)}, got {profile!r}")
     nominal = table("nominal")
     for joint, angle in nominal.items():
         if joint not in all_joints:
@@ -265,5 +279,6 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
         wbc=table("wbc"),
         fall=table("fall"),
         payloads=payloads,
+        tyre_profile=profile,
         source=source,
     )

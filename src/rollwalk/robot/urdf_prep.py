@@ -11,7 +11,9 @@ Third-party URDFs differ from the shipped one in three ways that matter here:
 * visual meshes under ``package://`` paths that no loader here can resolve: those visuals are
   dropped (both simulators draw the collision geometry).
 
-A spec's payloads (:class:`rollwalk.robot.spec.Payload`) are added as links on fixed joints.
+A spec's payloads (:class:`rollwalk.robot.spec.Payload`) are added as links on fixed joints,
+and the tyre of a round profile (``[wheels] profile = "round"``, :mod:`rollwalk.robot.spec`)
+becomes a sphere of the collision cylinder's radius.
 
 A URDF that needs none of this (the shipped one) is used as it is.
 """
@@ -58,15 +60,39 @@ def add_payload(root: ET.Element, payload: Payload, path: Path) -> None:
     ET.SubElement(joint, "child", link=payload.name)
 
 
-def prepared_urdf(path: Path, wheel_joints: Sequence[str], payloads: Sequence[Payload] = ()) -> Path:
+def round_tyre(root: ET.Element, link_name: str, path: Path) -> None:
+    """The collision cylinder of link ``link_name`` replaced by a sphere of its radius, at the
+    same origin: a crowned tread touches flat ground at one point, where a cylinder would put
+    it on its two rims (MuJoCo)."""
+    link = next((k for k in root.iter("link") if k.get("name") == link_name), None)
+    cylinders = [] if link is None else link.findall("collision/geometry/cylinder")
+    if len(cylinders) != 1:
+        raise ConfigError(
+            f"URDF {path}: a round tyre needs one collision cylinder on link {link_name!r}, "
+            f"found {len(cylinders)}"
+        )
+    geometry = link.find("collision/geometry")
+    radius = cylinders[0].get("radius")
+    geometry.remove(cylinders[0])
+    ET.SubElement(geometry, "sphere", radius=radius)
+
+
+def prepared_urdf(
+    path: Path,
+    wheel_joints: Sequence[str],
+    payloads: Sequence[Payload] = (),
+    round_tyre_links: Sequence[str] = (),
+) -> Path:
     """``path`` itself when it needs no change, else the path of the patched copy."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ConfigError(f"malformed URDF {path}: {exc}") from None
-    changed = bool(payloads)
+    changed = bool(payloads) or bool(round_tyre_links)
     for payload in payloads:
         add_payload(root, payload, path)
+    for link in round_tyre_links:
+        round_tyre(root, link, path)
     joints = {j.get("name"): j for j in root.iter("joint")}
     for name in wheel_joints:
         joint = joints.get(name)

@@ -58,6 +58,7 @@ CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 IMPRATIO = 10.0
 
 FLOOR_RGBA = [0.45, 0.5, 0.45, 1.0]
+TYRE_GEOM_TYPES = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_SPHERE)
 TERRAIN_RGBA = [0.55, 0.5, 0.4, 1.0]
 ROBOT_GEOM_GROUP, WORLD_GEOM_GROUP = 1, 0  # visual groups (both drawn by default)
 ROBOT_GEOM_CONTYPE, ROBOT_GEOM_CONAFFINITY = 1, 0  # robot geoms never collide with each other
@@ -118,8 +119,8 @@ class MujocoBackend:
             geom.condim = 3
             geom.friction = [self._friction, 0.0, 0.0]
             geom.solref, geom.solimp = CONTACT_SOLREF, CONTACT_SOLIMP
-            geom.rgba = (
-                [0.2, 0.4, 0.8, 1.0] if geom.type == mujoco.mjtGeom.mjGEOM_CYLINDER else [0.7, 0.7, 0.75, 1.0]
+            geom.rgba = (  # tyres (cylinders, round tyres' spheres) blue
+                [0.2, 0.4, 0.8, 1.0] if geom.type in TYRE_GEOM_TYPES else [0.7, 0.7, 0.75, 1.0]
             )
 
         for name, effort in zip(robot.actuated_joint_names, robot.effort_limit, strict=True):
