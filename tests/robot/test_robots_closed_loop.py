@@ -40,18 +40,21 @@ def test_upkie_rolls_to_1_m_s() -> None:
     assert np.isfinite(metrics["mean_speed"])
 
 
-def test_upkie_turns_on_its_wheels_in_pybullet() -> None:
+@pytest.mark.parametrize("sim", ["pybullet", "mujoco"])
+def test_upkie_turns_on_its_wheels(sim: str) -> None:
     """Upkie has no hip yaw: it turns by rolling its wheels at different speeds, which it can only
     while they share one axle line (``coaxial_wheels``, its robot layer). Rolling at 1 m/s and
     turning at 0.5 rad/s, judged from the log on the simulator's state: the yaw rate follows, the
     wheels stay on one axle line, the load moves to the outer wheel, no fall. Without the task
-    this run falls at 2.39 s (the wheels come apart along x, docs/robots.md "Steering")."""
+    (and on the URDF's cylinder) this run fell at 2.39 s in PyBullet, the wheels coming apart
+    along x; MuJoCo needs the round tyre of Upkie's spec as well: on the cylinder's rims the
+    yaw held and ``steering`` fell in its first turn (docs/robots.md "Steering")."""
     from rollwalk.loop import ClosedLoop
 
     load_or_skip("upkie")
     scenario = get_scenario("rolling")
     config = scenario.defaults()
-    config.robot, config.sim, config.duration_s = "upkie", "pybullet", 3.0
+    config.robot, config.sim, config.duration_s = "upkie", sim, 3.0
     config.command.yaw_rate = 0.5  # [rad/s], from command.start_s (slewed at 2 rad/s²)
     loop = ClosedLoop(config, scenario=scenario)
     try:

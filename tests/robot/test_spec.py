@@ -109,6 +109,7 @@ GOOD = SHIPPED_SPEC.read_text().replace('"../assets/', f'"{SHIPPED_SPEC.parent.p
         (lambda s: s.replace("wheeled_biped.urdf", "missing.urdf"), "URDF not found"),
         (lambda s: s.replace('"left_hip_roll",', '"left_hip_rol",', 1), "no joint named"),
         (lambda s: s.replace("[nominal]", "[nominal\n"), "malformed"),
+        (lambda s: s.replace("[wheels]", '[wheels]\nprofile = "toroidal"'), "wheels.profile must be"),
     ],
 )
 def test_bad_specs_are_one_config_error(tmp_path: Path, edit, fragment: str) -> None:
@@ -168,3 +169,32 @@ def test_bad_payloads_are_one_config_error(tmp_path: Path, payload: str, fragmen
     path = write_spec(tmp_path, GOOD + "\n[[payloads]]\n" + payload + "\n")
     with pytest.raises(ConfigError, match=fragment):
         RobotModel.from_spec(load_spec(path))
+
+
+def test_a_round_tyre_is_a_sphere_of_the_cylinder_radius(tmp_path: Path) -> None:
+    """``[wheels] profile = "round"``: the prepared URDF's tyre collision is a sphere of the
+    cylinder's radius at the same origin; the flat default keeps the URDF as it is."""
+    import xml.etree.ElementTree as ET
+
+    path = write_spec(tmp_path, GOOD.replace("[wheels]", '[wheels]\nprofile = "round"'))
+    spec = load_spec(path)
+    assert spec.tyre_profile == "round" and load_spec(DEFAULT_ROBOT).tyre_profile == "flat"
+    robot = RobotModel.from_spec(spec)
+    shipped = ET.parse(RobotModel.default().urdf_path).getroot()
+    root = ET.parse(robot.urdf_path).getroot()
+    for name in robot.wheel_body_names:
+        (before,) = [k for k in shipped.iter("link") if k.get("name") == name]
+        (after,) = [k for k in root.iter("link") if k.get("name") == name]
+        assert after.find("collision/geometry/cylinder") is None
+        sphere = after.find("collision/geometry/sphere")
+        assert sphere.get("radius") == before.find("collision/geometry/cylinder").get("radius")
+        assert after.find("collision/origin").attrib == before.find("collision/origin").attrib
+    np.testing.assert_array_equal(robot.nominal_configuration(), RobotModel.default().nominal_configuration())
+
+
+def test_a_round_tyre_needs_a_collision_cylinder(tmp_path: Path) -> None:
+    text = GOOD.replace("[wheels]", '[wheels]\nprofile = "round"').replace(
+        '"left_wheel_link", "right_wheel_link"', '"pelvis", "right_wheel_link"'
+    )
+    with pytest.raises(ConfigError, match="one collision cylinder on link 'pelvis'"):
+        RobotModel.from_spec(load_spec(write_spec(tmp_path, text)))
