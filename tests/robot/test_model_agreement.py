@@ -229,3 +229,39 @@ def test_pybullet_merged_model_matches_pinocchio(robot: RobotModel) -> None:
             assert_close(gravity, gravity_pin[idx], "merged PyBullet gravity torques")
     finally:
         p.disconnect(client)
+
+
+@pytest.mark.parametrize("name, points", [("upkie", 1), ("cookie", 2), ("wheeled-biped", 2)])
+def test_mujoco_tyre_contact_points(name: str, points: int) -> None:
+    """Where a level tyre touches flat ground in MuJoCo, the robot at its nominal pose 1 mm into
+    the floor (Cookie's left wheel sits 0.5 mm above its right there): a round tread (Upkie's
+    spec, a sphere) on one point of its mid-plane, a flat one (the URDF's cylinder: Cookie, the
+    shipped robot) on its two rims, ±w/2 along the axle — the rims that hold a differential
+    drive's pivot (docs/robots.md "Steering")."""
+    import mujoco
+
+    from rollwalk.sim.mujoco_backend import MujocoBackend
+
+    robot = load_or_skip(name)
+    sim = MujocoBackend(robot, Terrain.flat())
+    try:
+        q = robot.nominal_configuration()
+        q[2] -= 1e-3  # [m]
+        sim.reset(q, np.zeros(robot.nv))
+        m, d = sim.mj_model, sim.mj_data
+        mujoco.mj_forward(m, d)
+        wheel_bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in robot.wheel_body_names]
+        base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot.base_frame_name)
+        pelvis_y = d.xmat[base].reshape(3, 3)[:, 1]  # the axles' direction
+        for body in wheel_bodies:
+            offsets = [
+                float(np.dot(c.pos - d.xpos[body], pelvis_y))
+                for c in d.contact[: d.ncon]
+                if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+            ]
+            assert len(offsets) == points, offsets
+            half = 0.5 * robot.wheel_width
+            expected = [0.0] if points == 1 else [-half, half]
+            np.testing.assert_allclose(sorted(offsets), expected, atol=1e-3)  # [m]
+    finally:
+        sim.close()
