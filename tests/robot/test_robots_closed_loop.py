@@ -47,8 +47,8 @@ def test_upkie_turns_on_its_wheels(sim: str) -> None:
     turning at 0.5 rad/s, judged from the log on the simulator's state: the yaw rate follows, the
     wheels stay on one axle line, the load moves to the outer wheel, no fall. Without the task
     (and on the URDF's cylinder) this run fell at 2.39 s in PyBullet, the wheels coming apart
-    along x; MuJoCo needs the round tyre of Upkie's spec as well: on the cylinder's rims the
-    yaw held and ``steering`` fell in its first turn (docs/robots.md "Steering")."""
+    along x; MuJoCo needs the round tyre of Upkie's spec as well: on the URDF's cylinder (its two
+    rims hold the pivot) this run fell at 0.81 s (docs/robots.md "Steering")."""
     from rollwalk.loop import ClosedLoop
 
     load_or_skip("upkie")
