@@ -33,8 +33,10 @@ support the landing makes with a nominal-width step (``≥ trigger_inset`` from 
 after ``max_steps``. The planner's DS after stepping then holds the ZMP at the capture point and
 recentres the CoM (:mod:`rollwalk.planning.planner`); the robot rolls on as before.
 
-Measured (docs/robustness.md): PyBullet standing now survives a lateral 0.30 m/s push by one
-step (it fell), MuJoCo's limit is unchanged (0.35 survived, 0.40 falls); short of 0.5 m/s.
+Measured (docs/robustness.md, standing, seed 0): PyBullet survives lateral pushes of 0.32 and
+0.33 m/s by stepping, which fall without it (0.30 is held in double support, 0.35 falls
+either way); in MuJoCo double support holds 0.35 m/s and 0.37 falls either way. Short of the
+0.5 m/s asked.
 """
 
 from __future__ import annotations
