@@ -9,6 +9,10 @@ replaces each robot-dependent value that still has the shipped default by the ro
 * ``planner.wheel_acceleration_max`` (the LQR's saturation): half of what the wheel torques can
   give the whole mass, ``0.5 Σ τ_max / (r m)``, at most the shipped 20 m/s²;
 * ``planner.zmp_offset_max``: the shipped lean ratio (0.12 m at 0.542 m) times the CoM height;
+* ``planner.mpc_dt``: the shipped Cart-LIPM MPC's sampling time (0.02 s) times
+  ``sqrt(z_c / 0.542 m)``, so that ``ω·dt`` (and the horizon ``ω·N·dt``) is the shipped
+  robot's: Upkie (z_c 0.306 m, ω 5.7 1/s) fell at 0.91 s rolling in MuJoCo with 0.02 s and
+  passes with 0.015 s (and 0.01 s) in both simulators;
 * ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
 * ``terrain.max_height``: half the wheel radius;
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
@@ -33,6 +37,7 @@ The shipped robot's layer is empty: its runs are unchanged.
 from __future__ import annotations
 
 import copy
+import math
 from typing import Any
 
 import numpy as np
@@ -45,6 +50,7 @@ from rollwalk.robot.spec import RobotSpec, load_spec
 
 SHIPPED_COM_HEIGHT = 0.542  # [m] docs/robot.md
 SHIPPED_ZMP_OFFSET_MAX = 0.12  # [m] PlannerConfig.zmp_offset_max
+SHIPPED_MPC_DT = 0.02  # [s] PlannerConfig.mpc_dt
 MAX_WHEEL_ACCELERATION = 20.0  # [m/s²] the shipped default
 MAX_SPEED = 6.0  # [m/s]
 HARD_RANK_TOLERANCE_NO_LATERAL_JOINT = 1e-3  # [-] relative level-0 pivot (wbc.hard_rank_tolerance)
@@ -65,6 +71,7 @@ def robot_layer(spec: RobotSpec, robot: RobotModel) -> dict[str, Any]:
         "planner.mass": f["mass"],
         "planner.wheel_acceleration_max": min(MAX_WHEEL_ACCELERATION, 0.5 * wheel_force / f["mass"]),
         "planner.zmp_offset_max": SHIPPED_ZMP_OFFSET_MAX * f["com_height"] / SHIPPED_COM_HEIGHT,
+        "planner.mpc_dt": SHIPPED_MPC_DT * math.sqrt(f["com_height"] / SHIPPED_COM_HEIGHT),
         "planner.velocity_max": min(MAX_SPEED, speed),
         "terrain.max_height": 0.5 * robot.wheel_radius,
         "fall.min_base_height": 0.5 * f["base_height"],
