@@ -127,3 +127,40 @@ def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():
         unregister_task(BaseHeightTask.name)
     with pytest.raises(ValueError, match="unknown WBC tasks"):
         WBCConfig(levels={"base_height": 1})
+
+
+def test_torque_outputs_kernel_matches_python():
+    """The compiled post-solve checks (configuration_kernels.torque_outputs) against
+    controller.torque_outputs_python on every contact pattern's layout: the same clip and ratio
+    bitwise, the rolling residual to round-off (NumPy's BLAS sums in another order), the same
+    refusal of non-finite torques."""
+    from rollwalk.wbc.configuration_kernels import torque_outputs
+    from rollwalk.wbc.controller import torque_outputs_python
+
+    wbc = WholeBodyController(ROBOT)
+    rng = np.random.default_rng(5)
+    limit = wbc.effort_limit
+    patterns = 0
+    for state, refs in _cases(steer=False):
+        wbc.compute(state, refs)
+        layout = wbc._layout
+        A0, b0 = layout.hard_equalities
+        assert layout.rolling_index.size == 3 * sum(refs.wheel_contact)
+        for rows, start in zip(layout.rolling_rows, layout.rolling_index[::3], strict=True):
+            np.testing.assert_array_equal(rows.A, A0[start : start + 3])
+        patterns += bool(layout.rolling_index.size)
+        x = rng.normal(size=layout.n)
+        tau = rng.normal(size=limit.size) * limit * 1.5  # some beyond the limits
+        tau_k, tau_p = tau.copy(), tau.copy()
+        ok_k, ratio_k, res_k = torque_outputs(tau_k, limit, x, A0, b0, layout.rolling_index)
+        ok_p, ratio_p, res_p = torque_outputs_python(tau_p, limit, x, layout.rolling_rows)
+        assert ok_k and ok_p and ratio_k == ratio_p > 1.0
+        np.testing.assert_array_equal(tau_k, tau_p)
+        assert np.all(np.abs(tau_k) <= limit)
+        assert res_k == pytest.approx(res_p, rel=1e-12, abs=1e-12) and res_p > 0
+        tau[3] = np.nan
+        bad = tau.copy()
+        assert torque_outputs(bad, limit, x, A0, b0, layout.rolling_index)[0] is False
+        assert torque_outputs_python(tau, limit, x, layout.rolling_rows)[0] is False
+        np.testing.assert_array_equal(bad, tau)  # untouched
+    assert patterns > 0

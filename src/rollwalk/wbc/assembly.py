@@ -138,6 +138,17 @@ class Layout:
         C0, bounds0 = np.zeros((mi, n)), np.zeros((2, mi))
         self._place(hard_eq, config, refs, U0, u0)
         self._place(hard_in, config, refs, C0, bounds0)
+        # the rows of U0 that rolling_rows are views of (the residual the controller logs,
+        # configuration_kernels.torque_outputs); None if a rolling task is not a hard equality
+        self.hard_equalities = Equality(U0, u0)
+        index, row = [], 0
+        for e in hard_eq:
+            if isinstance(e.task, NonholonomicConstraint):
+                index.extend(range(row, row + e.task.size))
+            row += e.task.size
+        self.rolling_index = np.array(index, dtype=np.int64)
+        if self.rolling_index.size != sum(rows.A.shape[0] for rows in self.rolling_rows):
+            self.rolling_index = None
         self.levels = [
             Level(
                 [

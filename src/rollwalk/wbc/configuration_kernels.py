@@ -10,13 +10,18 @@ floats and NumPy calls cost several times their arithmetic in call overhead:
   floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`);
 * :func:`joint_limit_bounds` — the joint-position-limit bounds (:mod:`rollwalk.wbc.joint_limits`);
 * :func:`motion_task_rows` — the rows of the motion tasks with a kernel and the weighting of
-  every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`).
+  every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`);
+* :func:`torque_outputs` — the controller's checks of its torques after the solve (finite,
+  ratio to the limits, the safety clip) and the rolling constraints' residual
+  (:func:`rollwalk.wbc.controller.torque_outputs_python`, its Python implementation).
 
 Compiled on first use and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration`
 imports this module, and compiles it, when a ``Configuration`` is made.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -153,6 +158,7 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     q = np.zeros(nv + 1)
     bounds = np.zeros((2, 1))
     joint_limit_bounds(q, q[:nv], rows, rows, out, out, 0.1, 1.0, 1.0, bounds[0, 0:1], bounds[1, 0:1])
+    torque_outputs(np.zeros(2), np.ones(2), np.zeros(nv), A, out, rows)
 
 
 @njit(cache=True)
@@ -326,3 +332,40 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
         rows.copy(),
         np.zeros(1),
     )
+
+
+@njit(cache=True)
+def torque_outputs(tau, effort_limit, x, A, b, rows):
+    """:func:`rollwalk.wbc.controller.torque_outputs_python` (which documents it) as one call:
+    ``(finite, torque_ratio, residual)``, ``tau`` (k,) clipped in place to ``±effort_limit``
+    when finite (left as it is otherwise). The ratio and the clip are the same floats as the
+    NumPy version; the residual ``max |A[rows] x − b[rows]|`` sums its products in order, where
+    NumPy's BLAS may not: it agrees to round-off (~1e-15 m/s²; a logged diagnostic only)."""
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return False, math.nan, math.nan
+    ratio = -math.inf
+    for i in range(tau.shape[0]):
+        r = abs(tau[i]) / effort_limit[i]
+        if r > ratio or r != r:  # np.maximum.reduce: a NaN propagates
+            ratio = r
+        if ratio != ratio:
+            break
+    for i in range(tau.shape[0]):  # np.minimum(np.maximum(τ, −τ_max), τ_max)
+        t = tau[i]
+        lower = -effort_limit[i]
+        if t < lower:
+            t = lower
+        if t > effort_limit[i]:
+            t = effort_limit[i]
+        tau[i] = t
+    residual = 0.0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        s = 0.0
+        for c in range(x.shape[0]):
+            s += A[r, c] * x[c]
+        e = abs(s - b[r])
+        if e > residual:  # Python's max(residual, e): a NaN is skipped
+            residual = e
+    return True, ratio, residual

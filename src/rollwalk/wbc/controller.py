@@ -76,7 +76,6 @@ class WholeBodyController:
             raise ValueError("the stack needs exactly one TorqueLimits (it maps ξ to the torques)")
         self.torque_limits = torque_limits[0]
         self.effort_limit = self.torque_limits.effort_limit
-        self._negative_effort_limit = -self.effort_limit
         self._wheel_locks = [t for t in self.stack if isinstance(t, WheelLock)]
         self._wheels_locked = False  # last tick's refs.wheels_locked (the lock latches its angle)
         self.assembler = Assembler(self.stack, c, self.nv, self.num_wheels)
@@ -107,6 +106,10 @@ class WholeBodyController:
             align_gain=c.base_kp[2] / c.base_kd[2] if c.base_kd[2] > 0 else 0.0,  # heading task k_p/k_d
         )
         self._no_moments.flags.writeable = False
+        self._layout = None  # the Layout of the last build_levels (None: the reference levels)
+        from rollwalk.wbc.configuration_kernels import torque_outputs  # compiled by Configuration
+
+        self._torque_outputs = torque_outputs
 
     def task(self, name: str, wheel: int | None = None) -> StackTask:
         """The stack's task called ``name`` (of ``wheel``)."""
@@ -132,6 +135,7 @@ class WholeBodyController:
         that pattern. The same rows, in the same order, as :meth:`build_levels_reference`."""
         layout = self.assembler.fill(self.configuration, refs)
         self._rolling_rows = layout.rolling_rows
+        self._layout = layout
         self._num_variables = layout.n
         return layout.levels
 
@@ -140,6 +144,7 @@ class WholeBodyController:
         :class:`WeightedTask` per task in arrays of its own (allocating; the reference for
         :meth:`build_levels`, and what diagnostics read)."""
         levels, self._rolling_rows, self._num_variables = self.assembler.reference(self.configuration, refs)
+        self._layout = None
         return levels
 
     # ------------------------------------------------------------------ one tick
@@ -179,16 +184,21 @@ class WholeBodyController:
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
-            if not _finite(tau):
+            layout = self._layout
+            if layout is not None and layout.rolling_index is not None:  # one compiled call
+                A0, b0 = layout.hard_equalities
+                finite, torque_ratio, residual = self._torque_outputs(
+                    tau, self.effort_limit, x, A0, b0, layout.rolling_index
+                )
+            else:
+                finite, torque_ratio, residual = torque_outputs_python(
+                    tau, self.effort_limit, x, self._rolling_rows
+                )
+            if not finite:
                 raise HQPError("non-finite torques")
             qdd = x[:nv]
             forces = x[nv : nv + 3 * nw].reshape(nw, 3)
             moments = x[nv + 3 * nw :].reshape(nw, 2) if x.size > nv + 3 * nw else self._no_moments
-            residual = 0.0
-            for rows in self._rolling_rows:  # the stance wheels' eq. (20) rows of this tick
-                r = rows.A @ x
-                r -= rows.b
-                residual = max(residual, float(_max(np.abs(r, out=r))))
             costs = solution.level_costs
             message = solution.message
             if message != "ok":
@@ -212,11 +222,8 @@ class WholeBodyController:
             residual = float("nan")
             costs = np.full(self.num_levels, np.nan)
             message = f"fallback: {error}"
-        # The QP's own torques against the limits, before the safety clip (tests check this one:
-        # the clip alone would make "within limits" true whatever the QP did). 1 + 1e-6 tolerance.
-        torque_ratio = float(_max(np.abs(tau) / self.effort_limit))
-        # = np.clip(tau, −τ_max, τ_max), without np.clip's ~10 µs of Python overhead
-        np.minimum(np.maximum(tau, self._negative_effort_limit, out=tau), self.effort_limit, out=tau)
+            # the decayed torques are within the limits: the ratio and clip as for the QP's
+            torque_ratio = torque_outputs_python(tau, self.effort_limit, tau[:0], [])[1]
         self._previous_tau = tau
         self.last_solution = WBCSolution(
             qdd,
@@ -233,6 +240,30 @@ class WholeBodyController:
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau
+
+
+def torque_outputs_python(
+    tau: np.ndarray, effort_limit: np.ndarray, x: np.ndarray, rolling_rows: list
+) -> tuple[bool, float, float]:
+    """The checks of a tick's torques ``tau`` (k,) [N m] from the solution ``x``: ``(finite,
+    torque_ratio, residual)``. When every torque is finite: ``torque_ratio = max |τ| / τ_max``,
+    the QP's own torques against ``effort_limit`` (k,) before the safety clip (tests check this
+    one: the clip alone would make "within limits" true whatever the QP did), then ``tau`` is
+    clipped in place to ``±effort_limit``; ``residual`` [m/s²] is ``max |A x − b|`` over the
+    stance wheels' rolling rows (``rolling_rows``, :class:`Equality` blocks; 0 without). Not
+    finite: ``(False, nan, nan)``, ``tau`` untouched. The controller runs it as one compiled
+    call (:func:`rollwalk.wbc.configuration_kernels.torque_outputs`)."""
+    if not _finite(tau):
+        return False, math.nan, math.nan
+    torque_ratio = float(_max(np.abs(tau) / effort_limit))
+    # = np.clip(tau, −τ_max, τ_max), without np.clip's ~10 µs of Python overhead
+    np.minimum(np.maximum(tau, -effort_limit, out=tau), effort_limit, out=tau)
+    residual = 0.0
+    for rows in rolling_rows:  # the stance wheels' eq. (20) rows of this tick
+        r = rows.A @ x
+        r -= rows.b
+        residual = max(residual, float(_max(np.abs(r, out=r))))
+    return True, torque_ratio, residual
 
 
 # the ufunc reductions themselves: ndarray.all() and np.max() add ~1 µs of Python wrapper each,
