@@ -25,6 +25,27 @@ def rotation_rows_from_quaternion(x: float, y: float, z: float, w: float) -> tup
     )  # fmt: skip
 
 
+def quaternion_after_rotation(
+    x: float, y: float, z: float, w: float, rate_x: float, rate_y: float, rate_z: float, dt: float
+) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` advanced by the body-frame rotation ``rate · dt``
+    (``rate`` [rad/s] in the body frame, ``dt`` [s]): ``q ⊗ exp(rate dt / 2)``; returned as it
+    is below a 1e-12 rad rotation. Plain float math: the estimator's compiled kernels
+    (:mod:`rollwalk.estimation.kernels`) compile this very function."""
+    wx, wy, wz = rate_x * dt, rate_y * dt, rate_z * dt
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        return x, y, z, w
+    sh = math.sin(0.5 * angle) / angle
+    dx, dy, dz, dw = wx * sh, wy * sh, wz * sh, math.cos(0.5 * angle)
+    return (  # q ⊗ dq (rotation in the body frame)
+        w * dx + x * dw + y * dz - z * dy,
+        w * dy - x * dz + y * dw + z * dx,
+        w * dz + x * dy - y * dx + z * dw,
+        w * dw - x * dx - y * dy - z * dz,
+    )
+
+
 def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) (body to world) of an xyzw quaternion, normalised first."""
     x, y, z, w = (np.asarray(quat_xyzw, float) / np.linalg.norm(quat_xyzw)).tolist()

@@ -392,3 +392,20 @@ def test_no_wheel_in_contact_predicts_with_the_accelerometer(
             )
     assert np.max(errors) < 0.05  # accelerometer noise integrated over 0.1 s, plus the initial error
     assert np.all(est.velocity_std_world > 0)
+
+
+def test_compiled_rotation_helpers_are_the_python_floats() -> None:
+    """The estimator's kernels compile rollwalk.rotations' own functions: the same floats as
+    the Python ones (no fast-math), on random quaternions and rates, and below the 1e-12 rad
+    threshold where the quaternion is returned as it is."""
+    from rollwalk.estimation import kernels
+    from rollwalk.rotations import quaternion_after_rotation, rotation_rows_from_quaternion
+
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        rate = rng.normal(size=3) * (10.0 if k % 2 else 1e-10)
+        args = (*quat.tolist(), *rate.tolist(), 1e-3)
+        assert kernels._after_rotation(*args) == quaternion_after_rotation(*args)
+        assert kernels._rotation_rows(*quat.tolist()) == rotation_rows_from_quaternion(*quat.tolist())

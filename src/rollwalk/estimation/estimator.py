@@ -52,7 +52,7 @@ from rollwalk.constants import GRAVITY
 from rollwalk.estimation.config import EstimatorConfig
 from rollwalk.robot.model import RobotModel
 from rollwalk.robot.state import RobotState
-from rollwalk.rotations import rotation_rows_from_quaternion
+from rollwalk.rotations import quaternion_after_rotation, rotation_rows_from_quaternion
 
 if TYPE_CHECKING:  # the estimator only reads the dataclass; no simulator is imported at run time
     from rollwalk.robot.sensors import SensorReadings
@@ -62,6 +62,7 @@ __all__ = ["EstimatorConfig", "StateEstimator"]
 logger = logging.getLogger(__name__)
 
 GRAVITY_Z = -GRAVITY  # [m/s^2] world z component of gravity
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 class StateEstimator:
@@ -80,15 +81,16 @@ class StateEstimator:
         self._data = model.createData()
         self._radius = float(robot.wheel_radius)
         self._wheel_frames = tuple(robot.wheel_frame_ids)
-        self._wheel_centres_rel = [[0.0] * 3, [0.0] * 3]  # [m] wheel centre - base, world axes
+        self._wheel_centres_rel = np.zeros((2, 3))  # [m] wheel centre - base, world axes
         # joint-vector (12,) -> q / v scatter indices
         revolute = [k for k, j in enumerate(robot.joints) if j.nq == 1]
         continuous = [k for k, j in enumerate(robot.joints) if j.nq == 2]
-        self._revolute_sel = np.array(revolute)
-        self._revolute_q = np.array([robot.joints[k].idx_q for k in revolute])
-        self._continuous = tuple((k, robot.joints[k].idx_q) for k in continuous)
-        self._actuated_v = np.array(robot.actuated_idx_v)
-        self._actuated_v_is_slice = bool(np.array_equal(self._actuated_v, 6 + np.arange(robot.num_actuated)))
+        self._revolute_sel = np.array(revolute, dtype=np.int64)
+        self._revolute_q = np.array([robot.joints[k].idx_q for k in revolute], dtype=np.int64)
+        self._continuous = np.array(
+            [(k, robot.joints[k].idx_q) for k in continuous], dtype=np.int64
+        ).reshape(-1, 2)
+        self._actuated_v = np.array(robot.actuated_idx_v, dtype=np.int64)
         # preallocated work arrays: kinematics run with the base at the origin and zero base
         # linear velocity; world positions/velocities then add the filter's p and v.
         self._q_kin = np.zeros(model.nq)
@@ -112,10 +114,24 @@ class StateEstimator:
         self._dz = np.zeros(2)  # [m] contact-point height relative to the base
         self._accel = np.zeros(3)
         self._scratch = np.zeros((3, 3))
+        self._quat = np.array([0.0, 0.0, 0.0, 1.0])  # the orientation estimate (xyzw)
+        self._gyro = np.zeros(3)  # [rad/s] the last gyro reading (base frame)
+        self._rotation_rows = np.zeros(9)  # R of _quat, row-major
+        self._state_size = model.nq + model.nv + 21  # the arrays of a RobotState (kernels.state_output)
+        c = self.config
+        # the filter's parameters, as the kernels take them (powers taken here, in Python)
+        self._filter_parameters = (
+            c.kinematic_velocity_noise**2,
+            c.velocity_gate_sigma**2,
+            c.velocity_robust_sigma**2,
+            c.height_reference == "flat",
+        )
         from rollwalk.estimation import kernels  # numba code, compiled or loaded here
 
-        self._kalman_step = kernels.kalman_step
-        self.reset(robot.nominal_configuration())
+        self._orientation_step = kernels.orientation_step
+        self._correct = kernels.correct
+        self._load_kinematics = kernels.load_kinematics
+        self.reset(robot.nominal_configuration())  # compiles (or loads) correct, load_kinematics
         self._warm_up()
 
     # ------------------------------------------------------------------ lifecycle
@@ -133,7 +149,7 @@ class StateEstimator:
             raise ValueError(f"v0 must be a finite array of shape ({self._model.nv},), got {v0!r}")
         cfg = self.config
         qx, qy, qz, qw = (float(c) for c in q0[3:7] / np.linalg.norm(q0[3:7]))
-        self._quat = [qx, qy, qz, qw]
+        self._quat[:] = (qx, qy, qz, qw)
         rot = rotation_rows_from_quaternion(qx, qy, qz, qw)
         vb = v0[0:3]
         self._p[:] = [float(c) for c in q0[0:3]]
@@ -144,16 +160,14 @@ class StateEstimator:
         self._P00[:] = cfg.initial_position_std**2
         self._P01[:] = 0.0
         self._P11[:] = cfg.initial_velocity_std**2
-        self._gyro = [float(c) for c in v0[3:6]]
+        self._gyro[:] = [float(c) for c in v0[3:6]]
         self._last_joint_position[:] = self.robot.joint_positions(q0)
         self._last_joint_velocity[:] = v0[self._actuated_v]
         self._contact_prev[:] = True
         self._settle_left_s[:] = 0.0
         self._rejected_ticks = 0  # consecutive ticks with every stance wheel rejected
         self._time_s = float(time_s)
-        state, offsets = self._kinematics(
-            self._last_joint_position, self._last_joint_velocity, list(self._contact_prev)
-        )
+        state, offsets = self._kinematics(list(self._contact_prev))
         heights = [float(self._p[2]) + dz for dz in offsets]
         self._contact_height[:] = (
             heights if cfg.height_reference == "touchdown" else [cfg.ground_height, cfg.ground_height]
@@ -187,11 +201,13 @@ class StateEstimator:
 
         ``wheel_contact`` says which wheels (left, right) the gait believes are on the ground.
         Returns the new :class:`RobotState` (fresh arrays, safe to keep).
+
+        Two compiled calls (:mod:`rollwalk.estimation.kernels`) around the Pinocchio calls:
+        ``orientation_step`` (the readings' validity, the orientation, the world acceleration,
+        the kinematics' ``(q, v)``), then ``correct`` (the contact measurements, the Kalman
+        step, the state's arrays).
         """
         cfg = self.config
-        quat = sensors.imu_quaternion_xyzw.tolist()
-        gyro = sensors.imu_gyro_base.tolist()
-        acc = sensors.imu_accelerometer_base.tolist()
         joint_position = sensors.joint_position
         joint_velocity = sensors.joint_velocity
         if joint_position.shape != self._joint_shape or joint_velocity.shape != self._joint_shape:
@@ -201,108 +217,41 @@ class StateEstimator:
             )
         time_s = sensors.time_s
         dt = float(dt)
-        isfinite = math.isfinite
-        valid_imu = all(map(isfinite, quat)) and all(map(isfinite, gyro)) and all(map(isfinite, acc))
-        jsum = float(joint_position.dot(joint_position) + joint_velocity.dot(joint_velocity))
-        valid = (
-            valid_imu
-            and isfinite(jsum)
-            and isfinite(dt)
-            and dt >= 0.0
-            and isfinite(time_s)
-            and len(quat) == 4
-        )
-        if valid:
-            qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
-            valid = 0.25 < qn < 4.0
-        if not valid:
-            quat, gyro, acc, joint_position, joint_velocity, dt = self._sanitize(
-                quat, gyro, acc, joint_position, joint_velocity, dt, time_s
-            )
-            qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
-        else:
-            self._last_joint_position[:] = joint_position
-            self._last_joint_velocity[:] = joint_velocity
-        gyro_prev = self._gyro  # the previous tick's
-        self._gyro = gyro
-        self._time_s = float(time_s) if isfinite(time_s) else self._time_s + dt
-
-        # ---- orientation: complementary filter, gyro integral ⊕ IMU quaternion
-        s = 1.0 / math.sqrt(qn)
-        mx, my, mz, mw = quat[0] * s, quat[1] * s, quat[2] * s, quat[3] * s
+        f64 = np.ascontiguousarray  # the kernels take C-ordered float arrays (no copy if they are)
+        quat = f64(sensors.imu_quaternion_xyzw, dtype=float)
+        gyro = f64(sensors.imu_gyro_base, dtype=float)
+        acc = f64(sensors.imu_accelerometer_base, dtype=float)
+        joint_position = f64(joint_position, dtype=float)
+        joint_velocity = f64(joint_velocity, dtype=float)
+        time_f = float(time_s)
+        step = self._orientation_step
         alpha = cfg.orientation_imu_weight
-        if alpha < 1.0:
-            # the mean of the last two gyro readings: right to first order whether the
-            # simulator integrates the rotation with the velocity before or after the step
-            g0 = gyro_prev
-            mean_gyro = [0.5 * (g0[0] + gyro[0]), 0.5 * (g0[1] + gyro[1]), 0.5 * (g0[2] + gyro[2])]
-            px, py, pz, pw = self._quat_after_rotation(mean_gyro, dt)
-            if px * mx + py * my + pz * mz + pw * mw < 0.0:  # same hemisphere
-                mx, my, mz, mw = -mx, -my, -mz, -mw
-            b = 1.0 - alpha
-            mx, my, mz, mw = (
-                b * px + alpha * mx,
-                b * py + alpha * my,
-                b * pz + alpha * mz,
-                b * pw + alpha * mw,
-            )
-            s = 1.0 / math.sqrt(mx * mx + my * my + mz * mz + mw * mw)
-            mx, my, mz, mw = mx * s, my * s, mz * s, mw * s
-        self._quat = [mx, my, mz, mw]
-        r = rotation_rows_from_quaternion(mx, my, mz, mw)
-
-        # ---- Kalman prediction with the accelerometer: a_world = R f + g
-        a = self._accel
-        a[0] = r[0] * acc[0] + r[1] * acc[1] + r[2] * acc[2]
-        a[1] = r[3] * acc[0] + r[4] * acc[1] + r[5] * acc[2]
-        a[2] = r[6] * acc[0] + r[7] * acc[1] + r[8] * acc[2] + GRAVITY_Z
-        qc = cfg.acceleration_noise_density**2
-        q00, q01, q11 = qc * dt**3 / 3.0, qc * dt * dt / 2.0, qc * dt
-
-        # ---- kinematics: contact-point velocities relative to the base, contact heights
-        contact = self._contact
-        contact[0], contact[1] = bool(wheel_contact[0]), bool(wheel_contact[1])
-        self._contact_kinematics(joint_position, joint_velocity, gyro)
-
-        # ---- one compiled call (rollwalk.estimation.kernels.kalman_step): the prediction, then
-        # the velocity measurements, one per stance wheel, robustly weighted: a wheel whose
-        # measurement is d > robust σ from the prediction (worst axis) is probably slipping or
-        # not really on the ground; its noise is inflated by (d / robust)², and beyond the gate it
-        # is rejected. When *every* stance wheel is rejected for max_rejected_ticks, the estimate
-        # is what is wrong: accept them all and widen the velocity covariance to re-lock. Then
-        # the contact-height pseudo-measurement on the base height (z axis), for the stance
-        # wheels whose velocity was believed, with the same weights.
+        args = (
+            self._quat, self._gyro, self._last_joint_position, self._last_joint_velocity, self._q_kin,
+            self._v_kin, self._revolute_q, self._revolute_sel, self._continuous, self._actuated_v,
+            self._accel, self._rotation_rows,
+        )  # fmt: skip
         try:
-            self._rejected_ticks, rejected, finite = self._kalman_step(
-                self._x,
-                a,
-                dt,
-                q00,
-                q01,
-                q11,
-                contact,
-                self._meas,
-                self._has_meas,
-                self._dz,
-                cfg.kinematic_velocity_noise**2,
-                cfg.velocity_gate_sigma**2,
-                cfg.velocity_robust_sigma**2,
-                cfg.height_reference == "flat",
-                self._contact_height,
-                self._contact_prev,
-                cfg.contact_height_noise**2,
-                cfg.touchdown_settle_s,
-                self._settle_left_s,
-                cfg.max_rejected_ticks,
-                self._rejected_ticks,
-                self._scratch,
-            )
+            if not step(quat, gyro, acc, joint_position, joint_velocity, dt, time_f, True, alpha, *args):
+                # ---- a non-finite or invalid reading: each bad group by its fallback
+                quat, gyro, acc, joint_position, joint_velocity, dt = self._sanitize(
+                    quat.tolist(), gyro.tolist(), acc.tolist(), joint_position, joint_velocity, dt, time_s
+                )
+                quat, gyro, acc = (np.array(x, dtype=float) for x in (quat, gyro, acc))
+                step(quat, gyro, acc, joint_position, joint_velocity, dt, time_f, False, alpha, *args)
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             from rollwalk.interrupts import reraise_interrupt
 
             reraise_interrupt(error)
-        self.num_rejected_measurements += rejected
+        self._time_s = time_f if math.isfinite(time_f) else self._time_s + dt
 
+        # ---- Kalman prediction noise of this dt (powers in Python: the kernels' floats)
+        qc = cfg.acceleration_noise_density**2
+        q00, q01, q11 = qc * dt**3 / 3.0, qc * dt * dt / 2.0, qc * dt
+        contact = self._contact
+        contact[0], contact[1] = bool(wheel_contact[0]), bool(wheel_contact[1])
+        state, rejected, finite = self._correct_and_output(True, dt, q00, q01, q11)
+        self.num_rejected_measurements += rejected
         if not finite:  # cannot happen on finite input; never NaN out
             logger.warning("state estimator: non-finite filter state, keeping the last estimate")
             self.num_invalid_readings += 1
@@ -311,25 +260,64 @@ class StateEstimator:
             self._v[:] = last.base_linear_velocity_world
             self._P00[:], self._P01[:], self._P11[:] = 1.0, 0.0, 1.0
             return last
-        return self._output([bool(contact[0]), bool(contact[1])], r)
+        return state
+
+    def _correct_and_output(self, filter_step: bool, dt: float, q00: float, q01: float, q11: float):  # noqa: ANN202
+        """The Pinocchio calls at the loaded kinematics, then ``kernels.correct``: the contact
+        measurements, the Kalman step (``filter_step``; a robustly weighted velocity measurement
+        per stance wheel: beyond robust σ from the prediction (worst axis) its noise is inflated
+        by (d / robust)², beyond the gate it is rejected; when every stance wheel is rejected for
+        ``max_rejected_ticks`` the estimate is what is wrong: accept them all and widen the
+        velocity covariance to re-lock; then the contact-height pseudo-measurement for the stance
+        wheels whose velocity was believed, with the same weights) and the state.
+        Returns ``(state or None, rejected measurements, finite)``."""
+        cfg = self.config
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, self._q_kin, self._v_kin)
+        left, right = self._wheel_frames
+        pose_left = pin.updateFramePlacement(model, data, left).homogeneous
+        pose_right = pin.updateFramePlacement(model, data, right).homogeneous
+        twist_left = pin.getFrameVelocity(model, data, left, _LWA).vector
+        twist_right = pin.getFrameVelocity(model, data, right, _LWA).vector
+        pin.centerOfMass(model, data, pin.VELOCITY, False)
+        # k_G: invariant to the base translation and to a common linear velocity, so the
+        # kinematics relative to the base (q_kin, v_kin) give the world value
+        momentum = pin.computeCentroidalMomentum(model, data).angular
+        out = np.empty(self._state_size)
+        rv, g2, c2, flat = self._filter_parameters
+        try:
+            self._rejected_ticks, rejected, finite = self._correct(
+                pose_left, pose_right, twist_left, twist_right, self._radius, self._meas, self._has_meas,
+                self._dz, self._wheel_centres_rel, filter_step, self._x, self._accel, dt, q00, q01, q11,
+                self._contact, rv, g2, c2, flat, self._contact_height, self._contact_prev,
+                cfg.contact_height_noise**2, cfg.touchdown_settle_s, self._settle_left_s,
+                cfg.max_rejected_ticks, self._rejected_ticks, self._scratch, self._rotation_rows,
+                self._gyro, self._q_kin, self._v_kin, data.com[0], data.vcom[0], momentum, out,
+            )  # fmt: skip
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            from rollwalk.interrupts import reraise_interrupt
+
+            reraise_interrupt(error)
+        if not finite:
+            return None, rejected, False
+        nq, nv = model.nq, model.nv
+        o = nq + nv
+        state = RobotState(
+            time_s=self._time_s,
+            q=out[0:nq],
+            v=out[nq:o],
+            com_position_world=out[o : o + 3],
+            com_velocity_world=out[o + 3 : o + 6],
+            base_linear_velocity_world=out[o + 6 : o + 9],
+            base_angular_velocity_world=out[o + 9 : o + 12],
+            wheel_centre_position_world=out[o + 12 : o + 18].reshape(2, 3),
+            wheel_contact=self._contact.copy(),
+            centroidal_angular_momentum_world=out[o + 18 : o + 21],
+        )
+        self._state = state
+        return state, rejected, True
 
     # ------------------------------------------------------------------ internals
-    def _quat_after_rotation(self, gyro: list[float], dt: float) -> tuple[float, float, float, float]:
-        """The previous orientation advanced by the base-frame rotation ``gyro · dt``."""
-        x, y, z, w = self._quat
-        wx, wy, wz = gyro[0] * dt, gyro[1] * dt, gyro[2] * dt
-        angle = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if angle < 1e-12:
-            return x, y, z, w
-        sh = math.sin(0.5 * angle) / angle
-        dx, dy, dz, dw = wx * sh, wy * sh, wz * sh, math.cos(0.5 * angle)
-        return (  # q ⊗ dq (rotation in the base frame)
-            w * dx + x * dw + y * dz - z * dy,
-            w * dy - x * dz + y * dw + z * dx,
-            w * dz + x * dy - y * dx + z * dw,
-            w * dw - x * dx - y * dy - z * dz,
-        )
-
     def _sanitize(self, quat, gyro, acc, joint_position, joint_velocity, dt, time_s):  # noqa: ANN001, ANN202
         """Replace each non-finite sensor group by its fallback; warn (rate-limited) and count."""
         self.num_invalid_readings += 1
@@ -346,13 +334,13 @@ class StateEstimator:
             gyro = list(self._gyro)
         if len(acc) != 3 or not all(map(isfinite, acc)):
             bad.append("accelerometer")
-            x, y, z, w = self._quat  # zero acceleration: a specific force that cancels gravity
+            x, y, z, w = self._quat.tolist()  # zero acceleration: a specific force that cancels gravity
             r = rotation_rows_from_quaternion(x, y, z, w)
             acc = [-r[6] * GRAVITY_Z, -r[7] * GRAVITY_Z, -r[8] * GRAVITY_Z]
         qn = sum(c * c for c in quat) if len(quat) == 4 and all(map(isfinite, quat)) else 0.0
         if not 0.25 < qn < 4.0:
             bad.append("imu quaternion")
-            quat = list(self._quat_after_rotation(gyro, dt))
+            quat = list(quaternion_after_rotation(*self._quat.tolist(), gyro[0], gyro[1], gyro[2], dt))
         jp = np.asarray(joint_position, dtype=float)
         jv = np.asarray(joint_velocity, dtype=float)
         for name, values, last in (
@@ -370,108 +358,29 @@ class StateEstimator:
             )  # fmt: skip
         return quat, gyro, acc, self._last_joint_position, self._last_joint_velocity, dt
 
-    def _load_kinematics(self, joint_position: np.ndarray, joint_velocity: np.ndarray, gyro) -> None:  # noqa: ANN001
-        q, v = self._q_kin, self._v_kin
-        q[3:7] = self._quat
-        q[self._revolute_q] = joint_position[self._revolute_sel]
-        for k, iq in self._continuous:
-            angle = float(joint_position[k])
-            q[iq] = math.cos(angle)
-            q[iq + 1] = math.sin(angle)
-        v[3:6] = gyro
-        if self._actuated_v_is_slice:
-            v[6:] = joint_velocity
-        else:
-            v[self._actuated_v] = joint_velocity
-        pin.forwardKinematics(self._model, self._data, q, v)
-
-    def _contact_kinematics(self, joint_position, joint_velocity, gyro) -> None:  # noqa: ANN001
-        """Per wheel, into ``_meas`` (2, 3) and ``_dz`` (2,): base-velocity measurement (world)
-        and contact-point height above the base; ``_has_meas`` is False for a wheel whose axis is
-        vertical (no defined contact point). Also stores the wheel centres relative to the base
-        (world axes) for the output.
-        """
-        self._load_kinematics(joint_position, joint_velocity, gyro)
-        model, data, radius = self._model, self._data, self._radius
-        meas, has_meas, dz = self._meas, self._has_meas, self._dz
-        centres = self._wheel_centres_rel
-        for k in (0, 1):
-            fid = self._wheel_frames[k]
-            h = pin.updateFramePlacement(model, data, fid).homogeneous.tolist()
-            row0, row1, row2 = h[0], h[1], h[2]
-            centres[k] = [row0[3], row1[3], row2[3]]
-            yx, yy, yz = row0[1], row1[1], row2[1]  # wheel axis ŷ_W, world axes
-            horiz = 1.0 - yz * yz
-            has_meas[k] = horiz >= 1e-6
-            if not has_meas[k]:
-                continue
-            # r̂_WC = ŷ × (ŷ × ẑ) = ŷ (ŷ·ẑ) − ẑ, of norm sqrt(1 − ŷz²)          # eq. (16)-(17)
-            s = radius / math.sqrt(horiz)
-            rx, ry, rz = yx * yz * s, yy * yz * s, (yz * yz - 1.0) * s  # r_WC [m], world axes
-            lx, ly, lz, ax, ay, az = pin.getFrameVelocity(
-                model, data, fid, pin.LOCAL_WORLD_ALIGNED
-            ).vector.tolist()
-            # v_C = v_W + ω_W × r_WC (base linear velocity excluded); v_C = 0 ⇒ v_base = −v_C
-            meas[k] = (-(lx + ay * rz - az * ry), -(ly + az * rx - ax * rz), -(lz + ax * ry - ay * rx))
-            dz[k] = row2[3] + rz
-
-    def _kinematics(self, joint_position, joint_velocity, contact):  # noqa: ANN001, ANN202
-        """Reset helper: run kinematics at the current estimate; returns (state, contact heights)."""
-        self._contact_kinematics(joint_position, joint_velocity, self._gyro)
-        dz = [float(d) if has else None for d, has in zip(self._dz, self._has_meas, strict=True)]
-        x, y, z, w = self._quat
-        state = self._output(contact, rotation_rows_from_quaternion(x, y, z, w))
-        return state, [d if d is not None else 0.0 for d in dz]
-
     def _warm_up(self) -> None:
-        """Compile the Kalman step, or load it from the cache, now rather than in the first tick
-        (on copies: the filter state is left as it is)."""
-        self._kalman_step(
-            self._x.copy(), self._accel, 0.0, 0.0, 0.0, 0.0, self._contact, self._meas, self._has_meas,
-            self._dz, 1.0, 1.0, 1.0, False, self._contact_height.copy(), self._contact_prev.copy(), 1.0,
-            0.0, self._settle_left_s.copy(), 1, 0, self._scratch,
+        """Compile the orientation step, or load it from the cache, now rather than in the first
+        tick (on invalid readings: it returns at once, nothing is changed)."""
+        nan = np.full(4, np.nan)
+        joints = self._last_joint_position
+        self._orientation_step(
+            nan, nan[:3], nan[:3], joints, joints, 0.0, 0.0, True, 1.0, self._quat, self._gyro,
+            self._last_joint_position, self._last_joint_velocity, self._q_kin, self._v_kin,
+            self._revolute_q, self._revolute_sel, self._continuous, self._actuated_v, self._accel,
+            self._rotation_rows,
         )  # fmt: skip
 
-    def _output(self, contact: list[bool], r: tuple[float, ...]) -> RobotState:
-        """Assemble the RobotState from the filter and the kinematics last computed."""
-        model, data = self._model, self._data
-        pin.centerOfMass(model, data, pin.VELOCITY, False)
-        p, v = self._p.tolist(), self._v.tolist()
-        p_arr = self._p.copy()
-        v_arr = self._v.copy()
-        q = self._q_kin.copy()
-        q[0:3] = p_arr
-        vel = self._v_kin.copy()
-        vel[0] = r[0] * v[0] + r[3] * v[1] + r[6] * v[2]  # base frame: Rᵀ v_world
-        vel[1] = r[1] * v[0] + r[4] * v[1] + r[7] * v[2]
-        vel[2] = r[2] * v[0] + r[5] * v[1] + r[8] * v[2]
-        g = self._gyro
-        omega_world = np.array(
-            (
-                r[0] * g[0] + r[1] * g[1] + r[2] * g[2],
-                r[3] * g[0] + r[4] * g[1] + r[5] * g[2],
-                r[6] * g[0] + r[7] * g[1] + r[8] * g[2],
-            )
-        )
-        com_world = data.com[0] + p_arr
-        com_velocity_world = data.vcom[0] + v_arr
-        # k_G: invariant to the base translation and to a common linear velocity, so the
-        # kinematics relative to the base (q_kin, v_kin) give the world value
-        angular_momentum = pin.computeCentroidalMomentum(model, data).angular.copy()
-        (c0, c1) = self._wheel_centres_rel
-        px, py, pz = p
-        wheels = np.array(((c0[0] + px, c0[1] + py, c0[2] + pz), (c1[0] + px, c1[1] + py, c1[2] + pz)))
-        state = RobotState(
-            time_s=self._time_s,
-            q=q,
-            v=vel,
-            com_position_world=com_world,
-            com_velocity_world=com_velocity_world,
-            base_linear_velocity_world=v_arr,
-            base_angular_velocity_world=omega_world,
-            wheel_centre_position_world=wheels,
-            wheel_contact=np.array(contact, dtype=bool),
-            centroidal_angular_momentum_world=angular_momentum,
-        )
-        self._state = state
-        return state
+    def _kinematics(self, contact):  # noqa: ANN001, ANN202
+        """Reset helper: the kinematics at the current estimate (orientation, last joint
+        readings, gyro); returns (state, contact-point heights relative to the base)."""
+        kernels_load = self._load_kinematics
+        kernels_load(
+            self._quat, self._gyro, self._last_joint_position, self._last_joint_velocity, self._q_kin,
+            self._v_kin, self._revolute_q, self._revolute_sel, self._continuous, self._actuated_v,
+        )  # fmt: skip
+        x, y, z, w = self._quat.tolist()
+        self._rotation_rows[:] = rotation_rows_from_quaternion(x, y, z, w)
+        self._contact[:] = contact
+        state, _, _ = self._correct_and_output(False, 0.0, 0.0, 0.0, 0.0)
+        dz = [float(d) if has else 0.0 for d, has in zip(self._dz, self._has_meas, strict=True)]
+        return state, dz
