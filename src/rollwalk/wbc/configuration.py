@@ -143,10 +143,49 @@ class Configuration:
         from rollwalk.wbc import configuration_kernels  # numba code, compiled or loaded here
 
         self._contact_terms = configuration_kernels.contact_terms
+        self._configuration_terms = configuration_kernels.configuration_terms
+        self._pin_views = self._views_of_data()
         self._update_contacts(False)  # compile (or load from the cache) now, not in the first tick
+        if self._pin_views is not None:  # and the configuration terms (their kernel), at rest
+            self.update(probe, np.zeros(nv))
         # and the rows the constraints build from these arrays
         configuration_kernels.warm_up(self.M, self.h, self.contact_jacobian, self.moment_jacobian)
         configuration_kernels.warm_up_motion_task_rows(self)  # the controller's task rows
+
+    def _views_of_data(self) -> tuple | None:
+        """The arrays of ``pin.Data`` that :func:`configuration_kernels.configuration_terms`
+        reads (eigenpy views of its memory, which each pass overwrites in place), or None where
+        that kernel does not apply: not two wheels, a wheel frame away from its joint's origin
+        or axes, the base frame not on a free-flyer root, or views that do not follow the data
+        (then :meth:`update` runs its Pinocchio frame calls)."""
+        model, data = self.model, self.data
+        frames = [model.frames[f] for f in self.wheel_frame_ids]
+        at_joint = all(np.array_equal(f.placement.homogeneous, np.eye(4)) for f in frames)
+        if self.num_wheels != 2 or not self._base_on_root or not at_joint or self._symmetrize:
+            return None
+        support = np.zeros((2, self.nv), dtype=np.bool_)
+        for row, frame in enumerate(frames):
+            for j in model.supports[frame.parentJoint][1:]:
+                joint = model.joints[j]
+                support[row, joint.idx_v : joint.idx_v + joint.nv] = True
+        left, right = (data.oMi[f.parentJoint] for f in frames)
+        views = (
+            data.J, left.rotation, left.translation, right.rotation, right.translation, support,
+            data.oMi[1].rotation, data.com[0], data.vcom[0], data.acom[0],
+        )  # fmt: skip
+        # they must follow the data: after a pass at another configuration, each still equals
+        # what pin.Data gives (a copy would hold the values of before)
+        other = pin.integrate(model, pin.neutral(model), np.linspace(0.1, 0.5, self.nv))
+        pin.computeAllTerms(model, data, other, np.ones(self.nv))
+        pin.centerOfMass(model, data, pin.ACCELERATION, False)
+        left, right = (data.oMi[f.parentJoint] for f in frames)
+        fresh = (
+            data.J, left.rotation, left.translation, right.rotation, right.translation, support,
+            data.oMi[1].rotation, data.com[0], data.vcom[0], data.acom[0],
+        )  # fmt: skip
+        if not all(np.array_equal(a, b) for a, b in zip(views, fresh, strict=True)):
+            return None
+        return views
 
     @classmethod
     def from_state(cls, robot: RobotModel, q: np.ndarray, v: np.ndarray) -> Configuration:
@@ -173,6 +212,23 @@ class Configuration:
         # CoM drift J̇_com q̇: the CoM acceleration from data.a, which computeAllTerms left at the
         # drift accelerations (q̈ = 0); the same values as a forward pass with q̈ = 0, without it
         pin.centerOfMass(model, data, pin.ACCELERATION, False)
+        views = self._pin_views
+        if views is not None:  # the copies out of pin.Data and the contact terms: one compiled call
+            drift = self.wheel_drift
+            for i, frame in self._wheel_frames:
+                drift[i] = _frame_acceleration(model, data, frame, _LWA).vector
+            try:
+                self._configuration_terms(
+                    *views, self._wheel_pose, self.wheel_jacobian, self._com_buffer, self.base_rotation,
+                    self.base_angular_jacobian, drift, self.v, self.ground_normal, self.wheel_radius,
+                    moments, self._wheel_twist, self._contact_buffer, self.contact_jacobian,
+                    self.moment_jacobian,
+                )  # fmt: skip
+            except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+                reraise_interrupt(error)
+            np.matmul(self.base_rotation, self.v[3:6], out=self.base_angular_velocity)
+            self.wheel_joint_velocity[:] = self.v[self.wheel_idx_v]
+            return
         com = self._com_buffer
         com[0] = data.com[0]
         com[1] = data.vcom[0]

@@ -3,6 +3,10 @@
 Why this module exists: these are many scalar operations and small copies, which as Python
 floats and NumPy calls cost several times their arithmetic in call overhead:
 
+* :func:`configuration_terms` — the wheel placements and Jacobians, the CoM rows, the base
+  rotation and its angular Jacobian, then :func:`contact_terms`: what
+  :meth:`Configuration.update` copies out of ``pin.Data`` after its Pinocchio passes, as one
+  call on views of ``pin.Data``'s memory (the same floats as Pinocchio's frame calls);
 * :func:`contact_terms` — the wheel-contact geometry of both wheels (~100 operations on 3-vectors
   and two small products: ~8 µs a tick before, ~1 µs as one call); the formulas are those of
   :meth:`Configuration._update_contacts`, whose docstring derives them;
@@ -369,3 +373,77 @@ def torque_outputs(tau, effort_limit, x, A, b, rows):
         if e > residual:  # Python's max(residual, e): a NaN is skipped
             residual = e
     return True, ratio, residual
+
+
+@njit(cache=True)
+def _wheel_frame(J, R, p, support, pose, jacobian):
+    """A wheel frame at its joint's origin with the joint's axes: ``pose`` (4, 4) its world
+    placement ``[R p; 0 1]``, ``jacobian`` (6, nv) its LOCAL_WORLD_ALIGNED Jacobian from the
+    world-frame joint Jacobians ``J`` (6, nv): on the columns of the joint's ``support`` (nv,)
+    ``[J_lin − p × J_ang; J_ang]``, zero elsewhere (Pinocchio's ``getFrameJacobian``, the same
+    operations)."""
+    for i in range(3):
+        for k in range(3):
+            pose[i, k] = R[i, k]
+        pose[i, 3] = p[i]
+        pose[3, i] = 0.0
+    pose[3, 3] = 1.0
+    for c in range(J.shape[1]):
+        if support[c]:
+            w0, w1, w2 = J[3, c], J[4, c], J[5, c]
+            jacobian[0, c] = J[0, c] - (p[1] * w2 - p[2] * w1)
+            jacobian[1, c] = J[1, c] - (p[2] * w0 - p[0] * w2)
+            jacobian[2, c] = J[2, c] - (p[0] * w1 - p[1] * w0)
+            jacobian[3, c], jacobian[4, c], jacobian[5, c] = w0, w1, w2
+        else:
+            for r in range(6):
+                jacobian[r, c] = 0.0
+
+
+@njit(cache=True)
+def configuration_terms(
+    J,
+    rotation_left,
+    position_left,
+    rotation_right,
+    position_right,
+    support,
+    base_R,
+    com,
+    vcom,
+    acom,
+    pose,
+    jacobian,
+    com_state,
+    base_rotation,
+    base_angular_jacobian,
+    drift,
+    v,
+    normal,
+    radius,
+    moments,
+    twist,
+    contact,
+    contact_jacobian,
+    moment_jacobian,
+):
+    """The copies of :meth:`rollwalk.wbc.configuration.Configuration.update` out of ``pin.Data``
+    (its Python branch, which documents them) for two wheels, then :func:`contact_terms`.
+
+    Inputs are views of ``pin.Data`` after ``computeAllTerms`` and ``centerOfMass``: ``J``
+    (6, nv), each wheel joint's world rotation and position (``oMi``), the root joint's
+    rotation ``base_R``, ``com``, ``vcom``, ``acom`` (3,); ``support`` (2, nv) the wheel joints'
+    supports; ``drift`` (2, 6) the wheels' classical accelerations (Pinocchio's, written
+    before). Outputs: ``pose`` (2, 4, 4), ``jacobian`` (2, 6, nv) (:func:`_wheel_frame`),
+    ``com_state`` (3, 3) rows com, vcom, acom, ``base_rotation`` (3, 3), the base angular
+    Jacobian's ``[0, R, 0]`` columns 3–5, and :func:`contact_terms`' outputs."""
+    _wheel_frame(J, rotation_left, position_left, support[0], pose[0], jacobian[0])
+    _wheel_frame(J, rotation_right, position_right, support[1], pose[1], jacobian[1])
+    for i in range(3):
+        com_state[0, i] = com[i]
+        com_state[1, i] = vcom[i]
+        com_state[2, i] = acom[i]
+        for k in range(3):
+            base_rotation[i, k] = base_R[i, k]
+            base_angular_jacobian[i, 3 + k] = base_R[i, k]
+    contact_terms(pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian)
