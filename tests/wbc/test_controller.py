@@ -254,7 +254,7 @@ def test_a_wrapped_ctrl_c_is_not_a_qp_failure():
     state, refs = _standing()
     wbc = WholeBodyController(ROBOT, WBCConfig())
 
-    def interrupted_solve(levels, n, timer=None):
+    def interrupted_solve(levels, n, timer=None, stacked=None):
         try:
             raise KeyboardInterrupt
         except KeyboardInterrupt as interrupt:

@@ -28,7 +28,7 @@ from rollwalk.interrupts import reraise_interrupt
 from rollwalk.references import TaskReferences
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import NonholonomicConstraint
-from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask
+from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask, stack_level
 from rollwalk.wbc.stack import ContactPattern, StackTask, num_variables
 from rollwalk.wbc.tasks import (
     BaseOrientationTask,
@@ -191,6 +191,8 @@ class Layout:
             self._place(block, config, refs, self.U[rows], self.u[rows], start, accelerated)
             self.levels.append(Level([WeightedTask(f"level_{level}", Equality(self.A[rows], self.b[rows]))]))
             start += k
+        # each level's stacked blocks (views of the buffers above: valid every tick), for the solver
+        self.stacked = [stack_level(level, n, hard=k == 0) for k, level in enumerate(self.levels)]
         self._ops = np.array(ops, dtype=np.int64).reshape(-1, 4)
         self._gains = np.array(gains, dtype=float).reshape(-1, 6)
         nw = config.num_wheels

@@ -180,11 +180,12 @@ class WholeBodyController:
             levels = self.build_levels(refs)
             self.last_levels = levels
             lap("assembly")
-            solution = self.solver.solve(levels, self._num_variables, timer=lap)
+            layout = self._layout
+            stacked = None if layout is None else layout.stacked
+            solution = self.solver.solve(levels, self._num_variables, timer=lap, stacked=stacked)
             x = solution.x
             T, t0 = self.torque_limits.torque_map
             tau = T @ x + t0
-            layout = self._layout
             if layout is not None and layout.rolling_index is not None:  # one compiled call
                 A0, b0 = layout.hard_equalities
                 finite, torque_ratio, residual = self._torque_outputs(

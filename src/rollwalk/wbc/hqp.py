@@ -353,20 +353,23 @@ class CascadeSolver:
             z, exitflag = _daqp(H, f, C, upper, lower, self._sense(mh + mi))
         return z, exitflag
 
-    def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
+    def solve(self, levels: list[Level], n: int, timer=None, stacked=None) -> HQPSolution:
         """Solve the hierarchy; raises :class:`HQPError` if level 0 is infeasible.
+
+        ``stacked``: the levels' :func:`stack_level` blocks when the caller holds them already
+        (C-ordered; a preallocated layout's views), one ``(Equality, Inequality)`` per level.
 
         The numerical steps of a level (factorisations, products, the acceptance test) are one
         compiled call each (:mod:`rollwalk.wbc.hqp_kernels`): as NumPy/LAPACK calls from Python
         their overhead was most of the solve's time. DAQP solves the levels that need a QP."""
         try:
-            return self._solve(levels, n, timer)
+            return self._solve(levels, n, timer, stacked)
         except SystemError as error:  # a Ctrl-C inside a kernel (rollwalk.interrupts)
             reraise_interrupt(error)
 
-    def _solve(self, levels: list[Level], n: int, timer) -> HQPSolution:
+    def _solve(self, levels: list[Level], n: int, timer, stacked) -> HQPSolution:
         kernels = self._kernels
-        eq0, ineq0 = stack_level(levels[0], n, hard=True)
+        eq0, ineq0 = stack_level(levels[0], n, hard=True) if stacked is None else stacked[0]
         costs = [0.0] * len(levels)
         # ---- level 0 equalities: ξ = ξ₀ + N z via a pivoted QR of A₀ᵀ
         A0, b0 = eq0
@@ -390,12 +393,12 @@ class CascadeSolver:
             timer("level_0")
         num_levels = len(levels)
         for k in range(1, num_levels):
-            eq, ineq = stack_level(levels[k], n)
+            eq, ineq = stack_level(levels[k], n) if stacked is None else stacked[k]
             nz = N.shape[1]
             if nz == 0:
                 costs[k] = _stacked_cost(eq, ineq, x)
                 if timer is not None:
-                    timer(f"level_{k}")
+                    timer(_LEVEL_NAMES[k] if k < len(_LEVEL_NAMES) else f"level_{k}")
                 continue
             A, b = _c(eq.A), _c(eq.b)
             mi = ineq.C.shape[0]
@@ -409,7 +412,7 @@ class CascadeSolver:
                 if status == kernels.ACCEPTED:
                     x, N, costs[k] = x_next, N_next, cost
                     if timer is not None:
-                        timer(f"level_{k}")
+                        timer(_LEVEL_NAMES[k] if k < len(_LEVEL_NAMES) else f"level_{k}")
                     continue
             else:
                 AN = A @ N  # (m, nz)
@@ -441,10 +444,11 @@ class CascadeSolver:
                 # eliminate the optimal values of this level's equality tasks: z ∈ null(A N)
                 N = kernels.eliminate(AN, N, self.rank_tol)
             if timer is not None:
-                timer(f"level_{k}")
+                timer(_LEVEL_NAMES[k] if k < len(_LEVEL_NAMES) else f"level_{k}")
         return HQPSolution(x, np.array(costs), True, "; ".join(messages) or "ok")
 
 
+_LEVEL_NAMES = tuple(f"level_{k}" for k in range(16))  # the timer's keys, made once
 _c = np.ascontiguousarray  # the compiled kernels take C-ordered arrays (one compilation each)
 
 

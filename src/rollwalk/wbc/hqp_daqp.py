@@ -25,7 +25,7 @@ class DaqpHierarchicalSolver:
     def __init__(self, regularization: float = 1e-10) -> None:
         self.regularization = regularization
 
-    def solve(self, levels: list[Level], n: int, timer=None) -> HQPSolution:
+    def solve(self, levels: list[Level], n: int, timer=None, stacked=None) -> HQPSolution:  # noqa: ARG002
         eq0, ineq0 = stack_level(levels[0], n, hard=True)
         mid = [stack_level(lv, n) for lv in levels[1:-1]]
         last_eq, last_ineq = stack_level(levels[-1], n) if len(levels) > 1 else (None, None)
