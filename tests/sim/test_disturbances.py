@@ -252,3 +252,33 @@ def test_noise_scale_scales_every_sigma() -> None:
         spread.append(np.std([model.apply(clean).joint_velocity for _ in range(300)]))
     assert spread[1] == pytest.approx(3 * spread[0])
     assert spread[2] == 0.0
+
+
+@pytest.mark.parametrize(
+    "sigmas",
+    [
+        {"orientation": 0.01, "gyro": 0.01, "accelerometer": 0.1, "joint_position": 1e-3, "joint_velocity": 0.1},
+        {"gyro": 0.01, "accelerometer": 0.1, "joint_position": 1e-3, "joint_velocity": 0.1},
+        {"orientation": 0.02},
+        {},
+    ],
+)
+def test_compiled_noise_is_the_python_floats(sigmas: dict) -> None:
+    """SensorNoiseModel.readings' compiled branch (sim.kernels.noisy_readings) against its Python
+    branch, same seed: every field bitwise, over many ticks."""
+    from rollwalk.sim import SensorNoiseModel
+    from rollwalk.sim.backend import SensorNoise
+
+    rng = np.random.default_rng(2)
+    compiled = SensorNoiseModel(SensorNoise(seed=7, **sigmas))
+    python = SensorNoiseModel(SensorNoise(seed=7, **sigmas))
+    python.compiled = False
+    for _ in range(50):
+        quat = rng.normal(size=4)
+        quat = tuple((quat / np.linalg.norm(quat)).tolist())
+        clean = [rng.normal(size=3), rng.normal(size=3)] + [rng.normal(size=12) for _ in range(3)]
+        a, b = compiled.readings(0.5, quat, *clean), python.readings(0.5, quat, *clean)
+        assert compiled._compiled and not python._compiled
+        for field in ("imu_quaternion_xyzw", "imu_gyro_base", "imu_accelerometer_base",
+                      "joint_position", "joint_velocity", "joint_torque"):  # fmt: skip
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)

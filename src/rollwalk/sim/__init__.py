@@ -110,6 +110,11 @@ def at_speed_limit(joint_velocity: np.ndarray, velocity_limit: np.ndarray) -> bo
     return False
 
 
+def _f64(x) -> np.ndarray:  # noqa: ANN001
+    """``x`` as a C-ordered float array (itself when it is one)."""
+    return np.ascontiguousarray(x, dtype=float)
+
+
 def all_finite(x: np.ndarray) -> bool:
     """``np.isfinite(x).all()`` for a 1-D float array: ``x·x`` is finite only if every entry is
     (it overflows for entries > 1e154: then each is asked)."""
@@ -127,11 +132,13 @@ class SensorNoiseModel:
 
     def __init__(self, noise: SensorNoise) -> None:
         self.noise = noise
+        self.compiled = True  # False: always the Python branch of readings (the kernel's reference)
         self.reset()
 
     def reset(self) -> None:
         self.rng = np.random.default_rng(self.noise.seed)
         self._key: tuple | None = None
+        self._noisy_readings = None
 
     def _layout(self, key: tuple) -> None:
         """Per-element σ of one tick's draws and where each group sits in them."""
@@ -153,6 +160,15 @@ class SensorNoiseModel:
         self._noisy_block = (
             slice(noisy[0].start, noisy[-1].stop) if all(where is not None for where in noisy) else None
         )
+        # the compiled branch (sim.kernels.noisy_readings): the groups after the orientation
+        # all noisy (one block) or none
+        self._compiled = self.compiled and (self._noisy_block is not None or all(w is None for w in noisy))
+        if self._noisy_readings is None:
+            from rollwalk.sim.kernels import noisy_readings  # numba: imported with the first layout
+
+            self._noisy_readings = noisy_readings
+            x = np.zeros(3)  # compile, or load from the cache, now (not inside a timed tick)
+            noisy_readings(0.0, 0.0, 0.0, 1.0, x, x, x, x, x, x, x, False, np.zeros(19))
         self._key = key
 
     def apply(self, clean: SensorReadings) -> SensorReadings:
@@ -194,6 +210,30 @@ class SensorNoiseModel:
             self._layout(key)
         orientation, gyro, acc, position, velocity = self._slices
         scales = self._scales
+        if self._compiled:  # every group after the orientation noisy, or none: one compiled call
+            raw = self.rng.standard_normal(scales.size) if scales.size else scales
+            n = joint_position.shape[0]
+            out = np.empty(10 + 3 * n)
+            ax, ay, az, aw = quaternion_xyzw
+            try:
+                self._noisy_readings(
+                    float(ax), float(ay), float(az), float(aw), _f64(gyro_base), _f64(accelerometer_base),
+                    _f64(joint_position), _f64(joint_velocity), _f64(joint_torque), raw, scales,
+                    orientation is not None, out,
+                )  # fmt: skip
+            except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+                from rollwalk.interrupts import reraise_interrupt
+
+                reraise_interrupt(error)
+            return SensorReadings(
+                time_s=time_s,
+                imu_quaternion_xyzw=out[0:4],
+                imu_gyro_base=out[4:7],
+                imu_accelerometer_base=out[7:10],
+                joint_position=out[10 : 10 + n],
+                joint_velocity=out[10 + n : 10 + 2 * n],
+                joint_torque=out[10 + 2 * n :],
+            )
         draws = self.rng.standard_normal(scales.size) * scales if scales.size else None
         if orientation is None:
             quat = np.array(quaternion_xyzw, dtype=float)

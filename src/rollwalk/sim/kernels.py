@@ -86,3 +86,39 @@ def wheel_contact_slip(geom1, geom2, wheel_of_geom, position, frame, twist, orig
     for k in range(2):
         out[k] = total[k] / count[k] if count[k] else math.nan
     return out
+
+
+@njit(cache=True)
+def noisy_readings(qx, qy, qz, qw, gyro, acc, joint_position, joint_velocity, joint_torque, raw, scales, orientation, out):
+    """:meth:`rollwalk.sim.SensorNoiseModel.readings`' arithmetic (its Python branch, which
+    documents it) when every group after the orientation is noisy, or none is: into ``out``
+    (10 + 3 n,) the IMU quaternion (xyzw, perturbed by the small base-frame rotation
+    ``draws[0:3]`` when ``orientation``), gyro, accelerometer, joint positions, velocities (each
+    plus its draws) and torques (clean). ``draws = raw · scales`` (one tick's standard normals
+    times each element's σ, in the readings' order); the clean quaternion is ``qx, qy, qz, qw``.
+    The same operations in the same order, so the same floats."""
+    o = 0
+    if orientation:  # quat ⊗ exp(δ/2), δ [rad] a small rotation in the base frame
+        d0, d1, d2 = raw[0] * scales[0], raw[1] * scales[1], raw[2] * scales[2]
+        angle = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        k = math.sin(0.5 * angle) / angle if angle > 0 else 0.0
+        bx, by, bz, bw = d0 * k, d1 * k, d2 * k, math.cos(0.5 * angle)
+        x = qw * bx + qx * bw + qy * bz - qz * by
+        y = qw * by - qx * bz + qy * bw + qz * bx
+        z = qw * bz + qx * by - qy * bx + qz * bw
+        w = qw * bw - qx * bx - qy * by - qz * bz
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        out[0], out[1], out[2], out[3] = x / norm, y / norm, z / norm, w / norm
+        o = 3
+    else:
+        out[0], out[1], out[2], out[3] = qx, qy, qz, qw
+    n = joint_position.shape[0]
+    for i in range(3):
+        out[4 + i] = gyro[i]
+        out[7 + i] = acc[i]
+    for i in range(n):
+        out[10 + i] = joint_position[i]
+        out[10 + n + i] = joint_velocity[i]
+        out[10 + 2 * n + i] = joint_torque[i]
+    for i in range(raw.shape[0] - o):  # the noisy block: gyro, accelerometer, joints
+        out[4 + i] += raw[o + i] * scales[o + i]
