@@ -16,7 +16,7 @@ from rollwalk.benchmarks.wbc import default_states
 from rollwalk.references import ContactPhase
 from rollwalk.robot import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
-from rollwalk.wbc.assembly import KERNEL_KINDS, Layout
+from rollwalk.wbc.assembly import HARD_KERNEL_CLASSES, KERNEL_KINDS, Layout
 from rollwalk.wbc.hqp import stack_level
 from rollwalk.wbc.registry import unregister_task
 from rollwalk.wbc.stack import num_variables
@@ -83,24 +83,30 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
 @pytest.mark.parametrize("steer", [False, True])
 @pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1]])
 def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer):
-    """Every task class with a compiled accelerator against its Python rows: the same layout
+    """Every task class with a compiled accelerator (soft tasks and level-0 constraints)
+    against its Python rows: the same layout
     filled with and without the kernel, bitwise; also with heading and base-orientation
     references (ψ* ≠ 0, R* ≠ I: the heading's other branch)."""
     wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
     assembler, config = wbc.assembler, wbc.configuration
     covered = set()
+    rng = np.random.default_rng(4)
     for state, refs in _cases(steer):
-        config.update(state.q, state.v)
+        # the layouts are built at another state: what fill refreshes must then be rewritten
+        config.update(state.q, state.v + rng.normal(scale=0.3, size=state.v.size))
         pattern = assembler.pattern(refs)
         n = assembler.num_variables(pattern)
         entries = assembler.entries(pattern)
         covered |= {type(e.task) for e in entries if type(e.task) in KERNEL_KINDS and e.level > 0}
-        python = Layout(entries, config, refs, n, accelerate=False).fill(config, refs)
-        kernel = Layout(entries, config, refs, n).fill(config, refs)
+        covered |= {type(e.task) for e in entries if type(e.task) in HARD_KERNEL_CLASSES and e.level == 0}
+        python_layout = Layout(entries, config, refs, n, accelerate=False)
+        kernel_layout = Layout(entries, config, refs, n)
+        config.update(state.q, state.v)
+        python, kernel = python_layout.fill(config, refs), kernel_layout.fill(config, refs)
         reference = assembler.reference(config, refs)[0]
         _assert_levels_equal(python, reference, n)
         _assert_levels_equal(kernel, reference, n)
-    assert covered == set(KERNEL_KINDS)  # every accelerated class was compared
+    assert covered == set(KERNEL_KINDS) | set(HARD_KERNEL_CLASSES)  # every accelerated class compared
 
 
 def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():

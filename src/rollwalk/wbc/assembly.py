@@ -10,8 +10,10 @@ the task's name (constraints: level 0). From that one selection come both layout
   level 0 one block of equalities and one of inequalities, each level ≥ 1 one pre-weighted
   block (``A = w U``, ``b = w u``). Constant rows are written once; the tasks whose class has a
   compiled accelerator (:data:`KERNEL_KINDS`, :func:`configuration_kernels.motion_task_rows`)
-  are written by one compiled call, which also weights every soft row; every other task runs
-  its Python :meth:`~rollwalk.wbc.stack.StackTask.rows`, the same method the reference calls.
+  are written by one compiled call, which also weights every soft row, and level 0's
+  constraints of :data:`HARD_KERNEL_CLASSES` by another (:func:`configuration_kernels.hard_rows`);
+  every other task runs its Python :meth:`~rollwalk.wbc.stack.StackTask.rows`, the same method
+  the reference calls.
 
 Both orders are the stack's, level by level, so the two layouts hold the same floats in the
 same rows (tests/wbc/test_level_layout.py checks it bitwise, with and without the accelerator).
@@ -27,7 +29,8 @@ import pinocchio as pin
 from rollwalk.interrupts import reraise_interrupt
 from rollwalk.references import TaskReferences
 from rollwalk.wbc.configuration import Configuration
-from rollwalk.wbc.constraints import NonholonomicConstraint
+from rollwalk.wbc.constraints import FloatingBaseDynamics, NonholonomicConstraint, TorqueLimits
+from rollwalk.wbc.joint_limits import JointPositionLimits
 from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask, stack_level
 from rollwalk.wbc.stack import ContactPattern, StackTask, num_variables
 from rollwalk.wbc.tasks import (
@@ -52,6 +55,11 @@ KERNEL_KINDS: dict[type, str] = {
     PostureTask: "POSTURE",
     BaseOrientationTask: "BASE_ORIENTATION",
 }
+
+
+# The level-0 constraint classes whose refreshed rows configuration_kernels.hard_rows writes
+# (the exact class; the rolling constraint in its exact form without the velocity feedback).
+HARD_KERNEL_CLASSES = (FloatingBaseDynamics, NonholonomicConstraint, TorqueLimits, JointPositionLimits)
 
 
 def _kernels():  # noqa: ANN202
@@ -136,8 +144,10 @@ class Layout:
         U0, u0 = np.zeros((sum(e.task.size for e in hard_eq), n)), np.zeros(sum(e.task.size for e in hard_eq))
         mi = sum(e.task.size for e in hard_in)
         C0, bounds0 = np.zeros((mi, n)), np.zeros((2, mi))
-        self._place(hard_eq, config, refs, U0, u0)
-        self._place(hard_in, config, refs, C0, bounds0)
+        hard = _HardRows(U0, u0, C0, bounds0) if accelerate else None
+        self._place(hard_eq, config, refs, U0, u0, accelerated=None if hard is None else hard.add)
+        self._place(hard_in, config, refs, C0, bounds0, accelerated=None if hard is None else hard.add)
+        self._hard = hard.finish() if hard is not None and hard.used else None
         # the rows of U0 that rolling_rows are views of (the residual the controller logs,
         # configuration_kernels.torque_outputs); None if a rolling task is not a hard equality
         self.hard_equalities = Equality(U0, u0)
@@ -233,6 +243,8 @@ class Layout:
 
     def fill(self, config: Configuration, refs: TaskReferences) -> list[Level]:
         """The levels at ``config`` for ``refs`` (the arrays are overwritten by the next fill)."""
+        if self._hard is not None:
+            self._hard.fill(config)
         for rows, A, b in self._calls:
             rows(config, refs, A, b)
         wheel_refs, com_refs = self._wheel_refs, self._com_refs
@@ -282,6 +294,70 @@ class Layout:
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             reraise_interrupt(error)
         return self.levels
+
+
+class _HardRows:
+    """The level-0 rows :func:`configuration_kernels.hard_rows` refreshes in a layout: ``add``
+    (the :meth:`Layout._place` callback) takes a constraint of :data:`HARD_KERNEL_CLASSES`,
+    ``fill`` writes them all with one call."""
+
+    def __init__(self, U0, u0, C0, bounds0) -> None:  # noqa: ANN001
+        self.U0, self.u0, self.C0, self.bounds = U0, u0, C0, bounds0
+        self.used = False
+        self.dynamics_row, self.dynamics_index = -1, np.zeros(0, dtype=np.int64)
+        self.rolling: list[tuple[int, int]] = []
+        self.torque_row, self.torque = -1, None
+        self.limit_row, self.limits = -1, None
+        self.kernel = _kernels().hard_rows
+
+    def add(self, task: StackTask, row: int) -> bool:
+        kind = type(task)
+        if kind is FloatingBaseDynamics and self.dynamics_row < 0:
+            self.dynamics_row, self.dynamics_index = row, np.asarray(task._rows, dtype=np.int64)
+        elif kind is NonholonomicConstraint and task.form == "exact" and not task.velocity_gain:
+            self.rolling.append((task.wheel, row))
+        elif kind is TorqueLimits and self.torque is None:
+            self.torque_row, self.torque = row, task
+            self.torque_map = (self.C0[row : row + task.size], task._t0)
+        elif kind is JointPositionLimits and self.limits is None:
+            self.limit_row, self.limits = row, task
+        else:
+            return False
+        self.used = True
+        return True
+
+    def finish(self) -> _HardRows:
+        """Freeze the kernel's arguments that do not change from tick to tick."""
+        torque, limits = self.torque, self.limits
+        none_i, none_f = self.dynamics_index[:0], self.u0[:0]
+        self._arguments = (
+            self.dynamics_row, self.dynamics_index, np.array(self.rolling, dtype=np.int64).reshape(-1, 2),
+            self.torque_row,
+            none_i if torque is None else torque._rows,
+            none_f if torque is None else torque.effort_limit,
+            none_f if torque is None else torque._t0,
+            self.limit_row,
+            none_i if limits is None else limits.idx_q,
+            none_i if limits is None else limits.idx_v,
+            none_f if limits is None else np.ascontiguousarray(limits.upper_position, dtype=float),
+            none_f if limits is None else np.ascontiguousarray(limits.lower_position, dtype=float),
+            0.0 if limits is None else limits.horizon_s,
+            0.0 if limits is None else limits._gain,
+            0.0 if limits is None else limits.max_recovery,
+            self.U0, self.u0, self.C0, self.bounds,
+        )  # fmt: skip
+        return self
+
+    def fill(self, config: Configuration) -> None:
+        try:
+            self.kernel(
+                config.M, config.h, config.force_jacobian, config.moment_jacobian,
+                config.contact_jacobian, config.contact_drift, config.q, config.v, *self._arguments,
+            )  # fmt: skip
+        except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
+            reraise_interrupt(error)
+        if self.torque is not None:  # what TorqueLimits.rows leaves: τ = T ξ + t₀ of this layout
+            self.torque.torque_map = self.torque_map
 
 
 class Assembler:

@@ -151,6 +151,7 @@ class Configuration:
         # and the rows the constraints build from these arrays
         configuration_kernels.warm_up(self.M, self.h, self.contact_jacobian, self.moment_jacobian)
         configuration_kernels.warm_up_motion_task_rows(self)  # the controller's task rows
+        configuration_kernels.warm_up_hard_rows(self)  # and its level-0 rows
 
     def _views_of_data(self) -> tuple | None:
         """The arrays of ``pin.Data`` that :func:`configuration_kernels.configuration_terms`

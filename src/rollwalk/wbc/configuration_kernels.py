@@ -14,7 +14,8 @@ floats and NumPy calls cost several times their arithmetic in call overhead:
   floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`);
 * :func:`joint_limit_bounds` — the joint-position-limit bounds (:mod:`rollwalk.wbc.joint_limits`);
 * :func:`motion_task_rows` — the rows of the motion tasks with a kernel and the weighting of
-  every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`);
+  every soft row, :func:`hard_rows` — the refreshed level-0 rows (the accelerators of
+  :mod:`rollwalk.wbc.assembly`);
 * :func:`torque_outputs` — the controller's checks of its torques after the solve (finite,
   ratio to the limits, the safety clip) and the rolling constraints' residual
   (:func:`rollwalk.wbc.controller.torque_outputs_python`, its Python implementation).
@@ -447,3 +448,79 @@ def configuration_terms(
             base_rotation[i, k] = base_R[i, k]
             base_angular_jacobian[i, 3 + k] = base_R[i, k]
     contact_terms(pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian)
+
+
+@njit(cache=True)
+def hard_rows(
+    M,
+    h,
+    force_jacobian,
+    moment_jacobian,
+    contact_jacobian,
+    contact_drift,
+    q,
+    v,
+    dynamics_row,
+    dynamics_index,
+    rolling_ops,
+    torque_row,
+    torque_index,
+    effort_limit,
+    t0,
+    limit_row,
+    limit_idx_q,
+    limit_idx_v,
+    limit_upper,
+    limit_lower,
+    horizon,
+    gain,
+    max_recovery,
+    U0,
+    u0,
+    C0,
+    bounds,
+):
+    """Level 0's refreshed rows in one call (the accelerator of :mod:`rollwalk.wbc.assembly`
+    for the constraint classes in ``assembly.HARD_KERNEL_CLASSES``; each part is the kernel, or
+    the copies, that class's Python ``rows`` runs): from row ``dynamics_row`` of ``U0``, ``u0``
+    the floating-base rows (:func:`equation_of_motion_rows`, ``dynamics_index`` (6,)); per row
+    ``(wheel, row)`` of ``rolling_ops`` (k, 2) the exact rolling constraint ``J_C q̈ =
+    −drift`` (``contact_jacobian``, ``contact_drift``); from row ``torque_row`` of ``C0``,
+    ``bounds`` (2, m) the torque limits (:func:`torque_rows`, ``t0`` written); from row
+    ``limit_row`` of ``bounds`` the joint-limit bounds (:func:`joint_limit_bounds`). A row
+    index of −1: that part is absent."""
+    nv = M.shape[1]
+    if dynamics_row >= 0:
+        r, k = dynamics_row, dynamics_index.shape[0]
+        equation_of_motion_rows(M, h, force_jacobian, moment_jacobian, dynamics_index, -1.0, U0[r : r + k], u0[r : r + k])
+    for j in range(rolling_ops.shape[0]):
+        i, r = rolling_ops[j, 0], rolling_ops[j, 1]
+        for a in range(3):
+            for c in range(nv):
+                U0[r + a, c] = contact_jacobian[i, a, c]
+            u0[r + a] = -contact_drift[i, a]
+    if torque_row >= 0:
+        r, k = torque_row, torque_index.shape[0]
+        torque_rows(
+            M, h, force_jacobian, moment_jacobian, torque_index, effort_limit, C0[r : r + k], t0,
+            bounds[0, r : r + k], bounds[1, r : r + k],
+        )  # fmt: skip
+    if limit_row >= 0:
+        r, k = limit_row, limit_idx_q.shape[0]
+        joint_limit_bounds(
+            q, v, limit_idx_q, limit_idx_v, limit_upper, limit_lower, horizon, gain, max_recovery,
+            bounds[0, r : r + k], bounds[1, r : r + k],
+        )  # fmt: skip
+
+
+def warm_up_hard_rows(config) -> None:  # noqa: ANN001
+    """Compile :func:`hard_rows`, or load it from the cache, for the arrays of ``config`` (a
+    ``Configuration``), with no rows to write."""
+    none_i, none_f = np.zeros(0, dtype=np.int64), np.zeros(0)
+    rows = np.zeros((1, config.nv + 5 * config.num_wheels))
+    hard_rows(
+        config.M, config.h, config.force_jacobian, config.moment_jacobian, config.contact_jacobian,
+        config.contact_drift, config.q, config.v, -1, none_i, np.zeros((0, 2), dtype=np.int64), -1,
+        none_i, none_f, none_f, -1, none_i, none_i, none_f, none_f, 0.1, 1.0, 1.0, rows, np.zeros(1),
+        rows.copy(), np.zeros((2, 1)),
+    )  # fmt: skip
