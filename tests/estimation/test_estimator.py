@@ -409,3 +409,19 @@ def test_compiled_rotation_helpers_are_the_python_floats() -> None:
         args = (*quat.tolist(), *rate.tolist(), 1e-3)
         assert kernels._after_rotation(*args) == quaternion_after_rotation(*args)
         assert kernels._rotation_rows(*quat.tolist()) == rotation_rows_from_quaternion(*quat.tolist())
+
+
+def test_views_of_pin_data_are_the_frame_calls_floats(robot: RobotModel, rolling_trajectory: Trajectory) -> None:
+    """The tick reads the wheel joints' placements, the CoM and k_G from views of pin.Data
+    (StateEstimator._views_of_data); with those off it asks Pinocchio's frame calls: the same
+    states, bitwise, over a noisy rolling trajectory."""
+    readings = sensor_readings(rolling_trajectory, REALISTIC_NOISE)
+    estimators = [StateEstimator(robot), StateEstimator(robot)]
+    assert estimators[0]._views is not None
+    estimators[1]._views = None
+    for est in estimators:
+        est.reset(rolling_trajectory.q[0], rolling_trajectory.v[0])
+    for s in readings[:200]:
+        a, b = (est.update(s, (True, True), 0.001) for est in estimators)
+        for field in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name), err_msg=field.name)

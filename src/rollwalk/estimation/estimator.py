@@ -125,7 +125,11 @@ class StateEstimator:
             c.velocity_gate_sigma**2,
             c.velocity_robust_sigma**2,
             c.height_reference == "flat",
+            c.contact_height_noise**2,
+            c.touchdown_settle_s,
+            c.max_rejected_ticks,
         )
+        self._views = self._views_of_data()
         from rollwalk.estimation import kernels  # numba code, compiled or loaded here
 
         self._orientation_step = kernels.orientation_step
@@ -275,24 +279,33 @@ class StateEstimator:
         model, data = self._model, self._data
         pin.forwardKinematics(model, data, self._q_kin, self._v_kin)
         left, right = self._wheel_frames
-        pose_left = pin.updateFramePlacement(model, data, left).homogeneous
-        pose_right = pin.updateFramePlacement(model, data, right).homogeneous
+        views = self._views
+        if views is None:  # the wheel frames' placements by Pinocchio's frame calls
+            pose_left = pin.updateFramePlacement(model, data, left).homogeneous
+            pose_right = pin.updateFramePlacement(model, data, right).homogeneous
+            poses = (pose_left[:3, :3], pose_left[:3, 3], pose_right[:3, :3], pose_right[:3, 3])
+        else:  # frames at their joints' origins, joint axes: the joints' placements (views)
+            poses = views[:4]
         twist_left = pin.getFrameVelocity(model, data, left, _LWA).vector
         twist_right = pin.getFrameVelocity(model, data, right, _LWA).vector
         pin.centerOfMass(model, data, pin.VELOCITY, False)
         # k_G: invariant to the base translation and to a common linear velocity, so the
         # kinematics relative to the base (q_kin, v_kin) give the world value
-        momentum = pin.computeCentroidalMomentum(model, data).angular
+        if views is None:
+            momentum = pin.computeCentroidalMomentum(model, data).angular
+            com, vcom = data.com[0], data.vcom[0]
+        else:
+            pin.computeCentroidalMomentum(model, data)  # into data.hg, of which views[6] is a view
+            com, vcom, momentum = views[4:7]
         out = np.empty(self._state_size)
-        rv, g2, c2, flat = self._filter_parameters
+        rv, g2, c2, flat, h2, settle_s, max_rejected = self._filter_parameters
         try:
             self._rejected_ticks, rejected, finite = self._correct(
-                pose_left, pose_right, twist_left, twist_right, self._radius, self._meas, self._has_meas,
+                *poses, twist_left, twist_right, self._radius, self._meas, self._has_meas,
                 self._dz, self._wheel_centres_rel, filter_step, self._x, self._accel, dt, q00, q01, q11,
                 self._contact, rv, g2, c2, flat, self._contact_height, self._contact_prev,
-                cfg.contact_height_noise**2, cfg.touchdown_settle_s, self._settle_left_s,
-                cfg.max_rejected_ticks, self._rejected_ticks, self._scratch, self._rotation_rows,
-                self._gyro, self._q_kin, self._v_kin, data.com[0], data.vcom[0], momentum, out,
+                h2, settle_s, self._settle_left_s, max_rejected, self._rejected_ticks, self._scratch,
+                self._rotation_rows, self._gyro, self._q_kin, self._v_kin, com, vcom, momentum, out,
             )  # fmt: skip
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             from rollwalk.interrupts import reraise_interrupt
@@ -357,6 +370,34 @@ class StateEstimator:
                 "(%d invalid readings so far)", ", ".join(bad) or "reading", self._time_s + dt, n,
             )  # fmt: skip
         return quat, gyro, acc, self._last_joint_position, self._last_joint_velocity, dt
+
+    def _views_of_data(self) -> tuple | None:
+        """Views of the estimator's ``pin.Data`` that the tick reads instead of asking Pinocchio
+        (eigenpy shares the memory, which each pass overwrites): each wheel joint's world
+        rotation and position (the wheel frames sit at their joints' origins with their axes),
+        the CoM and its velocity, the centroidal angular momentum. None when a wheel frame is
+        elsewhere or the views do not follow the data (then the frame calls run)."""
+        model, data = self._model, self._data
+        frames = [model.frames[f] for f in self._wheel_frames]
+        if not all(np.array_equal(f.placement.homogeneous, np.eye(4)) for f in frames):
+            return None
+
+        def fresh() -> tuple:
+            left, right = (data.oMi[f.parentJoint] for f in frames)
+            return (
+                left.rotation, left.translation, right.rotation, right.translation, data.com[0],
+                data.vcom[0], data.hg.vector[3:6],
+            )  # fmt: skip
+
+        views = fresh()
+        # after a pass at another configuration each must still equal what pin.Data gives
+        q = pin.integrate(model, pin.neutral(model), np.linspace(0.1, 0.5, model.nv))
+        pin.forwardKinematics(model, data, q, np.linspace(-1.0, 1.0, model.nv))
+        pin.centerOfMass(model, data, pin.VELOCITY, False)
+        pin.computeCentroidalMomentum(model, data)
+        if not all(np.array_equal(a, b) for a, b in zip(views, fresh(), strict=True)):
+            return None
+        return views
 
     def _warm_up(self) -> None:
         """Compile the orientation step, or load it from the cache, now rather than in the first

@@ -291,18 +291,22 @@ def orientation_step(
 
 
 @njit(cache=True)
-def contact_measurements(pose_left, pose_right, twist_left, twist_right, radius, meas, has_meas, dz, centres):
-    """Per wheel (rows left, right), from its frame's world placement ``pose_*`` (4, 4) and its
-    twist ``twist_*`` (6,) [linear; angular] (LOCAL_WORLD_ALIGNED) in the kinematics relative
+def contact_measurements(
+    rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, radius, meas, has_meas, dz, centres
+):
+    """Per wheel (rows left, right), from its frame's world rotation ``rotation_*`` (3, 3) and
+    position ``position_*`` (3,) and its twist ``twist_*`` (6,) [linear; angular]
+    (LOCAL_WORLD_ALIGNED) in the kinematics relative
     to the base: ``centres`` (2, 3) [m] the wheel centre relative to the base (world axes),
     ``has_meas`` False where the wheel axis is vertical (no contact point); elsewhere ``meas``
     (2, 3) [m/s] the base-velocity measurement and ``dz`` (2,) [m] the contact point's height
     relative to the base (left as they were where ``has_meas`` is False)."""
     for k in range(2):
-        h = pose_left if k == 0 else pose_right
+        R = rotation_left if k == 0 else rotation_right
+        p = position_left if k == 0 else position_right
         tw = twist_left if k == 0 else twist_right
-        centres[k, 0], centres[k, 1], centres[k, 2] = h[0, 3], h[1, 3], h[2, 3]
-        yx, yy, yz = h[0, 1], h[1, 1], h[2, 1]  # wheel axis ŷ_W, world axes
+        centres[k, 0], centres[k, 1], centres[k, 2] = p[0], p[1], p[2]
+        yx, yy, yz = R[0, 1], R[1, 1], R[2, 1]  # wheel axis ŷ_W, world axes
         horiz = 1.0 - yz * yz
         has_meas[k] = horiz >= 1e-6
         if not has_meas[k]:
@@ -315,7 +319,7 @@ def contact_measurements(pose_left, pose_right, twist_left, twist_right, radius,
         meas[k, 0] = -(lx + ay * rz - az * ry)
         meas[k, 1] = -(ly + az * rx - ax * rz)
         meas[k, 2] = -(lz + ax * ry - ay * rx)
-        dz[k] = h[2, 3] + rz
+        dz[k] = p[2] + rz
 
 
 @njit(cache=True)
@@ -359,8 +363,10 @@ def state_output(x, r, gyro, q_kin, v_kin, com, vcom, momentum, centres, out):
 
 @njit(cache=True)
 def correct(
-    pose_left,
-    pose_right,
+    rotation_left,
+    position_left,
+    rotation_right,
+    position_right,
     twist_left,
     twist_right,
     radius,
@@ -401,7 +407,10 @@ def correct(
     :func:`kalman_step` (its arguments and returns), then, if the filter state is finite,
     :func:`state_output` into ``out``. ``filter_step`` False (the reset): no filter step,
     returns ``(rejected_ticks, 0, True)``."""
-    contact_measurements(pose_left, pose_right, twist_left, twist_right, radius, meas, has_meas, dz, centres)
+    contact_measurements(
+        rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, radius, meas,
+        has_meas, dz, centres,
+    )  # fmt: skip
     rejected, finite = 0, True
     if filter_step:
         rejected_ticks, rejected, finite = kalman_step(
