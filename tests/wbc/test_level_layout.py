@@ -80,8 +80,12 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
             np.testing.assert_array_equal(rows.A, A)
 
 
+# the single-support levels with the base's roll, pitch and yaw rows as tasks of their own
+AXES = {"single_support_levels": {**WBCConfig().single_support_levels, "base_roll": 2, "base_pitch": 2, "base_yaw": 1}}
+
+
 @pytest.mark.parametrize("steer", [False, True])
-@pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1]])
+@pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1], AXES])
 def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer):
     """Every task class with a compiled accelerator (soft tasks and level-0 constraints)
     against its Python rows: the same layout
@@ -106,7 +110,9 @@ def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer
         reference = assembler.reference(config, refs)[0]
         _assert_levels_equal(python, reference, n)
         _assert_levels_equal(kernel, reference, n)
-    assert covered == set(KERNEL_KINDS) | set(HARD_KERNEL_CLASSES)  # every accelerated class compared
+    base_axes = {k for k, kind in KERNEL_KINDS.items() if kind == "BASE_AXIS"}
+    expected = set(KERNEL_KINDS) | set(HARD_KERNEL_CLASSES)  # every accelerated class compared
+    assert covered == (expected if settings is AXES else expected - base_axes)
 
 
 def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():

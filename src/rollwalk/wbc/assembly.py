@@ -35,6 +35,9 @@ from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask, stack_le
 from rollwalk.wbc.stack import ContactPattern, StackTask, num_variables
 from rollwalk.wbc.tasks import (
     BaseOrientationTask,
+    BasePitchTask,
+    BaseRollTask,
+    BaseYawTask,
     ComTask,
     PostureTask,
     StanceWheelTask,
@@ -42,6 +45,7 @@ from rollwalk.wbc.tasks import (
     WheelCamberTask,
     WheelHeadingTask,
 )
+from rollwalk.wbc.wheel_tasks import PointFootTask, SwingWheelTorqueTask, WheelRimSpeedTask
 
 # The optional compiled accelerator, keyed by the exact task class (a subclass, e.g. one a user
 # derives, runs its Python rows): the kind (its name in configuration_kernels) of
@@ -54,6 +58,12 @@ KERNEL_KINDS: dict[type, str] = {
     ComTask: "COM",
     PostureTask: "POSTURE",
     BaseOrientationTask: "BASE_ORIENTATION",
+    BaseRollTask: "BASE_AXIS",
+    BasePitchTask: "BASE_AXIS",
+    BaseYawTask: "BASE_AXIS",
+    WheelRimSpeedTask: "RIM_SPEED",
+    SwingWheelTorqueTask: "SWING_TORQUE",
+    PointFootTask: "POINT_FOOT",
 }
 
 
@@ -185,8 +195,10 @@ class Layout:
                 if self._posture is not None:
                     return False  # one posture target per layout: a second runs its Python rows
                 self._posture = task
-            ops.append((kind, task.wheel or 0, row, task.size))
-            gains.append(np.concatenate([np.broadcast_to(task.kp, (3,)), np.broadcast_to(task.kd, (3,))]))
+            column = task.axis if kind == kernels.BASE_AXIS else task.wheel or 0  # the world axis
+            ops.append((kind, column, row, task.size))
+            kp, kd = getattr(task, "kp", 0.0), getattr(task, "kd", 0.0)  # a torque task has none
+            gains.append(np.concatenate([np.broadcast_to(kp, (3,)), np.broadcast_to(kd, (3,))]))
             return True
 
         start = 0
@@ -210,7 +222,7 @@ class Layout:
         self._heading = np.zeros((2, nw))  # wheel-heading references [rad] and rates [rad/s]
         self._com_refs = np.zeros((3, 3))
         self._base_refs = np.zeros((2, 3))  # orientation error log₃(R* Rᵀ), ω* (world)
-        self._has_base = bool(np.any(self._ops[:, 0] == kernels.BASE_ORIENTATION))
+        self._has_base = bool(np.any(np.isin(self._ops[:, 0], (kernels.BASE_ORIENTATION, kernels.BASE_AXIS))))
         posture = self._posture
         if posture is None:
             self._posture_index, self._posture_target = np.zeros((0, 3), dtype=np.int64), np.zeros(1)
@@ -285,6 +297,12 @@ class Layout:
                 config.v,
                 self._posture_target,
                 self._posture_index,
+                config.M,
+                config.h,
+                config.contact_jacobian,
+                config.moment_jacobian,
+                config.contact_drift,
+                config.wheel_idx_v,
                 self.U,
                 self.u,
                 self.row_weights,

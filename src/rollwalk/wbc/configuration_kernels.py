@@ -176,6 +176,7 @@ def _copy_rows(J, m, U, r):
 
 # kinds of the motion-task rows :func:`motion_task_rows` writes (column 0 of its ``ops``)
 WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE, BASE_ORIENTATION = range(6)
+BASE_AXIS, RIM_SPEED, SWING_TORQUE, POINT_FOOT = range(6, 10)
 
 
 @njit(cache=True)
@@ -199,6 +200,12 @@ def motion_task_rows(
     v,
     posture_target,
     posture_index,
+    M,
+    h,
+    contact_jacobian,
+    moment_jacobian,
+    contact_drift,
+    wheel_idx_v,
     U,
     u,
     weights,
@@ -226,7 +233,14 @@ def motion_task_rows(
     * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
       ``posture_target``, of q, of v); its constant ``U`` rows are left as they are;
     * ``BASE_ORIENTATION``: ``U = J_ω`` (``base_jacobian``), ``u = kp E + kd (ω* − ω) − drift``
-      with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*).
+      with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*); ``BASE_AXIS``: its
+      row of world axis ``axis`` (the op's wheel column) alone (roll, pitch, yaw tasks);
+    * ``RIM_SPEED``: ``U = J_C,x`` (the contact Jacobian's first row), ``u = −kd (J_C,x q̇) −
+      drift_C,x`` (:class:`rollwalk.wbc.wheel_tasks.WheelRimSpeedTask`);
+    * ``SWING_TORQUE``: the wheel joint's row of eq. (15b), ``[M_τ, −J_C,τᵀ, −J_μ,τᵀ] ξ = −h_τ``
+      (:func:`equation_of_motion_rows` on row ``wheel_idx_v[wheel]``;
+      :class:`~rollwalk.wbc.wheel_tasks.SwingWheelTorqueTask`);
+    * ``POINT_FOOT``: ``WHEEL_CENTRE`` with zero references (:class:`~rollwalk.wbc.wheel_tasks.PointFootTask`).
 
     ``wheel_refs`` (3, N, 3): the wheel-centre position, velocity, acceleration references;
     ``wheel_heading`` (2, N): the wheel-heading references [rad] and their rates [rad/s].
@@ -234,14 +248,29 @@ def motion_task_rows(
     nv = v.shape[0]
     for k in range(ops.shape[0]):
         kind, i, r, m = ops[k, 0], ops[k, 1], ops[k, 2], ops[k, 3]
-        if kind == WHEEL_CENTRE:
+        if kind == WHEEL_CENTRE or kind == POINT_FOOT:
             kp, kd = gains[k, 0], gains[k, 3]
             _copy_rows(wheel_jacobian[i], m, U, r)
+            zero = kind == POINT_FOOT
             for j in range(m):
                 p, pd, d = wheel_pose[i, j, 3], wheel_twist[i, j], wheel_drift[i, j]
-                u[r + j] = (
-                    kp * (wheel_refs[0, i, j] - p) + kd * (wheel_refs[1, i, j] - pd) + wheel_refs[2, i, j]
-                ) - d
+                rp = 0.0 if zero else wheel_refs[0, i, j]
+                rv = 0.0 if zero else wheel_refs[1, i, j]
+                ra = 0.0 if zero else wheel_refs[2, i, j]
+                u[r + j] = (kp * (rp - p) + kd * (rv - pd) + ra) - d
+        elif kind == BASE_AXIS:
+            j = i  # the world axis
+            kp, kd = gains[k, j], gains[k, 3 + j]
+            for c in range(nv):
+                U[r, c] = base_jacobian[j, c]
+            u[r] = (kp * base_refs[0, j] + kd * (base_refs[1, j] - base_angular_velocity[j])) - base_drift[j]
+        elif kind == RIM_SPEED:
+            kd = gains[k, 3]
+            for c in range(nv):
+                U[r, c] = contact_jacobian[i, 0, c]
+            u[r] = -kd * np.dot(contact_jacobian[i, 0], v) - contact_drift[i, 0]  # BLAS ddot, as the Python
+        elif kind == SWING_TORQUE:
+            equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, wheel_idx_v[i : i + 1], -1.0, U[r : r + 1], u[r : r + 1])
         elif kind == WHEEL_HEADING or kind == WHEEL_CAMBER:
             kp, kd = gains[k, 0], gains[k, 3]
             y0, y1, y2 = wheel_pose[i, 0, 1], wheel_pose[i, 1, 1], wheel_pose[i, 2, 1]
@@ -331,6 +360,12 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
         config.v,
         np.zeros(1),
         np.zeros((0, 3), dtype=np.int64),
+        config.M,
+        config.h,
+        config.contact_jacobian,
+        config.moment_jacobian,
+        config.contact_drift,
+        config.wheel_idx_v,
         rows,
         np.zeros(1),
         np.ones(1),
