@@ -46,6 +46,19 @@ def quaternion_after_rotation(
     )
 
 
+def rotated_as_pinocchio(R, x0: float, x1: float, x2: float) -> tuple[float, float, float]:  # noqa: ANN001
+    """``R x`` for a (3, 3) ``R`` with each row's products summed in the order of Pinocchio's
+    (Eigen's) fixed-size product in this build: rows 0 and 1 left to right, row 2 right to
+    left; the compiled kernels that stand in for Pinocchio's frame calls use it, and check it
+    against them when they are made (``Configuration``, ``StateEstimator``: a build that sums
+    otherwise keeps the frame calls)."""
+    return (
+        R[0, 0] * x0 + R[0, 1] * x1 + R[0, 2] * x2,
+        R[1, 0] * x0 + R[1, 1] * x1 + R[1, 2] * x2,
+        R[2, 0] * x0 + (R[2, 1] * x1 + R[2, 2] * x2),
+    )
+
+
 def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) (body to world) of an xyzw quaternion, normalised first."""
     x, y, z, w = (np.asarray(quat_xyzw, float) / np.linalg.norm(quat_xyzw)).tolist()

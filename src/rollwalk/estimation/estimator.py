@@ -129,9 +129,10 @@ class StateEstimator:
             c.touchdown_settle_s,
             c.max_rejected_ticks,
         )
-        self._views = self._views_of_data()
         from rollwalk.estimation import kernels  # numba code, compiled or loaded here
 
+        self._contact_measurements = kernels.contact_measurements
+        self._views = self._views_of_data()
         self._orientation_step = kernels.orientation_step
         self._correct = kernels.correct
         self._load_kinematics = kernels.load_kinematics
@@ -280,14 +281,14 @@ class StateEstimator:
         pin.forwardKinematics(model, data, self._q_kin, self._v_kin)
         left, right = self._wheel_frames
         views = self._views
-        if views is None:  # the wheel frames' placements by Pinocchio's frame calls
+        if views is None:  # the wheel frames' placements and twists by Pinocchio's frame calls
             pose_left = pin.updateFramePlacement(model, data, left).homogeneous
             pose_right = pin.updateFramePlacement(model, data, right).homogeneous
             poses = (pose_left[:3, :3], pose_left[:3, 3], pose_right[:3, :3], pose_right[:3, 3])
-        else:  # frames at their joints' origins, joint axes: the joints' placements (views)
-            poses = views[:4]
-        twist_left = pin.getFrameVelocity(model, data, left, _LWA).vector
-        twist_right = pin.getFrameVelocity(model, data, right, _LWA).vector
+            twists = (pin.getFrameVelocity(model, data, left, _LWA).vector,
+                      pin.getFrameVelocity(model, data, right, _LWA).vector, False)  # fmt: skip
+        else:  # frames at their joints' origins, joint axes: the joints' placements and twists (views)
+            poses, twists = views[:4], views[7:10]
         pin.centerOfMass(model, data, pin.VELOCITY, False)
         # k_G: invariant to the base translation and to a common linear velocity, so the
         # kinematics relative to the base (q_kin, v_kin) give the world value
@@ -301,7 +302,7 @@ class StateEstimator:
         rv, g2, c2, flat, h2, settle_s, max_rejected = self._filter_parameters
         try:
             self._rejected_ticks, rejected, finite = self._correct(
-                *poses, twist_left, twist_right, self._radius, self._meas, self._has_meas,
+                *poses, *twists, self._radius, self._meas, self._has_meas,
                 self._dz, self._wheel_centres_rel, filter_step, self._x, self._accel, dt, q00, q01, q11,
                 self._contact, rv, g2, c2, flat, self._contact_height, self._contact_prev,
                 h2, settle_s, self._settle_left_s, max_rejected, self._rejected_ticks, self._scratch,
@@ -383,10 +384,10 @@ class StateEstimator:
             return None
 
         def fresh() -> tuple:
-            left, right = (data.oMi[f.parentJoint] for f in frames)
+            (jl, left), (jr, right) = ((f.parentJoint, data.oMi[f.parentJoint]) for f in frames)
             return (
                 left.rotation, left.translation, right.rotation, right.translation, data.com[0],
-                data.vcom[0], data.hg.vector[3:6],
+                data.vcom[0], data.hg.vector[3:6], data.v[jl].vector, data.v[jr].vector, True,
             )  # fmt: skip
 
         views = fresh()
@@ -397,7 +398,19 @@ class StateEstimator:
         pin.computeCentroidalMomentum(model, data)
         if not all(np.array_equal(a, b) for a, b in zip(views, fresh(), strict=True)):
             return None
-        return views
+        # and the compiled twists must be the frame calls' floats (rollwalk.rotations.
+        # rotated_as_pinocchio assumes this build's summation order): compare at that state
+        left, right = self._wheel_frames
+        outputs = []
+        for poses, twists in (
+            (views[:4], views[7:10]),
+            (views[:4], (pin.getFrameVelocity(model, data, left, _LWA).vector,
+                         pin.getFrameVelocity(model, data, right, _LWA).vector, False)),
+        ):  # fmt: skip
+            meas, has_meas, dz, centres = np.zeros((2, 3)), np.zeros(2, dtype=bool), np.zeros(2), np.zeros((2, 3))
+            self._contact_measurements(*poses, *twists, self._radius, meas, has_meas, dz, centres)
+            outputs.append(meas)
+        return views if np.array_equal(*outputs) else None
 
     def _warm_up(self) -> None:
         """Compile the orientation step, or load it from the cache, now rather than in the first

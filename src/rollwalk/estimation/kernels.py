@@ -26,9 +26,10 @@ import math
 from numba import njit
 
 from rollwalk.constants import GRAVITY
-from rollwalk.rotations import quaternion_after_rotation, rotation_rows_from_quaternion
+from rollwalk.rotations import quaternion_after_rotation, rotated_as_pinocchio, rotation_rows_from_quaternion
 
 _after_rotation = njit(cache=True)(quaternion_after_rotation)
+_rotated = njit(cache=True)(rotated_as_pinocchio)
 _rotation_rows = njit(cache=True)(rotation_rows_from_quaternion)
 GRAVITY_Z = -GRAVITY  # [m/s^2] world z component of gravity
 
@@ -292,11 +293,13 @@ def orientation_step(
 
 @njit(cache=True)
 def contact_measurements(
-    rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, radius, meas, has_meas, dz, centres
+    rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, local, radius, meas,
+    has_meas, dz, centres,
 ):
     """Per wheel (rows left, right), from its frame's world rotation ``rotation_*`` (3, 3) and
     position ``position_*`` (3,) and its twist ``twist_*`` (6,) [linear; angular]
-    (LOCAL_WORLD_ALIGNED) in the kinematics relative
+    (LOCAL_WORLD_ALIGNED; ``local``: in the frame's own axes, rotated here as Pinocchio's
+    ``getFrameVelocity`` does for a frame at its joint's origin) in the kinematics relative
     to the base: ``centres`` (2, 3) [m] the wheel centre relative to the base (world axes),
     ``has_meas`` False where the wheel axis is vertical (no contact point); elsewhere ``meas``
     (2, 3) [m/s] the base-velocity measurement and ``dz`` (2,) [m] the contact point's height
@@ -314,7 +317,11 @@ def contact_measurements(
         # r̂_WC = ŷ × (ŷ × ẑ) = ŷ (ŷ·ẑ) − ẑ, of norm sqrt(1 − ŷz²)          # eq. (16)-(17)
         s = radius / math.sqrt(horiz)
         rx, ry, rz = yx * yz * s, yy * yz * s, (yz * yz - 1.0) * s  # r_WC [m], world axes
-        lx, ly, lz, ax, ay, az = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
+        if local:
+            lx, ly, lz = _rotated(R, tw[0], tw[1], tw[2])
+            ax, ay, az = _rotated(R, tw[3], tw[4], tw[5])
+        else:
+            lx, ly, lz, ax, ay, az = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
         # v_C = v_W + ω_W × r_WC (base linear velocity excluded); v_C = 0 ⇒ v_base = −v_C
         meas[k, 0] = -(lx + ay * rz - az * ry)
         meas[k, 1] = -(ly + az * rx - ax * rz)
@@ -369,6 +376,7 @@ def correct(
     position_right,
     twist_left,
     twist_right,
+    local,
     radius,
     meas,
     has_meas,
@@ -408,8 +416,8 @@ def correct(
     :func:`state_output` into ``out``. ``filter_step`` False (the reset): no filter step,
     returns ``(rejected_ticks, 0, True)``."""
     contact_measurements(
-        rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, radius, meas,
-        has_meas, dz, centres,
+        rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, local, radius,
+        meas, has_meas, dz, centres,
     )  # fmt: skip
     rejected, finite = 0, True
     if filter_step:

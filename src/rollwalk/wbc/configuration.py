@@ -27,6 +27,8 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _frame_jacobian = pin.getFrameJacobian  # bound once: the per-wheel loop runs every tick
 _frame_acceleration = pin.getFrameClassicalAcceleration
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
+# what Configuration._views_of_data compares between its kernel and Pinocchio's frame calls
+_FRAME_TERMS = ("wheel_pose", "wheel_jacobian", "wheel_drift", "wheel_twist", "_contact_buffer", "contact_jacobian")
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -157,8 +159,9 @@ class Configuration:
         """The arrays of ``pin.Data`` that :func:`configuration_kernels.configuration_terms`
         reads (eigenpy views of its memory, which each pass overwrites in place), or None where
         that kernel does not apply: not two wheels, a wheel frame away from its joint's origin
-        or axes, the base frame not on a free-flyer root, or views that do not follow the data
-        (then :meth:`update` runs its Pinocchio frame calls)."""
+        or axes, the base frame not on a free-flyer root, views that do not follow the data, or
+        a kernel whose floats differ from the frame calls' at a test state (then :meth:`update`
+        runs its Pinocchio frame calls)."""
         model, data = self.model, self.data
         frames = [model.frames[f] for f in self.wheel_frame_ids]
         at_joint = all(np.array_equal(f.placement.homogeneous, np.eye(4)) for f in frames)
@@ -169,22 +172,31 @@ class Configuration:
             for j in model.supports[frame.parentJoint][1:]:
                 joint = model.joints[j]
                 support[row, joint.idx_v : joint.idx_v + joint.nv] = True
-        left, right = (data.oMi[f.parentJoint] for f in frames)
-        views = (
-            data.J, left.rotation, left.translation, right.rotation, right.translation, support,
-            data.oMi[1].rotation, data.com[0], data.vcom[0], data.acom[0],
-        )  # fmt: skip
+
+        def fresh() -> tuple:
+            (jl, left), (jr, right) = ((f.parentJoint, data.oMi[f.parentJoint]) for f in frames)
+            return (
+                data.J, left.rotation, left.translation, data.v[jl].vector, data.a[jl].vector,
+                right.rotation, right.translation, data.v[jr].vector, data.a[jr].vector, support,
+                data.oMi[1].rotation, data.com[0], data.vcom[0], data.acom[0],
+            )  # fmt: skip
+
+        views = fresh()
         # they must follow the data: after a pass at another configuration, each still equals
         # what pin.Data gives (a copy would hold the values of before)
         other = pin.integrate(model, pin.neutral(model), np.linspace(0.1, 0.5, self.nv))
         pin.computeAllTerms(model, data, other, np.ones(self.nv))
         pin.centerOfMass(model, data, pin.ACCELERATION, False)
-        left, right = (data.oMi[f.parentJoint] for f in frames)
-        fresh = (
-            data.J, left.rotation, left.translation, right.rotation, right.translation, support,
-            data.oMi[1].rotation, data.com[0], data.vcom[0], data.acom[0],
-        )  # fmt: skip
-        if not all(np.array_equal(a, b) for a, b in zip(views, fresh, strict=True)):
+        if not all(np.array_equal(a, b) for a, b in zip(views, fresh(), strict=True)):
+            return None
+        # and the kernel must give Pinocchio's frame calls' floats (rollwalk.rotations.
+        # rotated_as_pinocchio assumes this build's summation order): compare at that state
+        self._pin_views = views
+        self.update(other, np.linspace(-2.0, 2.0, self.nv))
+        compiled = [np.array(getattr(self, name)) for name in _FRAME_TERMS]
+        self._pin_views = None
+        self.update(other, np.linspace(-2.0, 2.0, self.nv))
+        if not all(np.array_equal(a, getattr(self, n)) for a, n in zip(compiled, _FRAME_TERMS, strict=True)):
             return None
         return views
 
@@ -215,13 +227,10 @@ class Configuration:
         pin.centerOfMass(model, data, pin.ACCELERATION, False)
         views = self._pin_views
         if views is not None:  # the copies out of pin.Data and the contact terms: one compiled call
-            drift = self.wheel_drift
-            for i, frame in self._wheel_frames:
-                drift[i] = _frame_acceleration(model, data, frame, _LWA).vector
             try:
                 self._configuration_terms(
                     *views, self._wheel_pose, self.wheel_jacobian, self._com_buffer, self.base_rotation,
-                    self.base_angular_jacobian, drift, self.v, self.ground_normal, self.wheel_radius,
+                    self.base_angular_jacobian, self.wheel_drift, self.v, self.ground_normal, self.wheel_radius,
                     moments, self._wheel_twist, self._contact_buffer, self.contact_jacobian,
                     self.moment_jacobian,
                 )  # fmt: skip

@@ -31,6 +31,10 @@ import math
 import numpy as np
 from numba import njit
 
+from rollwalk.rotations import rotated_as_pinocchio
+
+_rotated = njit(cache=True)(rotated_as_pinocchio)
+
 
 @njit(cache=True)
 def contact_terms(
@@ -437,12 +441,32 @@ def _wheel_frame(J, R, p, support, pose, jacobian):
 
 
 @njit(cache=True)
+def _classical_acceleration(R, velocity, acceleration, drift):
+    """A frame at its joint's origin with the joint's axes: its classical acceleration
+    (LOCAL_WORLD_ALIGNED) ``drift`` (6,) [lin; ang] from the joint's world rotation ``R`` and
+    its spatial velocity and acceleration in the joint frame (``velocity``, ``acceleration``
+    (6,) [lin; ang]): ``[R a_lin + ω × v; R a_ang]`` with ``v = R v_lin``, ``ω = R v_ang``,
+    Pinocchio's ``getFrameClassicalAcceleration`` operation for operation."""
+    v0, v1, v2 = _rotated(R, velocity[0], velocity[1], velocity[2])
+    w0, w1, w2 = _rotated(R, velocity[3], velocity[4], velocity[5])
+    a0, a1, a2 = _rotated(R, acceleration[0], acceleration[1], acceleration[2])
+    drift[3], drift[4], drift[5] = _rotated(R, acceleration[3], acceleration[4], acceleration[5])
+    drift[0] = a0 + (w1 * v2 - w2 * v1)
+    drift[1] = a1 + (w2 * v0 - w0 * v2)
+    drift[2] = a2 + (w0 * v1 - w1 * v0)
+
+
+@njit(cache=True)
 def configuration_terms(
     J,
     rotation_left,
     position_left,
+    velocity_left,
+    acceleration_left,
     rotation_right,
     position_right,
+    velocity_right,
+    acceleration_right,
     support,
     base_R,
     com,
@@ -467,14 +491,17 @@ def configuration_terms(
     (its Python branch, which documents them) for two wheels, then :func:`contact_terms`.
 
     Inputs are views of ``pin.Data`` after ``computeAllTerms`` and ``centerOfMass``: ``J``
-    (6, nv), each wheel joint's world rotation and position (``oMi``), the root joint's
-    rotation ``base_R``, ``com``, ``vcom``, ``acom`` (3,); ``support`` (2, nv) the wheel joints'
-    supports; ``drift`` (2, 6) the wheels' classical accelerations (Pinocchio's, written
-    before). Outputs: ``pose`` (2, 4, 4), ``jacobian`` (2, 6, nv) (:func:`_wheel_frame`),
+    (6, nv), each wheel joint's world rotation and position (``oMi``) and its spatial velocity
+    and acceleration (``v``, ``a``, joint frame), the root joint's rotation ``base_R``, ``com``,
+    ``vcom``, ``acom`` (3,); ``support`` (2, nv) the wheel joints' supports. Outputs: ``pose``
+    (2, 4, 4), ``jacobian`` (2, 6, nv) (:func:`_wheel_frame`), ``drift`` (2, 6) the wheels'
+    classical accelerations (:func:`_classical_acceleration`),
     ``com_state`` (3, 3) rows com, vcom, acom, ``base_rotation`` (3, 3), the base angular
     Jacobian's ``[0, R, 0]`` columns 3–5, and :func:`contact_terms`' outputs."""
     _wheel_frame(J, rotation_left, position_left, support[0], pose[0], jacobian[0])
     _wheel_frame(J, rotation_right, position_right, support[1], pose[1], jacobian[1])
+    _classical_acceleration(rotation_left, velocity_left, acceleration_left, drift[0])
+    _classical_acceleration(rotation_right, velocity_right, acceleration_right, drift[1])
     for i in range(3):
         com_state[0, i] = com[i]
         com_state[1, i] = vcom[i]
