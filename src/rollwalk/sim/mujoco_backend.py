@@ -230,6 +230,12 @@ class MujocoBackend:
         jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in self.robot.actuated_joint_names]
         self._qadr = np.array([m.jnt_qposadr[j] for j in jid])
         self._vadr = np.array([m.jnt_dofadr[j] for j in jid])
+        # the sensors' reads of the joints: a slice (a view, cheaper than a gather) when the
+        # addresses are consecutive (the readings copy them into their own buffer)
+        self._qpos_read, self._qvel_read = (
+            slice(int(a[0]), int(a[0]) + a.size) if np.array_equal(a, a[0] + np.arange(a.size)) else a
+            for a in (self._qadr, self._vadr)
+        )
         self._pelvis_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.robot.base_frame_name)
         self._sensor_adr = {
             n: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)]
@@ -379,8 +385,8 @@ class MujocoBackend:
             (x, y, z, w),
             sensordata[ga : ga + 3],
             sensordata[aa : aa + 3],
-            d.qpos[self._qadr],  # fancy indexing: copies
-            d.qvel[self._vadr],
+            d.qpos[self._qpos_read],  # views or gathers: the readings copy them
+            d.qvel[self._qvel_read],
             self._tau,
         )
 
