@@ -411,7 +411,9 @@ def test_compiled_rotation_helpers_are_the_python_floats() -> None:
         assert kernels._rotation_rows(*quat.tolist()) == rotation_rows_from_quaternion(*quat.tolist())
 
 
-def test_views_of_pin_data_are_the_frame_calls_floats(robot: RobotModel, rolling_trajectory: Trajectory) -> None:
+def test_views_of_pin_data_are_the_frame_calls_floats(
+    robot: RobotModel, rolling_trajectory: Trajectory
+) -> None:
     """The tick reads the wheel joints' placements, the CoM and k_G from views of pin.Data
     (StateEstimator._views_of_data); with those off it asks Pinocchio's frame calls: the same
     states, bitwise, over a noisy rolling trajectory."""

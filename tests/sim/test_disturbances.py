@@ -257,7 +257,13 @@ def test_noise_scale_scales_every_sigma() -> None:
 @pytest.mark.parametrize(
     "sigmas",
     [
-        {"orientation": 0.01, "gyro": 0.01, "accelerometer": 0.1, "joint_position": 1e-3, "joint_velocity": 0.1},
+        {
+            "orientation": 0.01,
+            "gyro": 0.01,
+            "accelerometer": 0.1,
+            "joint_position": 1e-3,
+            "joint_velocity": 0.1,
+        },
         {"gyro": 0.01, "accelerometer": 0.1, "joint_position": 1e-3, "joint_velocity": 0.1},
         {"orientation": 0.02},
         {},

@@ -81,7 +81,14 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
 
 
 # the single-support levels with the base's roll, pitch and yaw rows as tasks of their own
-AXES = {"single_support_levels": {**WBCConfig().single_support_levels, "base_roll": 2, "base_pitch": 2, "base_yaw": 1}}
+AXES = {
+    "single_support_levels": {
+        **WBCConfig().single_support_levels,
+        "base_roll": 2,
+        "base_pitch": 2,
+        "base_yaw": 1,
+    }
+}
 
 
 @pytest.mark.parametrize("steer", [False, True])

@@ -87,9 +87,9 @@ class StateEstimator:
         continuous = [k for k, j in enumerate(robot.joints) if j.nq == 2]
         self._revolute_sel = np.array(revolute, dtype=np.int64)
         self._revolute_q = np.array([robot.joints[k].idx_q for k in revolute], dtype=np.int64)
-        self._continuous = np.array(
-            [(k, robot.joints[k].idx_q) for k in continuous], dtype=np.int64
-        ).reshape(-1, 2)
+        self._continuous = np.array([(k, robot.joints[k].idx_q) for k in continuous], dtype=np.int64).reshape(
+            -1, 2
+        )
         self._actuated_v = np.array(robot.actuated_idx_v, dtype=np.int64)
         # preallocated work arrays: kinematics run with the base at the origin and zero base
         # linear velocity; world positions/velocities then add the filter's p and v.
@@ -276,7 +276,6 @@ class StateEstimator:
         velocity covariance to re-lock; then the contact-height pseudo-measurement for the stance
         wheels whose velocity was believed, with the same weights) and the state.
         Returns ``(state or None, rejected measurements, finite)``."""
-        cfg = self.config
         model, data = self._model, self._data
         pin.forwardKinematics(model, data, self._q_kin, self._v_kin)
         left, right = self._wheel_frames
@@ -407,7 +406,12 @@ class StateEstimator:
             (views[:4], (pin.getFrameVelocity(model, data, left, _LWA).vector,
                          pin.getFrameVelocity(model, data, right, _LWA).vector, False)),
         ):  # fmt: skip
-            meas, has_meas, dz, centres = np.zeros((2, 3)), np.zeros(2, dtype=bool), np.zeros(2), np.zeros((2, 3))
+            meas, has_meas, dz, centres = (
+                np.zeros((2, 3)),
+                np.zeros(2, dtype=bool),
+                np.zeros(2),
+                np.zeros((2, 3)),
+            )
             self._contact_measurements(*poses, *twists, self._radius, meas, has_meas, dz, centres)
             outputs.append(meas)
         return views if np.array_equal(*outputs) else None

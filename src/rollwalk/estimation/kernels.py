@@ -196,7 +196,9 @@ def _finite(values):
 
 
 @njit(cache=True)
-def load_kinematics(quat, gyro, joint_position, joint_velocity, q, v, revolute_q, revolute_sel, continuous, actuated_v):
+def load_kinematics(
+    quat, gyro, joint_position, joint_velocity, q, v, revolute_q, revolute_sel, continuous, actuated_v
+):
     """The kinematics' configuration relative to the base, in place: ``q`` (nq,) the unit
     quaternion ``quat`` (4,) and the joint angles (a continuous joint ``k`` at ``q[iq]``,
     ``q[iq + 1]`` = cos, sin of ``joint_position[k]``; ``continuous`` rows ``(k, iq)``), ``v``
@@ -270,8 +272,14 @@ def orientation_step(
     if alpha < 1.0:
         # the mean of the last two gyro readings: right to first order whether the
         # simulator integrates the rotation with the velocity before or after the step
-        g0, g1, g2 = 0.5 * (gyro_prev[0] + gyro[0]), 0.5 * (gyro_prev[1] + gyro[1]), 0.5 * (gyro_prev[2] + gyro[2])
-        px, py, pz, pw = _after_rotation(state_quat[0], state_quat[1], state_quat[2], state_quat[3], g0, g1, g2, dt)
+        g0, g1, g2 = (
+            0.5 * (gyro_prev[0] + gyro[0]),
+            0.5 * (gyro_prev[1] + gyro[1]),
+            0.5 * (gyro_prev[2] + gyro[2]),
+        )
+        px, py, pz, pw = _after_rotation(
+            state_quat[0], state_quat[1], state_quat[2], state_quat[3], g0, g1, g2, dt
+        )
         if px * mx + py * my + pz * mz + pw * mw < 0.0:  # same hemisphere
             mx, my, mz, mw = -mx, -my, -mz, -mw
         b = 1.0 - alpha
@@ -287,14 +295,35 @@ def orientation_step(
     a[0] = r[0] * acc[0] + r[1] * acc[1] + r[2] * acc[2]
     a[1] = r[3] * acc[0] + r[4] * acc[1] + r[5] * acc[2]
     a[2] = r[6] * acc[0] + r[7] * acc[1] + r[8] * acc[2] + GRAVITY_Z
-    load_kinematics(state_quat, gyro, joint_position, joint_velocity, q, v, revolute_q, revolute_sel, continuous, actuated_v)
+    load_kinematics(
+        state_quat,
+        gyro,
+        joint_position,
+        joint_velocity,
+        q,
+        v,
+        revolute_q,
+        revolute_sel,
+        continuous,
+        actuated_v,
+    )
     return True
 
 
 @njit(cache=True)
 def contact_measurements(
-    rotation_left, position_left, rotation_right, position_right, twist_left, twist_right, local, radius, meas,
-    has_meas, dz, centres,
+    rotation_left,
+    position_left,
+    rotation_right,
+    position_right,
+    twist_left,
+    twist_right,
+    local,
+    radius,
+    meas,
+    has_meas,
+    dz,
+    centres,
 ):
     """Per wheel (rows left, right), from its frame's world rotation ``rotation_*`` (3, 3) and
     position ``position_*`` (3,) and its twist ``twist_*`` (6,) [linear; angular]

@@ -89,7 +89,9 @@ def wheel_contact_slip(geom1, geom2, wheel_of_geom, position, frame, twist, orig
 
 
 @njit(cache=True)
-def noisy_readings(qx, qy, qz, qw, gyro, acc, joint_position, joint_velocity, joint_torque, raw, scales, orientation, out):
+def noisy_readings(
+    qx, qy, qz, qw, gyro, acc, joint_position, joint_velocity, joint_torque, raw, scales, orientation, out
+):
     """:meth:`rollwalk.sim.SensorNoiseModel.readings`' arithmetic (its Python branch, which
     documents it) when every group after the orientation is noisy, or none is: into ``out``
     (10 + 3 n,) the IMU quaternion (xyzw, perturbed by the small base-frame rotation

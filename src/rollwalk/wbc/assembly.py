@@ -30,8 +30,8 @@ from rollwalk.interrupts import reraise_interrupt
 from rollwalk.references import TaskReferences
 from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import FloatingBaseDynamics, NonholonomicConstraint, TorqueLimits
-from rollwalk.wbc.joint_limits import JointPositionLimits
 from rollwalk.wbc.hqp import Equality, Inequality, Level, WeightedTask, stack_level
+from rollwalk.wbc.joint_limits import JointPositionLimits
 from rollwalk.wbc.stack import ContactPattern, StackTask, num_variables
 from rollwalk.wbc.tasks import (
     BaseOrientationTask,

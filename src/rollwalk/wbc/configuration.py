@@ -28,7 +28,14 @@ _frame_jacobian = pin.getFrameJacobian  # bound once: the per-wheel loop runs ev
 _frame_acceleration = pin.getFrameClassicalAcceleration
 _Z_WORLD = np.array([0.0, 0.0, 1.0])
 # what Configuration._views_of_data compares between its kernel and Pinocchio's frame calls
-_FRAME_TERMS = ("wheel_pose", "wheel_jacobian", "wheel_drift", "wheel_twist", "_contact_buffer", "contact_jacobian")
+_FRAME_TERMS = (
+    "wheel_pose",
+    "wheel_jacobian",
+    "wheel_drift",
+    "wheel_twist",
+    "_contact_buffer",
+    "contact_jacobian",
+)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -230,9 +237,9 @@ class Configuration:
             try:
                 self._configuration_terms(
                     *views, self._wheel_pose, self.wheel_jacobian, self._com_buffer, self.base_rotation,
-                    self.base_angular_jacobian, self.wheel_drift, self.v, self.ground_normal, self.wheel_radius,
-                    moments, self._wheel_twist, self._contact_buffer, self.contact_jacobian,
-                    self.moment_jacobian,
+                    self.base_angular_jacobian, self.wheel_drift, self.v, self.ground_normal,
+                    self.wheel_radius, moments, self._wheel_twist, self._contact_buffer,
+                    self.contact_jacobian, self.moment_jacobian,
                 )  # fmt: skip
             except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
                 reraise_interrupt(error)

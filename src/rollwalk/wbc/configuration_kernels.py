@@ -244,7 +244,8 @@ def motion_task_rows(
     * ``SWING_TORQUE``: the wheel joint's row of eq. (15b), ``[M_τ, −J_C,τᵀ, −J_μ,τᵀ] ξ = −h_τ``
       (:func:`equation_of_motion_rows` on row ``wheel_idx_v[wheel]``;
       :class:`~rollwalk.wbc.wheel_tasks.SwingWheelTorqueTask`);
-    * ``POINT_FOOT``: ``WHEEL_CENTRE`` with zero references (:class:`~rollwalk.wbc.wheel_tasks.PointFootTask`).
+    * ``POINT_FOOT``: ``WHEEL_CENTRE`` with zero references
+      (:class:`~rollwalk.wbc.wheel_tasks.PointFootTask`).
 
     ``wheel_refs`` (3, N, 3): the wheel-centre position, velocity, acceleration references;
     ``wheel_heading`` (2, N): the wheel-heading references [rad] and their rates [rad/s].
@@ -274,7 +275,16 @@ def motion_task_rows(
                 U[r, c] = contact_jacobian[i, 0, c]
             u[r] = -kd * np.dot(contact_jacobian[i, 0], v) - contact_drift[i, 0]  # BLAS ddot, as the Python
         elif kind == SWING_TORQUE:
-            equation_of_motion_rows(M, h, contact_jacobian, moment_jacobian, wheel_idx_v[i : i + 1], -1.0, U[r : r + 1], u[r : r + 1])
+            equation_of_motion_rows(
+                M,
+                h,
+                contact_jacobian,
+                moment_jacobian,
+                wheel_idx_v[i : i + 1],
+                -1.0,
+                U[r : r + 1],
+                u[r : r + 1],
+            )
         elif kind == WHEEL_HEADING or kind == WHEEL_CAMBER:
             kp, kd = gains[k, 0], gains[k, 3]
             y0, y1, y2 = wheel_pose[i, 0, 1], wheel_pose[i, 1, 1], wheel_pose[i, 2, 1]
@@ -509,7 +519,9 @@ def configuration_terms(
         for k in range(3):
             base_rotation[i, k] = base_R[i, k]
             base_angular_jacobian[i, 3 + k] = base_R[i, k]
-    contact_terms(pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian)
+    contact_terms(
+        pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian
+    )
 
 
 @njit(cache=True)
@@ -554,7 +566,9 @@ def hard_rows(
     nv = M.shape[1]
     if dynamics_row >= 0:
         r, k = dynamics_row, dynamics_index.shape[0]
-        equation_of_motion_rows(M, h, force_jacobian, moment_jacobian, dynamics_index, -1.0, U0[r : r + k], u0[r : r + k])
+        equation_of_motion_rows(
+            M, h, force_jacobian, moment_jacobian, dynamics_index, -1.0, U0[r : r + k], u0[r : r + k]
+        )
     for j in range(rolling_ops.shape[0]):
         i, r = rolling_ops[j, 0], rolling_ops[j, 1]
         for a in range(3):
