@@ -22,11 +22,14 @@ class ContactPhase(enum.Enum):
     @property
     def wheel_contact(self) -> tuple[bool, bool]:
         """(left, right) wheel on the ground."""
-        return {
-            ContactPhase.DS: (True, True),
-            ContactPhase.LS: (True, False),
-            ContactPhase.RS: (False, True),
-        }[self]
+        return _WHEEL_CONTACT[self._value_]  # by value: a str's hash is cached, an Enum's is not
+
+
+_WHEEL_CONTACT = {
+    ContactPhase.DS.value: (True, True),
+    ContactPhase.LS.value: (True, False),
+    ContactPhase.RS.value: (False, True),
+}
 
 
 class LocomotionMode(enum.Enum):
