@@ -392,3 +392,38 @@ def test_no_wheel_in_contact_predicts_with_the_accelerometer(
             )
     assert np.max(errors) < 0.05  # accelerometer noise integrated over 0.1 s, plus the initial error
     assert np.all(est.velocity_std_world > 0)
+
+
+def test_compiled_rotation_helpers_are_the_python_floats() -> None:
+    """The estimator's kernels compile rollwalk.rotations' own functions: the same floats as
+    the Python ones (no fast-math), on random quaternions and rates, and below the 1e-12 rad
+    threshold where the quaternion is returned as it is."""
+    from rollwalk.estimation import kernels
+    from rollwalk.rotations import quaternion_after_rotation, rotation_rows_from_quaternion
+
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        rate = rng.normal(size=3) * (10.0 if k % 2 else 1e-10)
+        args = (*quat.tolist(), *rate.tolist(), 1e-3)
+        assert kernels._after_rotation(*args) == quaternion_after_rotation(*args)
+        assert kernels._rotation_rows(*quat.tolist()) == rotation_rows_from_quaternion(*quat.tolist())
+
+
+def test_views_of_pin_data_are_the_frame_calls_floats(
+    robot: RobotModel, rolling_trajectory: Trajectory
+) -> None:
+    """The tick reads the wheel joints' placements, the CoM and k_G from views of pin.Data
+    (StateEstimator._views_of_data); with those off it asks Pinocchio's frame calls: the same
+    states, bitwise, over a noisy rolling trajectory."""
+    readings = sensor_readings(rolling_trajectory, REALISTIC_NOISE)
+    estimators = [StateEstimator(robot), StateEstimator(robot)]
+    assert estimators[0]._views is not None
+    estimators[1]._views = None
+    for est in estimators:
+        est.reset(rolling_trajectory.q[0], rolling_trajectory.v[0])
+    for s in readings[:200]:
+        a, b = (est.update(s, (True, True), 0.001) for est in estimators)
+        for field in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name), err_msg=field.name)

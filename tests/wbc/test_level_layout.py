@@ -16,7 +16,7 @@ from rollwalk.benchmarks.wbc import default_states
 from rollwalk.references import ContactPhase
 from rollwalk.robot import RobotModel
 from rollwalk.wbc import WBCConfig, WholeBodyController, register_task
-from rollwalk.wbc.assembly import KERNEL_KINDS, Layout
+from rollwalk.wbc.assembly import HARD_KERNEL_CLASSES, KERNEL_KINDS, Layout
 from rollwalk.wbc.hqp import stack_level
 from rollwalk.wbc.registry import unregister_task
 from rollwalk.wbc.stack import num_variables
@@ -80,27 +80,46 @@ def test_preallocated_levels_equal_the_per_task_assembly(settings):
             np.testing.assert_array_equal(rows.A, A)
 
 
+# the single-support levels with the base's roll, pitch and yaw rows as tasks of their own
+AXES = {
+    "single_support_levels": {
+        **WBCConfig().single_support_levels,
+        "base_roll": 2,
+        "base_pitch": 2,
+        "base_yaw": 1,
+    }
+}
+
+
 @pytest.mark.parametrize("steer", [False, True])
-@pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1]])
+@pytest.mark.parametrize("settings", [SETTINGS[0], SETTINGS[1], AXES])
 def test_the_kernel_writes_the_rows_of_the_python_implementation(settings, steer):
-    """Every task class with a compiled accelerator against its Python rows: the same layout
+    """Every task class with a compiled accelerator (soft tasks and level-0 constraints)
+    against its Python rows: the same layout
     filled with and without the kernel, bitwise; also with heading and base-orientation
     references (ψ* ≠ 0, R* ≠ I: the heading's other branch)."""
     wbc = WholeBodyController(ROBOT, WBCConfig(**settings))
     assembler, config = wbc.assembler, wbc.configuration
     covered = set()
+    rng = np.random.default_rng(4)
     for state, refs in _cases(steer):
-        config.update(state.q, state.v)
+        # the layouts are built at another state: what fill refreshes must then be rewritten
+        config.update(state.q, state.v + rng.normal(scale=0.3, size=state.v.size))
         pattern = assembler.pattern(refs)
         n = assembler.num_variables(pattern)
         entries = assembler.entries(pattern)
         covered |= {type(e.task) for e in entries if type(e.task) in KERNEL_KINDS and e.level > 0}
-        python = Layout(entries, config, refs, n, accelerate=False).fill(config, refs)
-        kernel = Layout(entries, config, refs, n).fill(config, refs)
+        covered |= {type(e.task) for e in entries if type(e.task) in HARD_KERNEL_CLASSES and e.level == 0}
+        python_layout = Layout(entries, config, refs, n, accelerate=False)
+        kernel_layout = Layout(entries, config, refs, n)
+        config.update(state.q, state.v)
+        python, kernel = python_layout.fill(config, refs), kernel_layout.fill(config, refs)
         reference = assembler.reference(config, refs)[0]
         _assert_levels_equal(python, reference, n)
         _assert_levels_equal(kernel, reference, n)
-    assert covered == set(KERNEL_KINDS)  # every accelerated class was compared
+    base_axes = {k for k, kind in KERNEL_KINDS.items() if kind == "BASE_AXIS"}
+    expected = set(KERNEL_KINDS) | set(HARD_KERNEL_CLASSES)  # every accelerated class compared
+    assert covered == (expected if settings is AXES else expected - base_axes)
 
 
 def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():
@@ -127,3 +146,40 @@ def test_a_registered_task_without_a_kernel_runs_through_the_python_rows():
         unregister_task(BaseHeightTask.name)
     with pytest.raises(ValueError, match="unknown WBC tasks"):
         WBCConfig(levels={"base_height": 1})
+
+
+def test_torque_outputs_kernel_matches_python():
+    """The compiled post-solve checks (configuration_kernels.torque_outputs) against
+    controller.torque_outputs_python on every contact pattern's layout: the same clip and ratio
+    bitwise, the rolling residual to round-off (NumPy's BLAS sums in another order), the same
+    refusal of non-finite torques."""
+    from rollwalk.wbc.configuration_kernels import torque_outputs
+    from rollwalk.wbc.controller import torque_outputs_python
+
+    wbc = WholeBodyController(ROBOT)
+    rng = np.random.default_rng(5)
+    limit = wbc.effort_limit
+    patterns = 0
+    for state, refs in _cases(steer=False):
+        wbc.compute(state, refs)
+        layout = wbc._layout
+        A0, b0 = layout.hard_equalities
+        assert layout.rolling_index.size == 3 * sum(refs.wheel_contact)
+        for rows, start in zip(layout.rolling_rows, layout.rolling_index[::3], strict=True):
+            np.testing.assert_array_equal(rows.A, A0[start : start + 3])
+        patterns += bool(layout.rolling_index.size)
+        x = rng.normal(size=layout.n)
+        tau = rng.normal(size=limit.size) * limit * 1.5  # some beyond the limits
+        tau_k, tau_p = tau.copy(), tau.copy()
+        ok_k, ratio_k, res_k = torque_outputs(tau_k, limit, x, A0, b0, layout.rolling_index)
+        ok_p, ratio_p, res_p = torque_outputs_python(tau_p, limit, x, layout.rolling_rows)
+        assert ok_k and ok_p and ratio_k == ratio_p > 1.0
+        np.testing.assert_array_equal(tau_k, tau_p)
+        assert np.all(np.abs(tau_k) <= limit)
+        assert res_k == pytest.approx(res_p, rel=1e-12, abs=1e-12) and res_p > 0
+        tau[3] = np.nan
+        bad = tau.copy()
+        assert torque_outputs(bad, limit, x, A0, b0, layout.rolling_index)[0] is False
+        assert torque_outputs_python(tau, limit, x, layout.rolling_rows)[0] is False
+        np.testing.assert_array_equal(bad, tau)  # untouched
+    assert patterns > 0

@@ -3,6 +3,10 @@
 Why this module exists: these are many scalar operations and small copies, which as Python
 floats and NumPy calls cost several times their arithmetic in call overhead:
 
+* :func:`configuration_terms` — the wheel placements and Jacobians, the CoM rows, the base
+  rotation and its angular Jacobian, then :func:`contact_terms`: what
+  :meth:`Configuration.update` copies out of ``pin.Data`` after its Pinocchio passes, as one
+  call on views of ``pin.Data``'s memory (the same floats as Pinocchio's frame calls);
 * :func:`contact_terms` — the wheel-contact geometry of both wheels (~100 operations on 3-vectors
   and two small products: ~8 µs a tick before, ~1 µs as one call); the formulas are those of
   :meth:`Configuration._update_contacts`, whose docstring derives them;
@@ -10,7 +14,11 @@ floats and NumPy calls cost several times their arithmetic in call overhead:
   floating-base dynamics and the torque limits (:mod:`rollwalk.wbc.constraints`);
 * :func:`joint_limit_bounds` — the joint-position-limit bounds (:mod:`rollwalk.wbc.joint_limits`);
 * :func:`motion_task_rows` — the rows of the motion tasks with a kernel and the weighting of
-  every soft row (the accelerator of :mod:`rollwalk.wbc.assembly`).
+  every soft row, :func:`hard_rows` — the refreshed level-0 rows (the accelerators of
+  :mod:`rollwalk.wbc.assembly`);
+* :func:`torque_outputs` — the controller's checks of its torques after the solve (finite,
+  ratio to the limits, the safety clip) and the rolling constraints' residual
+  (:func:`rollwalk.wbc.controller.torque_outputs_python`, its Python implementation).
 
 Compiled on first use and cached on disk (``cache=True``); :mod:`rollwalk.wbc.configuration`
 imports this module, and compiles it, when a ``Configuration`` is made.
@@ -18,8 +26,14 @@ imports this module, and compiles it, when a ``Configuration`` is made.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
+
+from rollwalk.rotations import rotated_as_pinocchio
+
+_rotated = njit(cache=True)(rotated_as_pinocchio)
 
 
 @njit(cache=True)
@@ -153,6 +167,7 @@ def warm_up(M, h, contact_jacobian, moment_jacobian) -> None:
     q = np.zeros(nv + 1)
     bounds = np.zeros((2, 1))
     joint_limit_bounds(q, q[:nv], rows, rows, out, out, 0.1, 1.0, 1.0, bounds[0, 0:1], bounds[1, 0:1])
+    torque_outputs(np.zeros(2), np.ones(2), np.zeros(nv), A, out, rows)
 
 
 @njit(cache=True)
@@ -165,6 +180,7 @@ def _copy_rows(J, m, U, r):
 
 # kinds of the motion-task rows :func:`motion_task_rows` writes (column 0 of its ``ops``)
 WHEEL_CENTRE, WHEEL_HEADING, WHEEL_CAMBER, COM, POSTURE, BASE_ORIENTATION = range(6)
+BASE_AXIS, RIM_SPEED, SWING_TORQUE, POINT_FOOT = range(6, 10)
 
 
 @njit(cache=True)
@@ -188,6 +204,12 @@ def motion_task_rows(
     v,
     posture_target,
     posture_index,
+    M,
+    h,
+    contact_jacobian,
+    moment_jacobian,
+    contact_drift,
+    wheel_idx_v,
     U,
     u,
     weights,
@@ -215,7 +237,15 @@ def motion_task_rows(
     * ``POSTURE``: ``u = kp (q*_j − q_j) − kd q̇_j`` with ``posture_index`` (m, 3) rows (entry of
       ``posture_target``, of q, of v); its constant ``U`` rows are left as they are;
     * ``BASE_ORIENTATION``: ``U = J_ω`` (``base_jacobian``), ``u = kp E + kd (ω* − ω) − drift``
-      with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*).
+      with ``base_refs`` rows (E = log₃(R* Rᵀ), computed by the caller, ω*); ``BASE_AXIS``: its
+      row of world axis ``axis`` (the op's wheel column) alone (roll, pitch, yaw tasks);
+    * ``RIM_SPEED``: ``U = J_C,x`` (the contact Jacobian's first row), ``u = −kd (J_C,x q̇) −
+      drift_C,x`` (:class:`rollwalk.wbc.wheel_tasks.WheelRimSpeedTask`);
+    * ``SWING_TORQUE``: the wheel joint's row of eq. (15b), ``[M_τ, −J_C,τᵀ, −J_μ,τᵀ] ξ = −h_τ``
+      (:func:`equation_of_motion_rows` on row ``wheel_idx_v[wheel]``;
+      :class:`~rollwalk.wbc.wheel_tasks.SwingWheelTorqueTask`);
+    * ``POINT_FOOT``: ``WHEEL_CENTRE`` with zero references
+      (:class:`~rollwalk.wbc.wheel_tasks.PointFootTask`).
 
     ``wheel_refs`` (3, N, 3): the wheel-centre position, velocity, acceleration references;
     ``wheel_heading`` (2, N): the wheel-heading references [rad] and their rates [rad/s].
@@ -223,14 +253,38 @@ def motion_task_rows(
     nv = v.shape[0]
     for k in range(ops.shape[0]):
         kind, i, r, m = ops[k, 0], ops[k, 1], ops[k, 2], ops[k, 3]
-        if kind == WHEEL_CENTRE:
+        if kind == WHEEL_CENTRE or kind == POINT_FOOT:
             kp, kd = gains[k, 0], gains[k, 3]
             _copy_rows(wheel_jacobian[i], m, U, r)
+            zero = kind == POINT_FOOT
             for j in range(m):
                 p, pd, d = wheel_pose[i, j, 3], wheel_twist[i, j], wheel_drift[i, j]
-                u[r + j] = (
-                    kp * (wheel_refs[0, i, j] - p) + kd * (wheel_refs[1, i, j] - pd) + wheel_refs[2, i, j]
-                ) - d
+                rp = 0.0 if zero else wheel_refs[0, i, j]
+                rv = 0.0 if zero else wheel_refs[1, i, j]
+                ra = 0.0 if zero else wheel_refs[2, i, j]
+                u[r + j] = (kp * (rp - p) + kd * (rv - pd) + ra) - d
+        elif kind == BASE_AXIS:
+            j = i  # the world axis
+            kp, kd = gains[k, j], gains[k, 3 + j]
+            for c in range(nv):
+                U[r, c] = base_jacobian[j, c]
+            u[r] = (kp * base_refs[0, j] + kd * (base_refs[1, j] - base_angular_velocity[j])) - base_drift[j]
+        elif kind == RIM_SPEED:
+            kd = gains[k, 3]
+            for c in range(nv):
+                U[r, c] = contact_jacobian[i, 0, c]
+            u[r] = -kd * np.dot(contact_jacobian[i, 0], v) - contact_drift[i, 0]  # BLAS ddot, as the Python
+        elif kind == SWING_TORQUE:
+            equation_of_motion_rows(
+                M,
+                h,
+                contact_jacobian,
+                moment_jacobian,
+                wheel_idx_v[i : i + 1],
+                -1.0,
+                U[r : r + 1],
+                u[r : r + 1],
+            )
         elif kind == WHEEL_HEADING or kind == WHEEL_CAMBER:
             kp, kd = gains[k, 0], gains[k, 3]
             y0, y1, y2 = wheel_pose[i, 0, 1], wheel_pose[i, 1, 1], wheel_pose[i, 2, 1]
@@ -320,9 +374,229 @@ def warm_up_motion_task_rows(config) -> None:  # noqa: ANN001
         config.v,
         np.zeros(1),
         np.zeros((0, 3), dtype=np.int64),
+        config.M,
+        config.h,
+        config.contact_jacobian,
+        config.moment_jacobian,
+        config.contact_drift,
+        config.wheel_idx_v,
         rows,
         np.zeros(1),
         np.ones(1),
         rows.copy(),
         np.zeros(1),
     )
+
+
+@njit(cache=True)
+def torque_outputs(tau, effort_limit, x, A, b, rows):
+    """:func:`rollwalk.wbc.controller.torque_outputs_python` (which documents it) as one call:
+    ``(finite, torque_ratio, residual)``, ``tau`` (k,) clipped in place to ``±effort_limit``
+    when finite (left as it is otherwise). The ratio and the clip are the same floats as the
+    NumPy version; the residual ``max |A[rows] x − b[rows]|`` sums its products in order, where
+    NumPy's BLAS may not: it agrees to round-off (~1e-15 m/s²; a logged diagnostic only)."""
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return False, math.nan, math.nan
+    ratio = -math.inf
+    for i in range(tau.shape[0]):
+        r = abs(tau[i]) / effort_limit[i]
+        if r > ratio or r != r:  # np.maximum.reduce: a NaN propagates
+            ratio = r
+        if ratio != ratio:
+            break
+    for i in range(tau.shape[0]):  # np.minimum(np.maximum(τ, −τ_max), τ_max)
+        t = tau[i]
+        lower = -effort_limit[i]
+        if t < lower:
+            t = lower
+        if t > effort_limit[i]:
+            t = effort_limit[i]
+        tau[i] = t
+    residual = 0.0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        s = 0.0
+        for c in range(x.shape[0]):
+            s += A[r, c] * x[c]
+        e = abs(s - b[r])
+        if e > residual:  # Python's max(residual, e): a NaN is skipped
+            residual = e
+    return True, ratio, residual
+
+
+@njit(cache=True)
+def _wheel_frame(J, R, p, support, pose, jacobian):
+    """A wheel frame at its joint's origin with the joint's axes: ``pose`` (4, 4) its world
+    placement ``[R p; 0 1]``, ``jacobian`` (6, nv) its LOCAL_WORLD_ALIGNED Jacobian from the
+    world-frame joint Jacobians ``J`` (6, nv): on the columns of the joint's ``support`` (nv,)
+    ``[J_lin − p × J_ang; J_ang]``, zero elsewhere (Pinocchio's ``getFrameJacobian``, the same
+    operations)."""
+    for i in range(3):
+        for k in range(3):
+            pose[i, k] = R[i, k]
+        pose[i, 3] = p[i]
+        pose[3, i] = 0.0
+    pose[3, 3] = 1.0
+    for c in range(J.shape[1]):
+        if support[c]:
+            w0, w1, w2 = J[3, c], J[4, c], J[5, c]
+            jacobian[0, c] = J[0, c] - (p[1] * w2 - p[2] * w1)
+            jacobian[1, c] = J[1, c] - (p[2] * w0 - p[0] * w2)
+            jacobian[2, c] = J[2, c] - (p[0] * w1 - p[1] * w0)
+            jacobian[3, c], jacobian[4, c], jacobian[5, c] = w0, w1, w2
+        else:
+            for r in range(6):
+                jacobian[r, c] = 0.0
+
+
+@njit(cache=True)
+def _classical_acceleration(R, velocity, acceleration, drift):
+    """A frame at its joint's origin with the joint's axes: its classical acceleration
+    (LOCAL_WORLD_ALIGNED) ``drift`` (6,) [lin; ang] from the joint's world rotation ``R`` and
+    its spatial velocity and acceleration in the joint frame (``velocity``, ``acceleration``
+    (6,) [lin; ang]): ``[R a_lin + ω × v; R a_ang]`` with ``v = R v_lin``, ``ω = R v_ang``,
+    Pinocchio's ``getFrameClassicalAcceleration`` operation for operation."""
+    v0, v1, v2 = _rotated(R, velocity[0], velocity[1], velocity[2])
+    w0, w1, w2 = _rotated(R, velocity[3], velocity[4], velocity[5])
+    a0, a1, a2 = _rotated(R, acceleration[0], acceleration[1], acceleration[2])
+    drift[3], drift[4], drift[5] = _rotated(R, acceleration[3], acceleration[4], acceleration[5])
+    drift[0] = a0 + (w1 * v2 - w2 * v1)
+    drift[1] = a1 + (w2 * v0 - w0 * v2)
+    drift[2] = a2 + (w0 * v1 - w1 * v0)
+
+
+@njit(cache=True)
+def configuration_terms(
+    J,
+    rotation_left,
+    position_left,
+    velocity_left,
+    acceleration_left,
+    rotation_right,
+    position_right,
+    velocity_right,
+    acceleration_right,
+    support,
+    base_R,
+    com,
+    vcom,
+    acom,
+    pose,
+    jacobian,
+    com_state,
+    base_rotation,
+    base_angular_jacobian,
+    drift,
+    v,
+    normal,
+    radius,
+    moments,
+    twist,
+    contact,
+    contact_jacobian,
+    moment_jacobian,
+):
+    """The copies of :meth:`rollwalk.wbc.configuration.Configuration.update` out of ``pin.Data``
+    (its Python branch, which documents them) for two wheels, then :func:`contact_terms`.
+
+    Inputs are views of ``pin.Data`` after ``computeAllTerms`` and ``centerOfMass``: ``J``
+    (6, nv), each wheel joint's world rotation and position (``oMi``) and its spatial velocity
+    and acceleration (``v``, ``a``, joint frame), the root joint's rotation ``base_R``, ``com``,
+    ``vcom``, ``acom`` (3,); ``support`` (2, nv) the wheel joints' supports. Outputs: ``pose``
+    (2, 4, 4), ``jacobian`` (2, 6, nv) (:func:`_wheel_frame`), ``drift`` (2, 6) the wheels'
+    classical accelerations (:func:`_classical_acceleration`),
+    ``com_state`` (3, 3) rows com, vcom, acom, ``base_rotation`` (3, 3), the base angular
+    Jacobian's ``[0, R, 0]`` columns 3–5, and :func:`contact_terms`' outputs."""
+    _wheel_frame(J, rotation_left, position_left, support[0], pose[0], jacobian[0])
+    _wheel_frame(J, rotation_right, position_right, support[1], pose[1], jacobian[1])
+    _classical_acceleration(rotation_left, velocity_left, acceleration_left, drift[0])
+    _classical_acceleration(rotation_right, velocity_right, acceleration_right, drift[1])
+    for i in range(3):
+        com_state[0, i] = com[i]
+        com_state[1, i] = vcom[i]
+        com_state[2, i] = acom[i]
+        for k in range(3):
+            base_rotation[i, k] = base_R[i, k]
+            base_angular_jacobian[i, 3 + k] = base_R[i, k]
+    contact_terms(
+        pose, jacobian, drift, v, normal, radius, moments, twist, contact, contact_jacobian, moment_jacobian
+    )
+
+
+@njit(cache=True)
+def hard_rows(
+    M,
+    h,
+    force_jacobian,
+    moment_jacobian,
+    contact_jacobian,
+    contact_drift,
+    q,
+    v,
+    dynamics_row,
+    dynamics_index,
+    rolling_ops,
+    torque_row,
+    torque_index,
+    effort_limit,
+    t0,
+    limit_row,
+    limit_idx_q,
+    limit_idx_v,
+    limit_upper,
+    limit_lower,
+    horizon,
+    gain,
+    max_recovery,
+    U0,
+    u0,
+    C0,
+    bounds,
+):
+    """Level 0's refreshed rows in one call (the accelerator of :mod:`rollwalk.wbc.assembly`
+    for the constraint classes in ``assembly.HARD_KERNEL_CLASSES``; each part is the kernel, or
+    the copies, that class's Python ``rows`` runs): from row ``dynamics_row`` of ``U0``, ``u0``
+    the floating-base rows (:func:`equation_of_motion_rows`, ``dynamics_index`` (6,)); per row
+    ``(wheel, row)`` of ``rolling_ops`` (k, 2) the exact rolling constraint ``J_C q̈ =
+    −drift`` (``contact_jacobian``, ``contact_drift``); from row ``torque_row`` of ``C0``,
+    ``bounds`` (2, m) the torque limits (:func:`torque_rows`, ``t0`` written); from row
+    ``limit_row`` of ``bounds`` the joint-limit bounds (:func:`joint_limit_bounds`). A row
+    index of −1: that part is absent."""
+    nv = M.shape[1]
+    if dynamics_row >= 0:
+        r, k = dynamics_row, dynamics_index.shape[0]
+        equation_of_motion_rows(
+            M, h, force_jacobian, moment_jacobian, dynamics_index, -1.0, U0[r : r + k], u0[r : r + k]
+        )
+    for j in range(rolling_ops.shape[0]):
+        i, r = rolling_ops[j, 0], rolling_ops[j, 1]
+        for a in range(3):
+            for c in range(nv):
+                U0[r + a, c] = contact_jacobian[i, a, c]
+            u0[r + a] = -contact_drift[i, a]
+    if torque_row >= 0:
+        r, k = torque_row, torque_index.shape[0]
+        torque_rows(
+            M, h, force_jacobian, moment_jacobian, torque_index, effort_limit, C0[r : r + k], t0,
+            bounds[0, r : r + k], bounds[1, r : r + k],
+        )  # fmt: skip
+    if limit_row >= 0:
+        r, k = limit_row, limit_idx_q.shape[0]
+        joint_limit_bounds(
+            q, v, limit_idx_q, limit_idx_v, limit_upper, limit_lower, horizon, gain, max_recovery,
+            bounds[0, r : r + k], bounds[1, r : r + k],
+        )  # fmt: skip
+
+
+def warm_up_hard_rows(config) -> None:  # noqa: ANN001
+    """Compile :func:`hard_rows`, or load it from the cache, for the arrays of ``config`` (a
+    ``Configuration``), with no rows to write."""
+    none_i, none_f = np.zeros(0, dtype=np.int64), np.zeros(0)
+    rows = np.zeros((1, config.nv + 5 * config.num_wheels))
+    hard_rows(
+        config.M, config.h, config.force_jacobian, config.moment_jacobian, config.contact_jacobian,
+        config.contact_drift, config.q, config.v, -1, none_i, np.zeros((0, 2), dtype=np.int64), -1,
+        none_i, none_f, none_f, -1, none_i, none_i, none_f, none_f, 0.1, 1.0, 1.0, rows, np.zeros(1),
+        rows.copy(), np.zeros((2, 1)),
+    )  # fmt: skip
