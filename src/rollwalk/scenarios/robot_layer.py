@@ -12,7 +12,7 @@ replaces each robot-dependent value that still has the shipped default by the ro
 * ``planner.mpc_dt``: the shipped Cart-LIPM MPC's sampling time (0.02 s) times
   ``sqrt(z_c / 0.542 m)``, so that ``ω·dt`` (and the horizon ``ω·N·dt``) is the shipped
   robot's: Upkie (z_c 0.306 m, ω 5.7 1/s) fell at 0.91 s rolling in MuJoCo with 0.02 s and
-  passes with 0.015 s (and 0.01 s) in both simulators;
+  passed with 0.015 s (and 0.01 s) in both simulators (its spec keeps the LQR: upkie.toml);
 * ``planner.velocity_max``: the wheels' velocity limit times the radius, at most 6 m/s;
 * ``terrain.max_height``: half the wheel radius;
 * ``fall.min_base_height``: half the nominal base height (the shipped 0.45 m is 0.51 × 0.89 m);
