@@ -171,19 +171,14 @@ class PlannerConfig:
             raise ConfigError(
                 f"planner.swing_rise_fraction must be in (0, 0.5], got {self.swing_rise_fraction}"
             )
-        gain, limit = self.hybrid_lateral_integral_gain, self.hybrid_lateral_scale_max
-        if not (0.0 <= gain <= 1.0 and 0.0 <= limit < 1.0):
-            raise ConfigError(
-                f"planner.hybrid_lateral_integral_gain={self.hybrid_lateral_integral_gain:g} / "
-                f"hybrid_lateral_scale_max={self.hybrid_lateral_scale_max:g} out of range; "
-                "allowed: gain 0 … 1, scale max 0 … < 1"
-            )
-        gain, limit = self.hybrid_forward_integral_gain, self.hybrid_forward_scale_max
-        if not (0.0 <= gain <= 1.0 and 0.0 <= limit < 1.0):
-            raise ConfigError(
-                f"planner.hybrid_forward_integral_gain={gain:g} / hybrid_forward_scale_max={limit:g} "
-                "out of range; allowed: gain 0 … 1, scale max 0 … < 1"
-            )
+        for axis in ("lateral", "forward"):  # the stride integrals (planner.StrideScale)
+            gain = getattr(self, f"hybrid_{axis}_integral_gain")
+            limit = getattr(self, f"hybrid_{axis}_scale_max")
+            if not (0.0 <= gain <= 1.0 and 0.0 <= limit < 1.0):
+                raise ConfigError(
+                    f"planner.hybrid_{axis}_integral_gain={gain:g} / hybrid_{axis}_scale_max={limit:g} "
+                    "out of range; allowed: gain 0 … 1, scale max 0 … < 1"
+                )
         if not (0.0 <= self.hybrid_capture_x_gain <= 2.0 and 0.0 <= self.hybrid_capture_x_max <= 0.3):
             raise ConfigError(
                 f"planner.hybrid_capture_x_gain={self.hybrid_capture_x_gain:g} / hybrid_capture_x_max="
