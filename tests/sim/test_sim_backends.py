@@ -415,3 +415,43 @@ def test_free_flight_agrees_between_simulators(robot: RobotModel) -> None:
         assert np.abs(v_mj - v).max() > 0.1  # the state did change
     for sim in sims:
         sim.close()
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_spinning_wheels_slide_at_the_ground_friction(robot: RobotModel, name: str) -> None:
+    """Both wheels driven at their torque limit from rest spin and slide: the ground's force on
+    each tyre is on its friction cone, |f_t| = μ f_n, with μ the world's (``SimConfig.friction``).
+    In PyBullet this found the links' friction left at its 0.5 default (μ/2 at the wheels) by a
+    ``changeDynamics`` call that also carried body-level keys (``_configure_dynamics``)."""
+    mu = 0.6
+    sim = make_backend(name, robot, Terrain.flat(), SimConfig(friction=mu))
+    sim.reset(robot.nominal_configuration())
+    tau = np.zeros(robot.num_actuated)
+    tau[list(robot.wheel_joint_indices)] = robot.effort_limit[list(robot.wheel_joint_indices)]
+    sim.set_torques(tau)
+    sim.step(20)
+    ratios: list[float] = []
+    for _ in range(20):  # the unactuated legs bounce on the stiff contacts: a tick in touch
+        sim.step()
+        ratios = [np.hypot(*f_t) / f_n for f_n, f_t in tyre_forces(sim, name) if f_n > 1.0]
+        if ratios:
+            break
+    assert ratios and np.allclose(ratios, mu, rtol=0.05), ratios
+    sim.close()
+
+
+def tyre_forces(sim, name: str) -> list[tuple[float, tuple[float, float]]]:  # noqa: ANN001
+    """(normal force [N], the two tangential components [N]) of each contact the simulator lists."""
+    if name == "mujoco":
+        import mujoco
+
+        m, d, force = sim.mj_model, sim.mj_data, np.zeros(6)
+        out = []
+        for k in range(d.ncon):
+            mujoco.mj_contactForce(m, d, k, force)
+            out.append((force[0], (force[1], force[2])))
+        return out
+    import pybullet as p
+
+    points = p.getContactPoints(sim.robot_id, physicsClientId=sim.client)
+    return [(pt[9], (pt[10], pt[12])) for pt in points]

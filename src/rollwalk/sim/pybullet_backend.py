@@ -13,7 +13,10 @@ convex hulls and the wheels bump and slip: ~0.3 m/s of slip at 2 m/s instead of 
 default velocity motors are disabled (``VELOCITY_CONTROL`` with zero force); PyBullet's default
 link damping (0.04) is removed; ``maxJointVelocity`` is 100 rad/s, above the 80 rad/s wheel
 limit; cone friction on; 100 solver iterations. PyBullet combines friction as the product of the
-two bodies' coefficients: robot links get 1.0 and the world gets μ. Torques are re-sent every
+two bodies' coefficients: robot links get 1.0 and the world gets μ (read back in a test; a
+``changeDynamics`` call that carries a body-level key sets the base whatever link it names, so
+those keys get a call of their own: before, every link but the base kept PyBullet's 0.5 and the
+wheels rolled on μ/2). Torques are re-sent every
 physics step (the velocity limit below depends on the current speed); external forces too, as
 PyBullet clears them after each step.
 
@@ -217,17 +220,25 @@ class PybulletBackend:
 
     def _configure_dynamics(self) -> None:
         c, rid = self.client, self.robot_id
+        # Body-level settings in their own call: PyBullet's changeDynamics applies a call that
+        # carries linearDamping, angularDamping or maxJointVelocity to the base, whatever link it
+        # names (pybullet 3.2.7, measured: a link's lateralFriction then stays at its 0.5 default).
+        p.changeDynamics(
+            rid,
+            -1,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            maxJointVelocity=MAX_JOINT_VELOCITY,
+            physicsClientId=c,
+        )
         for link in [-1, *range(p.getNumJoints(rid, physicsClientId=c))]:
             p.changeDynamics(
                 rid,
                 link,
-                linearDamping=0.0,
-                angularDamping=0.0,
                 jointDamping=0.0,
                 lateralFriction=1.0,
                 rollingFriction=0.0,
                 spinningFriction=0.0,
-                maxJointVelocity=MAX_JOINT_VELOCITY,
                 physicsClientId=c,
             )
         p.setJointMotorControlArray(
