@@ -110,6 +110,8 @@ GOOD = SHIPPED_SPEC.read_text().replace('"../assets/', f'"{SHIPPED_SPEC.parent.p
         (lambda s: s.replace('"left_hip_roll",', '"left_hip_rol",', 1), "no joint named"),
         (lambda s: s.replace("[nominal]", "[nominal\n"), "malformed"),
         (lambda s: s.replace("[wheels]", '[wheels]\nprofile = "toroidal"'), "wheels.profile must be"),
+        (lambda s: s.replace("[wheels]", '[wheels]\ncontact = "rim"'), "wheels.contact must be"),
+        (lambda s: s.replace("[wheels]", '[wheels]\nprofile = "round"\ncontact = "patch"'), "a flat tyre's"),
     ],
 )
 def test_bad_specs_are_one_config_error(tmp_path: Path, edit, fragment: str) -> None:
@@ -190,6 +192,27 @@ def test_a_round_tyre_is_a_sphere_of_the_cylinder_radius(tmp_path: Path) -> None
         assert sphere.get("radius") == before.find("collision/geometry/cylinder").get("radius")
         assert after.find("collision/origin").attrib == before.find("collision/origin").attrib
     np.testing.assert_array_equal(robot.nominal_configuration(), RobotModel.default().nominal_configuration())
+
+
+def test_a_tyre_patch_is_a_sphere_with_the_pivot_arm_of_a_uniform_line(tmp_path: Path) -> None:
+    """``[wheels] contact = "patch"``: the tread's centre (a sphere of the cylinder's radius) and
+    the pivot moment bound of a uniformly loaded line of width w, ∫ μ (f/w)|s| ds = μ f w/4; the
+    default (the URDF's cylinder) has no pivot arm."""
+    import xml.etree.ElementTree as ET
+
+    spec = load_spec(write_spec(tmp_path, GOOD.replace("[wheels]", '[wheels]\ncontact = "patch"')))
+    assert spec.tyre_contact == "patch" and load_spec(DEFAULT_ROBOT).tyre_contact == "rims"
+    robot = RobotModel.from_spec(spec)
+    assert RobotModel.default().tyre_pivot_arm == 0.0
+    # the line's moment from its discretisation: n equal loads f/n at uniform spacing over w
+    n, mu, f, w = 2001, 0.8, 30.0, robot.wheel_width
+    s = (np.arange(n) + 0.5) / n * w - 0.5 * w
+    assert robot.tyre_pivot_arm * mu * f == pytest.approx(np.sum(mu * (f / n) * np.abs(s)), rel=1e-6)
+    root = ET.parse(robot.urdf_path).getroot()
+    for name in robot.wheel_body_names:
+        (link,) = [k for k in root.iter("link") if k.get("name") == name]
+        assert link.find("collision/geometry/cylinder") is None
+        assert link.find("collision/geometry/sphere") is not None
 
 
 def test_a_round_tyre_needs_a_collision_cylinder(tmp_path: Path) -> None:

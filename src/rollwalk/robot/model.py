@@ -81,6 +81,10 @@ class RobotModel:
     wheel_width: float = 0.04  # [m] tyre width: the collision cylinder's length (MuJoCo puts
     # its contact on the two rims; PyBullet's manifold carried the load at one point of it,
     # Upkie in a turn; the WBC's line contact spans it)
+    # [m] a flat tyre's contact patch ([wheels] contact = "patch", rollwalk.robot.spec): the
+    # pivot moment about the contact normal is bounded by tyre_pivot_arm·μ·f_n (w/4: a uniformly
+    # loaded line of width w); 0: the simulators' own contact (no torsional friction)
+    tyre_pivot_arm: float = 0.0
     # the links (simulator bodies) whose collision shape is the tyre
     wheel_body_names: tuple[str, str] = ("left_wheel_link", "right_wheel_link")
     nominal_posture: dict[str, float] = field(default_factory=dict)  # [rad] joint → angle; others 0
@@ -114,7 +118,8 @@ class RobotModel:
         if not isinstance(spec, RobotSpec):
             spec = load_spec(spec)
         source = spec.urdf_path()
-        round_tyres = spec.wheel_links if spec.tyre_profile == "round" else ()
+        patch = spec.tyre_contact == "patch"  # one point at the tread's centre: the sphere
+        round_tyres = spec.wheel_links if spec.tyre_profile == "round" or patch else ()
         urdf = prepared_urdf(source, spec.wheel_joint_names, spec.payloads, round_tyres)
         try:
             return cls._build(
@@ -127,6 +132,7 @@ class RobotModel:
                 wheel_joint_names=spec.wheel_joint_names,
                 wheel_body_names=spec.wheel_links,
                 wheel_width=spec.wheel_width,
+                tyre_pivot_arm=0.25 * spec.wheel_width if patch else 0.0,
                 name=spec.name,
                 modes=spec.modes,
                 source_urdf_path=source,

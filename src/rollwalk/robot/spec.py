@@ -12,6 +12,15 @@ mesh is crowned: its radius falls 0.7–1.3 mm at ±13.5 mm and 2.2–4.3 mm at 
 cylinder's mid-plane (the sphere: 1.9 and 3.7 mm), within 1.6 mm of the sphere across the
 40 mm tread, where its URDF's cylinder has sharp edges and MuJoCo puts the contact on them
 (docs/robots.md, "Steering").
+``contact = "patch"`` (flat tyres only; the default ``"rims"`` is the cylinder as each simulator
+collides it) models a flat tread's distributed contact patch: one contact point at the tread's
+centre (a sphere of the wheel radius in the prepared URDF) whose pivot moment about the normal
+is bounded by that of a uniformly loaded line of the tyre's width ``w`` pivoting about its
+centre, ``∫ μ (f/w) |s| ds = μ f w/4`` (:attr:`rollwalk.robot.model.RobotModel.tyre_pivot_arm`;
+MuJoCo's torsional friction in an elliptic cone with the sliding friction, PyBullet's spinning
+friction). MuJoCo's cylinder puts a level flat tyre's load on its two rims, which stick and slip
+in a differential-drive turn (Cookie; docs/robots.md, "Steering"). The point carries no roll
+moment: the centre of pressure does not move across the tread.
 Optional ``[[payloads]]`` add rigid bodies fixed to a link of the URDF (the torso-heavy
 variant: a 15 kg upper body on the shipped robot's pelvis), written into the prepared URDF by
 :func:`rollwalk.robot.urdf_prep.prepared_urdf`, so all three loaders see the same model.
@@ -44,6 +53,7 @@ SPECS_DIR = Path(__file__).resolve().parent / "specs"
 DEFAULT_ROBOT = "wheeled-biped"
 MODES = ("roll", "step")
 TYRE_PROFILES = ("flat", "round")
+TYRE_CONTACTS = ("rims", "patch")
 _KEYS = {
     "name", "summary", "urdf", "base_link", "modes", "wheel_radius", "wheel_width",
     "joints", "wheels", "nominal", "planner", "wbc", "fall", "payloads",
@@ -84,6 +94,7 @@ class RobotSpec:
     fall: dict[str, Any] = field(default_factory=dict)
     payloads: tuple[Payload, ...] = ()
     tyre_profile: str = "flat"  # "flat": the URDF's cylinder; "round": a sphere of its radius
+    tyre_contact: str = "rims"  # a flat tyre's contact: "rims" (the cylinder) or "patch" (module docstring)
     source: Path | None = None  # the TOML file it came from
 
     @property
@@ -247,12 +258,19 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
     all_joints = (*legs[0], *legs[1])
     if len(set(all_joints)) != len(all_joints):
         raise ConfigError(f"{where}: a joint is listed twice in [joints]")
-    wheels = table("wheels", {"links", "profile"})
+    wheels = table("wheels", {"links", "profile", "contact"})
     if "links" not in wheels:
         raise ConfigError(f"{where}: missing key 'wheels.links'")
     profile = wheels.get("profile", "flat")
     if profile not in TYRE_PROFILES:
         raise ConfigError(f"{where}: wheels.profile must be one of {list(TYRE_PROFILES)}, got {profile!r}")
+    contact = wheels.get("contact", "rims")
+    if contact not in TYRE_CONTACTS:
+        raise ConfigError(f"{where}: wheels.contact must be one of {list(TYRE_CONTACTS)}, got {contact!r}")
+    if contact == "patch" and profile != "flat":
+        raise ConfigError(
+            f"{where}: wheels.contact = 'patch' is a flat tyre's (wheels.profile is {profile!r})"
+        )
     nominal = table("nominal")
     for joint, angle in nominal.items():
         if joint not in all_joints:
@@ -280,5 +298,6 @@ def spec_from_mapping(data: dict[str, Any], source: Path | None = None) -> Robot
         fall=table("fall"),
         payloads=payloads,
         tyre_profile=profile,
+        tyre_contact=contact,
         source=source,
     )

@@ -143,6 +143,8 @@ class MujocoBackend:
 
         self._add_visuals(spec)
         self._add_terrain(spec, terrain)
+        if robot.tyre_pivot_arm > 0.0:
+            self._add_tyre_patches(spec)
         spec.worldbody.add_light(
             name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
         )
@@ -225,6 +227,34 @@ class MujocoBackend:
             geom.size = [0.5 * s for s in box.size]
             geom.rgba = [0.8, 0.35, 0.2, 1.0]
             self._geom_labels[box.name] = box.name
+
+    def _add_tyre_patches(self, spec: mujoco.MjSpec) -> None:
+        """A flat tyre's contact patch (``RobotModel.tyre_pivot_arm``): each tyre sphere meets each
+        world geom through an explicit contact pair of condim 4 whose torsional friction is
+        ``μ·tyre_pivot_arm`` (μ: that world geom's sliding friction; the elliptic cone then
+        shares one friction ellipsoid between the pivot moment and the tangential force, as a
+        distributed patch does), and not through the contype/conaffinity filter."""
+        arm = self.robot.tyre_pivot_arm
+        world = list(spec.worldbody.geoms)
+        for k, body_name in enumerate(self.robot.wheel_body_names):
+            tyres = [g for g in spec.body(body_name).geoms if g.type == mujoco.mjtGeom.mjGEOM_SPHERE]
+            if len(tyres) != 1:
+                raise ValueError(
+                    f"a tyre patch needs one collision sphere on body {body_name!r}, found {len(tyres)}"
+                )
+            tyre = tyres[0]
+            tyre.name = tyre.name or f"tyre_{k}"
+            tyre.contype = 0  # the pairs below are its only contacts
+            for geom in world:
+                mu = float(geom.friction[0])
+                spec.add_pair(
+                    geomname1=tyre.name,
+                    geomname2=geom.name,
+                    condim=4,
+                    friction=[mu, mu, mu * arm, 0.0, 0.0],
+                    solref=CONTACT_SOLREF,
+                    solimp=CONTACT_SOLIMP,
+                )
 
     def _index_model(self) -> None:
         m = self.mj_model

@@ -238,7 +238,9 @@ class PybulletBackend:
                 jointDamping=0.0,
                 lateralFriction=1.0,
                 rollingFriction=0.0,
-                spinningFriction=0.0,
+                # a flat tyre's patch (RobotModel.tyre_pivot_arm): PyBullet combines the spinning
+                # friction as s₀ f₁ + s₁ f₀, so w/4 on the tyre and 0 on the world give μ w/4
+                spinningFriction=self.robot.tyre_pivot_arm if link in self._wheel_links else 0.0,
                 physicsClientId=c,
             )
         p.setJointMotorControlArray(
