@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from rollwalk.estimation.prediction import DelayPredictor
 from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES
@@ -33,7 +34,7 @@ from rollwalk.scenarios.base import Scenario
 from rollwalk.scenarios.scenario import ScenarioConfig
 from rollwalk.sim import make_backend
 from rollwalk.sim.backend import SimConfig
-from rollwalk.sim.disturbances import Disturbances
+from rollwalk.sim.disturbances import Disturbances, actuation_delay_ticks
 
 LOGGER = logging.getLogger("rollwalk.loop")
 
@@ -137,6 +138,13 @@ class ClosedLoop:
         self.capture_step = CaptureStepTrigger(config.capture_step, p.com_height, p.gravity, p.clearance)
         self.supervisor = self.scenario.supervisor(config)
         self.wbc = WholeBodyController(self.robot, config.wbc)
+        self.predictor = DelayPredictor(  # the state over the controller's figure of the delay
+            self.robot,
+            actuation_delay_ticks(
+                config.timing.delay_compensation_s, config.timing.control_dt, "timing.delay_compensation_s"
+            ),
+            config.timing.control_dt,
+        )
 
     # ------------------------------------------------------------------ pieces of one tick
     def _classify_contacts(self) -> tuple[np.ndarray, bool, bool]:
@@ -223,6 +231,7 @@ class ClosedLoop:
         self.initial_state = self.estimator.reset(q0)  # the estimator's belief before the first tick
         self.planner.reset()
         self.disturbances.reset()
+        self.predictor.reset()
         self.capture_step.reset()
         self.log = log
         self.fall_reason = ""
@@ -287,11 +296,13 @@ class ClosedLoop:
         # a capture point beyond the wheels: step (rollwalk.planning.capture_step)
         self.capture_step.update(t, state, self.gait, self.planner.heading.yaw_rate)
         gait = self.gait.update(t)
-        refs = self.planner.update(state, cmd, gait)
+        ahead = self.predictor.predict(state)  # the state when this tick's torques act
+        refs = self.planner.update(ahead, cmd, gait)
         self._planned_contact = refs.wheel_contact
         t2 = time.perf_counter()
         # --- whole-body control
-        tau = self.wbc.compute(state, refs)
+        tau = self.wbc.compute(ahead, refs)
+        self.predictor.record(self.wbc.last_solution.qdd)
         t3 = time.perf_counter()
         tau_sent, push_force = self.disturbances.tick(t, tau)  # pushes start, delayed torques
         self.sim.set_torques(tau_sent)

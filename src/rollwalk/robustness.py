@@ -54,6 +54,7 @@ class Study:
     metric: str = "speed_error"
     seeds: tuple[int, ...] = (0, 1, 2)
     quick_seeds: tuple[int, ...] = (0,)
+    also: tuple[str, ...] = ()  # more keys set to the same value (the delay the controller is told)
 
 
 def _pushes(
@@ -121,6 +122,26 @@ STUDIES: tuple[Study, ...] = (
         (),
     ),
     Study(
+        "delay_rolling_told",
+        "actuation delay [s] the controller is told of (timing.delay_compensation_s), rolling 1 m/s",
+        "rolling",
+        (),
+        "timing.actuation_delay_s",
+        (0.004, 0.008, 0.016, 0.032),
+        (0.016,),
+        also=("timing.delay_compensation_s",),
+    ),
+    Study(
+        "delay_obstacle_told",
+        "actuation delay [s] the controller is told of (timing.delay_compensation_s), hybrid-obstacle",
+        "hybrid-obstacle",
+        (),
+        "timing.actuation_delay_s",
+        (0.004, 0.008, 0.016),
+        (0.008, 0.016),
+        also=("timing.delay_compensation_s",),
+    ),
+    Study(
         "noise",
         "sensor noise × (noise.scale), rolling 1 m/s",
         "rolling",
@@ -178,7 +199,7 @@ def _specs(study: Study, values: Sequence[float], sims: Sequence[str], seeds: Se
                 ux, uy = PUSH_DIRECTIONS[case]
                 point = {study.key: f"{ux * value:g},{uy * value:g},0"}
             else:
-                point = {study.key: value}
+                point = {key: value for key in (study.key, *study.also)}
             for sim in sims:
                 for seed in seeds:
                     specs.append(RunSpec(len(specs), {**point, "_case": case, "_value": value}, sim, seed))

@@ -226,6 +226,8 @@ def test_bad_push_lists_are_one_line_errors(tmp_path, text: str, message: str) -
         ("mismatch.com_offset=0.1,0", "expected 3 values"),
         ("timing.actuation_delay_s=-0.001", "timing.actuation_delay_s"),
         ("timing.actuation_delay_s=1", "timing.actuation_delay_s"),
+        ("timing.delay_compensation_s=-0.001", "timing.delay_compensation_s"),
+        ("timing.delay_compensation_s=nan", "finite"),
         ("noise.scale=-1", "noise.scale"),
         ("pushes=1", "list of tables"),
     ],

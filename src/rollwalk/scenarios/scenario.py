@@ -52,6 +52,9 @@ class TimingConfig:
     control_dt: float = 0.001  # [s] WBC rate (1 kHz)
     # [s] torques reach the motors this much later (a FIFO of control ticks; rollwalk.sim.disturbances)
     actuation_delay_s: float = 0.0
+    # [s] the controller's figure of its actuation delay: the planner and the WBC plan from the
+    # state predicted that far ahead (rollwalk.estimation.prediction); 0: no prediction
+    delay_compensation_s: float = 0.0
 
     def ticks(self, planner_dt: float) -> tuple[int, int]:
         """(physics steps per control tick, control ticks per planner tick); checks divisibility."""

@@ -160,14 +160,15 @@ class Disturbances:
         }
 
 
-def actuation_delay_ticks(delay_s: float, control_dt: float) -> int:
-    """``delay_s`` in whole control ticks (rounded; a note is logged when it was not whole)."""
+def actuation_delay_ticks(delay_s: float, control_dt: float, key: str = "timing.actuation_delay_s") -> int:
+    """``delay_s`` (the config value ``key``) in whole control ticks (rounded; a note is logged
+    when it was not whole)."""
     ratio = delay_s / control_dt
     ticks = int(round(ratio))
     if abs(ratio - ticks) > 1e-6:
         LOGGER.warning(
-            "timing.actuation_delay_s=%g is not a multiple of timing.control_dt=%g: rounded to %d "
-            "tick(s) = %g s",
+            "%s=%g is not a multiple of timing.control_dt=%g: rounded to %d tick(s) = %g s",
+            key,
             delay_s,
             control_dt,
             ticks,
@@ -177,7 +178,8 @@ def actuation_delay_ticks(delay_s: float, control_dt: float) -> int:
 
 
 def validate(config: Any, link_names: list[str]) -> None:
-    """Range checks of ``push``, ``pushes``, ``mismatch``, ``timing.actuation_delay_s`` and
+    """Range checks of ``push``, ``pushes``, ``mismatch``, ``timing.actuation_delay_s``,
+    ``timing.delay_compensation_s`` and
     ``noise.scale``: one ConfigError naming the key (called by ``ScenarioConfig.validate``)."""
     from rollwalk.errors import ConfigError
     from rollwalk.sim.mismatch import MAX_COM_OFFSET, MAX_MASS_SCALE
@@ -244,9 +246,10 @@ def validate(config: Any, link_names: list[str]) -> None:
         m.com_offset,
         f"|each| ≤ {MAX_COM_OFFSET} m",
     )
-    d = config.timing.actuation_delay_s
-    finite("timing.actuation_delay_s", d)
-    need(0.0 <= d <= MAX_ACTUATION_DELAY, "timing.actuation_delay_s", d, f"0 … {MAX_ACTUATION_DELAY} s")
+    for key in ("actuation_delay_s", "delay_compensation_s"):
+        d = getattr(config.timing, key)
+        finite(f"timing.{key}", d)
+        need(0.0 <= d <= MAX_ACTUATION_DELAY, f"timing.{key}", d, f"0 … {MAX_ACTUATION_DELAY} s")
     s = config.noise.scale
     finite("noise.scale", s)
     need(0.0 <= s <= 100.0, "noise.scale", s, "0 … 100")
