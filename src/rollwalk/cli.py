@@ -23,8 +23,11 @@ import re
 import sys
 from pathlib import Path
 
-from rollwalk.constants import SIMULATORS
+from rollwalk.constants import SIMULATORS, SINGLE_THREAD_VARIABLES
 from rollwalk.errors import ConfigError, RollwalkError
+
+for _name in SINGLE_THREAD_VARIABLES:  # before NumPy loads (rollwalk.constants); a user's value stays
+    os.environ.setdefault(_name, "1")
 
 # argparse takes an argument that starts with "-" for an option unless its private
 # ``_negative_number_matcher`` matches it; the stock regex (``^-\d+$|^-\d*\.\d+$`` up to

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rollwalk.config import set_value
+from rollwalk.constants import SINGLE_THREAD_VARIABLES
 from rollwalk.errors import DependencyError
 
 Metrics = dict[str, Any]
@@ -34,8 +35,10 @@ TaskFn = Callable[[Any, Any, Any], Any]  # fn(scenario, base_config, item): a mo
 Mapped = tuple[int, Any, "BaseException | None"]  # (item index, fn's value, the exception it raised)
 
 # numerical libraries' thread pools, one thread each in a worker: a worker is one of N processes
-# on N cores, and a second thread per worker (OpenBLAS starts one per core) can only compete
-WORKER_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+# on N cores, and a second thread per worker (OpenBLAS starts one per core) can only compete;
+# the CLI's own process has the same (rollwalk.constants), so a run's figures do not depend on
+# whether it ran alone or in a sweep
+WORKER_THREAD_VARIABLES = SINGLE_THREAD_VARIABLES
 
 
 @dataclass(frozen=True)

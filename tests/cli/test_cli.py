@@ -378,3 +378,23 @@ def test_a_malformed_robot_spec_is_one_line(tmp_path):
     out = run("run", "stand", "--robot", str(spec))
     assert out.returncode == 2 and "missing key 'wheel_width'" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_the_cli_runs_numerical_libraries_on_one_thread_as_sweep_workers_do() -> None:
+    """A run's figures must not depend on whether it ran alone or in a sweep's worker: both set
+    one BLAS/OpenMP thread before NumPy loads (a user's own setting is kept)."""
+    import os
+    import subprocess
+    import sys
+
+    from rollwalk.constants import SINGLE_THREAD_VARIABLES
+    from rollwalk.runs import WORKER_THREAD_VARIABLES
+
+    assert WORKER_THREAD_VARIABLES == SINGLE_THREAD_VARIABLES
+    code = "import os, rollwalk.cli, numpy; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    env = {k: v for k, v in os.environ.items() if k not in SINGLE_THREAD_VARIABLES}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "1"]
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["2", "1"]
