@@ -41,20 +41,23 @@ def test_upkie_rolls_to_1_m_s() -> None:
 
 
 @pytest.mark.parametrize("sim", ["pybullet", "mujoco"])
-def test_upkie_turns_on_its_wheels(sim: str) -> None:
+@pytest.mark.parametrize("name", ["upkie", "cookie"])
+def test_turns_on_its_wheels(name: str, sim: str) -> None:
     """Upkie has no hip yaw: it turns by rolling its wheels at different speeds, which it can only
     while they share one axle line (``coaxial_wheels``, its robot layer). Rolling at 1 m/s and
     turning at 0.5 rad/s, judged from the log on the simulator's state: the yaw rate follows, the
     wheels stay on one axle line, the load moves to the outer wheel, no fall. Without the task
     (and on the URDF's cylinder) this run fell at 2.39 s in PyBullet, the wheels coming apart
     along x; MuJoCo needs the round tyre of Upkie's spec as well: on the URDF's cylinder (its two
-    rims hold the pivot) this run fell at 0.81 s (docs/robots.md "Steering")."""
+    rims hold the pivot) this run fell at 0.81 s (docs/robots.md "Steering"). Cookie's flat
+    tyre turns in MuJoCo on its contact patch (``[wheels] contact = "patch"``): on the rims it
+    stuck and slipped (0.18–1.9 rad/s RMS yaw-rate error in the S-curve's left turn)."""
     from rollwalk.loop import ClosedLoop
 
-    load_or_skip("upkie")
+    load_or_skip(name)
     scenario = get_scenario("rolling")
     config = scenario.defaults()
-    config.robot, config.sim, config.duration_s = "upkie", sim, 3.0
+    config.robot, config.sim, config.duration_s = name, sim, 3.0
     config.command.yaw_rate = 0.5  # [rad/s], from command.start_s (slewed at 2 rad/s²)
     loop = ClosedLoop(config, scenario=scenario)
     try:
@@ -68,10 +71,16 @@ def test_upkie_turns_on_its_wheels(sim: str) -> None:
     yaw = log["base_rpy_true"][:, 2]
     yaw_rate = np.gradient(np.unwrap(yaw), t)
     assert abs(np.mean(yaw_rate[late]) - 0.5) < 0.03  # [rad/s]
+    # and steadily: on the rims Cookie's MuJoCo yaw rate sticks and slips (RMS error 0.060
+    # rad/s over 2–3 s of the same command, mean 0.500)
+    assert np.sqrt(np.mean((yaw_rate[late] - 0.5) ** 2)) < 0.03  # [rad/s]
     # the wheels' offset along the base's forward axis (both axles are the base's y axis)
     offset = log["wheel_centre_true"][:, 0, :2] - log["wheel_centre_true"][:, 1, :2]
     along = offset[:, 0] * np.cos(yaw) + offset[:, 1] * np.sin(yaw)
-    assert np.max(np.abs(along)) < 3e-3  # [m]
+    # [m] measured: Upkie ≤ 1.9 mm (PyBullet); Cookie 4.3 / 6.1 mm (MuJoCo / PyBullet; its
+    # nominal pose starts 1.9 mm off), 2–3 % of its 0.20 m track; before the task Upkie's came
+    # 6.4 mm apart in 0.16 s and the QP's wheel loads jumped (docs/robots.md "Steering")
+    assert np.max(np.abs(along)) < {"upkie": 3e-3, "cookie": 8e-3}[name]
     # turning left, the CoM accelerates toward the centre at a = ω ẋ; with the CoM over the
     # wheels' midline (no lateral joint to lean it) the roll moment m a h moves load to the
     # outer (right) wheel: f_R − f_L = 2 m a h / track (the WBC's planned forces)
