@@ -391,7 +391,10 @@ def test_the_cli_runs_numerical_libraries_on_one_thread_as_sweep_workers_do() ->
     from rollwalk.runs import WORKER_THREAD_VARIABLES
 
     assert WORKER_THREAD_VARIABLES == SINGLE_THREAD_VARIABLES
-    code = "import os, rollwalk.cli, numpy; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    code = (
+        "import os, rollwalk.cli, numpy; "
+        "print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    )
     env = {k: v for k, v in os.environ.items() if k not in SINGLE_THREAD_VARIABLES}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["1", "1"]
