@@ -24,7 +24,7 @@ from rollwalk.interrupts import caused_by_interrupt
 from rollwalk.log import TickLog
 from rollwalk.metrics import MODE_CODES, PHASE_CODES
 from rollwalk.outputs import finalize_metrics, prepare_output_dir, write_outputs
-from rollwalk.referee import Referee
+from rollwalk.referee import WHEEL_CONTACT_FORCE_MIN, Referee
 from rollwalk.robot import RobotModel
 from rollwalk.robot.catalog import robot_model
 from rollwalk.robot.state import state_from_qv
@@ -139,9 +139,16 @@ class ClosedLoop:
         self.wbc = WholeBodyController(self.robot, config.wbc)
 
     # ------------------------------------------------------------------ pieces of one tick
-    def _classify_contacts(self) -> tuple[np.ndarray, bool, bool]:
-        """The referee's view of the simulator's contacts (:meth:`Referee.classify_contacts`)."""
-        return self.referee.classify_contacts(self.sim.contacts())
+    def _classify_contacts(self) -> tuple[np.ndarray, bool, bool, np.ndarray]:
+        """The referee's view of the simulator's contacts (:meth:`Referee.classify_contacts`)
+        and the wheels' contact slip: (wheels on the ground (2,), a non-wheel body on the
+        ground, anything on an obstacle, slip (2,) [m/s]). A backend that reads both off its
+        own contact arrays in one call (MuJoCo's ``referee_contacts``: the same answers) does
+        it without building the contact list."""
+        read = getattr(self.sim, "referee_contacts", None)
+        if read is not None:
+            return read(WHEEL_CONTACT_FORCE_MIN)
+        return (*self.referee.classify_contacts(self.sim.contacts()), self.sim.wheel_contact_slip())
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: bool = False, frame_callback=None) -> TickLog:
@@ -301,8 +308,7 @@ class ClosedLoop:
         self.state, self.command, self.refs, self.tau = state, cmd, refs, tau
         # --- log: ground truth at the start of the tick, what the controller used, what it did
         if k % self._referee_every == 0:  # the referee's view of the contacts, at its own rate
-            self.wheels_on_ground, self._non_wheel, self._obstacle = self._classify_contacts()
-            self._slip = self.sim.wheel_contact_slip()
+            self.wheels_on_ground, self._non_wheel, self._obstacle, self._slip = self._classify_contacts()
         non_wheel = self._non_wheel
         # [µs] estimator, planner, WBC, simulator of this tick (also kept: Session's observation)
         self.timings_us = timings = ((t1 - t0) * 1e6, (t2 - t1) * 1e6, (t3 - t2) * 1e6, (t4 - t3) * 1e6)

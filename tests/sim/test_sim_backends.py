@@ -415,3 +415,43 @@ def test_free_flight_agrees_between_simulators(robot: RobotModel) -> None:
         assert np.abs(v_mj - v).max() > 0.1  # the state did change
     for sim in sims:
         sim.close()
+
+
+def test_mujoco_referee_contacts_is_the_referees(robot: RobotModel) -> None:
+    """MujocoBackend.referee_contacts (one compiled call on MuJoCo's contact arrays) gives the
+    referee's classification of contacts() and wheel_contact_slip()'s slip at every step of a
+    fall without torques beside a low box under the left wheel: wheels on the floor, a wheel on
+    the box (an obstacle contact), then the base and legs on the floor; each outcome must occur,
+    or the comparison proved nothing."""
+    from rollwalk.referee import WHEEL_CONTACT_FORCE_MIN, Referee
+    from rollwalk.scenarios.scenario import FallConfig
+
+    q0 = robot.nominal_configuration()
+    sim = make_backend("mujoco", robot, Terrain.flat())
+    sim.reset(q0)
+    left = sim.mj_data.xpos[sim._wheel_body_ids[0]].copy()  # the left wheel's centre
+    sim.close()
+    # a 2 cm slab under the left wheel only (the right wheel stands on the floor)
+    box = Box("obstacle", (float(left[0]), float(left[1]), 0.01), (0.3, 0.08, 0.02))
+    terrain = Terrain(boxes=(box,))
+    sim = make_backend("mujoco", robot, terrain)
+    referee = Referee(robot, terrain, FallConfig())
+    q = q0.copy()
+    q[2] += 0.03  # above the slab: the robot drops onto it
+    sim.reset(q)
+    sim.set_torques(np.zeros(robot.num_actuated))
+    seen = {"left": False, "right": False, "non_wheel": False, "obstacle": False, "slip": False}
+    for _ in range(2500):
+        sim.step()
+        wheels, non_wheel, obstacle, slip = sim.referee_contacts(WHEEL_CONTACT_FORCE_MIN)
+        ref_wheels, ref_non_wheel, ref_obstacle = referee.classify_contacts(sim.contacts())
+        assert wheels.dtype == ref_wheels.dtype and np.array_equal(wheels, ref_wheels)
+        assert (non_wheel, obstacle) == (ref_non_wheel, ref_obstacle)
+        np.testing.assert_array_equal(slip, sim.wheel_contact_slip())  # the same floats, NaN alike
+        seen["left"] |= bool(wheels[0])
+        seen["right"] |= bool(wheels[1])
+        seen["non_wheel"] |= non_wheel
+        seen["obstacle"] |= obstacle
+        seen["slip"] |= bool(np.nanmax(slip, initial=0.0) > 1e-3)
+    sim.close()
+    assert all(seen.values()), seen

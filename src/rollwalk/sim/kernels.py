@@ -53,13 +53,26 @@ def mujoco_ground_truth(
 
 
 @njit(cache=True)
-def wheel_contact_slip(geom1, geom2, wheel_of_geom, position, frame, twist, origin):
-    """(2,) [m/s] mean tangential speed of each wheel's material point at its contacts (NaN: no
-    contact), the arithmetic of :meth:`MujocoBackend.wheel_contact_slip`, which documents it.
+def referee_contacts(
+    geom1, geom2, wheel_of_geom, position, frame, twist, origin,
+    classify, efc_address, efc_force, geom_body, world_is_ground, force_min, wheels, slip,
+):  # fmt: skip
+    """What the referee reads of MuJoCo's contacts, in one call: into ``slip`` (2,) [m/s] the
+    mean tangential speed of each wheel's material point at its contacts (NaN: no contact), the
+    arithmetic of :meth:`MujocoBackend.wheel_contact_slip`, which documents it; and, with
+    ``classify``, into ``wheels`` (2,) bool whether a wheel touches the ground with more than
+    ``force_min`` [N], returning ``(non_wheel, obstacle)`` (a non-wheel robot body on the
+    ground; a robot body on anything that is not ground): the classification of
+    :meth:`rollwalk.referee.Referee.classify_contacts` (which documents it) of
+    :meth:`MujocoBackend.contacts`, without building the list (robot–robot and world–world
+    pairs skipped as there). Without ``classify``: ``(False, False)``, ``wheels`` untouched.
 
     ``geom1``, ``geom2`` (ncon,) the contacts' geoms, ``wheel_of_geom`` (ngeom,) their wheel
     (−1: none), ``position`` (ncon, 3) and ``frame`` (ncon, 9) the contact points and frames
-    (normal first), ``twist`` (2, 6) each wheel body's [ω, v] at its origin ``origin`` (2, 3).
+    (normal first), ``twist`` (2, 6) each wheel body's [ω, v] at its origin ``origin`` (2, 3);
+    ``efc_address`` (ncon,) each contact's first constraint row (its normal force with
+    elliptic cones) in ``efc_force``, ``geom_body`` (ngeom,) each geom's body (0: the world),
+    ``world_is_ground`` (ngeom,) whether a world geom's label is a ground name.
     """
     total = np.zeros(2)
     count = np.zeros(2, dtype=np.int64)
@@ -82,10 +95,31 @@ def wheel_contact_slip(geom1, geom2, wheel_of_geom, position, frame, twist, orig
             t0, t1, t2 = v0 - n0 * vn, v1 - n1 * vn, v2 - n2 * vn
             total[k] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
             count[k] += 1
-    out = np.empty(2)
     for k in range(2):
-        out[k] = total[k] / count[k] if count[k] else math.nan
-    return out
+        slip[k] = total[k] / count[k] if count[k] else math.nan
+    non_wheel = False
+    obstacle = False
+    if not classify:
+        return non_wheel, obstacle
+    wheels[:] = False
+    for i in range(geom1.shape[0]):
+        g1, g2 = geom1[i], geom2[i]
+        b1, b2 = geom_body[g1], geom_body[g2]
+        if (b1 == 0) == (b2 == 0):
+            continue
+        robot_geom, world_geom = (g2, g1) if b1 == 0 else (g1, g2)
+        a = efc_address[i]
+        normal = efc_force[a] if a >= 0 else 0.0
+        on_ground = world_is_ground[world_geom]
+        k = wheel_of_geom[robot_geom]
+        if k >= 0:
+            if on_ground and normal > force_min:
+                wheels[k] = True
+        elif on_ground:
+            non_wheel = True
+        if not on_ground:
+            obstacle = True
+    return non_wheel, obstacle
 
 
 @njit(cache=True)

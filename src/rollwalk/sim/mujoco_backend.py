@@ -46,7 +46,7 @@ from rollwalk.sim import (
 )
 from rollwalk.sim.backend import Contact, SensorReadings, SimConfig, camera_view, resolve_setup
 from rollwalk.sim.mismatch import mismatched_urdf
-from rollwalk.sim.terrain import Terrain
+from rollwalk.sim.terrain import GROUND_NAMES, Terrain
 
 #: Contact model (the world geoms' values win through ``priority``). Elliptic friction cones with
 #: impratio 10 make friction close to hard Coulomb: accelerating at 3 m/s² to 4.5 m/s, the wheels
@@ -69,8 +69,8 @@ class MujocoBackend:
     """The robot on a :class:`~rollwalk.sim.terrain.Terrain` in MuJoCo (implements ``SimBackend``).
 
     Extras beyond the protocol: :attr:`mj_model`, :attr:`mj_data` (for tests and tools),
-    :meth:`wheel_contact_slip`, :meth:`mass_matrix_pinocchio`, :meth:`gravity_pinocchio`,
-    :meth:`ray_height`.
+    :meth:`wheel_contact_slip`, :meth:`referee_contacts`, :meth:`mass_matrix_pinocchio`,
+    :meth:`gravity_pinocchio`, :meth:`ray_height`.
     """
 
     def __init__(
@@ -288,20 +288,23 @@ class MujocoBackend:
         self._wheel_of_geom_array = np.array(self._wheel_of_geom, dtype=np.int64)
         self._wheel_twists = np.zeros((2, 6))
         self._wheel_origins = np.zeros((2, 3))
-        self._contact_slip = kernels.wheel_contact_slip
-        for n in (1, 2):  # compile (or load) both layouts MuJoCo's contact fields take, now
-            rows = slice(0, n)
-            self._contact_slip(
-                np.zeros((2, 2), np.int32)[rows, 0],
-                np.zeros((2, 2), np.int32)[rows, 0],
-                self._wheel_of_geom_array,
-                np.zeros((2, 6))[rows, :3],
-                np.zeros((2, 18))[rows, :9],
-                self._wheel_twists,
-                self._wheel_origins,
-            )
         self._negative_effort_limit = -robot.effort_limit
         self._geom_body = [int(b) for b in m.geom_bodyid]  # plain ints for contacts()
+        # for referee_contacts: each geom's body, and whether a world geom is ground
+        self._geom_body_array = np.array(self._geom_body, dtype=np.int64)
+        self._world_is_ground = np.array(
+            [self._world_label.get(g) in GROUND_NAMES for g in range(m.ngeom)], dtype=np.bool_
+        )
+        self._referee_contacts = kernels.referee_contacts
+        for n in (1, 2):  # compile (or load) both layouts MuJoCo's contact fields take, now
+            rows = slice(0, n)
+            index = np.zeros((2, 2), np.int32)[rows, 0]
+            self._referee_contacts(
+                index, index, self._wheel_of_geom_array, np.zeros((2, 6))[rows, :3],
+                np.zeros((2, 18))[rows, :9], self._wheel_twists, self._wheel_origins, True, index,
+                np.zeros(2), self._geom_body_array, self._world_is_ground, 1.0,
+                np.zeros(2, dtype=np.bool_), np.zeros(2),
+            )  # fmt: skip
 
     # ------------------------------------------------------------------ conversions
     def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
@@ -472,10 +475,29 @@ class MujocoBackend:
         Rows (left, right); averaged over a wheel's contact points; NaN when not in contact.
         Zero means rolling without slipping (the static ground does not move).
         """
+        return self._read_contacts(None)[3]
+
+    def referee_contacts(self, wheel_force_min: float) -> tuple[np.ndarray, bool, bool, np.ndarray]:
+        """What the referee reads at its rate, in one compiled call on MuJoCo's contact arrays
+        (:func:`rollwalk.sim.kernels.referee_contacts`), without building the :meth:`contacts`
+        list: :meth:`rollwalk.referee.Referee.classify_contacts` of :meth:`contacts` with the
+        wheels' contact threshold ``wheel_force_min`` [N] (wheels on the ground (2,), a
+        non-wheel body on the ground, anything on an obstacle; the referee documents it), and
+        :meth:`wheel_contact_slip`. The same answers as those methods on the same state
+        (tests/sim/test_sim_backends.py)."""
+        return self._read_contacts(float(wheel_force_min))
+
+    def _read_contacts(self, wheel_force_min: float | None) -> tuple[np.ndarray, bool, bool, np.ndarray]:
+        """:meth:`referee_contacts`; ``wheel_force_min`` None: the slip alone (no contact forces
+        solved, the classification's answers False)."""
         m, d = self.mj_model, self.mj_data
-        ncon = d.ncon
-        if ncon == 0:
-            return np.full(2, np.nan)
+        wheels = np.zeros(2, dtype=np.bool_)
+        slip = np.full(2, np.nan)
+        if d.ncon == 0:
+            return wheels, False, False, slip
+        classify = wheel_force_min is not None
+        if classify:
+            self._update_constraint_forces()
         contact = d.contact
         # each wheel body's twist [ω, v] at its frame origin, world axes: the velocity of its
         # material point at p is v + ω × (p − x_body), what mj_jac(p) q̇ gives
@@ -483,22 +505,19 @@ class MujocoBackend:
         for k, bid in enumerate(self._wheel_body_ids):
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, twist[k], 0)
             origin[k] = d.xpos[bid]
-        # the loop over the contacts as one compiled call (rollwalk.sim.kernels), the same floats
-        # as in Python: the method went from 16 to 12 µs (median inside a run)
+        # the loops over the contacts as one compiled call (rollwalk.sim.kernels), the same
+        # floats as in Python
         try:
-            return self._contact_slip(
-                contact.geom1,
-                contact.geom2,
-                self._wheel_of_geom_array,
-                contact.pos,
-                contact.frame,
-                twist,
-                origin,
-            )
+            non_wheel, obstacle = self._referee_contacts(
+                contact.geom1, contact.geom2, self._wheel_of_geom_array, contact.pos, contact.frame, twist,
+                origin, classify, contact.efc_address, d.efc_force, self._geom_body_array,
+                self._world_is_ground, wheel_force_min if classify else 0.0, wheels, slip,
+            )  # fmt: skip
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             from rollwalk.interrupts import reraise_interrupt
 
             reraise_interrupt(error)
+        return wheels, bool(non_wheel), bool(obstacle), slip
 
     def mass_matrix_pinocchio(self) -> np.ndarray:
         """Joint-space inertia (nv, nv) at the current state, in Pinocchio's velocity coordinates."""
