@@ -164,7 +164,9 @@ def test_quick_json_has_wbc_breakdown_and_recorded_states(report):
 def test_quick_json_has_sim_steps_and_closed_loop_runs(report):
     for sim in SIMULATORS:
         _assert_stats(report["sim_step_us"][sim], f"sim_step_us[{sim}]")
-        for method in ("read_sensors", "ground_truth", "contacts", "wheel_contact_slip"):
+        # what the loop calls: MuJoCo reads the referee's contacts and slip in one call
+        contacts = ("referee_contacts",) if sim == "mujoco" else ("contacts", "wheel_contact_slip")
+        for method in ("read_sensors", "ground_truth", *contacts):
             _assert_stats(report["sim_io_us"][sim][method], f"sim_io_us[{sim}][{method}]")
     loops = report["real_time_factor"]
     for name in LOOP_SCENARIOS:

@@ -13,8 +13,9 @@
   were recorded), ``breakdown_us`` the medians of ``WholeBodyController.last_timing_us``;
 * ``footstep_qp_us``, ``lqr_step_us``, ``rolling_mpc_us``, ``planner_tick_us``, ``estimator_tick_us``;
 * ``sim_step_us`` — ``{sim: stats}``, one control tick of physics inside the ``rolling`` run;
-* ``sim_io_us`` — ``{sim: {method: stats}}``, the backend's ``read_sensors``, ``ground_truth``,
-  ``contacts`` and ``wheel_contact_slip`` timed inside a ``rolling`` run;
+* ``sim_io_us`` — ``{sim: {method: stats}}``, the backend's ``read_sensors``, ``ground_truth``
+  and its contact reads (MuJoCo: ``referee_contacts``; PyBullet: ``contacts`` and
+  ``wheel_contact_slip``) timed inside a ``rolling`` run;
 * ``real_time_factor`` — ``{scenario: {sim: run facts}}`` of whole closed-loop runs at 1 kHz;
 * ``session_step`` — one :meth:`rollwalk.Session.step` (the runner's tick plus the observation)
   against one tick of the runner, both over the same ``rolling`` run in MuJoCo, alternated
@@ -102,8 +103,8 @@ NOTES = (
     "made (once after an install, 16-28 s of CPU on the shared 2-core VM, the HQP's half in a child process; "
     "README): no timed figure includes it.",
     "sim_step_us: set_torques + step of one 1 ms control tick, from the rolling closed-loop run's log.",
-    "sim_io_us: each backend read call timed inside a rolling run (sensors and ground truth every tick, "
-    "contacts and slip at the referee rate).",
+    "sim_io_us: each backend read call the loop makes, timed inside a rolling run (sensors and ground truth "
+    "every tick, contacts and slip at the referee rate: MuJoCo's referee_contacts in one call).",
     "stage_us.sensors_estimator = read_sensors + ground_truth + estimator update; other_mean_us = the rest "
     "of a tick (gait, logging, contact classification, referee).",
     "real_time_factor is over the simulated time that ran (simulated_s): a run stops when the robot falls.",

@@ -1,6 +1,7 @@
 """Benchmark: one simulator control tick (``set_torques`` + ``step``: 1 kHz control on a 1 ms physics step),
-and the backend's read paths the loop calls (``read_sensors``, ``ground_truth``, ``contacts``,
-``wheel_contact_slip``).
+and the backend's read paths the loop calls (``read_sensors``, ``ground_truth``, and at the
+referee's rate ``referee_contacts`` where the backend has it (MuJoCo: the classification and the
+slip in one compiled call), else ``contacts`` and ``wheel_contact_slip``).
 
 The ticks are those of a real closed-loop run (``rolling`` by default), taken from the run's
 ``sim_us`` log channel: the contacts, speeds and torques are the controller's, not a
@@ -18,7 +19,15 @@ from rollwalk.benchmarks import script_main, stats_us
 from rollwalk.benchmarks.closed_loop import SIMULATORS, measure_run, scenario_config
 from rollwalk.robot.spec import DEFAULT_ROBOT
 
-IO_METHODS = ("read_sensors", "ground_truth", "contacts", "wheel_contact_slip")
+IO_METHODS = ("read_sensors", "ground_truth", "contacts", "wheel_contact_slip", "referee_contacts")
+
+
+def io_methods(backend) -> tuple[str, ...]:  # noqa: ANN001
+    """The :data:`IO_METHODS` the closed loop calls on ``backend`` (``ClosedLoop._classify_contacts``:
+    ``referee_contacts`` where the backend has it, instead of ``contacts`` and ``wheel_contact_slip``)."""
+    if hasattr(backend, "referee_contacts"):
+        return ("read_sensors", "ground_truth", "referee_contacts")
+    return ("read_sensors", "ground_truth", "contacts", "wheel_contact_slip")
 
 
 def step_stats(sim_us: np.ndarray) -> dict:
@@ -27,13 +36,14 @@ def step_stats(sim_us: np.ndarray) -> dict:
 
 
 def measure_io(scenario: str, sim: str, duration_s: float, robot: str = DEFAULT_ROBOT) -> dict:
-    """``{method: {median, p99, n}}`` [µs] of the backend's :data:`IO_METHODS`, each call timed
-    inside a closed-loop run of ``scenario`` in ``sim`` (the loop calls them itself: sensors and
-    ground truth every tick, contacts and slip at the referee rate)."""
+    """``{method: {median, p99, n}}`` [µs] of the backend's read methods the loop calls
+    (:func:`io_methods`), each call timed inside a closed-loop run of ``scenario`` in ``sim``
+    (the loop calls them itself: sensors and ground truth every tick, the contacts and slip at
+    the referee rate)."""
     from rollwalk.loop import ClosedLoop
 
     loop = ClosedLoop(scenario_config(scenario, sim, duration_s, robot))
-    times: dict[str, list[float]] = {name: [] for name in IO_METHODS}
+    times: dict[str, list[float]] = {name: [] for name in io_methods(loop.sim)}
 
     def timed(name: str, method):
         samples = times[name]
@@ -47,7 +57,7 @@ def measure_io(scenario: str, sim: str, duration_s: float, robot: str = DEFAULT_
 
         return call
 
-    for name in IO_METHODS:  # instance attributes shadow the methods for this run only
+    for name in times:  # instance attributes shadow the methods for this run only
         setattr(loop.sim, name, timed(name, getattr(loop.sim, name)))
     try:
         loop.run()
