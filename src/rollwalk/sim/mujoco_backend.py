@@ -296,15 +296,12 @@ class MujocoBackend:
             [self._world_label.get(g) in GROUND_NAMES for g in range(m.ngeom)], dtype=np.bool_
         )
         self._referee_contacts = kernels.referee_contacts
-        for n in (1, 2):  # compile (or load) both layouts MuJoCo's contact fields take, now
-            rows = slice(0, n)
-            index = np.zeros((2, 2), np.int32)[rows, 0]
-            self._referee_contacts(
-                index, index, self._wheel_of_geom_array, np.zeros((2, 6))[rows, :3],
-                np.zeros((2, 18))[rows, :9], self._wheel_twists, self._wheel_origins, True, index,
-                np.zeros(2), self._geom_body_array, self._world_is_ground, 1.0,
-                np.zeros(2, dtype=np.bool_), np.zeros(2),
-            )  # fmt: skip
+        index = np.zeros(2, np.int32)  # compile (or load) it now, for the C-ordered copies it gets
+        self._referee_contacts(
+            index, index, self._wheel_of_geom_array, np.zeros((2, 3)), np.zeros((2, 9)), self._wheel_twists,
+            self._wheel_origins, True, index, np.zeros(2), self._geom_body_array, self._world_is_ground, 1.0,
+            np.zeros(2, dtype=np.bool_), np.zeros(2),
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ conversions
     def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
@@ -506,12 +503,16 @@ class MujocoBackend:
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, twist[k], 0)
             origin[k] = d.xpos[bid]
         # the loops over the contacts as one compiled call (rollwalk.sim.kernels), the same
-        # floats as in Python
+        # floats as in Python. MuJoCo's contact fields are strided views (C-ordered with one
+        # contact): C-ordered copies, so that the kernel is compiled once (a first run after an
+        # install compiled it twice, once per layout), for ≈ 2 µs of copies a call
+        c = np.ascontiguousarray
         try:
             non_wheel, obstacle = self._referee_contacts(
-                contact.geom1, contact.geom2, self._wheel_of_geom_array, contact.pos, contact.frame, twist,
-                origin, classify, contact.efc_address, d.efc_force, self._geom_body_array,
-                self._world_is_ground, wheel_force_min if classify else 0.0, wheels, slip,
+                c(contact.geom1), c(contact.geom2), self._wheel_of_geom_array, c(contact.pos),
+                c(contact.frame), twist, origin, classify, c(contact.efc_address), d.efc_force,
+                self._geom_body_array, self._world_is_ground, wheel_force_min if classify else 0.0,
+                wheels, slip,
             )  # fmt: skip
         except SystemError as error:  # a Ctrl-C inside the kernel (rollwalk.interrupts)
             from rollwalk.interrupts import reraise_interrupt
