@@ -65,6 +65,9 @@ ROBOT_GEOM_CONTYPE, ROBOT_GEOM_CONAFFINITY = 1, 0  # robot geoms never collide w
 WORLD_GEOM_CONTYPE, WORLD_GEOM_CONAFFINITY = 0, 1  # ... nor world geoms with world geoms
 
 
+_XBODY = mujoco.mjtObj.mjOBJ_XBODY  # an enum attribute looked up once, not at every referee tick
+
+
 class MujocoBackend:
     """The robot on a :class:`~rollwalk.sim.terrain.Terrain` in MuJoCo (implements ``SimBackend``).
 
@@ -489,9 +492,9 @@ class MujocoBackend:
         solved, the classification's answers False)."""
         m, d = self.mj_model, self.mj_data
         wheels = np.zeros(2, dtype=np.bool_)
-        slip = np.full(2, np.nan)
         if d.ncon == 0:
-            return wheels, False, False, slip
+            return wheels, False, False, np.full(2, np.nan)
+        slip = np.empty(2)  # the kernel writes both entries (NaN for a wheel without contact)
         classify = wheel_force_min is not None
         if classify:
             self._update_constraint_forces()
@@ -499,8 +502,9 @@ class MujocoBackend:
         # each wheel body's twist [ω, v] at its frame origin, world axes: the velocity of its
         # material point at p is v + ω × (p − x_body), what mj_jac(p) q̇ gives
         twist, origin = self._wheel_twists, self._wheel_origins
+        xbody = _XBODY
         for k, bid in enumerate(self._wheel_body_ids):
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, bid, twist[k], 0)
+            mujoco.mj_objectVelocity(m, d, xbody, bid, twist[k], 0)
             origin[k] = d.xpos[bid]
         # the loops over the contacts as one compiled call (rollwalk.sim.kernels), the same
         # floats as in Python. MuJoCo's contact fields are strided views (C-ordered with one
