@@ -100,8 +100,8 @@ NOTES = (
     "wbc_tick_us replays, garbage collector off, the (state, references) of every tick of closed-loop "
     "runs in MuJoCo (wbc_states); the WBC inside a closed loop (real_time_factor.*.stage_us.wbc) costs more.",
     "The WBC's compiled (numba) kernels are compiled or loaded from their disk cache when a controller is "
-    "made (once after an install, 16-28 s of CPU on the shared 2-core VM, the HQP's half in a child process; "
-    "README): no timed figure includes it.",
+    "made (once after an install: a 1 s stand waited 43-54 s on the shared 2-core VM at load 3.5-5, the "
+    "HQP's kernels compiling in a child process; README): no timed figure includes it.",
     "sim_step_us: set_torques + step of one 1 ms control tick, from the rolling closed-loop run's log.",
     "sim_io_us: each backend read call the loop makes, timed inside a rolling run (sensors and ground truth "
     "every tick, contacts and slip at the referee rate: MuJoCo's referee_contacts in one call).",
