@@ -231,13 +231,14 @@ def test_pybullet_merged_model_matches_pinocchio(robot: RobotModel) -> None:
         p.disconnect(client)
 
 
-@pytest.mark.parametrize("name, points", [("upkie", 1), ("cookie", 2), ("wheeled-biped", 2)])
+@pytest.mark.parametrize("name, points", [("upkie", 1), ("cookie", 1), ("wheeled-biped", 2)])
 def test_mujoco_tyre_contact_points(name: str, points: int) -> None:
     """Where a level tyre touches flat ground in MuJoCo, the robot at its nominal pose 1 mm into
     the floor (Cookie's left wheel sits 0.5 mm above its right there): a round tread (Upkie's
-    spec, a sphere) on one point of its mid-plane, a flat one (the URDF's cylinder: Cookie, the
-    shipped robot) on its two rims, ±w/2 along the axle — the rims that hold a differential
-    drive's pivot (docs/robots.md "Steering")."""
+    spec, a sphere) and a flat tread's contact patch (Cookie's spec: the sphere, with the patch's
+    pivot friction) on one point of its mid-plane, a flat one on the URDF's cylinder (the shipped
+    robot) on its two rims, ±w/2 along the axle — the rims that hold a differential drive's
+    pivot (docs/robots.md "Steering")."""
     import mujoco
 
     from rollwalk.sim.mujoco_backend import MujocoBackend
