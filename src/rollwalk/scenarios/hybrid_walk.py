@@ -15,7 +15,8 @@ What makes single support hold for this leg-heavy robot (each measured, docs/arc
 * a CoM weight of 3 in single support (10 elsewhere): with the ALIP state the footholds balance
   the robot laterally, and the CoM task gives way to the whole-body momentum instead of forcing
   the LIPM acceleration on the base;
-* steps of 0.25 s (the step-to-step amplification of a foothold error grows as e^{ω T_s});
+* steps of 0.2 s (the step-to-step amplification of a foothold error grows as e^{ω T_s}, and
+  the sway and stride of the periodic gait with T_s: :func:`parts.hybrid_gait`);
 * in single support the base's roll and pitch loose (weight 0.3) and its heading held apart
   (``base_yaw``, 3): with the base held at 1 on all axes the swing wheel landed 0.05 m (mean,
   up to 0.17 m) off its x reference in PyBullet, the stance wheel then drove a yaw moment and
