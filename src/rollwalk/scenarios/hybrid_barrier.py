@@ -76,6 +76,14 @@ def plan_sidestep_episode(
     return HybridWindow(side, t_now, t_ss, t_ss + Ts, (math.nan, math.nan), phases)
 
 
+# The wind-down's margin, in capture-trigger insets: the stepping hands over to a rolling DS in
+# which the capture trigger watches the same capture point, so the handover needs a stricter
+# margin than the trigger's (hysteresis). At the trigger's own inset the shift (0.2 s steps,
+# wall at 5 m, seed 0, both simulators) rolled with ξ 0.035 m inside the right wheel's line and
+# a capture step fired 12 ms later.
+WIND_DOWN_INSET_FACTOR = 2.0
+
+
 def front_gap(config: ScenarioConfig, wall_x: float, state: RobotState) -> float:
     """[m] from the robot's front (the base's or a wheel's, whichever is ahead) to the wall at
     world ``wall_x``."""
@@ -200,7 +208,7 @@ class ShiftByGait(parts.StepCommand):
     def _wind_down(self, gait: GaitStateMachine, t: float, state: RobotState) -> None:
         """Half-way through each step after the shift's last, ask whether the double support
         it lands in will hold the robot (:func:`capture_step.landing_captures`, the test that
-        ends a push recovery); if so, roll on at its end. A fixed "one more step" ended the
+        ends a push recovery, with twice its margin: ``WIND_DOWN_INSET_FACTOR``); if so, roll on at its end. A fixed "one more step" ended the
         shift with the capture point 0.03 m inside a 0.13 m stance (MuJoCo, wall on the left,
         with the Cart-LIPM MPC), and the robot fell. After ``capture_step.max_steps`` more
         steps it rolls on whatever the prediction says (logged)."""
@@ -214,9 +222,8 @@ class ShiftByGait(parts.StepCommand):
         if status.time_left_s > 0.5 * cur.duration_s:
             return
         c = self.config
-        captured = landing_captures(
-            state, cur, t, self._omega, c.planner.clearance, c.capture_step.trigger_inset
-        )
+        inset = WIND_DOWN_INSET_FACTOR * c.capture_step.trigger_inset
+        captured = landing_captures(state, cur, t, self._omega, c.planner.clearance, inset)
         if not captured and extra < c.capture_step.max_steps:
             return
         if not captured:
