@@ -92,6 +92,9 @@ def log_channels(robot: RobotModel) -> dict[str, int | tuple[int, ...]]:
         "estimator_us": 1,
         "sim_us": 1,
         "external_force": 3,  # [N] world push force applied during the tick (rollwalk.sim.disturbances)
+        # [N, N m] the WBC's observed external wrench on the base: world-aligned force, moment about
+        # the base origin (rollwalk.wbc.momentum_observer); NaN with wbc.external_wrench_observer="off"
+        "external_wrench_est": 6,
     }
 
 
@@ -374,6 +377,7 @@ class ClosedLoop:
                 solution.moments.ravel(),
                 tail,  # nonholonomic_residual, qp_failure, wbc/planner/estimator/sim µs
                 push_force,  # external_force
+                solution.external_wrench_world,  # external_wrench_est
             ]
         )
         self._rows_done = row + 1

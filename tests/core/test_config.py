@@ -198,6 +198,9 @@ def _prepared(scenario: str, *overrides: str):
         ("hybrid-obstacle", "obstacle.distance=-5", "obstacle.distance"),  # was a math domain error
         ("hybrid-trench", "trench.distance=-3", "trench.distance"),
         ("hybrid-barrier", "barrier.distance=-3", "barrier.distance"),
+        ("rolling", "wbc.external_wrench_observer=yes", "wbc.external_wrench_observer"),
+        ("rolling", "wbc.external_wrench_gain=0", "wbc.external_wrench_gain"),
+        ("rolling", "wbc.external_wrench_gain=1001", "wbc.external_wrench_gain"),
     ],
 )
 def test_out_of_range_values_name_their_key(scenario, override, key):
@@ -268,3 +271,10 @@ def test_runs_that_would_pass_without_doing_anything_are_refused(scenario, overr
     else:
         with pytest.raises(ConfigError):
             get_scenario(scenario).check(config)
+
+
+def test_the_momentum_observer_gain_is_bounded_by_the_control_rate():
+    """K_O Δt > 1 puts the discrete observer's pole 1 − K_O Δt below 0 (it rings); 1 is accepted."""
+    with pytest.raises(ConfigError, match="wbc.external_wrench_gain"):
+        _prepared("rolling", "wbc.external_wrench_gain=600", "timing.control_dt=0.002")
+    _prepared("rolling", "wbc.external_wrench_gain=500", "timing.control_dt=0.002")

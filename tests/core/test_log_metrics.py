@@ -177,6 +177,7 @@ def test_the_tick_writes_each_channel_in_its_place():
             "planner_us": [loop.timings_us[1]],
             "wbc_us": [loop.timings_us[2]],
             "sim_us": [loop.timings_us[3]],
+            "external_wrench_est": solution.external_wrench_world,
         }
         for name, value in expected.items():
             expected_row = np.reshape(value, log[name].shape[1:])

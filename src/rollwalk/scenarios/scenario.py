@@ -522,6 +522,12 @@ class ScenarioConfig:
         )
         w = self.wbc
         need(all(x >= 0 for x in w.weights.values()), "wbc.weights", w.weights, "weights ≥ 0")
+        need(
+            w.external_wrench_gain * t.control_dt <= 1.0,
+            "wbc.external_wrench_gain",
+            w.external_wrench_gain,
+            f"≤ 1/timing.control_dt = {1.0 / t.control_dt:g} 1/s (its discrete pole 1 − K_O Δt ≥ 0)",
+        )
         need(0 < w.torque_limit_fraction <= 1, "wbc.torque_limit_fraction", w.torque_limit_fraction, "(0, 1]")
         need(
             0 <= w.min_normal_force < w.max_normal_force,

@@ -38,6 +38,10 @@ _GAINS = (
     "yaw_momentum_damping",
     "yaw_momentum_heading_gain",
 )
+# wbc.external_wrench_observer's modes, and the largest K_O [1/s] (its discrete pole 1 − K_O Δt
+# stays in [0, 1) for the control periods up to 1 ms · 1000/K_O; ScenarioConfig checks K_O Δt ≤ 1)
+EXTERNAL_WRENCH_OBSERVER_MODES = ("off", "estimate", "on")
+MAX_OBSERVER_GAIN = 1000.0
 # Highest priority level accepted (the default stacks use 2; each level is one more QP).
 MAX_LEVEL = 20
 
@@ -196,6 +200,11 @@ class WBCConfig:
     joint_limit_max_recovery: float = 100.0  # [rad/s²]
     joint_limit_margin: float = 0.01  # [rad] inside the URDF limits
     fallback_decay: float = 0.8  # on a QP failure: τ ← decay · τ_previous
+    # the floating base's external generalized force, estimated by a generalized-momentum
+    # observer (rollwalk.wbc.momentum_observer): "off" (not computed), "estimate" (computed and
+    # logged, external_wrench_est, not used), "on" (also in the level-0 dynamics, eq. 13/15a)
+    external_wrench_observer: str = "off"
+    external_wrench_gain: float = 50.0  # [1/s] K_O: the estimate's first-order bandwidth
     levels: dict[str, int] = field(default_factory=_default_levels)
     weights: dict[str, float] = field(default_factory=_default_weights)
     single_support_levels: dict[str, int] = field(default_factory=_default_single_support_levels)
@@ -250,6 +259,16 @@ class WBCConfig:
         if not (math.isfinite(self.torsion_coefficient) and self.torsion_coefficient >= 0.0):
             raise ConfigError(
                 f"wbc.torsion_coefficient={self.torsion_coefficient!r} is out of range; allowed: ≥ 0"
+            )
+        if self.external_wrench_observer not in EXTERNAL_WRENCH_OBSERVER_MODES:
+            raise ConfigError(
+                f"wbc.external_wrench_observer={self.external_wrench_observer!r} is not one of "
+                f"{', '.join(EXTERNAL_WRENCH_OBSERVER_MODES)}"
+            )
+        gain = self.external_wrench_gain
+        if not (isinstance(gain, int | float) and math.isfinite(gain) and 0.0 < gain <= MAX_OBSERVER_GAIN):
+            raise ConfigError(
+                f"wbc.external_wrench_gain={gain!r} is out of range; allowed: (0, {MAX_OBSERVER_GAIN:g}] 1/s"
             )
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")

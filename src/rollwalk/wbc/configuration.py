@@ -317,6 +317,14 @@ class Configuration:
                 out[i, 2] -= arm * self.wheel_jacobian[i, 5]
         self.force_jacobian = out
 
+    def add_external_generalized_force(self, tau_ext: np.ndarray, rows: slice) -> None:
+        """Put an estimated external generalized force ``tau_ext`` (nv,) [N, N m] into the
+        equation of motion (13), ``M q̈ + h = Sᵀ τ + J_Cᵀ λ + J_μᵀ μ + τ_ext``, on ``rows`` (the
+        free-flyer's six: :mod:`rollwalk.wbc.momentum_observer`): ``h[rows] −= τ_ext[rows]``, which
+        the floating-base rows (15a) and the torque map (15b) read. Call after :meth:`update`
+        (which recomputes ``h``)."""
+        self.h[rows] -= tau_ext[rows]
+
     @property
     def contact_point_velocity(self) -> np.ndarray:
         """(N, 3) [m/s] velocity of the wheel-body material point at C (zero when rolling)."""

@@ -24,6 +24,7 @@ from rollwalk.wbc.configuration import Configuration
 from rollwalk.wbc.constraints import TorqueLimits
 from rollwalk.wbc.hqp import CascadeSolver, HQPError, Level
 from rollwalk.wbc.hqp_daqp import DaqpHierarchicalSolver
+from rollwalk.wbc.momentum_observer import BASE_ROWS, MomentumObserver
 from rollwalk.wbc.registry import build_stack
 from rollwalk.wbc.scrub import PivotScrubObserver
 from rollwalk.wbc.stack import StackTask
@@ -46,6 +47,9 @@ class WBCSolution:
     message: str = "ok"  # the HQP's note, e.g. a lower level skipped for numerical trouble
     torque_ratio: float = 0.0  # max |τ_QP| / τ_max before the safety clip (≤ 1 when the QP kept 15b)
     moments: np.ndarray | None = None  # (N, 2) [N m] contact moments (about ĥ, about n) per wheel
+    # (6,) [N, N m] the observed external wrench on the base (world-aligned force, moment about the
+    # base origin; rollwalk.wbc.momentum_observer), NaN with wbc.external_wrench_observer="off"
+    external_wrench_world: np.ndarray | None = None
 
 
 class WholeBodyController:
@@ -106,6 +110,17 @@ class WholeBodyController:
             align_gain=c.base_kp[2] / c.base_kd[2] if c.base_kd[2] > 0 else 0.0,  # heading task k_p/k_d
         )
         self._no_moments.flags.writeable = False
+        # the external generalized force of the base (wbc.external_wrench_observer)
+        self.observer = (
+            None
+            if c.external_wrench_observer == "off"
+            else MomentumObserver(robot.pin_model, c.external_wrench_gain, BASE_ROWS)
+        )
+        self._observer_in_dynamics = c.external_wrench_observer == "on"
+        self._observer_rows = slice(0, BASE_ROWS)
+        self._applied = np.zeros(self.nv)  # Sᵀ τ + J_Cᵀ λ + J_μᵀ μ of the tick (the observer's)
+        self._no_wrench = np.full(6, np.nan)
+        self._no_wrench.flags.writeable = False
         self._layout = None  # the Layout of the last build_levels (None: the reference levels)
         from rollwalk.wbc.configuration_kernels import torque_outputs  # compiled by Configuration
 
@@ -176,6 +191,11 @@ class WholeBodyController:
             self._wheels_locked = refs.wheels_locked
             if not _finite(config.h):  # h depends on q and v: catches NaN/inf input
                 raise HQPError("non-finite state")
+            observer = self.observer
+            if observer is not None:  # τ̂_ext from the momentum since the last tick
+                estimate = observer.observe(state.time_s, config.q, config.v, config.M)
+                if self._observer_in_dynamics:
+                    config.add_external_generalized_force(estimate, self._observer_rows)
             lap("configuration")
             levels = self.build_levels(refs)
             self.last_levels = levels
@@ -226,6 +246,10 @@ class WholeBodyController:
             # the decayed torques are within the limits: the ratio and clip as for the QP's
             torque_ratio = torque_outputs_python(tau, self.effort_limit, tau[:0], [])[1]
         self._previous_tau = tau
+        wrench = self._no_wrench
+        if self.observer is not None:
+            self.observer.applied(None if fallback else self._applied_force(tau, forces, moments))
+            wrench = self.observer.wrench_world(config.base_rotation)
         self.last_solution = WBCSolution(
             qdd,
             forces,
@@ -237,10 +261,25 @@ class WholeBodyController:
             message,
             torque_ratio,
             moments.copy(),
+            wrench,
         )
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau
+
+    def _applied_force(self, tau: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
+        """``Sᵀ τ + J_Cᵀ λ + J_μᵀ μ`` (nv,): the generalized force of the commanded torques and
+        of the contact forces and moments the QP planned with them, through the Jacobians of
+        the equation of motion the QP solved (``force_jacobian``: with a pivoting tyre's scrub)."""
+        config = self.configuration
+        applied = self._applied
+        applied.fill(0.0)
+        applied[self.torque_limits.actuated_idx_v] = tau
+        for i in range(self.num_wheels):
+            applied += forces[i] @ config.force_jacobian[i]
+            if moments is not self._no_moments:
+                applied += moments[i] @ config.moment_jacobian[i]
+        return applied
 
 
 def torque_outputs_python(
