@@ -117,6 +117,11 @@ class WholeBodyController:
             else MomentumObserver(robot.pin_model, c.external_wrench_gain, BASE_ROWS)
         )
         self._observer_in_dynamics = c.external_wrench_observer == "on"
+        # it acts in rolling double support only, from 5 of its time constants after it began
+        # (a touchdown's impact has then decayed to e⁻⁵ in the estimate): _observer_acts
+        self._observer_settle_s = 5.0 / c.external_wrench_gain
+        self._rolling_support_since = math.nan  # [s] when the current rolling double support began
+        self._observer_armed = False  # settled in it, the estimate within its deadband since
         self._observer_rows = slice(0, BASE_ROWS)
         self._applied = np.zeros(self.nv)  # Sᵀ τ + J_Cᵀ λ + J_μᵀ μ of the tick (the observer's)
         self._no_wrench = np.full(6, np.nan)
@@ -193,9 +198,10 @@ class WholeBodyController:
                 raise HQPError("non-finite state")
             observer = self.observer
             if observer is not None:  # τ̂_ext from the momentum since the last tick
-                estimate = observer.observe(state.time_s, config.q, config.v, config.M)
-                if self._observer_in_dynamics:
-                    config.add_external_generalized_force(estimate, self._observer_rows)
+                observer.observe(state.time_s, config.q, config.v, config.M)
+                if self._observer_in_dynamics and self._observer_acts(state.time_s, refs):
+                    deadband = self.config.external_wrench_deadband
+                    config.add_external_generalized_force(observer.shrunk(*deadband), self._observer_rows)
             lap("configuration")
             levels = self.build_levels(refs)
             self.last_levels = levels
@@ -266,6 +272,25 @@ class WholeBodyController:
         timing["total"] = (time.perf_counter() - t_start) * 1e6
         self.last_timing_us = timing
         return tau
+
+    def _observer_acts(self, time_s: float, refs: TaskReferences) -> bool:
+        """Whether the observed external wrench enters this tick's dynamics: in rolling double
+        support (every wheel in contact, none locked) once it has lasted ``5/K_O`` s and the
+        estimate has since been within its deadband (``wbc.external_wrench_deadband``) — then
+        until the double support ends. Elsewhere, and until then, the planned contact forces
+        miss what the observer cannot tell from a push: a touchdown the gait scheduled (not
+        sensed) and the landing's slip, a swing leg's contact, a locked wheel's line contact.
+        Measured with it everywhere, walking, hybrid-obstacle and hybrid-barrier fell in both
+        simulators; with the 5/K_O wait alone, hybrid-obstacle still did (docs/robustness.md)."""
+        if not (all(refs.wheel_contact) and not refs.wheels_locked):
+            self._rolling_support_since = math.nan
+            self._observer_armed = False
+            return False
+        if math.isnan(self._rolling_support_since):
+            self._rolling_support_since = time_s
+        if not self._observer_armed and time_s - self._rolling_support_since >= self._observer_settle_s:
+            self._observer_armed = not self.observer.shrunk(*self.config.external_wrench_deadband).any()
+        return self._observer_armed
 
     def _applied_force(self, tau: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
         """``Sᵀ τ + J_Cᵀ λ + J_μᵀ μ`` (nv,): the generalized force of the commanded torques and

@@ -107,6 +107,19 @@ class MomentumObserver:
         np.add(self._drift[self.rows], generalized_force[self.rows], out=self._beta[self.rows])
         self._known = True
 
+    def shrunk(self, force_threshold: float, moment_threshold: float) -> np.ndarray:
+        """The base rows of ``estimate`` with the force's and the moment's magnitudes each
+        reduced by a threshold [N], [N m] (soft thresholding: zero below it, direction kept),
+        zero elsewhere: what the estimate holds beyond its noise and the model's everyday
+        error. A new array."""
+        out = np.zeros_like(self.estimate)
+        for part, threshold in ((slice(0, 3), force_threshold), (slice(3, 6), moment_threshold)):
+            value = self.estimate[part]
+            size = math.sqrt(float(value @ value))
+            if size > threshold:
+                out[part] = (1.0 - threshold / size) * value
+        return out
+
     def wrench_world(self, rotation: np.ndarray) -> np.ndarray:
         """The base rows of ``estimate`` as a world-aligned wrench (6,): force [N] and moment
         about the base origin [N m]; ``rotation`` (3, 3) base-to-world."""
