@@ -24,6 +24,16 @@ def test_300_random_inputs_give_finite_torques_within_the_limits(robot: RobotMod
     assert report.kinds.get("plausible", 0) > 50 and report.kinds.get("state.q", 0) > 10
 
 
+def test_with_the_external_wrench_observer_on_too(robot: RobotModel) -> None:
+    """The observer keeps its state across inputs (rollwalk.wbc.momentum_observer): a corrupted
+    or absurd state must not poison the following ones."""
+    from rollwalk.wbc import WBCConfig
+
+    report = fuzz(300, seed=8, robot=robot, config=WBCConfig(external_wrench_observer="on"))
+    assert report.inputs == 300
+    assert report.failure_count == 0, report.failures
+
+
 def test_the_generator_makes_non_finite_and_extreme_inputs(robot: RobotModel) -> None:
     gen = InputGenerator(robot, seed=1, corrupt_probability=1.0)
     samples = [gen.sample() for _ in range(200)]

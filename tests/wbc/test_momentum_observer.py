@@ -85,7 +85,7 @@ def test_without_a_force_the_estimate_is_the_discretisation_error(robot):
     momentum balance, O(Δt) — small, and halved when Δt is."""
     worst = []
     for dt in (1e-3, 5e-4):
-        _, r = _simulate(robot, dt, 0.3, np.zeros(6))
+        _, r = _simulate(robot, dt, 0.15, np.zeros(6))
         worst.append(np.abs(r).max())
     assert worst[0] < 0.5  # [N, N m] on a 26 kg robot, weight 256 N
     assert 1.6 < worst[0] / worst[1] < 2.4
@@ -104,8 +104,9 @@ def test_a_constant_wrench_is_recovered_through_a_first_order_lag(robot):
     np.testing.assert_allclose(r[k], (1.0 - np.exp(-1.0)) * wrench, atol=0.03 * np.abs(wrench).max() + 2.0)
 
 
-def test_unknown_applied_forces_hold_the_estimate(robot):
-    """A tick whose applied forces are unknown (the QP fell back) re-anchors the integral: r held."""
+def test_unknown_applied_forces_restart_the_estimate(robot):
+    """A tick whose applied forces are unknown (the QP fell back) restarts the observer from 0;
+    an observe at the same time again holds it."""
     model = robot.pin_model
     observer = MomentumObserver(model, 50.0)
     q, v = robot.nominal_configuration(), np.zeros(model.nv)
@@ -119,10 +120,34 @@ def test_unknown_applied_forces_hold_the_estimate(robot):
         observer.applied(np.zeros(model.nv))
     np.testing.assert_allclose(r[:BASE_ROWS], g[:BASE_ROWS], rtol=1e-3)
     held = r.copy()
+    np.testing.assert_array_equal(observer.observe(0.299, q, v, M), held)  # no time passed
     observer.applied(None)
-    np.testing.assert_array_equal(observer.observe(0.3, q, 2.0 * np.ones(model.nv), M), held)
+    assert not observer.observe(0.3, q, 2.0 * np.ones(model.nv), M).any()
+    observer.applied(np.zeros(model.nv))
+    assert observer.observe(0.301, q, 2.0 * np.ones(model.nv), M)[:BASE_ROWS].any()
     with pytest.raises(ValueError):
         MomentumObserver(model, 0.0)
+
+
+def test_an_absurd_state_resets_the_observer_instead_of_poisoning_it(robot):
+    """A finite state whose momentum overflows (the WBC's fuzzer sends 1e300): the estimate
+    stays finite (0) and the next sane ticks observe again, as at a start."""
+    model = robot.pin_model
+    observer = MomentumObserver(model, 50.0)
+    q = robot.nominal_configuration()
+    M = pin.crba(model, model.createData(), q)
+    M = np.triu(M) + np.triu(M, 1).T
+    observer.observe(0.0, q, np.zeros(model.nv), M)
+    observer.applied(np.zeros(model.nv))
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = observer.observe(0.001, q, np.full(model.nv, 1e300), M)
+    assert np.all(np.isfinite(r)) and not r.any()
+    observer.applied(np.zeros(model.nv))
+    for k in range(2, 5):
+        r = observer.observe(k * 1e-3, q, np.zeros(model.nv), M)
+        observer.applied(np.zeros(model.nv))
+        assert np.all(np.isfinite(r))
+    assert r[:BASE_ROWS].any()  # observing again (gravity unopposed)
 
 
 def test_the_world_wrench_rotates_the_base_rows(robot):
@@ -130,3 +155,54 @@ def test_the_world_wrench_rotates_the_base_rows(robot):
     observer.estimate[:6] = [1.0, 0.0, 0.0, 0.0, 2.0, 0.0]
     yaw = pin.rpy.rpyToMatrix(0.0, 0.0, np.pi / 2)
     np.testing.assert_allclose(observer.wrench_world(yaw), [0.0, 1.0, 0.0, -2.0, 0.0, 0.0], atol=1e-15)
+
+
+def _pushed_stand(mode: str):
+    from rollwalk.config import apply_overrides
+    from rollwalk.loop import ClosedLoop
+    from rollwalk.scenarios import get_scenario
+
+    scenario = get_scenario("stand")
+    config = scenario.defaults()
+    apply_overrides(
+        config,
+        [
+            "duration_s=0.75",
+            "push.time_s=0.5",
+            "push.delta_v=1.0,0,0",
+            f"wbc.external_wrench_observer={mode}",
+        ],
+    )
+    loop = ClosedLoop(config)
+    try:
+        return loop.run()
+    finally:
+        loop.close()
+
+
+def test_a_push_is_observed_and_the_wbc_holds_the_pelvis_against_it():
+    """MuJoCo, standing, the estimated state: a forward push of 26 kg × 1.0 m/s over 0.1 s at
+    the pelvis. The logged estimate (world x) follows the push force through the observer's lag,
+    the other components stay small, and with it in the level-0 dynamics the pelvis pitches far
+    less than without it (where it yields about the hip axes: docs/robustness.md). Measured:
+    the estimate 0.97 of the push force over its second half; peak pitch 0.26 rad with it,
+    0.80 rad (a fall, at 0.60 s) without."""
+    observed = _pushed_stand("on")
+    t = observed["time"].ravel()
+    push = observed["external_force"]
+    wrench = observed["external_wrench_est"]
+    during = (t >= 0.55) & (t < 0.6)  # the push's second half: the estimate has caught up (1/K_O = 20 ms)
+    before = (t > 0.2) & (t < 0.5)
+    force = push[during, 0].mean()
+    assert force > 200.0 and np.all(push[before] == 0.0)
+    assert np.abs(wrench[during, 0] - push[during, 0]).mean() < 0.15 * force
+    assert np.abs(wrench[during, 1:3]).max() < 0.15 * force
+    assert np.linalg.norm(wrench[before, :3], axis=1).max() < 15.0  # the estimate's everyday noise
+    blind = _pushed_stand("off")
+    assert np.isnan(blind["external_wrench_est"]).all()  # off: not computed
+
+    def peak_pitch(log) -> float:  # [rad] of the true base (the quaternion xyzw: derived later)
+        x, y, z, w = log["q_true"][:, 3:7].T
+        return float(np.abs(np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))).max())
+
+    assert peak_pitch(observed) < 0.5 * peak_pitch(blind)

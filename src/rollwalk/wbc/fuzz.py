@@ -178,8 +178,9 @@ def fuzz(
     restart_every: int = 10_000,
     max_failures_kept: int = 20,
     progress=None,  # noqa: ANN001 - callable(done: int, report: FuzzReport) or None
+    config=None,  # noqa: ANN001 - the WBCConfig of the controllers (None: the default)
 ) -> FuzzReport:
-    """Run ``n`` random inputs through the WBC; the :class:`FuzzReport`."""
+    """Run ``n`` random inputs through the WBC (built with ``config``); the :class:`FuzzReport`."""
     import logging
 
     from rollwalk.wbc import WholeBodyController
@@ -198,7 +199,7 @@ def fuzz(
     try:
         for i in range(int(n)):
             if wbc is None or i % restart_every == 0:
-                wbc = WholeBodyController(robot)
+                wbc = WholeBodyController(robot, config)
             state, refs, kind = gen.sample()
             report.kinds[kind] = report.kinds.get(kind, 0) + 1
             try:

@@ -26,7 +26,7 @@ known forces of tick ``k − 1`` act over that interval):
 Its error on a trajectory without external force is O(Δt) (the integrand's change over a tick),
 zero at rest; ``tests/wbc/test_momentum_observer.py`` checks both, and a constant force
 recovered, on Pinocchio's own forward dynamics. When the known forces of a tick are unknown (the
-QP fell back: no planned λ) the integral is re-anchored, ``I = p − r/K_O``, so ``r`` holds.
+QP fell back: no planned λ) the observer restarts (``r = 0``, ``I = p``) at the next tick.
 
 Only the six floating-base rows are kept (``rows``): they are the whole robot's Newton–Euler
 equations (the base rows of ``p`` are its total spatial momentum in the base frame), in which a
@@ -87,7 +87,7 @@ class MomentumObserver:
         elif self._known and dt > 0.0:
             self._integral[rows] += dt * (self._beta[rows] + self.estimate[rows])
             np.multiply(self.gain, p - self._integral[rows], out=self.estimate[rows])
-        else:  # the last tick's forces unknown (or no time passed): r held, I re-anchored
+        else:  # no time passed since the last tick: r held, I re-anchored to it
             self._integral[rows] = p - self.estimate[rows] / self.gain
         self._time_s = time_s
         # Cᵀ q̇ − g at this state, for the interval that starts now
@@ -96,13 +96,17 @@ class MomentumObserver:
         g = pin.computeGeneralizedGravity(model, data, q)
         np.subtract(C.T[rows] @ v, g[rows], out=self._drift[rows])
         self._known = False
+        if not (np.all(np.isfinite(self.estimate[rows])) and np.all(np.isfinite(self._drift[rows]))):
+            self.reset()  # a finite but absurd state overflowed (M q̇, Cᵀ q̇): start again from 0
         return self.estimate
 
     def applied(self, generalized_force: np.ndarray | None) -> None:
         """The known generalized force ``Sᵀ τ + J_Cᵀ λ + J_μᵀ μ`` (nv,) acting from the state of
-        the last :meth:`observe` until the next; None (or non-finite): unknown this tick."""
+        the last :meth:`observe` until the next; None (or non-finite): unknown this tick, and
+        the estimate restarts from 0 at the next :meth:`observe` (no planned λ to integrate; a
+        held estimate would keep acting on the QP that has just failed)."""
         if generalized_force is None or not np.all(np.isfinite(generalized_force[self.rows])):
-            self._known = False
+            self.reset()
             return
         np.add(self._drift[self.rows], generalized_force[self.rows], out=self._beta[self.rows])
         self._known = True
