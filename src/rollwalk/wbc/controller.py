@@ -114,7 +114,7 @@ class WholeBodyController:
         self.observer = (
             None
             if c.external_wrench_observer == "off"
-            else MomentumObserver(robot.pin_model, c.external_wrench_gain, BASE_ROWS)
+            else MomentumObserver(robot.pin_model, c.external_wrench_gain)
         )
         self._observer_in_dynamics = c.external_wrench_observer == "on"
         # it acts in rolling double support only, from 5 of its time constants after it began

@@ -47,56 +47,62 @@ BASE_ROWS = 6  # the free-flyer's rows of the equation of motion
 
 
 class MomentumObserver:
-    """``τ̂_ext`` (nv,) [N, N m] from the estimated state, the commanded torques and the planned
-    contact forces (module docstring). ``gain`` K_O [1/s], > 0 and below ``2/Δt`` (the discrete
-    filter's pole is ``1 − K_O Δt``).
+    """``τ̂_ext`` of the floating base [N, N m] from the estimated state, the commanded torques and
+    the planned contact forces (module docstring). ``gain`` K_O [1/s], > 0 and below ``2/Δt``
+    (the discrete filter's pole is ``1 − K_O Δt``).
 
     Per tick: :meth:`observe` with the state (its mass matrix given, it is the WBC's own), then
     :meth:`applied` with the known generalized force of the torques the tick commands. ``estimate``
-    is the last output (zero outside the observed rows)."""
+    (nv,) is the last output, zero outside the six base rows."""
 
-    def __init__(self, model: pin.Model, gain: float, rows: int = BASE_ROWS) -> None:
+    def __init__(self, model: pin.Model, gain: float) -> None:
         if not (math.isfinite(gain) and gain > 0.0):
             raise ValueError(f"momentum observer: gain must be > 0, got {gain!r}")
         self.model = model
         self.data = model.createData()  # its own: the WBC's Configuration owns views of its data
         self.gain = float(gain)
-        self.rows = slice(0, rows)
-        nv = model.nv
-        self.estimate = np.zeros(nv)
-        self._integral = np.zeros(nv)  # I_k
-        self._beta = np.zeros(nv)  # β of the last tick (Cᵀ q̇ − g, then + the applied forces)
-        self._drift = np.zeros(nv)  # Cᵀ q̇ − g at the last observed state
+        n = BASE_ROWS
+        self.estimate = np.zeros(model.nv)
+        self._r = self.estimate[:n]  # the base rows r_k (a view)
+        self._p = np.zeros(n)  # p_k
+        self._integral = np.zeros(n)  # I_k
+        self._beta = np.zeros(n)  # β of the last tick: Cᵀ q̇ − g + the applied forces
+        self._drift = np.zeros(n)  # Cᵀ q̇ − g at the last observed state
+        self._step = np.zeros(n)
+        self._shrunk = np.zeros(model.nv)
         self._time_s = math.nan  # of the last observe (NaN: none yet)
         self._known = False  # β of the last tick is complete (its applied forces were given)
 
     def reset(self) -> None:
-        self.estimate[:] = 0.0
+        self._r.fill(0.0)
         self._time_s = math.nan
         self._known = False
 
     def observe(self, time_s: float, q: np.ndarray, v: np.ndarray, M: np.ndarray) -> np.ndarray:
         """Update with the state ``(q, v)`` at ``time_s`` [s] and its mass matrix ``M`` (nv, nv);
-        returns ``estimate`` (nv,) (a view: overwritten by the next call)."""
-        rows = self.rows
-        p = M[rows] @ v
+        returns ``estimate`` (nv,) (overwritten by the next call)."""
+        n, r, integral = BASE_ROWS, self._r, self._integral
+        p = np.dot(M[:n], v, out=self._p)
         dt = time_s - self._time_s
         if not math.isfinite(self._time_s):  # the first tick: I_0 = p_0
-            self._integral[rows] = p
-            self.estimate[rows] = 0.0
-        elif self._known and dt > 0.0:
-            self._integral[rows] += dt * (self._beta[rows] + self.estimate[rows])
-            np.multiply(self.gain, p - self._integral[rows], out=self.estimate[rows])
+            integral[:] = p
+            r.fill(0.0)
+        elif self._known and dt > 0.0:  # I_k = I_{k-1} + Δt (β_{k-1} + r_{k-1}); r_k = K (p_k − I_k)
+            np.add(self._beta, r, out=self._step)
+            self._step *= dt
+            integral += self._step
+            np.subtract(p, integral, out=r)
+            r *= self.gain
         else:  # no time passed since the last tick: r held, I re-anchored to it
-            self._integral[rows] = p - self.estimate[rows] / self.gain
+            np.subtract(p, r / self.gain, out=integral)
         self._time_s = time_s
-        # Cᵀ q̇ − g at this state, for the interval that starts now
+        # Cᵀ q̇ − g at this state (its base rows), for the interval that starts now
         model, data = self.model, self.data
         C = pin.computeCoriolisMatrix(model, data, q, v)
-        g = pin.computeGeneralizedGravity(model, data, q)
-        np.subtract(C.T[rows] @ v, g[rows], out=self._drift[rows])
+        np.dot(v, C[:, :n], out=self._drift)
+        self._drift -= pin.computeGeneralizedGravity(model, data, q)[:n]
         self._known = False
-        if not (np.all(np.isfinite(self.estimate[rows])) and np.all(np.isfinite(self._drift[rows]))):
+        if not math.isfinite(float(r @ r) + float(self._drift @ self._drift)):
             self.reset()  # a finite but absurd state overflowed (M q̇, Cᵀ q̇): start again from 0
         return self.estimate
 
@@ -105,27 +111,29 @@ class MomentumObserver:
         the last :meth:`observe` until the next; None (or non-finite): unknown this tick, and
         the estimate restarts from 0 at the next :meth:`observe` (no planned λ to integrate; a
         held estimate would keep acting on the QP that has just failed)."""
-        if generalized_force is None or not np.all(np.isfinite(generalized_force[self.rows])):
+        if generalized_force is None:
             self.reset()
             return
-        np.add(self._drift[self.rows], generalized_force[self.rows], out=self._beta[self.rows])
+        base = generalized_force[:BASE_ROWS]
+        if not math.isfinite(float(base @ base)):
+            self.reset()
+            return
+        np.add(self._drift, base, out=self._beta)
         self._known = True
 
     def shrunk(self, force_threshold: float, moment_threshold: float) -> np.ndarray:
-        """The base rows of ``estimate`` with the force's and the moment's magnitudes each
-        reduced by a threshold [N], [N m] (soft thresholding: zero below it, direction kept),
-        zero elsewhere: what the estimate holds beyond its noise and the model's everyday
-        error. A new array."""
-        out = np.zeros_like(self.estimate)
-        for part, threshold in ((slice(0, 3), force_threshold), (slice(3, 6), moment_threshold)):
-            value = self.estimate[part]
-            size = math.sqrt(float(value @ value))
-            if size > threshold:
-                out[part] = (1.0 - threshold / size) * value
+        """``estimate`` with its force's and its moment's magnitudes each reduced by a threshold
+        [N], [N m] (soft thresholding: zero below it, direction kept): what the estimate holds
+        beyond its noise and the model's everyday error. (nv,), overwritten by the next call."""
+        out = self._shrunk
+        for start, threshold in ((0, force_threshold), (3, moment_threshold)):
+            x, y, z = self._r[start : start + 3]
+            size = math.sqrt(x * x + y * y + z * z)
+            scale = 1.0 - threshold / size if size > threshold else 0.0
+            out[start : start + 3] = (scale * x, scale * y, scale * z)
         return out
 
     def wrench_world(self, rotation: np.ndarray) -> np.ndarray:
         """The base rows of ``estimate`` as a world-aligned wrench (6,): force [N] and moment
-        about the base origin [N m]; ``rotation`` (3, 3) base-to-world."""
-        r = self.estimate
-        return np.concatenate([rotation @ r[0:3], rotation @ r[3:6]])
+        about the base origin [N m]; ``rotation`` (3, 3) base-to-world. A new array."""
+        return (rotation @ self._r.reshape(2, 3).T).T.ravel()
