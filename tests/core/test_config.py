@@ -199,7 +199,7 @@ def _prepared(scenario: str, *overrides: str):
         ("hybrid-trench", "trench.distance=-3", "trench.distance"),
         ("hybrid-barrier", "barrier.distance=-3", "barrier.distance"),
         ("rolling", "wbc.external_wrench_observer=yes", "wbc.external_wrench_observer"),
-        ("rolling", "wbc.external_wrench_deadband=-1,0", "wbc.external_wrench_deadband"),
+        ("rolling", "wbc.external_force_deadband=-1", "wbc.external_force_deadband"),
         ("rolling", "wbc.external_wrench_gain=0", "wbc.external_wrench_gain"),
         ("rolling", "wbc.external_wrench_gain=1001", "wbc.external_wrench_gain"),
     ],

@@ -205,9 +205,9 @@ class WBCConfig:
     # logged, external_wrench_est, not used), "on" (also in the level-0 dynamics, eq. 13/15a)
     external_wrench_observer: str = "off"
     external_wrench_gain: float = 50.0  # [1/s] K_O: the estimate's first-order bandwidth
-    # [N, N m] the force's and the moment's magnitudes the dynamics take less these (soft
-    # threshold): the estimate's noise and the contact forces' everyday error stay out
-    external_wrench_deadband: tuple[float, float] = (20.0, 5.0)
+    # [N] the dynamics take the estimated force (not the moment) with its magnitude less this
+    # (soft threshold): the estimate's noise and the contact forces' everyday error stay out
+    external_force_deadband: float = 20.0
     levels: dict[str, int] = field(default_factory=_default_levels)
     weights: dict[str, float] = field(default_factory=_default_weights)
     single_support_levels: dict[str, int] = field(default_factory=_default_single_support_levels)
@@ -273,14 +273,10 @@ class WBCConfig:
             raise ConfigError(
                 f"wbc.external_wrench_gain={gain!r} is out of range; allowed: (0, {MAX_OBSERVER_GAIN:g}] 1/s"
             )
-        deadband = tuple(self.external_wrench_deadband)
-        if not (
-            len(deadband) == 2
-            and all(isinstance(x, int | float) and math.isfinite(x) and 0.0 <= x <= 1e4 for x in deadband)
-        ):
+        deadband = self.external_force_deadband
+        if not (isinstance(deadband, int | float) and math.isfinite(deadband) and 0.0 <= deadband <= 1e4):
             raise ConfigError(
-                f"wbc.external_wrench_deadband={self.external_wrench_deadband!r} is out of range; "
-                "allowed: two values [N, N m], each 0 … 10000"
+                f"wbc.external_force_deadband={deadband!r} is out of range; allowed: 0 … 10000 N"
             )
         if self.solver not in ("cascade", "daqp_hierarchical"):
             raise ValueError(f"solver must be 'cascade' or 'daqp_hierarchical', got {self.solver!r}")

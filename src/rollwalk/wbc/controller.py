@@ -200,8 +200,8 @@ class WholeBodyController:
             if observer is not None:  # τ̂_ext from the momentum since the last tick
                 observer.observe(state.time_s, config.q, config.v, config.M)
                 if self._observer_in_dynamics and self._observer_acts(state.time_s, refs):
-                    deadband = self.config.external_wrench_deadband
-                    config.add_external_generalized_force(observer.shrunk(*deadband), self._observer_rows)
+                    force = observer.force_beyond(self.config.external_force_deadband)
+                    config.add_external_generalized_force(force, self._observer_rows)
             lap("configuration")
             levels = self.build_levels(refs)
             self.last_levels = levels
@@ -274,14 +274,17 @@ class WholeBodyController:
         return tau
 
     def _observer_acts(self, time_s: float, refs: TaskReferences) -> bool:
-        """Whether the observed external wrench enters this tick's dynamics: in rolling double
+        """Whether the observed external force enters this tick's dynamics: in rolling double
         support (every wheel in contact, none locked) once it has lasted ``5/K_O`` s and the
-        estimate has since been within its deadband (``wbc.external_wrench_deadband``) — then
-        until the double support ends. Elsewhere, and until then, the planned contact forces
-        miss what the observer cannot tell from a push: a touchdown the gait scheduled (not
-        sensed) and the landing's slip, a swing leg's contact, a locked wheel's line contact.
-        Measured with it everywhere, walking, hybrid-obstacle and hybrid-barrier fell in both
-        simulators; with the 5/K_O wait alone, hybrid-obstacle still did (docs/robustness.md)."""
+        force estimate has since been within its deadband (``wbc.external_force_deadband``) —
+        then until the double support ends. Elsewhere, and until then, the planned contact
+        forces miss what the observer cannot tell from a push: a touchdown the gait scheduled
+        (not sensed) and the landing's slip, a swing leg's contact, a locked wheel's line
+        contact. Measured with it everywhere, walking, hybrid-obstacle and hybrid-barrier fell
+        in both simulators; with the 5/K_O wait alone, hybrid-obstacle still did. Only the
+        force is taken, not the moment: a contact point the model puts elsewhere than the
+        ground does (terrain, the tyre's width) makes a moment about the base but no force, and
+        with the moment (beyond 5 N m) rolling-terrain fell in both (docs/robustness.md)."""
         if not (all(refs.wheel_contact) and not refs.wheels_locked):
             self._rolling_support_since = math.nan
             self._observer_armed = False
@@ -289,7 +292,7 @@ class WholeBodyController:
         if math.isnan(self._rolling_support_since):
             self._rolling_support_since = time_s
         if not self._observer_armed and time_s - self._rolling_support_since >= self._observer_settle_s:
-            self._observer_armed = not self.observer.shrunk(*self.config.external_wrench_deadband).any()
+            self._observer_armed = not self.observer.force_beyond(self.config.external_force_deadband).any()
         return self._observer_armed
 
     def _applied_force(self, tau: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:

@@ -121,16 +121,16 @@ class MomentumObserver:
         np.add(self._drift, base, out=self._beta)
         self._known = True
 
-    def shrunk(self, force_threshold: float, moment_threshold: float) -> np.ndarray:
-        """``estimate`` with its force's and its moment's magnitudes each reduced by a threshold
-        [N], [N m] (soft thresholding: zero below it, direction kept): what the estimate holds
-        beyond its noise and the model's everyday error. (nv,), overwritten by the next call."""
+    def force_beyond(self, threshold: float) -> np.ndarray:
+        """The estimate's force (its first three base rows) with its magnitude reduced by
+        ``threshold`` [N] (soft thresholding: zero below it, direction kept), the moment rows
+        and the rest zero: what the WBC's dynamics take (``WholeBodyController``). (nv,),
+        overwritten by the next call."""
         out = self._shrunk
-        for start, threshold in ((0, force_threshold), (3, moment_threshold)):
-            x, y, z = self._r[start : start + 3]
-            size = math.sqrt(x * x + y * y + z * z)
-            scale = 1.0 - threshold / size if size > threshold else 0.0
-            out[start : start + 3] = (scale * x, scale * y, scale * z)
+        x, y, z = self._r[0:3]
+        size = math.sqrt(x * x + y * y + z * z)
+        scale = 1.0 - threshold / size if size > threshold else 0.0
+        out[0:3] = (scale * x, scale * y, scale * z)
         return out
 
     def wrench_world(self, rotation: np.ndarray) -> np.ndarray:
