@@ -28,12 +28,13 @@ zero at rest; ``tests/wbc/test_momentum_observer.py`` checks both, and a constan
 recovered, on Pinocchio's own forward dynamics. When the known forces of a tick are unknown (the
 QP fell back: no planned λ) the observer restarts (``r = 0``, ``I = p``) at the next tick.
 
-Only the six floating-base rows are kept (``rows``): they are the whole robot's Newton–Euler
-equations (the base rows of ``p`` are its total spatial momentum in the base frame), in which a
-push anywhere on the robot appears as its wrench transported to the base; and they are the rows
-the WBC's level-0 dynamics (15a) takes it in (:meth:`Configuration.add_external_generalized_force`).
-The base rows of ``τ_ext`` are, with Pinocchio's free-flyer velocity ``[v_base_local, ω_base_local]``,
-the external force and its moment about the base origin, both in the base frame.
+Only the six floating-base rows are kept (``BASE_ROWS``): they are the whole robot's
+Newton–Euler equations (the base rows of ``p`` are its total spatial momentum in the base
+frame), in which a push anywhere on the robot appears as its wrench transported to the base;
+and they are the rows of the WBC's level-0 dynamics (15a) that take its force
+(:meth:`MomentumObserver.force_beyond`, :meth:`Configuration.add_external_generalized_force`).
+The base rows of ``τ_ext`` are, with Pinocchio's free-flyer velocity ``[v_base_local,
+ω_base_local]``, the external force and its moment about the base origin, both in the base frame.
 """
 
 from __future__ import annotations
