@@ -208,10 +208,11 @@ class ShiftByGait(parts.StepCommand):
     def _wind_down(self, gait: GaitStateMachine, t: float, state: RobotState) -> None:
         """Half-way through each step after the shift's last, ask whether the double support
         it lands in will hold the robot (:func:`capture_step.landing_captures`, the test that
-        ends a push recovery, with twice its margin: ``WIND_DOWN_INSET_FACTOR``); if so, roll on at its end. A fixed "one more step" ended the
-        shift with the capture point 0.03 m inside a 0.13 m stance (MuJoCo, wall on the left,
-        with the Cart-LIPM MPC), and the robot fell. After ``capture_step.max_steps`` more
-        steps it rolls on whatever the prediction says (logged)."""
+        ends a push recovery, with twice its margin: ``WIND_DOWN_INSET_FACTOR``); if so, roll on
+        at its end. A fixed "one more step" ended the shift with the capture point 0.03 m inside
+        a 0.13 m stance (MuJoCo, wall on the left, with the Cart-LIPM MPC), and the robot fell.
+        After ``capture_step.max_steps`` more steps it rolls on whatever the prediction says
+        (logged)."""
         if self._roll_after_step is None:
             return
         status = gait.status()

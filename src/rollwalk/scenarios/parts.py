@@ -572,10 +572,11 @@ def hybrid_gait(c: ScenarioConfig) -> None:
     """Single support for the shipped robot (heavy lower legs), one set for the continuous
     hybrid gait (``hybrid-walk``, ``hybrid-barrier``) and the single hybrid episodes
     (``hybrid-obstacle``, ``hybrid-trench``; :func:`single_episodes`): ALIP footsteps,
-    T_s = 0.2 s (the capture steps' too), the swing landing half the sagittal capture offset ahead, in single support a
-    CoM weight of 3, the base's roll and pitch loose (0.3) and its heading held (``base_yaw``,
-    3), the touchdown settle of the estimator (docs/architecture.md, "Continuous hybrid
-    stepping", measures each). ``hybrid-walk`` adds the lateral command's integral action.
+    T_s = 0.2 s (the capture steps' too), the swing landing half the sagittal capture offset
+    ahead, in single support a CoM weight of 3, the base's roll and pitch loose (0.3) and its
+    heading held (``base_yaw``, 3), the touchdown settle of the estimator
+    (docs/architecture.md, "Continuous hybrid stepping", measures each). ``hybrid-walk`` adds
+    the lateral command's integral action.
 
     Why 0.2 s: a foothold error grows ×e^{ω T_s} a step (2.35 at 0.2 s, 2.90 at 0.25 s) and the
     periodic gait's sway and stride shrink with T_s, so the steps keep off ``d_max`` at a fast
