@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass
 
 import pytest
 
-from rollwalk.constants import SINGLE_THREAD_VARIABLES  # imports no NumPy
+from rollwalk.constants import default_to_single_threaded_math  # imports no NumPy
 
 # The closed-loop tests take the FP path of the CLI and the sweeps' workers (one BLAS/OpenMP
 # thread, set before NumPy loads): a multi-threaded BLAS sums in another order, and a marginal
 # run amplifies the last bits (the barrier, PyBullet, seed 0: a capture step after the shift on
 # the multi-threaded path, none as a CLI run).
-for _name in SINGLE_THREAD_VARIABLES:
-    os.environ.setdefault(_name, "1")
+default_to_single_threaded_math()
 
 
 @dataclass

@@ -23,11 +23,10 @@ import re
 import sys
 from pathlib import Path
 
-from rollwalk.constants import SIMULATORS, SINGLE_THREAD_VARIABLES
+from rollwalk.constants import SIMULATORS, default_to_single_threaded_math
 from rollwalk.errors import ConfigError, RollwalkError
 
-for _name in SINGLE_THREAD_VARIABLES:  # before NumPy loads (rollwalk.constants); a user's value stays
-    os.environ.setdefault(_name, "1")
+default_to_single_threaded_math()  # before NumPy loads (rollwalk.constants); a user's value stays
 
 # argparse takes an argument that starts with "-" for an option unless its private
 # ``_negative_number_matcher`` matches it; the stock regex (``^-\d+$|^-\d*\.\d+$`` up to
